@@ -1,0 +1,283 @@
+"""Gripper descriptions shared by planners and the simulator.
+
+A :class:`GripperSpec` is a frozen, hashable dataclass (static under jit). One spec type
+covers every kind; fields that a kind does not use keep their defaults. Factories give the
+defaults of each kind, and :func:`load_gripper` reads ``configs/grippers/NAME.yaml`` (or any
+YAML path), starting from the kind's defaults and overriding the keys given.
+
+Lengths are metres, forces newtons, masses kilograms.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+__all__ = [
+    "GRIPPER_NAMES",
+    "GripperKind",
+    "GripperSpec",
+    "barrett_hand",
+    "config_dir",
+    "expandable_gripper",
+    "load_gripper",
+    "magnetic_plate",
+    "pr2_gripper",
+    "vacuum_cup",
+]
+
+
+class GripperKind(str, enum.Enum):
+    PARALLEL_JAW = "parallel_jaw"
+    THREE_FINGER = "three_finger"
+    VACUUM = "vacuum"
+    MAGNETIC = "magnetic"
+    EXPANDABLE = "expandable"
+
+
+@dataclasses.dataclass(frozen=True)
+class GripperSpec:
+    """Geometry and limits of a gripper.
+
+    Attributes:
+      name: identifier (the YAML file's stem).
+      kind: one of :class:`GripperKind`.
+      max_width: largest opening between the pads (seed 002's s_max); for the expandable
+        gripper the largest outward diameter.
+      min_width: smallest opening (fully closed); for the expandable gripper the collapsed
+        diameter.
+      finger_depth: distance from the fingertip to the palm (seed 002's delta_max); the
+        deepest part of an object the fingers can enclose.
+      pad_width: size of a pad along the grasp frame's y axis (seed 002's pad width).
+      pad_height: size of a pad along the approach (z) axis.
+      finger_thickness: size of a finger along the closing (x) axis.
+      palm_size: (x, y, z) full size of the palm box behind the fingers.
+      max_force: grip force limit of the actuator per finger (N).
+      mass: mass of the moving hand (kg).
+      friction: Coulomb friction coefficient of the pads.
+      num_fingers: 2 for a parallel jaw, 3 for the Barrett-like hand, 0 for surface grippers.
+      finger_length: link length of a Barrett-like finger (proximal + distal).
+      max_spread: largest spread angle of the Barrett-like hand (radians).
+      cup_radius: radius of a vacuum cup or of a magnetic plate's pole face.
+      max_holding_force: largest attraction (suction or magnetic) force (N).
+      max_seal_inclination: largest angle (radians) between the cup/plate axis and the
+        surface normal for which a seal or grip forms.
+      max_seal_roughness: largest surface deviation (metres) under the cup for a seal.
+      template_width: side of the grasp heightmap (seed 004: 0.15 m PR2, 0.25 m Barrett).
+    """
+
+    name: str = "pr2"
+    kind: GripperKind = GripperKind.PARALLEL_JAW
+    max_width: float = 0.09
+    min_width: float = 0.0
+    finger_depth: float = 0.045
+    pad_width: float = 0.022
+    pad_height: float = 0.03
+    finger_thickness: float = 0.01
+    palm_size: tuple[float, float, float] = (0.12, 0.05, 0.04)
+    max_force: float = 30.0
+    mass: float = 0.5
+    friction: float = 1.0
+    num_fingers: int = 2
+    finger_length: float = 0.0
+    max_spread: float = 0.0
+    cup_radius: float = 0.0
+    max_holding_force: float = 0.0
+    max_seal_inclination: float = 0.0
+    max_seal_roughness: float = 0.0
+    template_width: float = 0.15
+
+    def __post_init__(self):
+        object.__setattr__(self, "kind", GripperKind(self.kind))
+        object.__setattr__(self, "palm_size", tuple(float(v) for v in self.palm_size))
+        positive = ["finger_depth", "pad_width", "pad_height", "finger_thickness", "mass"]
+        for name in positive:
+            value = getattr(self, name)
+            if not (value > 0):
+                raise ValueError(f"GripperSpec.{name} must be > 0, got {value!r}")
+        if not (self.max_width > self.min_width >= 0):
+            raise ValueError(
+                f"GripperSpec needs max_width > min_width >= 0, got max_width={self.max_width!r}"
+                f", min_width={self.min_width!r}"
+            )
+        if self.max_force <= 0:
+            raise ValueError(f"GripperSpec.max_force must be > 0, got {self.max_force!r}")
+        if self.friction < 0:
+            raise ValueError(f"GripperSpec.friction must be >= 0, got {self.friction!r}")
+        surface = self.kind in (GripperKind.VACUUM, GripperKind.MAGNETIC)
+        if surface and not (self.cup_radius > 0 and self.max_holding_force > 0):
+            raise ValueError(
+                f"a {self.kind.value} gripper needs cup_radius > 0 and max_holding_force > 0"
+            )
+
+    @property
+    def is_surface_gripper(self) -> bool:
+        """Vacuum and magnetic grippers hold by attraction, not by closing fingers."""
+        return self.kind in (GripperKind.VACUUM, GripperKind.MAGNETIC)
+
+
+def pr2_gripper(**overrides: Any) -> GripperSpec:
+    """PR2-like parallel-plate gripper: 9 cm stroke, 4.5 cm finger depth, 2.2 cm pads."""
+    return GripperSpec(**overrides)
+
+
+def barrett_hand(**overrides: Any) -> GripperSpec:
+    """Barrett-like 3-finger hand: one actuated joint per finger and a spread joint."""
+    base = dict(
+        name="barrett",
+        kind=GripperKind.THREE_FINGER,
+        max_width=0.20,
+        min_width=0.0,
+        finger_depth=0.10,
+        pad_width=0.025,
+        pad_height=0.05,
+        finger_thickness=0.02,
+        palm_size=(0.12, 0.12, 0.06),
+        max_force=20.0,
+        mass=1.2,
+        friction=1.0,
+        num_fingers=3,
+        finger_length=0.12,
+        max_spread=3.14159265 / 2,
+        template_width=0.25,
+    )
+    base.update(overrides)
+    return GripperSpec(**base)
+
+
+def vacuum_cup(**overrides: Any) -> GripperSpec:
+    """Single suction cup: 2 cm radius, 15 N suction, seal up to 20 degrees off normal."""
+    base = dict(
+        name="vacuum",
+        kind=GripperKind.VACUUM,
+        max_width=0.04,
+        min_width=0.0,
+        finger_depth=0.02,
+        pad_width=0.04,
+        pad_height=0.02,
+        finger_thickness=0.04,
+        palm_size=(0.05, 0.05, 0.04),
+        max_force=15.0,
+        mass=0.3,
+        friction=0.8,
+        num_fingers=0,
+        cup_radius=0.02,
+        max_holding_force=15.0,
+        max_seal_inclination=0.35,
+        max_seal_roughness=0.002,
+        template_width=0.10,
+    )
+    base.update(overrides)
+    return GripperSpec(**base)
+
+
+def magnetic_plate(**overrides: Any) -> GripperSpec:
+    """Magnetic plate: 3 cm pole radius, 40 N on ferromagnetic parts only."""
+    base = dict(
+        name="magnetic",
+        kind=GripperKind.MAGNETIC,
+        max_width=0.06,
+        min_width=0.0,
+        finger_depth=0.02,
+        pad_width=0.06,
+        pad_height=0.02,
+        finger_thickness=0.06,
+        palm_size=(0.07, 0.07, 0.04),
+        max_force=40.0,
+        mass=0.5,
+        friction=0.5,
+        num_fingers=0,
+        cup_radius=0.03,
+        max_holding_force=40.0,
+        max_seal_inclination=0.5,
+        max_seal_roughness=0.003,
+        template_width=0.10,
+    )
+    base.update(overrides)
+    return GripperSpec(**base)
+
+
+def expandable_gripper(**overrides: Any) -> GripperSpec:
+    """Internal (expanding) gripper: 3 jaws move outwards inside a bore of 1.5-6 cm."""
+    base = dict(
+        name="expandable",
+        kind=GripperKind.EXPANDABLE,
+        max_width=0.06,
+        min_width=0.015,
+        finger_depth=0.04,
+        pad_width=0.01,
+        pad_height=0.03,
+        finger_thickness=0.005,
+        palm_size=(0.06, 0.06, 0.04),
+        max_force=40.0,
+        mass=0.4,
+        friction=1.0,
+        num_fingers=3,
+        template_width=0.10,
+    )
+    base.update(overrides)
+    return GripperSpec(**base)
+
+
+_FACTORIES = {
+    "pr2": pr2_gripper,
+    "parallel_jaw": pr2_gripper,
+    "barrett": barrett_hand,
+    "three_finger": barrett_hand,
+    "vacuum": vacuum_cup,
+    "magnetic": magnetic_plate,
+    "expandable": expandable_gripper,
+}
+_KIND_FACTORY = {
+    GripperKind.PARALLEL_JAW: pr2_gripper,
+    GripperKind.THREE_FINGER: barrett_hand,
+    GripperKind.VACUUM: vacuum_cup,
+    GripperKind.MAGNETIC: magnetic_plate,
+    GripperKind.EXPANDABLE: expandable_gripper,
+}
+GRIPPER_NAMES = tuple(sorted(_FACTORIES))
+
+
+def config_dir() -> Path:
+    """The repository's configs/ folder (next to the package in a source checkout)."""
+    return Path(__file__).resolve().parent.parent / "configs"
+
+
+def load_gripper(name_or_path: str | Path) -> GripperSpec:
+    """A gripper by built-in name (``pr2``, ``barrett``, ``vacuum``, ``magnetic``,
+    ``expandable``), by ``configs/grippers/NAME.yaml``, or by a YAML path.
+
+    A YAML file holds the GripperSpec fields; ``kind`` selects the defaults that the other
+    keys override. Unknown keys are an error.
+    """
+    path = Path(name_or_path)
+    if path.suffix not in (".yaml", ".yml"):
+        candidate = config_dir() / "grippers" / f"{name_or_path}.yaml"
+        if candidate.exists():
+            path = candidate
+        elif str(name_or_path) in _FACTORIES:
+            return _FACTORIES[str(name_or_path)]()
+        else:
+            raise ValueError(
+                f"gripper: unknown gripper {str(name_or_path)!r}; known: {', '.join(GRIPPER_NAMES)}"
+                " or a path to a .yaml file"
+            )
+    if not path.exists():
+        raise FileNotFoundError(f"gripper: no such file {str(path)!r}")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"gripper: {str(path)!r} must hold a mapping of GripperSpec fields")
+    known = {f.name for f in dataclasses.fields(GripperSpec)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"gripper: {str(path)!r} has unknown keys {unknown}")
+    try:
+        kind = GripperKind(data.get("kind", "parallel_jaw"))
+    except ValueError as e:
+        raise ValueError(f"gripper: {str(path)!r} has unknown kind {data.get('kind')!r}") from e
+    data.setdefault("name", path.stem)
+    return _KIND_FACTORY[kind](**data)

@@ -1,0 +1,273 @@
+"""Pytrees shared by every part of jaxgrasp.
+
+Every type is a frozen dataclass registered with ``jax.tree_util.register_dataclass``:
+array fields are pytree leaves, sizes and enums are static metadata (the MJX rule), so the
+types pass through ``jit``, ``vmap`` and ``lax.scan``. Every type accepts any number of
+leading batch axes (``*batch``); shapes are given as jaxtyping annotations.
+
+Grasp frame (the one convention for all planners and the simulator): origin midway between
+the fingertip contact points; +z is the approach direction (palm towards the object); +x is
+the closing axis (finger 1 to finger 2); +y = z x x. ``width`` is the opening at contact.
+
+Camera frame: OpenCV convention, +x right, +y down, +z along the optical axis; a pixel
+(row v, column u) with depth d deprojects to ((u - cx) d / fx, (v - cy) d / fy, d).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from typing import Any, TypeVar
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float, Int
+
+__all__ = [
+    "Camera",
+    "DepthBatch",
+    "Failure",
+    "Grasps",
+    "Outcomes",
+    "PlanResult",
+    "PointCloud",
+    "Status",
+    "pytree_dataclass",
+    "static_field",
+]
+
+T = TypeVar("T")
+
+
+def static_field(**kwargs: Any) -> Any:
+    """A dataclass field that is static pytree metadata (hashable, not traced)."""
+    return dataclasses.field(metadata={"static": True}, **kwargs)
+
+
+def pytree_dataclass(cls: type[T]) -> type[T]:
+    """Freeze ``cls`` as a dataclass and register it as a pytree.
+
+    Fields created with :func:`static_field` are metadata, every other field is a leaf.
+    Adds ``replace(**changes)`` like MJX types.
+    """
+    cls = dataclasses.dataclass(frozen=True, eq=False)(cls)
+    fields = dataclasses.fields(cls)
+    meta = [f.name for f in fields if f.metadata.get("static", False)]
+    data = [f.name for f in fields if not f.metadata.get("static", False)]
+    jax.tree_util.register_dataclass(cls, data_fields=data, meta_fields=meta)
+
+    def replace(self, **changes):
+        return dataclasses.replace(self, **changes)
+
+    cls.replace = replace
+    return cls
+
+
+class Status(enum.IntEnum):
+    """Planner status codes (a planner inside jit returns one, it never raises)."""
+
+    OK = 0
+    NO_GRASP_FOUND = 1
+    BAD_INPUT = 2
+
+
+class Failure(enum.IntEnum):
+    """Why a simulated grasp did not succeed (NONE for a success)."""
+
+    NONE = 0
+    INFEASIBLE = 1  # width or reach outside the gripper, NaN pose, zero quaternion
+    PREMATURE_CONTACT = 2  # gripper hit the object or the table on the approach
+    NO_CONTACT = 3  # fingers closed on nothing
+    SLIP = 4  # object moved in the hand beyond tolerance but was still held
+    DROPPED = 5  # object not lifted with the gripper
+    SIM_UNSTABLE = 6  # NaN or exploding state; never a success
+
+
+@pytree_dataclass
+class Camera:
+    """A pinhole camera.
+
+    Attributes:
+      fx, fy: focal lengths in pixels, ``[*batch]``.
+      cx, cy: principal point in pixels, ``[*batch]``.
+      world_from_camera: homogeneous pose of the camera in the world, ``[*batch, 4, 4]``
+        (OpenCV camera axes: +x right, +y down, +z forward).
+      height, width: image size in pixels (static).
+    """
+
+    fx: Float[Array, "*batch"]
+    fy: Float[Array, "*batch"]
+    cx: Float[Array, "*batch"]
+    cy: Float[Array, "*batch"]
+    world_from_camera: Float[Array, "*batch 4 4"]
+    height: int = static_field()
+    width: int = static_field()
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return jnp.shape(self.fx)
+
+    @property
+    def intrinsics(self) -> Float[Array, "*batch 3 3"]:
+        """The 3x3 intrinsic matrix K."""
+        zero = jnp.zeros_like(self.fx)
+        one = jnp.ones_like(self.fx)
+        rows = [
+            jnp.stack([self.fx, zero, self.cx], -1),
+            jnp.stack([zero, self.fy, self.cy], -1),
+            jnp.stack([zero, zero, one], -1),
+        ]
+        return jnp.stack(rows, -2)
+
+    @classmethod
+    def create(
+        cls,
+        *,
+        fx: float,
+        fy: float,
+        cx: float,
+        cy: float,
+        height: int,
+        width: int,
+        world_from_camera: Any = None,
+    ) -> Camera:
+        """Builds an un-batched camera from Python numbers; identity pose by default."""
+        pose = jnp.eye(4) if world_from_camera is None else jnp.asarray(world_from_camera)
+        f32 = lambda v: jnp.asarray(v, jnp.float32)
+        return cls(f32(fx), f32(fy), f32(cx), f32(cy), f32(pose), int(height), int(width))
+
+
+@pytree_dataclass
+class DepthBatch:
+    """Depth maps with their camera.
+
+    Attributes:
+      depth: metres along the optical axis, ``[*batch, H, W]``; 0 or NaN means no reading.
+      camera: the camera, with batch shape ``*batch`` (or broadcastable to it).
+      segmentation: optional object id per pixel, ``[*batch, H, W]`` int32
+        (-1 = no object, 0 = table, i >= 1 = object i).
+    """
+
+    depth: Float[Array, "*batch H W"]
+    camera: Camera
+    segmentation: Int[Array, "*batch H W"] | None = None
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return jnp.shape(self.depth)[:-2]
+
+    @property
+    def valid(self) -> Bool[Array, "*batch H W"]:
+        """Pixels with a reading: finite and > 0."""
+        return jnp.isfinite(self.depth) & (self.depth > 0)
+
+
+@pytree_dataclass
+class PointCloud:
+    """A padded point cloud.
+
+    Attributes:
+      points: ``[*batch, N, 3]`` metres.
+      normals: unit normals ``[*batch, N, 3]`` (zeros where unknown).
+      valid: ``[*batch, N]`` mask; invalid points are padding and must be ignored.
+    """
+
+    points: Float[Array, "*batch N 3"]
+    normals: Float[Array, "*batch N 3"]
+    valid: Bool[Array, "*batch N"]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return jnp.shape(self.valid)[:-1]
+
+
+@pytree_dataclass
+class Grasps:
+    """K grasp candidates per scene, in the grasp frame described in the module docstring.
+
+    Attributes:
+      position: grasp-frame origin in the world, ``[*batch, K, 3]`` metres.
+      quaternion: world-from-grasp rotation, ``[*batch, K, 4]`` (w, x, y, z).
+      width: opening at contact, ``[*batch, K]`` metres.
+      score: planner score, higher is better, ``[*batch, K]``.
+      valid: ``[*batch, K]``; a NaN grasp is never valid.
+      fingers: optional finger configuration, ``[*batch, K, F]`` (for example the spread
+        angle of a 3-finger hand); None for grippers without one.
+    """
+
+    position: Float[Array, "*batch K 3"]
+    quaternion: Float[Array, "*batch K 4"]
+    width: Float[Array, "*batch K"]
+    score: Float[Array, "*batch K"]
+    valid: Bool[Array, "*batch K"]
+    fingers: Float[Array, "*batch K F"] | None = None
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return jnp.shape(self.valid)[:-1]
+
+    @property
+    def num_grasps(self) -> int:
+        return jnp.shape(self.valid)[-1]
+
+    def sanitized(self) -> Grasps:
+        """Marks grasps with any non-finite field (or a zero quaternion) as invalid."""
+        finite = (
+            jnp.all(jnp.isfinite(self.position), -1)
+            & jnp.all(jnp.isfinite(self.quaternion), -1)
+            & jnp.isfinite(self.width)
+            & jnp.isfinite(self.score)
+            & (jnp.sum(jnp.where(jnp.isfinite(self.quaternion), self.quaternion, 0.0) ** 2, -1)
+               > 1e-12)
+        )
+        return self.replace(valid=self.valid & finite)
+
+    @classmethod
+    def empty(cls, num_grasps: int, batch_shape: tuple[int, ...] = ()) -> Grasps:
+        """K invalid grasps (identity rotation, zero width, -inf score)."""
+        shape = (*batch_shape, num_grasps)
+        quat = jnp.zeros((*shape, 4)).at[..., 0].set(1.0)
+        return cls(
+            position=jnp.zeros((*shape, 3)),
+            quaternion=quat,
+            width=jnp.zeros(shape),
+            score=jnp.full(shape, -jnp.inf),
+            valid=jnp.zeros(shape, bool),
+        )
+
+
+@pytree_dataclass
+class PlanResult:
+    """A planner's answer.
+
+    Attributes:
+      grasps: K candidates, best first.
+      status: ``[*batch]`` int32 :class:`Status` code.
+      info: optional dict of named diagnostic arrays (per-level statistics and the like).
+    """
+
+    grasps: Grasps
+    status: Int[Array, "*batch"]
+    info: dict[str, Any] | None = None
+
+
+@pytree_dataclass
+class Outcomes:
+    """Simulated outcome per rollout.
+
+    Attributes:
+      success: ``[*batch]`` bool; never True when the state was unstable.
+      failure: ``[*batch]`` int32 :class:`Failure` code (NONE for a success).
+      lift_height: how far the object rose, ``[*batch]`` metres.
+      slip: displacement of the object relative to the gripper between grasp closure and the
+        end of the hold, ``[*batch]`` metres.
+    """
+
+    success: Bool[Array, "*batch"]
+    failure: Int[Array, "*batch"]
+    lift_height: Float[Array, "*batch"]
+    slip: Float[Array, "*batch"]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return jnp.shape(self.success)
