@@ -94,19 +94,46 @@ def matrix_to_quat(r: Float[Array, "*b 3 3"]) -> Float[Array, "*b 4"]:
     trace = m00 + m11 + m22
     cands = jnp.stack(
         [
-            jnp.stack([1 + trace, r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0],
-                       r[..., 1, 0] - r[..., 0, 1]], -1),
-            jnp.stack([r[..., 2, 1] - r[..., 1, 2], 1 + m00 - m11 - m22,
-                       r[..., 0, 1] + r[..., 1, 0], r[..., 0, 2] + r[..., 2, 0]], -1),
-            jnp.stack([r[..., 0, 2] - r[..., 2, 0], r[..., 0, 1] + r[..., 1, 0],
-                       1 - m00 + m11 - m22, r[..., 1, 2] + r[..., 2, 1]], -1),
-            jnp.stack([r[..., 1, 0] - r[..., 0, 1], r[..., 0, 2] + r[..., 2, 0],
-                       r[..., 1, 2] + r[..., 2, 1], 1 - m00 - m11 + m22], -1),
+            jnp.stack(
+                [
+                    1 + trace,
+                    r[..., 2, 1] - r[..., 1, 2],
+                    r[..., 0, 2] - r[..., 2, 0],
+                    r[..., 1, 0] - r[..., 0, 1],
+                ],
+                -1,
+            ),
+            jnp.stack(
+                [
+                    r[..., 2, 1] - r[..., 1, 2],
+                    1 + m00 - m11 - m22,
+                    r[..., 0, 1] + r[..., 1, 0],
+                    r[..., 0, 2] + r[..., 2, 0],
+                ],
+                -1,
+            ),
+            jnp.stack(
+                [
+                    r[..., 0, 2] - r[..., 2, 0],
+                    r[..., 0, 1] + r[..., 1, 0],
+                    1 - m00 + m11 - m22,
+                    r[..., 1, 2] + r[..., 2, 1],
+                ],
+                -1,
+            ),
+            jnp.stack(
+                [
+                    r[..., 1, 0] - r[..., 0, 1],
+                    r[..., 0, 2] + r[..., 2, 0],
+                    r[..., 1, 2] + r[..., 2, 1],
+                    1 - m00 - m11 + m22,
+                ],
+                -1,
+            ),
         ],
         -2,
     )  # [*b, 4, 4]: row k is 4*q_k*q (unnormalised), best conditioned where q_k is largest
-    diag = jnp.stack([1 + trace, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22],
-                     -1)
+    diag = jnp.stack([1 + trace, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
     best = jnp.argmax(diag, -1)
     q = jnp.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
     q = safe_normalize(q)
@@ -179,6 +206,8 @@ def deproject(
     """
     height, width = depth.shape[-2:]
     rows, cols = _pixel_grid(height, width)
+    rows = jnp.broadcast_to(rows, depth.shape)
+    cols = jnp.broadcast_to(cols, depth.shape)
     d = jnp.where(jnp.isfinite(depth) & (depth > 0), depth, 0.0)
     fx = camera.fx[..., None, None]
     fy = camera.fy[..., None, None]

@@ -31,7 +31,7 @@ __all__ = [
 ]
 
 
-class GripperKind(str, enum.Enum):
+class GripperKind(enum.StrEnum):
     PARALLEL_JAW = "parallel_jaw"
     THREE_FINGER = "three_finger"
     VACUUM = "vacuum"

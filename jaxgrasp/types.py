@@ -217,8 +217,10 @@ class Grasps:
             & jnp.all(jnp.isfinite(self.quaternion), -1)
             & jnp.isfinite(self.width)
             & jnp.isfinite(self.score)
-            & (jnp.sum(jnp.where(jnp.isfinite(self.quaternion), self.quaternion, 0.0) ** 2, -1)
-               > 1e-12)
+            & (
+                jnp.sum(jnp.where(jnp.isfinite(self.quaternion), self.quaternion, 0.0) ** 2, -1)
+                > 1e-12
+            )
         )
         return self.replace(valid=self.valid & finite)
 
@@ -261,12 +263,15 @@ class Outcomes:
       lift_height: how far the object rose, ``[*batch]`` metres.
       slip: displacement of the object relative to the gripper between grasp closure and the
         end of the hold, ``[*batch]`` metres.
+      num_lifted: how many objects of the scene were lifted with the gripper, ``[*batch]``
+        (more than 1 in clutter means a double pick).
     """
 
     success: Bool[Array, "*batch"]
     failure: Int[Array, "*batch"]
     lift_height: Float[Array, "*batch"]
     slip: Float[Array, "*batch"]
+    num_lifted: Int[Array, "*batch"]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:

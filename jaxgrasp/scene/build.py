@@ -83,8 +83,13 @@ def camera_from_spec(spec: CameraSpec) -> Camera:
     pose[:3, :3] = camera_rotation(spec)
     pose[:3, 3] = spec.pos
     return Camera.create(
-        fx=f, fy=f, cx=(spec.width - 1) / 2, cy=(spec.height - 1) / 2,
-        height=spec.height, width=spec.width, world_from_camera=pose,
+        fx=f,
+        fy=f,
+        cx=(spec.width - 1) / 2,
+        cy=(spec.height - 1) / 2,
+        height=spec.height,
+        width=spec.width,
+        world_from_camera=pose,
     )
 
 
@@ -150,7 +155,9 @@ def build_spec(scene: SceneSpec, *, timestep: float = 0.002) -> mujoco.MjSpec:
     # MuJoCo cameras look along -z with +y up: R_mj = R_cv @ diag(1, -1, -1).
     r_mj = camera_rotation(cam) @ np.diag([1.0, -1.0, -1.0])
     world.add_camera(
-        name="depth_camera", pos=list(cam.pos), quat=list(_quat_from_matrix(r_mj)),
+        name="depth_camera",
+        pos=list(cam.pos),
+        quat=list(_quat_from_matrix(r_mj)),
         fovy=cam.fovy,
     )
     spec.visual.global_.offwidth = max(640, cam.width)

@@ -56,8 +56,9 @@ class GeomSpec:
     def __post_init__(self):
         if self.kind not in GEOM_KINDS:
             raise ValueError(f"GeomSpec.kind must be one of {GEOM_KINDS}, got {self.kind!r}")
-        object.__setattr__(self, "size", _tuple(self.size, _NSIZE[self.kind] or None,
-                                                "GeomSpec.size"))
+        object.__setattr__(
+            self, "size", _tuple(self.size, _NSIZE[self.kind] or None, "GeomSpec.size")
+        )
         if self.kind != "mesh" and any(s <= 0 for s in self.size):
             raise ValueError(f"GeomSpec.size must be > 0, got {self.size}")
         object.__setattr__(self, "pos", _tuple(self.pos, 3, "GeomSpec.pos"))
