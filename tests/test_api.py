@@ -1,0 +1,68 @@
+"""Conventions of the public API (STYLE.md): explicit __all__, keyword-only options."""
+
+import importlib
+import inspect
+import pkgutil
+
+import pytest
+
+import jaxgrasp
+
+MODULES = sorted(
+    m.name
+    for m in pkgutil.walk_packages(jaxgrasp.__path__, "jaxgrasp.")
+    if ".commands" not in m.name and not m.name.endswith("__main__")
+)
+
+
+def _public_functions(module):
+    for name in getattr(module, "__all__", []):
+        obj = getattr(module, name)
+        if inspect.isfunction(obj) and obj.__module__ == module.__name__:
+            yield name, obj
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_module_declares_all_and_every_name_exists(name):
+    module = importlib.import_module(name)
+    assert hasattr(module, "__all__"), f"{name} has no __all__"
+    for exported in module.__all__:
+        assert hasattr(module, exported), f"{name}.__all__ names missing {exported!r}"
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_options_are_keyword_only(name):
+    """A parameter with a default is an option: it must be keyword-only."""
+    module = importlib.import_module(name)
+    for fname, func in _public_functions(module):
+        for p in inspect.signature(func).parameters.values():
+            if p.default is not inspect.Parameter.empty:
+                assert p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD), (
+                    f"{name}.{fname}: option {p.name!r} should be keyword-only"
+                )
+            if p.name in ("config", "gripper"):
+                assert p.kind == p.KEYWORD_ONLY, f"{name}.{fname}: {p.name!r} is keyword-only"
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_key_comes_before_data(name):
+    module = importlib.import_module(name)
+    for fname, func in _public_functions(module):
+        params = list(inspect.signature(func).parameters.values())
+        positional = [
+            p.name for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
+        ]
+        if "key" in positional:
+            allowed = {"key", "params"}
+            before = positional[: positional.index("key")]
+            assert set(before) <= allowed, f"{name}.{fname}: key must come before data"
+
+
+def test_public_functions_have_docstrings():
+    missing = []
+    for name in MODULES:
+        module = importlib.import_module(name)
+        for fname, func in _public_functions(module):
+            if not (func.__doc__ or "").strip():
+                missing.append(f"{name}.{fname}")
+    assert not missing, f"public functions without a docstring: {missing}"
