@@ -1,0 +1,33 @@
+# Grasp rollout protocol (jaxgrasp.sim.SimConfig). Lengths m, forces N, times s.
+# Steps per phase at timestep 0.004 s: approach 25 (0.10 s), close 40 (0.16 s),
+# lift 80 (0.32 s), hold 40 (0.16 s), shake 0 (off): 185 steps = 0.74 s per grasp.
+timestep: 0.004
+integrator: euler
+solver_iterations: 6
+ls_iterations: 6
+impratio: 10.0
+contact_timeconst: 0.01
+contact_dmin: 0.95
+settle_steps: 150
+pregrasp_offset: 0.05
+approach_steps: 25
+close_steps: 40
+lift_steps: 80
+hold_steps: 40
+shake_steps: 0
+shake_amplitude: 0.02
+shake_frequency: 4.0
+lift_height: 0.15
+finger_clearance: 0.01
+close_overshoot: 0.01
+surface_press_depth: 0.004
+arm_stiffness: 5000.0
+arm_damping: 60.0
+arm_force_limit: 200.0
+finger_mass: 0.2
+finger_damping: 120.0
+min_lift_fraction: 0.5
+slip_tolerance: 0.02
+max_speed: 50.0
+max_approach_elevation: 0.5
+num_threads: 2

@@ -1,0 +1,871 @@
+"""Baseline planners: seed 004's PCA planner and a Dex-Net-style antipodal sampler.
+
+Both follow ``plan(params, inputs, *, config, gripper, key) -> PlanResult`` with a frozen
+config (static) and a params pytree (differentiable weights); both are jitted, accept any
+leading batch axes (vmapped inside) and return exactly K candidates with a ``valid`` mask,
+best first ("sample K, score, mask, lax.top_k").
+
+PCA planner (seed 004, Sec. 4: "We perform a principle component analysis on the object point
+cloud and pick the axis with the largest principle component. We place the desired gripper
+pose such that it encloses this axis at its center. We generate 32 grasps by rotating the
+grasp pose around the axis. Poses for which fingers are not colliding with the table are
+ranked higher."). Reconstruction of the details the text leaves open:
+  - principal axis ``a`` = eigenvector of the largest eigenvalue of the covariance of the
+    object points; its sign makes its largest-magnitude component positive.
+  - "encloses this axis": ``a`` lies between the fingers along the pad-width direction, so the
+    grasp frame is ``y = a``, approach ``z_i`` perpendicular to ``a`` and closing
+    ``x_i = a x z_i``. Rotation 0 is the approach closest to "down" (minus the table normal);
+    rotation i turns it by ``2 pi i / R`` about ``a``.
+  - "at its center": the origin is the middle of the points' extent along ``x_i`` and along
+    ``z_i``, moved towards the palm if needed so that the palm (``finger_depth`` behind the
+    fingertips) does not enter the object. With ``complete_to_table`` each visible point is
+    assumed to extend down to the table (its projection on the table is added for the extents),
+    the usual single-view assumption.
+  - width = extent along ``x_i`` (the opening at contact); infeasible when
+    ``width + width_margin > gripper.max_width``.
+  - table collision: the gripper's bounding box (fingers opened to ``width + width_margin``,
+    fingertips ``pad_height / 2`` beyond the origin, palm behind) against the table plane.
+    score = 1 (box clear of the table) or 0, plus ``params.clearance_weight * clip(clearance /
+    finger_depth, -1, 1)``; colliding poses stay valid but rank lower (the seed's wording),
+    unless ``reject_table_collisions``.
+
+Antipodal sampler (Dex-Net 2.0 / gqcnn ``AntipodalDepthImageGraspSampler``): depth edges are
+pixels whose depth jumps by more than ``depth_jump_threshold`` one pixel further along the
+depth gradient (the near, object side of a discontinuity; the analogue of gqcnn's
+``depth_grad_thresh``); the outward 2D normal is the depth gradient direction. ``K * M`` edge
+pixels are drawn without replacement (Gumbel top-k, explicit key); from each one the sampler
+marches inwards (against the normal) for at most ``max_march_steps`` pixels to the first
+other edge pixel; the pair is kept if both normals lie inside the friction cone of half-angle
+``atan(friction_coef)`` about the contact line (gqcnn's ``force_closure``, in the image plane)
+and the 3D width is within the gripper's stroke. The approach is the optical axis (top-down
+in the camera, like gqcnn's ``Grasp2D``); the grasp origin goes ``grasp_depth`` below the
+deeper contact, limited so that the fingertips stay ``finger_clearance`` above the surface seen
+just outside each contact. Score = ``params.antipodality_weight * (alpha - max(beta1, beta2)) /
+alpha - params.width_weight * width / max_width`` (the antipodality margin). On a
+``PointCloud`` the sampler casts a line from each sampled point along its inward normal and
+takes the point with normal facing back that is nearest to the line; the approach is
+``config.approach`` made perpendicular to the closing axis.
+
+Table plane (for :func:`plan_from_depth`): without a segmentation the table is the dominant
+plane found by a fixed-iteration RANSAC (explicit key) refined by least squares on its inliers;
+object points are those more than ``above_table`` above it. With a segmentation the table
+points (id 0) are fitted by least squares and the object is the given id (default: the id
+with the most pixels). A fuller segmentation lives in ``planners/templates.py``.
+
+Gripper convention used for the collision checks: pads centred on the grasp origin along z,
+fingertips ``pad_height / 2`` beyond it, palm face ``finger_depth`` behind the fingertips.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from jaxgrasp.geometry import (
+    depth_to_pointcloud,
+    grasp_frame,
+    matrix_to_quat,
+    safe_norm,
+    safe_normalize,
+)
+from jaxgrasp.grippers import GripperKind, GripperSpec, pr2_gripper
+from jaxgrasp.types import DepthBatch, Grasps, PlanResult, PointCloud, Status, pytree_dataclass
+
+__all__ = [
+    "PLANNERS",
+    "AntipodalConfig",
+    "AntipodalParams",
+    "PCAConfig",
+    "PCAParams",
+    "antipodal_plan",
+    "fit_table_plane",
+    "gripper_box_corners",
+    "pca_plan",
+    "plan_from_depth",
+]
+
+PLANNERS = ("pca", "antipodal")
+_DEFAULT_GRIPPER = pr2_gripper()
+_BIG = 1e9
+
+
+# ---------------------------------------------------------------------------------------------
+# Configs and params
+
+
+@dataclasses.dataclass(frozen=True)
+class PCAConfig:
+    """Static settings of the PCA planner (seed 004's baseline).
+
+    Attributes:
+      num_rotations: grasps generated about the principal axis (seed 004: 32).
+      num_grasps: K returned, best first (<= num_rotations).
+      width_margin: extra opening (m) needed around the object's extent for the approach.
+      min_points: fewer valid points than this gives NO_GRASP_FOUND.
+      complete_to_table: assume each visible point extends down to the table (single view).
+      reject_table_collisions: mark table-colliding poses invalid instead of ranking them lower.
+      angle_jitter: start the rotations at a random angle in [0, 2 pi / R) drawn from the key.
+    """
+
+    num_rotations: int = 32
+    num_grasps: int = 32
+    width_margin: float = 0.01
+    min_points: int = 10
+    complete_to_table: bool = True
+    reject_table_collisions: bool = False
+    angle_jitter: bool = False
+
+    def __post_init__(self):
+        if self.num_rotations < 1:
+            raise ValueError(f"PCAConfig.num_rotations must be >= 1, got {self.num_rotations}")
+        if not 1 <= self.num_grasps <= self.num_rotations:
+            raise ValueError(f"PCAConfig.num_grasps must be in [1, num_rotations="
+                             f"{self.num_rotations}], got {self.num_grasps}")
+        if self.width_margin < 0:
+            raise ValueError(f"PCAConfig.width_margin must be >= 0, got {self.width_margin}")
+        if self.min_points < 1:
+            raise ValueError(f"PCAConfig.min_points must be >= 1, got {self.min_points}")
+
+
+@pytree_dataclass
+class PCAParams:
+    """Differentiable weights of the PCA planner.
+
+    Attributes:
+      clearance_weight: weight of the normalised table clearance in the score (scalar).
+    """
+
+    clearance_weight: Float[Array, ""]
+
+    @classmethod
+    def default(cls) -> PCAParams:
+        return cls(clearance_weight=jnp.asarray(0.1, jnp.float32))
+
+
+@dataclasses.dataclass(frozen=True)
+class AntipodalConfig:
+    """Static settings of the antipodal sampler (Dex-Net 2.0 style).
+
+    Attributes:
+      num_grasps: K returned, best first.
+      samples_per_grasp: M; K * M surface points are sampled and scored.
+      friction_coef: mu; friction cone half-angle alpha = atan(mu) (gqcnn ``friction_coef``).
+      depth_jump_threshold: depth step (m) to the next pixel along the gradient that makes an
+        edge pixel (gqcnn ``depth_grad_thresh``).
+      max_march_steps: pixels marched inwards from a sampled edge pixel (static bound).
+      min_march_pixels: the opposite edge must be at least this many pixels away.
+      grasp_depth: how far (m) below the deeper contact the grasp origin goes.
+      min_grasp_depth: the origin must get at least this far below the deeper contact.
+      finger_clearance: gap (m) kept between the fingertips and the surface beside a contact.
+      line_radius: point-cloud path: largest distance (m) of the opposite point from the line.
+      approach: point-cloud path: preferred approach direction (made perpendicular to the
+        closing axis); default straight down.
+    """
+
+    num_grasps: int = 16
+    samples_per_grasp: int = 8
+    friction_coef: float = 0.5
+    depth_jump_threshold: float = 0.01
+    max_march_steps: int = 64
+    min_march_pixels: int = 2
+    grasp_depth: float = 0.015
+    min_grasp_depth: float = 0.005
+    finger_clearance: float = 0.003
+    line_radius: float = 0.004
+    approach: tuple[float, float, float] = (0.0, 0.0, -1.0)
+
+    def __post_init__(self):
+        object.__setattr__(self, "approach", tuple(float(v) for v in self.approach))
+        if self.num_grasps < 1 or self.samples_per_grasp < 1:
+            raise ValueError("AntipodalConfig.num_grasps and samples_per_grasp must be >= 1")
+        if not self.friction_coef > 0:
+            raise ValueError(f"AntipodalConfig.friction_coef must be > 0, got "
+                             f"{self.friction_coef}")
+        if not self.depth_jump_threshold > 0:
+            raise ValueError("AntipodalConfig.depth_jump_threshold must be > 0")
+        if self.max_march_steps < 1 or self.min_march_pixels < 1:
+            raise ValueError("AntipodalConfig.max_march_steps and min_march_pixels must be >= 1")
+        if len(self.approach) != 3 or not np.linalg.norm(self.approach) > 0:
+            raise ValueError(f"AntipodalConfig.approach must be a non-zero 3-vector, got "
+                             f"{self.approach}")
+        if self.line_radius <= 0:
+            raise ValueError("AntipodalConfig.line_radius must be > 0")
+
+    @property
+    def num_candidates(self) -> int:
+        return self.num_grasps * self.samples_per_grasp
+
+    @property
+    def cone_half_angle(self) -> float:
+        return math.atan(self.friction_coef)
+
+
+@pytree_dataclass
+class AntipodalParams:
+    """Differentiable weights of the antipodal sampler's score.
+
+    Attributes:
+      antipodality_weight: weight of the normalised friction-cone margin (scalar).
+      width_weight: penalty on width / max_width (scalar).
+    """
+
+    antipodality_weight: Float[Array, ""]
+    width_weight: Float[Array, ""]
+
+    @classmethod
+    def default(cls) -> AntipodalParams:
+        return cls(jnp.asarray(1.0, jnp.float32), jnp.asarray(0.0, jnp.float32))
+
+
+# ---------------------------------------------------------------------------------------------
+# Shared helpers
+
+
+def gripper_box_corners(gripper: GripperSpec, open_width: Array) -> Array:
+    """Corners ``[..., 8, 3]`` (grasp frame) of the gripper's bounding box opened to a width."""
+    half_x = jnp.maximum(open_width / 2 + gripper.finger_thickness, gripper.palm_size[0] / 2)
+    half_y = jnp.full_like(half_x, max(gripper.pad_width, gripper.palm_size[1]) / 2)
+    z_tip = gripper.pad_height / 2
+    z_back = z_tip - gripper.finger_depth - gripper.palm_size[2]
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (0, 1)],
+                     np.float32)
+    lead = (1,) * jnp.ndim(half_x)
+    x = half_x[..., None] * jnp.asarray(signs[:, 0]).reshape(*lead, 8)
+    y = half_y[..., None] * jnp.asarray(signs[:, 1]).reshape(*lead, 8)
+    z = jnp.broadcast_to(jnp.asarray(np.where(signs[:, 2] > 0, z_tip, z_back), x.dtype),
+                         x.shape)
+    return jnp.stack([x, y, z], -1)
+
+
+def _topk_grasps(score, valid, position, rotation, width, k):
+    """Keeps the K best valid candidates (invalid ones get -inf and sink)."""
+    score = jnp.where(valid, score, -jnp.inf)
+    top, idx = jax.lax.top_k(score, k)
+    grasps = Grasps(
+        position=position[idx],
+        quaternion=matrix_to_quat(rotation[idx]),
+        width=width[idx],
+        score=top,
+        valid=valid[idx],
+    )
+    return grasps.sanitized(), idx
+
+
+def _status(bad, grasps):
+    """BAD_INPUT, else NO_GRASP_FOUND when no candidate is valid, else OK."""
+    found = jnp.any(grasps.valid)
+    return jnp.where(bad, Status.BAD_INPUT,
+                     jnp.where(found, Status.OK, Status.NO_GRASP_FOUND)).astype(jnp.int32)
+
+
+def _blank_on_bad(grasps, bad):
+    """All candidates invalid when the input was bad."""
+    return grasps.replace(valid=grasps.valid & ~bad)
+
+
+def _batched(single, batch_shape, args, *, key):
+    """vmaps ``single(*args, key)`` over flattened leading axes and restores them."""
+    n = int(np.prod(batch_shape, dtype=np.int64)) if batch_shape else 1
+    if not batch_shape:
+        return single(*args, key)
+    flat = jax.tree.map(lambda a: a.reshape(n, *a.shape[len(batch_shape):]), args)
+    keys = jax.random.split(key, n)
+    out = jax.vmap(single)(*flat, keys)
+    return jax.tree.map(lambda a: a.reshape(*batch_shape, *a.shape[1:]), out)
+
+
+def _gumbel_topk_indices(key, mask, k):
+    """k distinct indices drawn uniformly among True entries of ``mask`` (and their ok flag)."""
+    n = mask.shape[0]
+    noise = jax.random.gumbel(key, mask.shape)
+    logits = jnp.where(mask, noise, -jnp.inf)
+    if k > n:  # fewer entries than draws: pad with impossible ones
+        logits = jnp.concatenate([logits, jnp.full((k - n,), -jnp.inf, logits.dtype)])
+    top, idx = jax.lax.top_k(logits, k)
+    return jnp.minimum(idx, n - 1), jnp.isfinite(top)
+
+
+# ---------------------------------------------------------------------------------------------
+# PCA planner
+
+
+def _pca_single(params, points, valid, normal, height, padding, key, *, config, gripper):
+    """PCA planner on one cloud ``[N, 3]``."""
+    finite = jnp.all(jnp.isfinite(points), -1)
+    bad = jnp.any(valid & ~finite) | ~jnp.all(jnp.isfinite(normal)) | ~jnp.isfinite(height)
+    valid = valid & finite
+    normal = safe_normalize(jnp.where(jnp.isfinite(normal), normal, 0.0))
+    height = jnp.where(jnp.isfinite(height), height, 0.0)
+    pts = jnp.where(valid[:, None], points, 0.0)
+    count = jnp.sum(valid)
+    weight = valid.astype(pts.dtype)
+    centroid = jnp.sum(pts * weight[:, None], 0) / jnp.maximum(count, 1)
+    centred = jnp.where(valid[:, None], pts - centroid[None, :], 0.0)
+    cov = centred.T @ centred / jnp.maximum(count, 1)
+    _, evecs = jnp.linalg.eigh(cov)
+    axis = evecs[:, 2]
+    lead = axis[jnp.argmax(jnp.abs(axis))]
+    axis = axis * jnp.where(lead < 0, -1.0, 1.0)
+
+    # Rotation 0: the approach closest to "down" (-normal) in the plane perpendicular to axis.
+    down = -normal
+    u = down - jnp.dot(down, axis) * axis
+    ex = jnp.array([1.0, 0.0, 0.0], pts.dtype)
+    ey = jnp.array([0.0, 1.0, 0.0], pts.dtype)
+    helper = jnp.where(jnp.abs(axis[0]) > 0.9, ey, ex)
+    alt = jnp.cross(axis, helper)
+    u = safe_normalize(jnp.where(jnp.sum(u * u) < 1e-8, alt, u))
+    w = jnp.cross(axis, u)
+    r = config.num_rotations
+    theta0 = jnp.where(config.angle_jitter,
+                       jax.random.uniform(key, (), pts.dtype) * (2 * jnp.pi / r), 0.0)
+    theta = theta0 + jnp.arange(r, dtype=pts.dtype) * (2 * jnp.pi / r)
+    approach = jnp.cos(theta)[:, None] * u[None, :] + jnp.sin(theta)[:, None] * w[None, :]
+    closing = jnp.cross(jnp.broadcast_to(axis, approach.shape), approach)  # x = a x z
+    rotation = jnp.stack([closing, jnp.broadcast_to(axis, approach.shape), approach], -1)
+
+    # Extents along closing and approach, over the points (and their table shadows).
+    above = jnp.maximum(centred @ normal + (jnp.dot(centroid, normal) - height), 0.0)
+    shadow = centred - above[:, None] * normal[None, :]
+    sets = [centred, shadow] if config.complete_to_table else [centred]
+    proj_x = jnp.concatenate([s @ closing.T for s in sets], 0)  # [N*, R]
+    proj_z = jnp.concatenate([s @ approach.T for s in sets], 0)
+    mask = jnp.concatenate([valid] * len(sets), 0)[:, None]
+    lo_x = jnp.min(jnp.where(mask, proj_x, _BIG), 0)
+    hi_x = jnp.max(jnp.where(mask, proj_x, -_BIG), 0)
+    lo_z = jnp.min(jnp.where(mask, proj_z, _BIG), 0)
+    hi_z = jnp.max(jnp.where(mask, proj_z, -_BIG), 0)
+    width = jnp.maximum(hi_x - lo_x, 0.0) + padding
+    along = jnp.minimum(0.5 * (lo_z + hi_z),
+                        lo_z + gripper.finger_depth - gripper.pad_height / 2)
+    position = (centroid[None, :] + (0.5 * (lo_x + hi_x))[:, None] * closing
+                + along[:, None] * approach)
+
+    open_width = width + config.width_margin
+    corners = gripper_box_corners(gripper, open_width)  # [R, 8, 3]
+    world = jnp.einsum("rij,rkj->rki", rotation, corners) + position[:, None, :]
+    clearance = jnp.min(world @ normal, -1) - height
+    clear = clearance >= 0
+    score = (clear.astype(pts.dtype) + params.clearance_weight
+             * jnp.clip(clearance / gripper.finger_depth, -1.0, 1.0))
+    ok = ((open_width <= gripper.max_width) & (width >= gripper.min_width)
+          & (count >= config.min_points) & ~bad)
+    if config.reject_table_collisions:
+        ok = ok & clear
+    grasps, idx = _topk_grasps(score, ok, position, rotation, width, config.num_grasps)
+    grasps = _blank_on_bad(grasps, bad)
+    info = {"principal_axis": axis, "centroid": centroid, "num_points": count,
+            "table_clearance": clearance[idx]}
+    return grasps, _status(bad, grasps), info
+
+
+@functools.partial(jax.jit, static_argnames=("config", "gripper"))
+def pca_plan(
+    params: PCAParams,
+    cloud: PointCloud,
+    *,
+    config: PCAConfig = PCAConfig(),
+    gripper: GripperSpec = _DEFAULT_GRIPPER,
+    key: Array,
+    table_height: Any = 0.0,
+    table_normal: Any = (0.0, 0.0, 1.0),
+    extent_padding: Any = 0.0,
+) -> PlanResult:
+    """Seed 004's PCA planner on object point clouds (jitted, any batch shape).
+
+    Args:
+      params: :class:`PCAParams` (score weights).
+      cloud: object points ``[*batch, N, 3]`` with ``valid [*batch, N]`` (normals unused), in
+        the frame of the table plane.
+      config: :class:`PCAConfig` (static).
+      gripper: parallel-jaw :class:`GripperSpec` (static).
+      key: PRNG key (used by ``angle_jitter``; split over the batch).
+      table_height: plane offset h, ``n . p = h`` on the table, scalar or ``[*batch]``.
+      table_normal: unit normal n of the table pointing up, ``[3]`` or ``[*batch, 3]``.
+      extent_padding: added to the measured extent (m), scalar or ``[*batch]``; for points
+        sampled from pixels, one pixel footprint (the extent of pixel centres falls short of
+        the object by about one pixel).
+    Returns:
+      PlanResult with ``config.num_grasps`` grasps ``[*batch, K]`` best first, status
+      ``[*batch]`` (BAD_INPUT for NaN valid points, NO_GRASP_FOUND for an empty cloud or no
+      feasible width) and info (principal_axis, centroid, num_points, table_clearance).
+    """
+    batch_shape = cloud.valid.shape[:-1]
+    dtype = cloud.points.dtype
+    height = jnp.broadcast_to(jnp.asarray(table_height, dtype), batch_shape)
+    normal = jnp.broadcast_to(jnp.asarray(table_normal, dtype), (*batch_shape, 3))
+    padding = jnp.broadcast_to(jnp.asarray(extent_padding, dtype), batch_shape)
+    single = functools.partial(_pca_single, params, config=config, gripper=gripper)
+    grasps, status, info = _batched(
+        single, batch_shape, (cloud.points, cloud.valid, normal, height, padding), key=key)
+    return PlanResult(grasps=grasps, status=status, info=info)
+
+
+# ---------------------------------------------------------------------------------------------
+# Antipodal sampler: depth image path
+
+
+def depth_edges(depth: Array, threshold: float) -> tuple[Array, Array, Array]:
+    """Near-side depth edges of one image ``[H, W]``.
+
+    Returns:
+      (edge ``[H, W]`` bool, outward 2D normal ``[H, W, 2]`` as (dv, du), valid-reading mask).
+    """
+    h, w = depth.shape
+    ok = jnp.isfinite(depth) & (depth > 0)
+    d = jnp.where(ok, depth, 0.0)
+    pd = jnp.pad(d, 1, mode="edge")
+    pok = jnp.pad(ok, 1, constant_values=False)
+    gu = 0.5 * (pd[1:-1, 2:] - pd[1:-1, :-2])
+    gv = 0.5 * (pd[2:, 1:-1] - pd[:-2, 1:-1])
+    neigh = ok & pok[1:-1, 2:] & pok[1:-1, :-2] & pok[2:, 1:-1] & pok[:-2, 1:-1]
+    grad = jnp.stack([gv, gu], -1)
+    normal = safe_normalize(grad)
+    rows, cols = jnp.meshgrid(jnp.arange(h), jnp.arange(w), indexing="ij")
+    qv = rows + jnp.round(normal[..., 0]).astype(jnp.int32)
+    qu = cols + jnp.round(normal[..., 1]).astype(jnp.int32)
+    inside = (qv >= 0) & (qv < h) & (qu >= 0) & (qu < w)
+    qv_c = jnp.clip(qv, 0, h - 1)
+    qu_c = jnp.clip(qu, 0, w - 1)
+    jump = d[qv_c, qu_c] - d
+    edge = neigh & inside & ok[qv_c, qu_c] & (jump > threshold) & (safe_norm(grad) > 0)
+    return edge, jnp.where(edge[..., None], normal, 0.0), ok
+
+
+def _antipodal_depth_single(params, depth, seg, fx, fy, cx, cy, pose, key, *, config,
+                            gripper):
+    """Antipodal sampler on one depth image; grasps in the world frame."""
+    h, w = depth.shape
+    bad = jnp.any(jnp.isinf(depth) | (depth < 0))
+    edge, normal, ok = depth_edges(depth, config.depth_jump_threshold)
+    d = jnp.where(ok, depth, 0.0)
+    if seg is not None:
+        edge = edge & (seg >= 1)
+    kk = config.num_candidates
+    flat_idx, drawn = _gumbel_topk_indices(key, edge.reshape(-1), kk)
+    v1 = flat_idx // w
+    u1 = flat_idx % w
+    n1 = normal[v1, u1]  # [KK, 2] outward
+    d1 = d[v1, u1]
+    f = 0.5 * (fx + fy)
+
+    # March inwards (against n1) to the first other edge pixel.
+    steps = jnp.arange(1, config.max_march_steps + 1, dtype=depth.dtype)  # [S]
+    pv = v1[:, None].astype(depth.dtype) - steps[None, :] * n1[:, None, 0]
+    pu = u1[:, None].astype(depth.dtype) - steps[None, :] * n1[:, None, 1]
+    iv = jnp.round(pv).astype(jnp.int32)
+    iu = jnp.round(pu).astype(jnp.int32)
+    inside = (iv >= 0) & (iv < h) & (iu >= 0) & (iu < w)
+    iv_c = jnp.clip(iv, 0, h - 1)
+    iu_c = jnp.clip(iu, 0, w - 1)
+    max_px = gripper.max_width * f / jnp.maximum(d1, 1e-6) + 2.0
+    hit = (inside & edge[iv_c, iu_c] & (steps[None, :] >= config.min_march_pixels)
+           & (steps[None, :] <= max_px[:, None]))
+    first = jnp.argmax(hit, -1)
+    found = jnp.any(hit, -1)
+    rows = jnp.arange(kk)
+    v2 = iv_c[rows, first]
+    u2 = iu_c[rows, first]
+    n2 = normal[v2, u2]
+    d2 = d[v2, u2]
+
+    # Friction cone in the image plane (gqcnn's force_closure).
+    line = jnp.stack([(v1 - v2).astype(depth.dtype), (u1 - u2).astype(depth.dtype)], -1)
+    line = safe_normalize(line)
+    cos1 = jnp.sum(n1 * line, -1)
+    cos2 = -jnp.sum(n2 * line, -1)
+    alpha = config.cone_half_angle
+    beta1 = jnp.arccos(jnp.clip(cos1, -1.0 + 1e-6, 1.0 - 1e-6))
+    beta2 = jnp.arccos(jnp.clip(cos2, -1.0 + 1e-6, 1.0 - 1e-6))
+    in_cone = (beta1 <= alpha) & (beta2 <= alpha)
+    margin = (alpha - jnp.maximum(beta1, beta2)) / alpha
+
+    # 3D contacts in the camera frame; approach = optical axis.
+    def point(v, u, dd):
+        return jnp.stack([(u.astype(dd.dtype) - cx) * dd / fx,
+                          (v.astype(dd.dtype) - cy) * dd / fy, dd], -1)
+
+    x1 = point(v1, u1, d1)
+    x2 = point(v2, u2, d2)
+    closing = x2 - x1
+    width = safe_norm(closing[:, :2]) + 0.5 * (d1 + d2) / f  # + one pixel footprint
+
+    # Depth of the grasp origin: below the deeper contact, fingertips above the surroundings.
+    def outside(v, u, n, dd):
+        reach = 1.0 + jnp.round(gripper.finger_thickness * f / jnp.maximum(dd, 1e-6))
+        ov = jnp.round(v.astype(dd.dtype) + reach * n[:, 0]).astype(jnp.int32)
+        ou = jnp.round(u.astype(dd.dtype) + reach * n[:, 1]).astype(jnp.int32)
+        ins = (ov >= 0) & (ov < h) & (ou >= 0) & (ou < w)
+        ov = jnp.clip(ov, 0, h - 1)
+        ou = jnp.clip(ou, 0, w - 1)
+        return jnp.where(ok[ov, ou], d[ov, ou], _BIG), ins
+
+    out1, ins1 = outside(v1, u1, n1, d1)
+    out2, ins2 = outside(v2, u2, n2, d2)
+    deeper = jnp.maximum(d1, d2)
+    z_c = jnp.minimum(deeper + config.grasp_depth,
+                      jnp.minimum(out1, out2) - config.finger_clearance
+                      - gripper.pad_height / 2)
+    mid = 0.5 * (x1 + x2)
+    position_c = jnp.stack([mid[:, 0], mid[:, 1], z_c], -1)
+    approach_c = jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0], depth.dtype), closing.shape)
+    rotation_c = grasp_frame(approach_c, closing)
+
+    valid = (drawn & found & in_cone & ins1 & ins2 & (d2 > 0)
+             & (width <= gripper.max_width) & (width >= gripper.min_width)
+             & (z_c >= deeper + config.min_grasp_depth) & ~bad)
+    score = (params.antipodality_weight * margin
+             - params.width_weight * width / gripper.max_width)
+    rot_w = pose[:3, :3]
+    position = position_c @ rot_w.T + pose[None, :3, 3]
+    rotation = jnp.einsum("ij,kjl->kil", rot_w, rotation_c)
+    grasps, idx = _topk_grasps(score, valid, position, rotation, width, config.num_grasps)
+    grasps = _blank_on_bad(grasps, bad)
+    contacts = jnp.stack([jnp.stack([v1, u1], -1), jnp.stack([v2, u2], -1)], -2)[idx]
+    info = {"num_edges": jnp.sum(edge), "num_valid_candidates": jnp.sum(valid),
+            "contact_pixels": contacts}
+    return grasps, _status(bad, grasps), info
+
+
+# ---------------------------------------------------------------------------------------------
+# Antipodal sampler: point cloud path
+
+
+def _antipodal_cloud_single(params, points, normals, valid, key, *, config, gripper):
+    """Antipodal sampler on one cloud ``[N, 3]`` with outward normals."""
+    finite = jnp.all(jnp.isfinite(points), -1) & jnp.all(jnp.isfinite(normals), -1)
+    bad = jnp.any(valid & ~finite)
+    nrm_ok = jnp.sum(jnp.where(finite[:, None], normals, 0.0) ** 2, -1) > 0.5
+    usable = valid & finite & nrm_ok
+    pts = jnp.where(usable[:, None], points, 0.0)
+    nrm = jnp.where(usable[:, None], safe_normalize(jnp.where(finite[:, None], normals, 0.0)),
+                    0.0)
+    kk = config.num_candidates
+    idx1, drawn = _gumbel_topk_indices(key, usable, kk)
+    p1 = pts[idx1]
+    n1 = nrm[idx1]
+    rel = pts[None, :, :] - p1[:, None, :]  # [KK, N, 3]
+    t = -jnp.einsum("knc,kc->kn", rel, n1)  # distance along the inward normal
+    perp = safe_norm(rel + t[..., None] * n1[:, None, :])
+    facing = jnp.einsum("nc,kc->kn", nrm, n1) < 0
+    cand = (usable[None, :] & facing & (t > 1e-4) & (t <= gripper.max_width + config.line_radius)
+            & (perp <= config.line_radius))
+    idx2 = jnp.argmin(jnp.where(cand, perp, jnp.inf), -1)
+    found = jnp.any(cand, -1)
+    p2 = pts[idx2]
+    n2 = nrm[idx2]
+    closing = p2 - p1
+    line = safe_normalize(p1 - p2)
+    cos1 = jnp.sum(n1 * line, -1)
+    cos2 = -jnp.sum(n2 * line, -1)
+    alpha = config.cone_half_angle
+    beta1 = jnp.arccos(jnp.clip(cos1, -1.0 + 1e-6, 1.0 - 1e-6))
+    beta2 = jnp.arccos(jnp.clip(cos2, -1.0 + 1e-6, 1.0 - 1e-6))
+    in_cone = (beta1 <= alpha) & (beta2 <= alpha)
+    margin = (alpha - jnp.maximum(beta1, beta2)) / alpha
+    width = safe_norm(closing)
+    approach = jnp.broadcast_to(jnp.asarray(config.approach, pts.dtype), closing.shape)
+    # grasp_frame orthogonalises the closing axis against the approach; here the closing axis
+    # is the contact line, so the approach is made orthogonal to it instead.
+    xdir = safe_normalize(closing)
+    zdir = approach - jnp.sum(approach * xdir, -1, keepdims=True) * xdir
+    rotation = grasp_frame(zdir, xdir)
+    rotation = jnp.where(jnp.sum(zdir * zdir, -1)[:, None, None] > 1e-8, rotation,
+                         grasp_frame(jnp.cross(xdir, jnp.broadcast_to(
+                             jnp.array([0.0, 1.0, 0.0], pts.dtype), xdir.shape)), xdir))
+    position = 0.5 * (p1 + p2)
+    ok = (drawn & found & in_cone & (width <= gripper.max_width)
+          & (width >= gripper.min_width) & ~bad)
+    score = (params.antipodality_weight * margin
+             - params.width_weight * width / gripper.max_width)
+    grasps, idx = _topk_grasps(score, ok, position, rotation, width, config.num_grasps)
+    grasps = _blank_on_bad(grasps, bad)
+    info = {"num_valid_candidates": jnp.sum(ok),
+            "contact_indices": jnp.stack([idx1, idx2], -1)[idx]}
+    return grasps, _status(bad, grasps), info
+
+
+@functools.partial(jax.jit, static_argnames=("config", "gripper"))
+def antipodal_plan(
+    params: AntipodalParams,
+    inputs: DepthBatch | PointCloud,
+    *,
+    config: AntipodalConfig = AntipodalConfig(),
+    gripper: GripperSpec = _DEFAULT_GRIPPER,
+    key: Array,
+) -> PlanResult:
+    """Dex-Net-style antipodal grasp sampler (jitted, any batch shape).
+
+    Args:
+      params: :class:`AntipodalParams` (score weights).
+      inputs: a :class:`DepthBatch` (depth ``[*batch, H, W]``; with a segmentation, only
+        edges on objects (id >= 1) are sampled) or a :class:`PointCloud` (points, outward unit
+        normals, valid, ``[*batch, N, ...]``).
+      config: :class:`AntipodalConfig` (static).
+      gripper: parallel-jaw :class:`GripperSpec` (static).
+      key: PRNG key (split over the batch).
+    Returns:
+      PlanResult with ``config.num_grasps`` grasps ``[*batch, K]`` best first: in the world
+      frame (``camera.world_from_camera``) for a DepthBatch, in the cloud's frame for a
+      PointCloud; status ``[*batch]``; info (candidate counts, contact pixels / indices).
+    """
+    if isinstance(inputs, DepthBatch):
+        batch_shape = inputs.depth.shape[:-2]
+        cam = inputs.camera
+        dtype = inputs.depth.dtype
+        fields = [jnp.broadcast_to(jnp.asarray(getattr(cam, k), dtype), batch_shape)
+                  for k in ("fx", "fy", "cx", "cy")]
+        pose = jnp.broadcast_to(jnp.asarray(cam.world_from_camera, dtype), (*batch_shape, 4, 4))
+        seg = inputs.segmentation
+        if seg is None:
+            def single(depth, fx, fy, cx, cy, pose, key):
+                return _antipodal_depth_single(params, depth, None, fx, fy, cx, cy, pose, key,
+                                               config=config, gripper=gripper)
+            args = (inputs.depth, *fields, pose)
+        else:
+            single = functools.partial(_antipodal_depth_single, params, config=config,
+                                       gripper=gripper)
+            args = (inputs.depth, seg, *fields, pose)
+    elif isinstance(inputs, PointCloud):
+        batch_shape = inputs.valid.shape[:-1]
+        single = functools.partial(_antipodal_cloud_single, params, config=config,
+                                   gripper=gripper)
+        args = (inputs.points, inputs.normals, inputs.valid)
+    else:
+        raise TypeError(f"inputs must be a DepthBatch or a PointCloud, got "
+                        f"{type(inputs).__name__}")
+    grasps, status, info = _batched(single, batch_shape, args, key=key)
+    return PlanResult(grasps=grasps, status=status, info=info)
+
+
+# ---------------------------------------------------------------------------------------------
+# Table plane and plan_from_depth
+
+
+def _plane_from_points(points, weight):
+    """Least-squares plane (unit normal, offset) through weighted points ``[N, 3]``."""
+    total = jnp.maximum(jnp.sum(weight), 1e-9)
+    centroid = jnp.sum(points * weight[:, None], 0) / total
+    centred = (points - centroid[None, :]) * jnp.sqrt(weight)[:, None]
+    _, evecs = jnp.linalg.eigh(centred.T @ centred)
+    normal = evecs[:, 0]
+    return normal, jnp.dot(normal, centroid)
+
+
+def ransac_samples(key: Array, valid: Array, iterations: int) -> Array:
+    """Indices ``[iterations, 3]`` of the RANSAC point triples (uniform among valid points)."""
+    logits = jnp.where(valid, 0.0, -jnp.inf)
+    return jax.random.categorical(key, logits, shape=(iterations, 3))
+
+
+@functools.partial(jax.jit, static_argnames=("iterations", "inlier_threshold"))
+def fit_table_plane(
+    points: Array, valid: Array, *, key: Array, iterations: int = 64,
+    inlier_threshold: float = 0.005, up_hint: Array | None = None,
+) -> tuple[Array, Array, Array]:
+    """Dominant plane of one cloud ``[N, 3]`` by fixed-iteration RANSAC + least squares.
+
+    Args:
+      points: ``[N, 3]``; valid: ``[N]``.
+      key: PRNG key for the point triples.
+      iterations: RANSAC hypotheses (static).
+      inlier_threshold: distance (m) of an inlier from the plane.
+      up_hint: ``[3]``; the normal is oriented to have a positive dot product with it (for
+        example the camera centre minus the table centroid); default +z.
+    Returns:
+      (unit normal ``[3]``, offset ``h`` with ``n . p = h`` on the plane, inlier mask ``[N]``).
+    """
+    pts = jnp.where(valid[:, None], points, 0.0)
+    triples = ransac_samples(key, valid, iterations)
+    a, b, c = pts[triples[:, 0]], pts[triples[:, 1]], pts[triples[:, 2]]
+    normals = safe_normalize(jnp.cross(b - a, c - a))
+    offsets = jnp.sum(normals * a, -1)
+    dist = jnp.abs(pts @ normals.T - offsets[None, :])  # [N, T]
+    inliers = (dist < inlier_threshold) & valid[:, None]
+    counts = jnp.sum(inliers, 0) * (jnp.sum(normals * normals, -1) > 0.5)
+    best = jnp.argmax(counts)
+    normal, offset = _plane_from_points(pts, inliers[:, best].astype(pts.dtype))
+    inl = valid & (jnp.abs(pts @ normal - offset) < inlier_threshold)
+    normal, offset = _plane_from_points(pts, inl.astype(pts.dtype))
+    hint = jnp.array([0.0, 0.0, 1.0], pts.dtype) if up_hint is None else up_hint
+    flip = jnp.dot(normal, hint) < 0
+    normal = jnp.where(flip, -normal, normal)
+    offset = jnp.where(flip, -offset, offset)
+    return normal, offset, inl
+
+
+def _segment_single(points, valid, seg, cam_pos, key, *, object_id, above_table, iterations,
+                    inlier_threshold, has_seg):
+    """Object mask and table plane of one deprojected depth image (world frame)."""
+    centroid = jnp.sum(jnp.where(valid[:, None], points, 0.0), 0) / jnp.maximum(
+        jnp.sum(valid), 1)
+    hint = cam_pos - centroid
+    normal_r, offset_r, _ = fit_table_plane(points, valid, key=key, iterations=iterations,
+                                            inlier_threshold=inlier_threshold, up_hint=hint)
+    if not has_seg:
+        height_above = points @ normal_r - offset_r
+        return valid & (height_above > above_table), normal_r, offset_r
+    table = valid & (seg == 0)
+    normal_s, offset_s = _plane_from_points(jnp.where(table[:, None], points, 0.0),
+                                            table.astype(points.dtype))
+    flip = jnp.dot(normal_s, hint) < 0
+    normal_s = jnp.where(flip, -normal_s, normal_s)
+    offset_s = jnp.where(flip, -offset_s, offset_s)
+    use_seg_plane = jnp.sum(table) >= 3
+    normal = jnp.where(use_seg_plane, normal_s, normal_r)
+    offset = jnp.where(use_seg_plane, offset_s, offset_r)
+    if object_id is None:
+        counts = jnp.bincount(jnp.where(valid & (seg >= 1), seg, 0), length=256)
+        target = jnp.argmax(counts.at[0].set(0))
+    else:
+        target = object_id
+    return valid & (seg == target), normal, offset
+
+
+@functools.partial(jax.jit, static_argnames=("config", "gripper", "object_id", "above_table",
+                                              "iterations", "inlier_threshold"))
+def _pca_from_depth(params, batch, key, *, config, gripper, object_id, above_table, iterations,
+                    inlier_threshold):
+    """Deproject, segment, fit the table and run the PCA planner (world frame)."""
+    batch_shape = batch.depth.shape[:-2]
+    cloud = depth_to_pointcloud(batch, world=True)
+    n = cloud.valid.shape[-1]
+    seg = None if batch.segmentation is None else batch.segmentation.reshape(*batch_shape, n)
+    cam_pos = jnp.broadcast_to(batch.camera.world_from_camera[..., :3, 3], (*batch_shape, 3))
+    key_seg, key_plan = jax.random.split(key)
+    opts = dict(object_id=object_id, above_table=above_table, iterations=iterations,
+                inlier_threshold=inlier_threshold, has_seg=seg is not None)
+    if seg is None:
+        def seg_single(p, v, c, k):
+            return _segment_single(p, v, None, c, k, **opts)
+        obj, normal, offset = _batched(seg_single, batch_shape, (cloud.points, cloud.valid,
+                                                                 cam_pos), key=key_seg)
+    else:
+        seg_single = functools.partial(_segment_single, **opts)
+        obj, normal, offset = _batched(seg_single, batch_shape, (cloud.points, cloud.valid, seg,
+                                                                 cam_pos), key=key_seg)
+    # one pixel footprint at the object's mean depth pads the extent of the pixel centres
+    depth_flat = batch.depth.reshape(*batch_shape, n)
+    obj_depth = jnp.sum(jnp.where(obj, depth_flat, 0.0), -1) / jnp.maximum(jnp.sum(obj, -1), 1)
+    focal = 0.5 * (batch.camera.fx + batch.camera.fy)
+    padding = obj_depth / jnp.broadcast_to(focal, batch_shape)
+    result = pca_plan(params, cloud.replace(valid=obj), config=config, gripper=gripper,
+                      key=key_plan, table_height=offset, table_normal=normal,
+                      extent_padding=padding)
+    info = dict(result.info)
+    info["table_normal"] = normal
+    info["table_offset"] = offset
+    return result.replace(info=info)
+
+
+def _split_options(options, config_cls, params_cls, extra):
+    """Sorts keyword options into config fields, params fields and planner extras."""
+    config_names = {f.name for f in dataclasses.fields(config_cls)}
+    params_names = {f.name for f in dataclasses.fields(params_cls)}
+    unknown = sorted(set(options) - config_names - params_names - set(extra))
+    if unknown:
+        raise ValueError(f"options: unknown option(s) {unknown}; known: "
+                         f"{sorted(config_names | params_names | set(extra))}")
+    config_kw = {k: v for k, v in options.items() if k in config_names}
+    params_kw = {k: v for k, v in options.items() if k in params_names}
+    extra_kw = {k: options.get(k, default) for k, default in extra.items()}
+    return config_kw, params_kw, extra_kw
+
+
+def _validate_batch(batch: DepthBatch) -> None:
+    """Un-jitted checks of a DepthBatch (clear errors naming the argument)."""
+    if not isinstance(batch, DepthBatch):
+        raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
+    depth = np.asarray(batch.depth)
+    if depth.dtype == bool or not np.issubdtype(depth.dtype, np.floating):
+        raise TypeError(f"batch.depth must be a float array, got dtype {depth.dtype}")
+    if depth.ndim < 2 or depth.size == 0:
+        raise ValueError(f"batch.depth must be a non-empty [*batch, H, W], got {depth.shape}")
+    cam = batch.camera
+    if depth.shape[-2:] != (cam.height, cam.width):
+        raise ValueError(f"batch.depth: image size {depth.shape[-2:]} does not match the camera "
+                         f"({cam.height}, {cam.width})")
+    if np.isinf(depth).any():
+        raise ValueError("batch.depth: infinite depth values")
+    if (np.nan_to_num(depth, nan=0.0) < 0).any():
+        raise ValueError("batch.depth: negative depth values")
+    for k in ("fx", "fy"):
+        v = np.asarray(getattr(cam, k))
+        if not np.all(np.isfinite(v) & (v > 0)):
+            raise ValueError(f"batch.camera.{k}: focal length must be finite and > 0")
+    if np.asarray(cam.fx).shape not in ((), depth.shape[:-2]):
+        raise ValueError(f"batch.camera: batch shape {np.asarray(cam.fx).shape} must be () or "
+                         f"{depth.shape[:-2]}")
+    if batch.segmentation is not None:
+        seg = np.asarray(batch.segmentation)
+        if seg.shape != depth.shape or not np.issubdtype(seg.dtype, np.integer):
+            raise ValueError(f"batch.segmentation must be an integer array of shape "
+                             f"{depth.shape}, got {seg.dtype} {seg.shape}")
+
+
+def plan_from_depth(
+    batch: DepthBatch,
+    *,
+    gripper: GripperSpec,
+    key: Array,
+    num_grasps: int = 16,
+    planner: str = "pca",
+    **options: Any,
+) -> PlanResult:
+    """Plans grasps on depth maps with a baseline planner (un-jitted convenience).
+
+    Args:
+      batch: depth ``[*batch, H, W]`` metres with camera (and optional segmentation).
+      gripper: a parallel-jaw :class:`GripperSpec`.
+      key: PRNG key.
+      num_grasps: K.
+      planner: ``"pca"`` or ``"antipodal"``.
+      **options: config fields (:class:`PCAConfig` / :class:`AntipodalConfig`), params fields
+        (:class:`PCAParams` / :class:`AntipodalParams`), and for ``pca``: ``object_id``
+        (segmentation id to grasp; default the largest object), ``above_table`` (m, object
+        points must be this far above the fitted table, default 0.005), ``plane_iterations``
+        (RANSAC hypotheses, default 64), ``plane_inlier_threshold`` (m, default 0.005).
+    Returns:
+      PlanResult with K grasps per image in the world frame, best first.
+    Raises:
+      TypeError / ValueError naming the bad argument.
+    """
+    _validate_batch(batch)
+    if not isinstance(gripper, GripperSpec):
+        raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")
+    if gripper.kind != GripperKind.PARALLEL_JAW:
+        raise ValueError(f"gripper: the baseline planners need a parallel-jaw gripper, got "
+                         f"{gripper.kind.value!r}")
+    if planner not in PLANNERS:
+        raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+    if isinstance(num_grasps, bool) or not isinstance(num_grasps, int) or num_grasps < 1:
+        raise ValueError(f"num_grasps must be a positive int, got {num_grasps!r}")
+    if planner == "pca":
+        extra = {"object_id": None, "above_table": 0.005, "plane_iterations": 64,
+                 "plane_inlier_threshold": 0.005}
+        config_kw, params_kw, extra_kw = _split_options(options, PCAConfig, PCAParams, extra)
+        config_kw.setdefault("num_rotations", max(32, num_grasps))
+        config = PCAConfig(num_grasps=num_grasps, **config_kw)
+        params = PCAParams.default().replace(
+            **{k: jnp.asarray(v, jnp.float32) for k, v in params_kw.items()})
+        object_id = extra_kw["object_id"]
+        if object_id is not None and (isinstance(object_id, bool)
+                                      or not isinstance(object_id, int) or object_id < 1):
+            raise ValueError(f"object_id must be an int >= 1, got {object_id!r}")
+        return _pca_from_depth(
+            params, batch, key, config=config, gripper=gripper, object_id=object_id,
+            above_table=float(extra_kw["above_table"]),
+            iterations=int(extra_kw["plane_iterations"]),
+            inlier_threshold=float(extra_kw["plane_inlier_threshold"]))
+    config_kw, params_kw, _ = _split_options(options, AntipodalConfig, AntipodalParams, {})
+    config = AntipodalConfig(num_grasps=num_grasps, **config_kw)
+    params = AntipodalParams.default().replace(
+        **{k: jnp.asarray(v, jnp.float32) for k, v in params_kw.items()})
+    return antipodal_plan(params, batch, config=config, gripper=gripper, key=key)

@@ -1,0 +1,715 @@
+"""Training examples and their labels (seed 003, section 6.1, Table 4) and the case-study mesh.
+
+Example families as in section 6.1, each a factorial design around a representative object:
+
+* hollow cylinders (128 two-jaw examples in the paper): outer diameter D (20, 40 mm), inner
+  diameter d (0.5 D, 0.75 D), height h (20, 80 mm), axis (vertical, horizontal), centre of
+  gravity (centred, shifted 0.5 D along the axis), assembly axis (centred, shifted 0.5 D),
+  regularity (none, protrusions covering 0.1 A of the outer surface): 2^7 = 128 objects;
+* boxes (228): sizes x (30, 60, 90 mm), y (20, 50 mm), z (20, 60 mm), centre of gravity
+  and assembly axis shifts (0, 0.5 x), protrusions on the side faces, roughness (finished,
+  roughed): 192 objects;
+* prisms (48): hexagonal prisms, across-flats (20, 40 mm), length (20, 60 mm), axis
+  (vertical, horizontal), centre of gravity shift (0, 0.25 length): 16 objects.
+
+Every object gives its potential grasps (rules) and parameters (features); the two-jaw
+examples are subsampled (deterministic seed) to the paper's counts per family, the other
+classes keep all of theirs (up to ``max_per_class``).
+
+Labels:
+
+* (a) a CSV file written by a user (:func:`load_labels_csv`: columns ``example_id``,
+  ``gripper``, ``label`` with one of the five judgements or an intermediate one);
+* (b) the default expert, measured rather than invented (:func:`simulate_labels`): every
+  example's grasp is rolled out ``num_perturbations`` times in ``jaxgrasp.sim.evaluate``
+  (MuJoCo C) with the grasp pose perturbed (position noise ``position_noise`` m, rotation
+  noise ``rotation_noise_deg`` about a random axis); the success rate is binned:
+  ``>= 0.9`` optimum, ``>= 0.75`` good, ``>= 0.5`` quite good, ``>= 0.25`` acceptable, else
+  bad (``BINS``). Two-jaw grasps use the parallel-jaw model (internal ones, where the jaws
+  open inside a hole, the expandable model, the only outward-pushing hand of the simulator),
+  three-jaw the Barrett-like hand, vacuum and magnetic the simulator's holding test.
+
+  The simulated parts have uniform density (``ObjectSpec`` spreads mass by volume), so a
+  shifted centre of gravity is emulated by grasping the part that far from its centre of
+  mass (the grasp centre moves by minus the shift, orthogonally to the closing axis, clamped
+  to the part); the assembly axis has no physical effect, so the measured expert is
+  indifferent to p9 and p10 (a human expert is not).
+
+Labels are cached in a CSV under ``out/industrial/`` (atomic write with a format version in
+the header comment) so the case study does not recompute them.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import itertools
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.geometry import Point, Polygon
+
+from jaxgrasp.planners.industrial.features import parameters_of
+from jaxgrasp.planners.industrial.rbf import JUDGEMENTS, LABELS, judgement_level
+from jaxgrasp.planners.industrial.rules import GRIPPER_CLASSES, PotentialGrasp, potential_grasps
+from jaxgrasp.planners.industrial.surfaces import ObjectDescription, Regularity, Surface
+
+__all__ = [
+    "BINS",
+    "LABELS_FORMAT_VERSION",
+    "PAPER_COUNTS",
+    "Example",
+    "ExampleObject",
+    "bin_success_rate",
+    "box_object",
+    "build_examples",
+    "cached_labels",
+    "example_objects",
+    "extrude_layers",
+    "hex_prism_object",
+    "hollow_cylinder_object",
+    "load_labels_csv",
+    "simulate_labels",
+    "valve_housing_mesh",
+    "write_labels_csv",
+]
+
+LABELS_FORMAT_VERSION = 1
+BINS = ((0.9, "optimum"), (0.75, "good"), (0.5, "quite_good"), (0.25, "acceptable"))
+PAPER_COUNTS = {"hollow_cylinder": 128, "box": 228, "prism": 48}
+_STEEL = 7800.0  # kg/m^3
+
+
+@dataclasses.dataclass(frozen=True)
+class ExampleObject:
+    """One object of a family: its surface description and its primitives for the simulator.
+
+    Attributes:
+      name: unique name (family and factor levels).
+      family: ``hollow_cylinder``, ``box`` or ``prism``.
+      description: surfaces and context (centre of gravity possibly shifted).
+      geoms: ``jaxgrasp.scene.spec.GeomSpec`` primitives in the object frame (bench z = 0).
+      mass: kg.
+      cog_shift: the centre-of-gravity shift (3,) emulated in the simulator.
+    """
+
+    name: str
+    family: str
+    description: ObjectDescription
+    geoms: tuple
+    mass: float
+    cog_shift: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Example:
+    """One grasp evaluation example.
+
+    Attributes:
+      example_id: unique id (``object/gripper/surfaces``).
+      object_name: the ExampleObject's name.
+      family: its family.
+      gripper: gripper class.
+      grasp: the potential grasp.
+      parameters: p1..p12 (tuple of 12 floats).
+    """
+
+    example_id: str
+    object_name: str
+    family: str
+    gripper: str
+    grasp: PotentialGrasp
+    parameters: tuple[float, ...]
+
+
+# ------------------------------------------------------------------- analytic descriptions
+
+def _rotation_to(axis: str) -> np.ndarray:
+    """Object-from-local rotation: local z along world z (vertical) or world x (horizontal)."""
+    if axis == "vertical":
+        return np.eye(3)
+    return np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+
+
+def _matrix_quat(r: np.ndarray) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of a rotation matrix."""
+    w = math.sqrt(max(1.0 + r[0, 0] + r[1, 1] + r[2, 2], 1e-12)) / 2
+    return (w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w),
+            (r[1, 0] - r[0, 1]) / (4 * w))
+
+
+def _flat(sid, pts, normal, **kw) -> Surface:
+    pts = np.asarray(pts, float)
+    holes = kw.pop("holes", ())
+    e1 = pts[1] - pts[0]
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    to2 = lambda p: [(float((q - pts[0]) @ e1), float((q - pts[0]) @ e2)) for q in p]
+    poly = Polygon(to2(pts), [to2(np.asarray(h)) for h in holes])
+    c = np.asarray(poly.centroid.coords[0])
+    centroid = pts[0] + c[0] * e1 + c[1] * e2
+    return Surface(id=sid, kind="flat", area=float(poly.area), centroid=tuple(centroid),
+                   normal=tuple(normal), boundary=tuple(map(tuple, pts)),
+                   holes=tuple(tuple(map(tuple, np.asarray(h))) for h in holes), **kw)
+
+
+def _prism_surfaces(section: np.ndarray, length: float, rot: np.ndarray, offset: np.ndarray,
+                    common: dict, protrusions: Regularity | None) -> list[Surface]:
+    """Side faces and end caps of a right prism (convex CCW section, extruded along local z)."""
+    out = []
+    n = len(section)
+    to_obj = lambda p: rot @ p + offset
+    for i in range(n):
+        a, b = section[i], section[(i + 1) % n]
+        edge = b - a
+        normal_local = np.array([edge[1], -edge[0], 0.0]) / np.linalg.norm(edge)
+        pts = [to_obj(np.array([*a, 0.0])), to_obj(np.array([*b, 0.0])),
+               to_obj(np.array([*b, length])), to_obj(np.array([*a, length]))]
+        reg = protrusions if protrusions is not None else Regularity()
+        out.append(_flat(len(out) + 1, pts, rot @ normal_local, regularity=reg, **common))
+    bottom = [to_obj(np.array([*p, 0.0])) for p in section[::-1]]
+    top = [to_obj(np.array([*p, length])) for p in section]
+    out.append(_flat(len(out) + 1, top, rot @ np.array([0, 0, 1.0]), **common))
+    out.append(_flat(len(out) + 1, bottom, rot @ np.array([0, 0, -1.0]), **common))
+    return out
+
+
+def _mark_bench(surfaces: list[Surface], gravity: np.ndarray) -> list[Surface]:
+    """Flat surfaces facing down at z = 0 rest on the workbench (not accessible)."""
+    out = []
+    for s in surfaces:
+        if s.kind == "flat" and np.dot(s.normal, gravity) > 0.99 and abs(s.centroid[2]) < 1e-6:
+            s = dataclasses.replace(s, accessible=False)
+        out.append(s)
+    return out
+
+
+def box_object(sx, sy, sz, *, cog_shift=0.0, assembly_shift=0.0, protrusions=False,
+               roughness=0.6, name="box") -> ExampleObject:
+    """A box of sizes (sx, sy, sz) m on the bench; shifts are fractions of sx along x."""
+    section = np.array([[-sx / 2, -sy / 2], [sx / 2, -sy / 2], [sx / 2, sy / 2],
+                        [-sx / 2, sy / 2]])
+    common = dict(roughness=roughness, ferromagnetic=True)
+    reg = Regularity("protrusions", 0.1, 2, "intermediate") if protrusions else None
+    surfaces = _prism_surfaces(section, sz, np.eye(3), np.zeros(3), common, None)
+    if reg is not None:  # protrusions on the two largest side faces (+-y)
+        surfaces = [dataclasses.replace(s, regularity=reg) if abs(s.normal[1]) > 0.9 else s
+                    for s in surfaces]
+    g = np.array([0.0, 0.0, -1.0])
+    cog = np.array([cog_shift * sx, 0.0, sz / 2])
+    desc = ObjectDescription(name, tuple(_mark_bench(surfaces, g)), centre_of_gravity=cog,
+                             assembly_point=(assembly_shift * sx, 0.0, sz / 2),
+                             mass=_STEEL * sx * sy * sz)
+    from jaxgrasp.scene.spec import GeomSpec
+
+    geoms = [GeomSpec("box", (sx / 2, sy / 2, sz / 2), (0.0, 0.0, sz / 2))]
+    if protrusions:
+        for sign in (-1, 1):
+            for xs in (-0.25, 0.25):
+                geoms.append(GeomSpec("box", (0.1 * sx / 2, 0.001, 0.1 * sz / 2 + 0.002),
+                                      (xs * sx, sign * (sy / 2 + 0.001), sz / 2)))
+    return ExampleObject(name, "box", desc, tuple(geoms), desc.mass,
+                         (cog_shift * sx, 0.0, 0.0))
+
+
+def hex_prism_object(flats, length, *, axis="vertical", cog_shift=0.0, name="hex"
+                     ) -> ExampleObject:
+    """A hexagonal prism (across-flats size, length) lying or standing on the bench."""
+    r = flats / math.sqrt(3)  # circumradius from the across-flats size
+    # Vertical: a flat face down is impossible (hexagon cap down); horizontal: a side down.
+    angles = np.radians(np.arange(0, 360, 60) + (0 if axis == "vertical" else 30))
+    section = np.stack([r * np.cos(angles), r * np.sin(angles)], -1)
+    rot = _rotation_to(axis)
+    common = dict(roughness=0.6, ferromagnetic=True)
+    if axis == "vertical":
+        offset = np.zeros(3)
+    else:
+        offset = np.array([length / 2, 0.0, flats / 2])  # local z along -x after rotation
+    surfaces = _prism_surfaces(section, length, rot, offset, common, None)
+    verts = np.array([rot @ np.array([*p, z]) + offset for z in (0.0, length) for p in section])
+    shift = cog_shift * length * (rot @ np.array([0.0, 0.0, 1.0]))
+    centre = verts.mean(0)
+    g = np.array([0.0, 0.0, -1.0])
+    desc = ObjectDescription(name, tuple(_mark_bench(surfaces, g)),
+                             centre_of_gravity=tuple(centre + shift), assembly_point=centre,
+                             mass=_STEEL * 1.5 * math.sqrt(3) * r * r * length)
+    from jaxgrasp.scene.spec import GeomSpec
+
+    geoms = (GeomSpec("mesh", vertices=tuple(map(tuple, verts))),)
+    return ExampleObject(name, "prism", desc, geoms, desc.mass, tuple(shift))
+
+
+def hollow_cylinder_object(D, d, h, *, axis="vertical", cog_shift=0.0, assembly_shift=0.0,
+                           protrusions=False, name="hollow_cylinder", segments: int = 24
+                           ) -> ExampleObject:
+    """A hollow cylinder (outer D, inner d, height h) standing or lying on the bench."""
+    R, r = D / 2, d / 2
+    rot = _rotation_to(axis)
+    ax = rot @ np.array([0.0, 0.0, 1.0])
+    base = np.zeros(3) if axis == "vertical" else np.array([h / 2, 0.0, R])
+    centre = base + 0.5 * h * ax
+    common = dict(roughness=0.6, ferromagnetic=True)
+    reg = Regularity("protrusions", 0.1, 2, "intermediate") if protrusions else Regularity()
+    outer = Surface(id=1, kind="cylindrical", area=2 * math.pi * R * h, centroid=tuple(centre),
+                    axis=tuple(ax), centre=tuple(centre), radius=R, convex=True, length=h,
+                    regularity=reg, **common)
+    bore = Surface(id=2, kind="cylindrical", area=2 * math.pi * r * h, centroid=tuple(centre),
+                   axis=tuple(ax), centre=tuple(centre), radius=r, convex=False, length=h,
+                   **common)
+    circle = lambda rad, z, rev: [rot @ np.array([rad * math.cos(a), rad * math.sin(a), z])
+                                  + base for a in np.linspace(0, 2 * math.pi, 33)[:-1][::rev]]
+    area_ratio = (r / R) ** 2
+    hole_reg = Regularity("holes", area_ratio, 1, "centred")
+    top = _flat(3, circle(R, h, 1), ax, holes=(circle(r, h, -1),), regularity=hole_reg,
+                **common)
+    bottom = _flat(4, circle(R, 0.0, -1), -ax, holes=(circle(r, 0.0, 1),),
+                   regularity=hole_reg, **common)
+    g = np.array([0.0, 0.0, -1.0])
+    surfaces = _mark_bench([outer, bore, top, bottom], g)
+    shift = cog_shift * D * ax
+    desc = ObjectDescription(name, tuple(surfaces), centre_of_gravity=tuple(centre + shift),
+                             assembly_point=tuple(centre + assembly_shift * D * np.cross(ax, (
+                                 0, 1, 0) if axis == "vertical" else (0, 0, 1))),
+                             assembly_direction=(0.0, 0.0, -1.0),
+                             mass=_STEEL * math.pi * (R * R - r * r) * h)
+    from jaxgrasp.scene.spec import GeomSpec
+
+    geoms = []
+    step = 2 * math.pi / segments
+    for i in range(segments):
+        a0, a1 = i * step, (i + 1) * step
+        pts = [rot @ np.array([rad * math.cos(a), rad * math.sin(a), z]) + base
+               for rad in (r, R / math.cos(step / 2)) for a in (a0, a1) for z in (0.0, h)]
+        geoms.append(GeomSpec("mesh", vertices=tuple(map(tuple, pts))))
+    if protrusions:
+        e1 = rot @ np.array([0.0, 1.0, 0.0])
+        for sign in (-1, 1):
+            p = centre + sign * (R + 0.001) * e1
+            geoms.append(GeomSpec("box", (0.001, 0.001, 0.1 * h / 2 + 0.002), tuple(p),
+                                  _matrix_quat(rot)))
+    return ExampleObject(name, "hollow_cylinder", desc, tuple(geoms), desc.mass, tuple(shift))
+
+
+def example_objects(families: tuple[str, ...] = ("hollow_cylinder", "box", "prism")
+                    ) -> list[ExampleObject]:
+    """The objects of the section 6.1 families (factorial designs, see the module docstring)."""
+    out: list[ExampleObject] = []
+    if "hollow_cylinder" in families:
+        for D, dr, h, axis, cog, asm, prot in itertools.product(
+                (0.02, 0.04), (0.5, 0.75), (0.02, 0.08), ("vertical", "horizontal"),
+                (0.0, 0.5), (0.0, 0.5), (False, True)):
+            name = f"hcyl_D{D * 1e3:.0f}_d{dr * D * 1e3:.0f}_h{h * 1e3:.0f}_{axis[0]}_g{cog}" \
+                   f"_a{asm}_p{int(prot)}"
+            out.append(hollow_cylinder_object(D, dr * D, h, axis=axis, cog_shift=cog,
+                                               assembly_shift=asm, protrusions=prot, name=name))
+    if "box" in families:
+        for sx, sy, sz, cog, asm, prot, rough in itertools.product(
+                (0.03, 0.06, 0.09), (0.02, 0.05), (0.02, 0.06), (0.0, 0.5), (0.0, 0.5),
+                (False, True), (0.8, 0.4)):
+            name = f"box_{sx * 1e3:.0f}x{sy * 1e3:.0f}x{sz * 1e3:.0f}_g{cog}_a{asm}" \
+                   f"_p{int(prot)}_r{rough}"
+            out.append(box_object(sx, sy, sz, cog_shift=cog, assembly_shift=asm,
+                                   protrusions=prot, roughness=rough, name=name))
+    if "prism" in families:
+        for flats, length, axis, cog in itertools.product(
+                (0.02, 0.04), (0.02, 0.06), ("vertical", "horizontal"), (0.0, 0.25)):
+            for variant in ("a", "b"):  # two assembly contexts: centred and shifted
+                name = f"hex_{flats * 1e3:.0f}_{length * 1e3:.0f}_{axis[0]}_g{cog}_{variant}"
+                obj = hex_prism_object(flats, length, axis=axis, cog_shift=cog, name=name)
+                if variant == "b":
+                    d = obj.description
+                    shifted = np.add(d.assembly_point, (0.5 * flats, 0.0, 0.0))
+                    obj = dataclasses.replace(obj, description=dataclasses.replace(
+                        d, assembly_point=tuple(shifted)))
+                out.append(obj)
+    return out
+
+
+def build_examples(objects: list[ExampleObject], *, seed: int = 0,
+                   counts: dict[str, int] | None = None,
+                   max_per_class: int = 200) -> list[Example]:
+    """Every object's potential grasps as examples; two-jaw subsampled to the paper's counts.
+
+    Args:
+      objects: from :func:`example_objects`.
+      seed: subsampling seed (``np.random.default_rng``).
+      counts: two-jaw examples per family (default ``PAPER_COUNTS``).
+      max_per_class: cap for the other classes (random subsample, same seed).
+    Returns:
+      The examples, sorted by id.
+    """
+    counts = PAPER_COUNTS if counts is None else counts
+    rng = np.random.default_rng(seed)
+    by_key: dict[tuple[str, str], list[Example]] = {}
+    for obj in objects:
+        grasps = potential_grasps(obj.description)
+        params = parameters_of(obj.description, grasps)
+        for g, p in zip(grasps, params):
+            ex = Example(f"{obj.name}/{g.gripper}/{g.label}", obj.name, obj.family, g.gripper,
+                         g, tuple(float(v) for v in p))
+            by_key.setdefault((g.gripper, obj.family), []).append(ex)
+    out: list[Example] = []
+    for gripper in GRIPPER_CLASSES:
+        pool = []
+        for (gr, family), exs in sorted(by_key.items()):
+            if gr != gripper:
+                continue
+            if gripper == "two_jaw" and family in counts and len(exs) > counts[family]:
+                exs = [exs[i] for i in sorted(rng.choice(len(exs), counts[family],
+                                                         replace=False))]
+            pool.extend(exs)
+        if gripper != "two_jaw" and len(pool) > max_per_class:
+            pool = [pool[i] for i in sorted(rng.choice(len(pool), max_per_class, replace=False))]
+        out.extend(pool)
+    return sorted(out, key=lambda e: e.example_id)
+
+
+# -------------------------------------------------------------------------------- labels
+
+def bin_success_rate(rate: float) -> str:
+    """The five-class label of a success rate (``BINS``)."""
+    if not np.isfinite(rate):
+        raise ValueError(f"success rate must be finite, got {rate!r}")
+    for threshold, label in BINS:
+        if rate >= threshold:
+            return label
+    return "bad"
+
+
+def load_labels_csv(path: str | Path) -> dict[tuple[str, str], int]:
+    """Labels written by a user: a CSV with columns ``example_id, gripper, label``.
+
+    ``label`` is one of ``LABELS`` (optimum, good, quite_good, acceptable, bad) or an
+    intermediate judgement of ``JUDGEMENTS`` ("good-optimum"); lines starting with ``#`` are
+    comments.
+
+    Returns:
+      ``{(example_id, gripper): level 0..8}``.
+    Raises:
+      FileNotFoundError: no such file.
+      ValueError: missing columns, an unknown gripper or label, an empty id or a duplicate
+        (the message names the file and the line).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"labels: no such file {str(path)!r}")
+    lines = [ln for ln in path.read_text().splitlines() if not ln.lstrip().startswith("#")]
+    reader = csv.DictReader(io.StringIO("\n".join(lines)))
+    required = ("example_id", "gripper", "label")
+    if reader.fieldnames is None or any(c not in reader.fieldnames for c in required):
+        raise ValueError(f"labels: {str(path)!r} must have the columns {list(required)}, got "
+                         f"{reader.fieldnames}")
+    out: dict[tuple[str, str], int] = {}
+    for lineno, row in enumerate(reader, start=2):
+        where = f"labels: {str(path)!r} line {lineno}"
+        ex_id = (row["example_id"] or "").strip()
+        gripper = (row["gripper"] or "").strip()
+        label = (row["label"] or "").strip()
+        if not ex_id:
+            raise ValueError(f"{where}: empty example_id")
+        if gripper not in GRIPPER_CLASSES:
+            raise ValueError(f"{where}: unknown gripper {gripper!r}; known: {GRIPPER_CLASSES}")
+        try:
+            level = judgement_level(label)
+        except ValueError as e:
+            raise ValueError(f"{where}: {e}") from e
+        if (ex_id, gripper) in out:
+            raise ValueError(f"{where}: duplicate label for ({ex_id!r}, {gripper!r})")
+        out[(ex_id, gripper)] = level
+    if not out:
+        raise ValueError(f"labels: {str(path)!r} holds no labels")
+    return out
+
+
+def write_labels_csv(path: str | Path, labels: dict[tuple[str, str], int],
+                     extra: dict[tuple[str, str], float] | None = None) -> Path:
+    """Writes labels atomically (with the format version in a comment line).
+
+    Args:
+      path: destination CSV.
+      labels: ``{(example_id, gripper): level}``.
+      extra: optional ``{(example_id, gripper): success rate}`` written as a fourth column.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    buf.write(f"# jaxgrasp industrial labels, format_version={LABELS_FORMAT_VERSION}\n")
+    writer = csv.writer(buf)
+    writer.writerow(["example_id", "gripper", "label"] + (["success_rate"] if extra else []))
+    for key in sorted(labels):
+        row = [key[0], key[1], JUDGEMENTS[labels[key]]]
+        if extra:
+            row.append(f"{extra.get(key, float('nan')):.4f}")
+        writer.writerow(row)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(buf.getvalue())
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _sim_gripper(example: Example):
+    """The simulator's gripper model for an example."""
+    from jaxgrasp.grippers import (
+        barrett_hand,
+        expandable_gripper,
+        magnetic_plate,
+        pr2_gripper,
+        vacuum_cup,
+    )
+
+    g = example.grasp
+    if example.gripper == "two_jaw":
+        return pr2_gripper() if g.external else expandable_gripper()
+    return {"three_jaw": barrett_hand, "magnetic": magnetic_plate, "vacuum": vacuum_cup,
+            "expandable": expandable_gripper}[example.gripper]()
+
+
+def _perturbed_grasps(example: Example, obj: ExampleObject, rng: np.random.Generator,
+                      num: int, position_noise: float, rotation_noise_deg: float):
+    """N perturbed world-frame copies of an example's grasp (jaxgrasp.types.Grasps [N])."""
+    import jax.numpy as jnp
+
+    from jaxgrasp.geometry import grasp_frame, matrix_to_quat
+    from jaxgrasp.types import Grasps
+
+    g = example.grasp
+    centre = g.centre.copy()
+    q = np.asarray(g.closing)
+    shift = -np.asarray(obj.cog_shift)
+    if example.gripper in ("two_jaw",):
+        shift = shift - (shift @ q) * q  # move along the grasp plane only
+    centre = centre + shift
+    lo, hi = np.min([v for geom in obj.geoms for v in _geom_extent(geom)], 0), np.max(
+        [v for geom in obj.geoms for v in _geom_extent(geom)], 0)
+    centre = np.clip(centre, lo, hi)
+    rot = np.asarray(grasp_frame(jnp.asarray(g.approach), jnp.asarray(g.closing)))
+    positions, quats = [], []
+    for i in range(num):
+        dp = rng.normal(0.0, position_noise, 3) if i else np.zeros(3)
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = math.radians(rng.normal(0.0, rotation_noise_deg)) if i else 0.0
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        dr = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+        positions.append(centre + dp)
+        quats.append(np.asarray(matrix_to_quat(jnp.asarray(dr @ rot))))
+    width = g.width if example.gripper in ("two_jaw", "three_jaw", "expandable") else 0.0
+    if example.gripper == "two_jaw" and not g.external:
+        width = g.width
+    n = num
+    return Grasps(position=jnp.asarray(np.array(positions), jnp.float32),
+                  quaternion=jnp.asarray(np.array(quats), jnp.float32),
+                  width=jnp.full((n,), width, jnp.float32), score=jnp.zeros((n,)),
+                  valid=jnp.ones((n,), bool))
+
+
+def _geom_extent(geom) -> list[np.ndarray]:
+    """Corner points bounding one GeomSpec (approximate for rotated boxes)."""
+    if geom.kind == "mesh":
+        return [np.asarray(v) for v in geom.vertices]
+    size = np.asarray(geom.size)
+    half = size if geom.kind == "box" else np.array([size[0], size[0], size[-1]])
+    rad = float(np.linalg.norm(half))
+    return [np.asarray(geom.pos) - rad, np.asarray(geom.pos) + rad]
+
+
+def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
+                    num_perturbations: int = 8, position_noise: float = 0.003,
+                    rotation_noise_deg: float = 5.0, seed: int = 0, backend: str = "mujoco",
+                    progress=None) -> tuple[dict[tuple[str, str], int],
+                                            dict[tuple[str, str], float]]:
+    """The default expert: success rates under pose perturbations, binned (``BINS``).
+
+    Args:
+      examples: the examples to label.
+      objects: their objects (looked up by name).
+      num_perturbations: N rollouts per example (the first unperturbed).
+      position_noise: standard deviation of the position noise (m).
+      rotation_noise_deg: standard deviation of the rotation noise (degrees).
+      seed: ``np.random.default_rng`` seed of the perturbations.
+      backend: ``jaxgrasp.sim.evaluate`` backend (``"mujoco"``: MuJoCo C on CPU).
+      progress: optional callable ``(done, total)``.
+    Returns:
+      ``(levels, success_rates)``, both keyed by ``(example_id, gripper)``.
+    """
+    import jaxgrasp.sim as sim
+    from jaxgrasp.scene.spec import ObjectSpec, PlacedObject, SceneSpec
+
+    by_name = {o.name: o for o in objects}
+    rng = np.random.default_rng(seed)
+    levels, rates = {}, {}
+    for i, ex in enumerate(examples):
+        obj = by_name[ex.object_name]
+        spec = ObjectSpec(name=obj.name, family=obj.family, geoms=obj.geoms,
+                          mass=float(obj.mass), friction=0.8, ferromagnetic=bool(
+                              obj.description.surfaces[0].ferromagnetic))
+        scene = SceneSpec(objects=(PlacedObject(spec, (0.0, 0.0, 0.0)),))
+        grasps = _perturbed_grasps(ex, obj, rng, num_perturbations, position_noise,
+                                   rotation_noise_deg)
+        outcomes = sim.evaluate(scene, grasps, gripper=_sim_gripper(ex), backend=backend,
+                                target=0)
+        rate = float(np.mean(np.asarray(outcomes.success)))
+        levels[(ex.example_id, ex.gripper)] = judgement_level(bin_success_rate(rate))
+        rates[(ex.example_id, ex.gripper)] = rate
+        if progress is not None:
+            progress(i + 1, len(examples))
+    return levels, rates
+
+
+def cached_labels(examples: list[Example], objects: list[ExampleObject], *,
+                  path: str | Path = "out/industrial/labels.csv", **sim_options
+                  ) -> dict[tuple[str, str], int]:
+    """Labels from the cache CSV, computing (and caching) the missing ones in the simulator."""
+    path = Path(path)
+    labels: dict[tuple[str, str], int] = {}
+    rates: dict[tuple[str, str], float] = {}
+    if path.exists():
+        labels = load_labels_csv(path)
+        with open(path) as f:
+            rows = csv.DictReader(ln for ln in f if not ln.startswith("#"))
+            for row in rows:
+                if row.get("success_rate"):
+                    rates[(row["example_id"], row["gripper"])] = float(row["success_rate"])
+    missing = [e for e in examples if (e.example_id, e.gripper) not in labels]
+    if missing:
+        new_levels, new_rates = simulate_labels(missing, objects, **sim_options)
+        labels.update(new_levels)
+        rates.update(new_rates)
+        write_labels_csv(path, labels, rates)
+    return {k: v for k, v in labels.items()
+            if k in {(e.example_id, e.gripper) for e in examples}}
+
+
+# ------------------------------------------------------------------------ mesh building
+
+def extrude_layers(layers: list[tuple[float, float, Polygon]]):
+    """A closed triangle mesh of stacked extrusions along z.
+
+    Args:
+      layers: ``(z0, z1, polygon)`` with increasing, touching z ranges; ``polygon`` a shapely
+        Polygon (holes allowed) extruded from z0 to z1. Horizontal faces between layers are
+        the differences of consecutive sections.
+    Returns:
+      ``trimesh.Trimesh`` (vertices merged, outward normals).
+    """
+    import trimesh
+
+    if not layers:
+        raise ValueError("layers must not be empty")
+    verts: list[np.ndarray] = []
+    faces: list[list[int]] = []
+
+    def add_tri(a, b, c):
+        base = len(verts)
+        verts.extend([a, b, c])
+        faces.append([base, base + 1, base + 2])
+
+    def side(ring, z0, z1):
+        coords = np.asarray(ring.coords)[:-1]
+        for i in range(len(coords)):
+            p, q = coords[i], coords[(i + 1) % len(coords)]
+            a, b = np.array([*p, z0]), np.array([*q, z0])
+            c, d = np.array([*q, z1]), np.array([*p, z1])
+            add_tri(a, b, c)
+            add_tri(a, c, d)
+
+    def cap(poly, z, up):
+        if poly.is_empty or poly.area < 1e-12:
+            return
+        tris = shapely.constrained_delaunay_triangles(poly)
+        for t in tris.geoms:
+            c = np.asarray(t.exterior.coords)[:3]
+            ccw = (c[1, 0] - c[0, 0]) * (c[2, 1] - c[0, 1]) - (c[1, 1] - c[0, 1]) * (
+                c[2, 0] - c[0, 0]) > 0
+            if ccw != up:
+                c = c[::-1]
+            add_tri(*(np.array([*p, z]) for p in c))
+
+    prev = Polygon()
+    last_z = None
+    for z0, z1, poly in layers:
+        if not z1 > z0:
+            raise ValueError(f"layer z range must increase, got ({z0}, {z1})")
+        if last_z is not None and abs(z0 - last_z) > 1e-12:
+            raise ValueError(f"layers must touch: {last_z} then {z0}")
+        poly = shapely.geometry.polygon.orient(poly, 1.0)
+        pieces = [poly] if poly.geom_type == "Polygon" else list(poly.geoms)
+        for piece in pieces:
+            side(piece.exterior, z0, z1)
+            for ring in piece.interiors:
+                side(ring, z0, z1)
+        up = prev.difference(poly)
+        down = poly.difference(prev)
+        for geom, is_up in ((up, True), (down, False)):
+            for piece in ([geom] if geom.geom_type == "Polygon" else list(geom.geoms)):
+                if piece.geom_type == "Polygon":
+                    cap(shapely.geometry.polygon.orient(piece, 1.0), z0, is_up)
+        prev, last_z = poly, z1
+    cap(prev, last_z, True)
+    mesh = trimesh.Trimesh(np.asarray(verts), np.asarray(faces), process=True)
+    mesh.merge_vertices()
+    return mesh
+
+
+def valve_housing_mesh(*, segments: int = 16):
+    """The case-study valve housing (Fig. 8) as a mesh, metres, resting on z = 0.
+
+    Fig. 8 is not in the extracted text; the part is built so that its surfaces play the roles
+    Table 6 gives them (see ``configs/objects/valve_housing.yaml`` for the numbering): a
+    stadium-shaped flange (flat sides 8, 12; convex curved ends 3, 15; top faces 10, 14 either
+    side of the body), a cylindrical body (1) with a top face (2) around the bore (5), two
+    rectangular ports on the body (sides 7, 9 and 11, 13; tops 4, 16), the bottom (6) on the
+    workbench.
+
+    Args:
+      segments: segments per quarter circle (``quad_segs`` of shapely buffers).
+    Returns:
+      ``trimesh.Trimesh``.
+    """
+    from shapely.geometry import box as shp_box
+
+    geom = VALVE_HOUSING
+    bore = Point(0, 0).buffer(geom["bore_radius"], quad_segs=segments)
+    a, w = geom["flange_half_length"], geom["flange_half_width"]
+    flange = shapely.unary_union([
+        shp_box(-a, -w, a, w),
+        Point(a, 0).buffer(w, quad_segs=segments),
+        Point(-a, 0).buffer(w, quad_segs=segments)])
+    body = Point(0, 0).buffer(geom["body_radius"], quad_segs=segments)
+    bx, by = geom["port_half_width"], geom["port_reach"]
+    ports = shapely.unary_union([body, shp_box(-bx, -by, bx, by)])
+    t, z0, z1, top = geom["flange_thickness"], geom["port_z0"], geom["port_z1"], geom["height"]
+    return extrude_layers([
+        (0.0, t, flange.difference(bore)),
+        (t, z0, body.difference(bore)),
+        (z0, z1, ports.difference(bore)),
+        (z1, top, body.difference(bore)),
+    ])
+
+
+# Dimensions of the case-study part (metres).
+VALVE_HOUSING = {
+    "bore_radius": 0.012,
+    "body_radius": 0.030,
+    "flange_half_length": 0.035,
+    "flange_half_width": 0.022,
+    "flange_thickness": 0.012,
+    "port_half_width": 0.010,
+    "port_reach": 0.042,
+    "port_z0": 0.045,
+    "port_z1": 0.060,
+    "height": 0.080,
+}

@@ -1,0 +1,889 @@
+"""Seed 002 planner: planar grasps in rotated depth-map slices, 6-DoF grasps from pairs.
+
+Klingbeil, Rao, Carpenter, Ganapathi, Ng, Khatib, "Grasping with Application to an
+Autonomous Checkout Robot", ICRA 2011, section III-A. One pure function per stage, each
+written for one depth map and batched with ``vmap`` in :func:`plan`:
+
+1. Dense depth (:func:`jaxgrasp.planners.depth_fill.dense_depth`): downsample by
+   ``config.downsample``, fill holes by neighbour averaging, Gaussian smoothing. The mask of
+   measured pixels is kept; contacts are only ever placed on measured pixels.
+2. Rotated slices (:func:`rotate_maps`): for each search angle the dense depth, its 3D points
+   and normals (camera frame, computed once on the unrotated map) are resampled (nearest
+   neighbour) on a square canvas of side ``ceil(hypot(h, w))`` that holds any rotation of the
+   image. Canvas column direction at angle a is (cos a, sin a) in (row, column) of the image,
+   so 0 degrees searches down the image columns and 90 degrees along the rows, as in Fig. 5.
+3. Planar grasps (:func:`planar_search`): along every canvas column, every pixel pair
+   (i, j = i + k), 1 <= k <= ``config.band`` (the static band B), is scored with the paper's
+   f = [min(-n_i.c, n_j.c), min(delta/delta_des, delta_des/delta), min(s/s_des, s_des/s)] and
+   J_g = theta.f subject to delta <= delta_max and s <= s_max. The search is a ``lax.scan`` over
+   the B offsets of whole [A, D, D] canvases and keeps, for every start pixel i, its best
+   partner j. The top ``planar_per_angle`` start pixels per angle are kept (fixed n, mask).
+4. Robust grasps (:func:`sample_pairs`, :func:`score_pairs`): ``num_samples`` pairs
+   (g^mu, g^eta) are drawn with ``jax.random.categorical``: g^mu from all planar grasps with
+   probability proportional to J_g, g^eta from the planar grasps of the same search angle that
+   are similar (|delta difference|, |s difference| within tolerances) and whose centre is
+   pad_width + pad_margin (+- separation_tolerance) away, again proportional to J_g. Each pair
+   is scored by J_G over S_int and S_ext with the paper's discounts, turned into a pose, and
+   the top ``num_grasps`` distinct grasps survive a greedy non-maximum suppression.
+
+Reconstructions (the paper gives the quantities in words and figures only):
+
+* grasp-depth delta of the planar grasp (i, j): the part of the column's profile between the
+  two contacts that both fingers enclose, measured along the optical axis (the planar grasp's
+  approach is the viewing direction): ``delta = min(z_i, z_j) - min_{i<m<j} z_m``. A pair with
+  nothing between the fingers (delta < ``min_grasp_depth``) is not a planar grasp; neither is
+  k = 1 (no interior). Interior pixels that were holes are allowed up to
+  ``max_hole_fraction`` of the interior (their depth comes from the filled map).
+* spread s = |p_j - p_i| (3D, camera frame); s >= ``min_spread`` as well as s <= s_max.
+* normals are oriented towards the camera (outwards from the visible surface); the smoothing
+  turns depth discontinuities at silhouettes into slopes whose normals face outwards, which
+  is what the first feature rewards. ``min_normal_alignment`` (default 0) drops pairs whose
+  first feature is negative.
+* S_int: planar grasps on the line between g^mu and g^eta, S_ext: on the line extending
+  ``exterior_length`` metres past each end. Both are sampled at ``num_interior`` (t in [0, 1],
+  the pair itself included) and 2 x ``num_exterior`` positions of the pair model: at
+  parameter t the model planar grasp lies on canvas column round(lerp(col_mu, col_eta, t))
+  between rows round(lerp(i_mu, i_eta, t)) and round(lerp(j_mu, j_eta, t)). The planar grasp
+  evaluated there "exists" when both contacts are measured, in the band, delta >= min and
+  s >= min; it breaks the constraints when it exists and delta > delta_max or s > s_max.
+* Delta of a neighbour g: the sum of the differences between g and the pair model (linear
+  interpolation of the pair's values at t) in the two contact depths, the grasp-depth and the
+  spread, divided by ``params.discount_scale`` (metres; a differentiable parameter):
+  ``Delta = (|z_i - z^_i| + |z_j - z^_j| + |delta - delta^| + |s - s^|) / discount_scale``.
+  discount = 0 when g does not exist, 1/(1 + Delta) otherwise; an S_int member that breaks the
+  constraints makes J_G = -inf (the pair is invalid) instead of multiplying by -inf.
+* Pose: p = mean of the two planar-grasp centres (midway between the four contacts). The
+  paper's c (contact i to contact j) is the grasp frame's +x (closing axis, the mean of the
+  two pairs' c); its u (normal of the plane of the four contacts, cross(c, v)) is +z (the
+  approach), oriented away from the camera; its v (p^eta - p^mu, along the pads) is +y up to
+  orthogonalisation. s = mean spread. Poses are returned in the world frame.
+
+Deviations: planar grasps are kept per start pixel (its best partner) before the top-n
+selection, so the n grasps of an angle are n different start pixels; grasp pairs are taken
+within one search angle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import yaml
+from jaxtyping import Array, Bool, Float, Int
+
+from jaxgrasp.geometry import (
+    deproject,
+    grasp_frame,
+    matrix_to_quat,
+    normals_from_depth,
+    safe_norm,
+    safe_normalize,
+)
+from jaxgrasp.grippers import GripperKind, GripperSpec, config_dir
+from jaxgrasp.planners.depth_fill import dense_depth, working_camera
+from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
+
+__all__ = [
+    "Canvas",
+    "PlanarGrasp",
+    "PlanarSlicesConfig",
+    "PlanarSlicesParams",
+    "auto_band",
+    "canvas_size",
+    "evaluate_planar",
+    "load_config",
+    "plan",
+    "plan_from_depth",
+    "planar_search",
+    "prepare",
+    "rotate_maps",
+    "sample_pairs",
+    "score_pairs",
+    "surrogate_score",
+    "top_planar",
+]
+
+FORMAT_VERSION = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class PlanarSlicesConfig:
+    """Static settings of the planar-slices planner (hashable; lengths in metres).
+
+    Attributes:
+      angles: search angles in degrees (the paper: 0, 45, 90, 135).
+      band: B, the largest pixel separation k = j - i along a canvas column (static); choose
+        it so that B pixels at the nearest depth span s_max (:func:`auto_band`).
+      downsample: integer block size applied to the depth map before searching.
+      fill_iterations: hole-filling passes (neighbour averaging).
+      smooth_sigma, smooth_radius: Gaussian smoothing of the dense map (pixels).
+      max_spread: the paper's s_max (gripper's largest opening).
+      min_spread: smallest spread of a planar grasp.
+      desired_spread: the paper's s_des.
+      max_grasp_depth: the paper's delta_max (fingertip to palm).
+      min_grasp_depth: smallest grasp-depth of a planar grasp (something between the fingers).
+      desired_grasp_depth: the paper's delta_des.
+      min_normal_alignment: smallest first feature min(-n_i.c, n_j.c) of a planar grasp.
+      max_hole_fraction: largest fraction of a planar grasp's interior that may be holes.
+      planar_per_angle: the paper's n for planar grasps, kept per search angle.
+      num_samples: number of sampled planar-grasp pairs (the RANSAC-like iterations).
+      pad_width: fingertip pad width; pairs are pad_width + pad_margin apart.
+      pad_margin: the paper's "slightly larger than the pad width" margin.
+      separation_tolerance: allowed deviation of a pair's separation from its target.
+      similar_grasp_depth, similar_spread: "similar planar grasps" tolerances.
+      max_pair_cosine: largest |cos| between the pair direction v and the closing axis c.
+      num_interior: samples of the pair model between the pair (S_int, ends included).
+      num_exterior: samples of the pair model past each end (S_ext).
+      exterior_length: how far S_ext extends past each end of the pair.
+      num_grasps: K, grasps returned per scene (the paper's top n distinct grasps).
+      nms_pool: best pairs that enter the non-maximum suppression.
+      nms_distance: grasps closer than this (and within nms_angle) are duplicates.
+      nms_angle: degrees between closing axes (and approach axes) of duplicates.
+      surrogate_temperature: softmax temperature of :func:`surrogate_score`.
+    """
+
+    angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
+    band: int = 32
+    downsample: int = 1
+    fill_iterations: int = 16
+    smooth_sigma: float = 1.0
+    smooth_radius: int = 2
+    max_spread: float = 0.09
+    min_spread: float = 0.005
+    desired_spread: float = 0.05
+    max_grasp_depth: float = 0.045
+    min_grasp_depth: float = 0.005
+    desired_grasp_depth: float = 0.03
+    min_normal_alignment: float = 0.0
+    max_hole_fraction: float = 0.25
+    planar_per_angle: int = 128
+    num_samples: int = 256
+    pad_width: float = 0.022
+    pad_margin: float = 0.008
+    separation_tolerance: float = 0.008
+    similar_grasp_depth: float = 0.01
+    similar_spread: float = 0.01
+    max_pair_cosine: float = 0.5
+    num_interior: int = 7
+    num_exterior: int = 4
+    exterior_length: float = 0.03
+    num_grasps: int = 16
+    nms_pool: int = 64
+    nms_distance: float = 0.02
+    nms_angle: float = 30.0
+    surrogate_temperature: float = 0.1
+
+    def __post_init__(self):
+        angles = tuple(float(a) for a in np.atleast_1d(np.asarray(self.angles, float)))
+        if not angles or not all(math.isfinite(a) for a in angles):
+            raise ValueError(f"PlanarSlicesConfig.angles must be finite numbers, got {angles}")
+        object.__setattr__(self, "angles", angles)
+        ints = ["band", "downsample", "planar_per_angle", "num_samples", "num_interior",
+                "num_grasps", "nms_pool"]
+        for name in ints:
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"PlanarSlicesConfig.{name} must be an integer >= 1, "
+                                 f"got {value!r}")
+            object.__setattr__(self, name, int(value))
+        for name in ["fill_iterations", "smooth_radius", "num_exterior"]:
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:
+                raise ValueError(f"PlanarSlicesConfig.{name} must be an integer >= 0, "
+                                 f"got {value!r}")
+            object.__setattr__(self, name, int(value))
+        positive = ["max_spread", "desired_spread", "max_grasp_depth", "desired_grasp_depth",
+                    "pad_width", "separation_tolerance", "similar_grasp_depth",
+                    "similar_spread", "nms_distance", "surrogate_temperature"]
+        floats = positive + ["smooth_sigma", "min_spread", "min_grasp_depth",
+                             "min_normal_alignment", "max_hole_fraction", "pad_margin",
+                             "max_pair_cosine", "exterior_length", "nms_angle"]
+        for name in floats:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise ValueError(f"PlanarSlicesConfig.{name} must be a number, got {value!r}")
+            if not math.isfinite(float(value)):
+                raise ValueError(f"PlanarSlicesConfig.{name} must be finite, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"PlanarSlicesConfig.{name} must be > 0, "
+                                 f"got {getattr(self, name)!r}")
+        for name in ["smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
+                     "exterior_length", "max_hole_fraction"]:
+            if getattr(self, name) < 0:
+                raise ValueError(f"PlanarSlicesConfig.{name} must be >= 0, "
+                                 f"got {getattr(self, name)!r}")
+        if self.min_spread >= self.max_spread:
+            raise ValueError("PlanarSlicesConfig.min_spread must be < max_spread")
+        if self.min_grasp_depth >= self.max_grasp_depth:
+            raise ValueError("PlanarSlicesConfig.min_grasp_depth must be < max_grasp_depth")
+        if self.nms_pool < self.num_grasps:
+            raise ValueError(f"PlanarSlicesConfig.nms_pool ({self.nms_pool}) must be >= "
+                             f"num_grasps ({self.num_grasps})")
+        if self.num_samples < self.nms_pool:
+            raise ValueError(f"PlanarSlicesConfig.num_samples ({self.num_samples}) must be >= "
+                             f"nms_pool ({self.nms_pool})")
+
+
+@pytree_dataclass
+class PlanarSlicesParams:
+    """Differentiable weights of the planar-slices planner.
+
+    Attributes:
+      theta: the paper's theta, weights of the planar-grasp features ``[3]``
+        (normal alignment, grasp-depth, spread).
+      discount_scale: length (metres) that makes the paper's Delta dimensionless, ``[]``:
+        discount = 1 / (1 + Delta / discount_scale).
+    """
+
+    theta: Float[Array, "3"]
+    discount_scale: Float[Array, ""]
+
+    @classmethod
+    def create(cls, *, theta: Sequence[float] = (1.0, 1.0, 1.0),
+               discount_scale: float = 0.01) -> PlanarSlicesParams:
+        """Params from Python numbers (defaults: theta = (1, 1, 1), discount_scale = 1 cm)."""
+        theta = np.asarray(theta, np.float32)
+        if theta.shape != (3,) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"theta must be 3 finite numbers, got {theta!r}")
+        if not (np.isfinite(discount_scale) and discount_scale > 0):
+            raise ValueError(f"discount_scale must be > 0, got {discount_scale!r}")
+        return cls(jnp.asarray(theta), jnp.asarray(discount_scale, jnp.float32))
+
+
+class Canvas(NamedTuple):
+    """Rotated maps of one scene: one square canvas per search angle.
+
+    depth ``[A, D, D]`` (dense, smoothed), points/normals ``[A, D, D, 3]`` (camera frame),
+    contact ``[A, D, D]`` (a contact may go there: measured, normal valid, inside the image),
+    hole ``[A, D, D]`` (inside the image but not measured).
+    """
+
+    depth: Float[Array, "A D D"]
+    points: Float[Array, "A D D 3"]
+    normals: Float[Array, "A D D 3"]
+    contact: Bool[Array, "A D D"]
+    hole: Bool[Array, "A D D"]
+
+
+class PlanarGrasp(NamedTuple):
+    """Planar grasps g^{i,j} (any index shape ``[...]``) with their canvas indices."""
+
+    angle: Int[Array, "..."]
+    column: Int[Array, "..."]
+    row_i: Int[Array, "..."]
+    row_j: Int[Array, "..."]
+    point_i: Float[Array, "... 3"]
+    point_j: Float[Array, "... 3"]
+    closing: Float[Array, "... 3"]
+    features: Float[Array, "... 3"]
+    score: Float[Array, "..."]
+    grasp_depth: Float[Array, "..."]
+    spread: Float[Array, "..."]
+    exists: Bool[Array, "..."]
+    feasible: Bool[Array, "..."]
+
+    @property
+    def centre(self) -> Float[Array, "... 3"]:
+        return 0.5 * (self.point_i + self.point_j)
+
+
+# ----------------------------------------------------------------------------- stage 1-2
+
+
+def canvas_size(height: int, width: int) -> int:
+    """Side of the square canvas that holds any rotation of an ``height x width`` image."""
+    return int(math.ceil(math.hypot(height, width)))
+
+
+def prepare(depth: Float[Array, "H W"], camera: Camera, *, config: PlanarSlicesConfig):
+    """Dense depth, points, normals and masks of one scene at the working resolution.
+
+    Returns:
+      (dense ``[h, w]``, points ``[h, w, 3]``, normals ``[h, w, 3]`` (camera frame, towards the
+      camera), contact mask ``[h, w]``, measured mask ``[h, w]``, working camera).
+    """
+    dense, measured, known = dense_depth(
+        depth, factor=config.downsample, iterations=config.fill_iterations,
+        sigma=config.smooth_sigma, radius=config.smooth_radius)
+    h, w = dense.shape
+    cam = working_camera(camera, config.downsample, h, w)
+    dense = jnp.where(known, dense, jnp.max(dense))
+    points = deproject(dense, cam)
+    normals, normal_ok = normals_from_depth(dense, cam)
+    contact = measured & normal_ok
+    return dense, points, normals, contact, measured, cam
+
+
+def _rotation_indices(height: int, width: int, angle_deg: float, size: int):
+    """Nearest source pixel (row, col) and inside-mask of every canvas pixel (NumPy, static)."""
+    a = math.radians(angle_deg)
+    centre = 0.5 * (size - 1)
+    dr, dq = np.meshgrid(np.arange(size) - centre, np.arange(size) - centre, indexing="ij")
+    rows = 0.5 * (height - 1) + math.cos(a) * dr - math.sin(a) * dq
+    cols = 0.5 * (width - 1) + math.sin(a) * dr + math.cos(a) * dq
+    ri = np.floor(rows + 0.5).astype(np.int32)
+    ci = np.floor(cols + 0.5).astype(np.int32)
+    inside = (ri >= 0) & (ri < height) & (ci >= 0) & (ci < width)
+    return np.clip(ri, 0, height - 1), np.clip(ci, 0, width - 1), inside
+
+
+def rotate_maps(dense, points, normals, contact, measured, *, config: PlanarSlicesConfig):
+    """Resamples the maps of one scene on one square canvas per search angle (nearest).
+
+    Returns:
+      :class:`Canvas` with arrays ``[A, D, D, ...]``, D = :func:`canvas_size`.
+    """
+    h, w = dense.shape
+    size = canvas_size(h, w)
+    idx = [_rotation_indices(h, w, a, size) for a in config.angles]
+    rows = jnp.asarray(np.stack([i[0] for i in idx]))
+    cols = jnp.asarray(np.stack([i[1] for i in idx]))
+    inside = jnp.asarray(np.stack([i[2] for i in idx]))
+    return Canvas(
+        depth=jnp.where(inside, dense[rows, cols], 0.0),
+        points=jnp.where(inside[..., None], points[rows, cols], 0.0),
+        normals=jnp.where(inside[..., None], normals[rows, cols], 0.0),
+        contact=inside & contact[rows, cols],
+        hole=inside & ~measured[rows, cols],
+    )
+
+
+# ----------------------------------------------------------------------------- stage 3
+
+
+def _features(params: PlanarSlicesParams, config: PlanarSlicesConfig, point_i, normal_i,
+              point_j, normal_j, interior_min, holes, offset, contact_ok):
+    """Features, J_g, grasp-depth, spread, exists and feasible of planar grasps (broadcast)."""
+    diff = point_j - point_i
+    square = jnp.sum(diff * diff, -1)
+    nonzero = square > 1e-12
+    inverse = jnp.where(nonzero, jax.lax.rsqrt(jnp.where(nonzero, square, 1.0)), 0.0)
+    spread = square * inverse
+    closing = diff * inverse[..., None]
+    align = jnp.minimum(-jnp.sum(normal_i * diff, -1), jnp.sum(normal_j * diff, -1)) * inverse
+    finite_min = jnp.isfinite(interior_min)
+    depth_i, depth_j = point_i[..., 2], point_j[..., 2]
+    grasp_depth = jnp.where(finite_min,
+                            jnp.minimum(depth_i, depth_j) - jnp.where(finite_min, interior_min,
+                                                                      0.0),
+                            -1.0)
+    depth_ok = grasp_depth >= config.min_grasp_depth
+    spread_ok = spread >= config.min_spread
+    d_des, s_des = config.desired_grasp_depth, config.desired_spread
+    gd = jnp.where(depth_ok & (grasp_depth > 0), grasp_depth, d_des)
+    f_depth = jnp.where(depth_ok, jnp.minimum(gd * (1.0 / d_des), d_des / gd), 0.0)
+    f_spread = jnp.where(spread_ok, jnp.minimum(spread * (1.0 / s_des), s_des * inverse), 0.0)
+    features = jnp.stack([align, f_depth, f_spread], -1)
+    theta = params.theta
+    score = theta[0] * align + theta[1] * f_depth + theta[2] * f_spread
+    interior = jnp.maximum(offset - 1, 0)
+    hole_ok = holes <= config.max_hole_fraction * interior
+    exists = (contact_ok & depth_ok & spread_ok & hole_ok
+              & (align >= config.min_normal_alignment))
+    feasible = exists & (grasp_depth <= config.max_grasp_depth) & (spread <= config.max_spread)
+    return features, score, grasp_depth, spread, closing, exists, feasible
+
+
+def planar_search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarSlicesConfig):
+    """Banded column search: the best partner j = i + k (1 <= k <= B) of every start pixel.
+
+    An unrolled loop over the B static offsets; each step scores the pairs (i, i + k) of all canvas
+    pixels at once and keeps the best feasible J_g per start pixel.
+
+    Returns:
+      (best J_g ``[A, D, D]`` (-inf where no feasible partner), best offset k ``[A, D, D]``).
+    """
+    band = config.band
+    num_angles, size, _ = canvas.depth.shape
+    pad3 = ((0, 0), (0, band), (0, 0), (0, 0))
+    pad2 = ((0, 0), (0, band), (0, 0))
+    points = jnp.pad(canvas.points, pad3)
+    normals = jnp.pad(canvas.normals, pad3)
+    contact = jnp.pad(canvas.contact, pad2)
+    depth = jnp.pad(canvas.depth, pad2, constant_values=jnp.inf)
+    hole = jnp.pad(canvas.hole, pad2).astype(jnp.float32)
+
+    def shifted(x, k):
+        return jax.lax.slice_in_dim(x, k, k + size, axis=1)
+
+    shape = (num_angles, size, size)
+    interior_min = jnp.full(shape, jnp.inf)
+    holes = jnp.zeros(shape)
+    best = jnp.full(shape, -jnp.inf)
+    best_k = jnp.zeros(shape, jnp.int32)
+    for k in range(1, band + 1):  # static offsets: plain slices, unrolled
+        if k >= 2:
+            interior_min = jnp.minimum(interior_min, shifted(depth, k - 1))
+            holes = holes + shifted(hole, k - 1)
+        ok = canvas.contact & shifted(contact, k)
+        _, score, _, _, _, _, feasible = _features(
+            params, config, canvas.points, canvas.normals, shifted(points, k),
+            shifted(normals, k), interior_min, holes, k, ok)
+        better = feasible & (score > best)
+        best = jnp.where(better, score, best)
+        best_k = jnp.where(better, k, best_k)
+    return best, best_k
+
+
+def evaluate_planar(params: PlanarSlicesParams, canvas: Canvas, angle, column, row_i, row_j,
+                    *, config: PlanarSlicesConfig) -> PlanarGrasp:
+    """Evaluates the planar grasps (canvas ``angle``, ``column``, rows ``row_i`` < ``row_j``).
+
+    Any index shape; indices outside the canvas or the band give grasps that do not exist.
+    Matches :func:`planar_search` on the pairs it visits.
+    """
+    band = config.band
+    size = canvas.depth.shape[1]
+    offset = row_j - row_i
+    in_range = ((row_i >= 0) & (row_j < size) & (column >= 0) & (column < size)
+                & (offset >= 1) & (offset <= band))
+    a = jnp.clip(angle, 0, canvas.depth.shape[0] - 1)
+    q = jnp.clip(column, 0, size - 1)
+    ri = jnp.clip(row_i, 0, size - 1)
+    rj = jnp.clip(row_j, 0, size - 1)
+    m = jnp.arange(band + 1).reshape((1,) * ri.ndim + (band + 1,))
+    rows = jnp.clip(ri[..., None] + m, 0, size - 1)
+    inner = (m >= 1) & (m <= offset[..., None] - 1) & (ri[..., None] + m < size)
+    column_depth = canvas.depth[a[..., None], rows, q[..., None]]
+    column_hole = canvas.hole[a[..., None], rows, q[..., None]]
+    interior_min = jnp.min(jnp.where(inner, column_depth, jnp.inf), -1)
+    holes = jnp.sum(jnp.where(inner, column_hole, False), -1).astype(jnp.float32)
+    point_i = canvas.points[a, ri, q]
+    point_j = canvas.points[a, rj, q]
+    ok = in_range & canvas.contact[a, ri, q] & canvas.contact[a, rj, q]
+    features, score, grasp_depth, spread, closing, exists, feasible = _features(
+        params, config, point_i, canvas.normals[a, ri, q], point_j, canvas.normals[a, rj, q],
+        interior_min, holes, offset, ok)
+    return PlanarGrasp(angle=angle, column=column, row_i=row_i, row_j=row_j,
+                       point_i=point_i, point_j=point_j, closing=closing, features=features,
+                       score=score, grasp_depth=grasp_depth, spread=spread, exists=exists,
+                       feasible=feasible)
+
+
+def top_planar(params: PlanarSlicesParams, canvas: Canvas, best, best_k, *,
+               config: PlanarSlicesConfig) -> PlanarGrasp:
+    """The top ``planar_per_angle`` planar grasps of each search angle, ``[A, n]``."""
+    num_angles, size, _ = best.shape
+    n = min(config.planar_per_angle, size * size)
+    flat = jax.lax.stop_gradient(best.reshape(num_angles, size * size))
+    _, index = jax.lax.top_k(flat, n)
+    row_i, column = index // size, index % size
+    offset = jnp.take_along_axis(best_k.reshape(num_angles, -1), index, axis=1)
+    angle = jnp.broadcast_to(jnp.arange(num_angles)[:, None], index.shape)
+    found = jnp.take_along_axis(flat, index, axis=1) > -jnp.inf
+    planar = evaluate_planar(params, canvas, angle, column, row_i, row_i + offset,
+                             config=config)
+    return planar._replace(feasible=planar.feasible & found, exists=planar.exists & found)
+
+
+# ----------------------------------------------------------------------------- stage 4
+
+
+def _log_weight(score, mask):
+    """log(J_g) where ``mask`` and J_g > 0, else -inf (the sampling weights)."""
+    ok = mask & (score > 0)
+    return jnp.where(ok, jnp.log(jnp.where(ok, score, 1.0)), -jnp.inf)
+
+
+def sample_pairs(key, planar: PlanarGrasp, *, config: PlanarSlicesConfig):
+    """Draws ``num_samples`` pairs (mu, eta) of similar planar grasps, weighted by J_g.
+
+    Args:
+      key: PRNG key.
+      planar: planar grasps with flat index shape ``[N]``.
+    Returns:
+      (mu ``[S]``, eta ``[S]`` indices into ``planar``, ok ``[S]``: a compatible partner exists).
+    """
+    key_mu, key_eta = jax.random.split(key)
+    score = jax.lax.stop_gradient(planar.score)
+    weight = _log_weight(score, planar.feasible)
+    mu = jax.random.categorical(key_mu, weight, shape=(config.num_samples,))
+    centre = jax.lax.stop_gradient(planar.centre)
+    sep_vec = centre[None, :, :] - centre[mu][:, None, :]
+    sep = safe_norm(sep_vec)
+    direction = safe_normalize(sep_vec)
+    cosine = jnp.abs(jnp.sum(direction * planar.closing[mu][:, None, :], -1))
+    target = config.pad_width + config.pad_margin
+    n = score.shape[0]
+    compatible = (
+        planar.feasible[None, :]
+        & (planar.angle[None, :] == planar.angle[mu][:, None])
+        & (jnp.arange(n)[None, :] != mu[:, None])
+        & (jnp.abs(planar.grasp_depth[None, :] - planar.grasp_depth[mu][:, None])
+           <= config.similar_grasp_depth)
+        & (jnp.abs(planar.spread[None, :] - planar.spread[mu][:, None]) <= config.similar_spread)
+        & (jnp.abs(sep - target) <= config.separation_tolerance)
+        & (cosine <= config.max_pair_cosine)
+    )
+    eta_weight = jnp.where(compatible, jnp.broadcast_to(weight[None, :], compatible.shape),
+                           -jnp.inf)
+    eta = jax.random.categorical(key_eta, eta_weight, axis=-1)
+    ok = jnp.isfinite(weight[mu]) & jnp.any(compatible & jnp.isfinite(eta_weight), -1)
+    ok = ok & compatible[jnp.arange(config.num_samples), eta]
+    return mu, eta, ok
+
+
+def _pair_model_t(sep, config: PlanarSlicesConfig):
+    """Model parameters t ``[S, M]``: S_int in [0, 1], then S_ext past both ends."""
+    num = sep.shape[0]
+    t_int = jnp.broadcast_to(jnp.linspace(0.0, 1.0, config.num_interior)[None, :],
+                             (num, config.num_interior))
+    if config.num_exterior == 0:
+        return t_int
+    ext = config.exterior_length / jnp.where(sep > 1e-6, sep, 1.0)
+    frac = jnp.arange(1, config.num_exterior + 1, dtype=jnp.float32) / config.num_exterior
+    after = 1.0 + ext[:, None] * frac[None, :]
+    before = -ext[:, None] * frac[None, :]
+    return jnp.concatenate([t_int, after, before], -1)
+
+
+def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp, mu, eta, ok,
+                *, config: PlanarSlicesConfig):
+    """J_G of each sampled pair and its pose (camera frame).
+
+    Args:
+      planar: planar grasps with flat index shape ``[N]``; mu, eta, ok: ``[S]``.
+    Returns:
+      dict with ``score`` J_G ``[S]`` (-inf where invalid), ``valid`` ``[S]``,
+      ``position`` ``[S, 3]``, ``rotation`` ``[S, 3, 3]`` (camera-from-grasp), ``width`` ``[S]``.
+    """
+    g_mu = jax.tree.map(lambda x: x[mu], planar)
+    g_eta = jax.tree.map(lambda x: x[eta], planar)
+    c_mu, c_eta = g_mu.centre, g_eta.centre
+    sep = jax.lax.stop_gradient(safe_norm(c_eta - c_mu))
+    t = _pair_model_t(sep, config)  # [S, M]
+
+    def lerp(x_mu, x_eta):
+        return x_mu[:, None] + t * (x_eta - x_mu)[:, None]
+
+    def iround(x):
+        return jnp.floor(x + 0.5).astype(jnp.int32)
+
+    col = iround(lerp(g_mu.column.astype(jnp.float32), g_eta.column.astype(jnp.float32)))
+    ri = iround(lerp(g_mu.row_i.astype(jnp.float32), g_eta.row_i.astype(jnp.float32)))
+    rj = iround(lerp(g_mu.row_j.astype(jnp.float32), g_eta.row_j.astype(jnp.float32)))
+    angle = jnp.broadcast_to(g_mu.angle[:, None], col.shape)
+    nb = evaluate_planar(params, canvas, angle, col, ri, rj, config=config)
+    exp_zi = lerp(g_mu.point_i[:, 2], g_eta.point_i[:, 2])
+    exp_zj = lerp(g_mu.point_j[:, 2], g_eta.point_j[:, 2])
+    exp_gd = lerp(g_mu.grasp_depth, g_eta.grasp_depth)
+    exp_sp = lerp(g_mu.spread, g_eta.spread)
+    ex = nb.exists
+    diff = (jnp.abs(jnp.where(ex, nb.point_i[..., 2], exp_zi) - exp_zi)
+            + jnp.abs(jnp.where(ex, nb.point_j[..., 2], exp_zj) - exp_zj)
+            + jnp.abs(jnp.where(ex, nb.grasp_depth, exp_gd) - exp_gd)
+            + jnp.abs(jnp.where(ex, nb.spread, exp_sp) - exp_sp))
+    scale = jnp.maximum(params.discount_scale, 1e-6)
+    discount = jnp.where(ex, 1.0 / (1.0 + diff / scale), 0.0)
+    total = jnp.sum(jnp.where(ex, nb.score, 0.0) * discount, -1)
+    broken = jnp.any((ex & ~nb.feasible)[:, : config.num_interior], -1)
+    valid = ok & ~broken & g_mu.feasible & g_eta.feasible & jnp.isfinite(total)
+    score = jnp.where(valid, total, -jnp.inf)
+
+    centre = 0.5 * (c_mu + c_eta)
+    closing = safe_normalize(g_mu.closing + g_eta.closing)
+    along = c_eta - c_mu
+    normal = safe_normalize(jnp.cross(closing, along))
+    away = jnp.sum(normal * centre, -1, keepdims=True) >= 0
+    approach = jnp.where(away, normal, -normal)
+    rotation = grasp_frame(approach, closing)
+    width = 0.5 * (g_mu.spread + g_eta.spread)
+    return dict(score=score, valid=valid, position=centre, rotation=rotation, width=width,
+                raw_score=total)
+
+
+# ----------------------------------------------------------------------------- stage 5
+
+
+def _nms(score, valid, position, rotation, *, config: PlanarSlicesConfig):
+    """Greedy non-maximum suppression; returns the indices ``[K]`` and validity ``[K]``."""
+    pool = config.nms_pool
+    s, idx = jax.lax.top_k(jnp.where(valid, score, -jnp.inf), pool)
+    ok = valid[idx] & jnp.isfinite(s)
+    pos = position[idx]
+    x_axis = rotation[idx][..., :, 0]
+    z_axis = rotation[idx][..., :, 2]
+    dist = safe_norm(pos[:, None, :] - pos[None, :, :])
+    cos_lim = math.cos(math.radians(config.nms_angle))
+    same_x = jnp.abs(jnp.sum(x_axis[:, None, :] * x_axis[None, :, :], -1)) >= cos_lim
+    same_z = jnp.sum(z_axis[:, None, :] * z_axis[None, :, :], -1) >= cos_lim
+    duplicate = (dist < config.nms_distance) & same_x & same_z
+    earlier = jnp.arange(pool)[None, :] < jnp.arange(pool)[:, None]
+
+    def step(keep, m):
+        suppressed = jnp.any(keep & duplicate[m] & earlier[m])
+        keep = keep.at[m].set(ok[m] & ~suppressed)
+        return keep, None
+
+    keep, _ = jax.lax.scan(step, jnp.zeros(pool, bool), jnp.arange(pool))
+    kept_score = jnp.where(keep, s, -jnp.inf)
+    _, order = jax.lax.top_k(kept_score, config.num_grasps)
+    return idx[order], keep[order]
+
+
+def _plan_single(params, depth, camera, key, config: PlanarSlicesConfig):
+    """The whole planner on one depth map ``[H, W]`` with an un-batched camera."""
+    dense, points, normals, contact, measured, _ = prepare(depth, camera, config=config)
+    canvas = rotate_maps(dense, points, normals, contact, measured, config=config)
+    best, best_k = planar_search(jax.lax.stop_gradient(params), canvas, config=config)
+    planar = top_planar(params, canvas, best, best_k, config=config)
+    flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), planar)
+    mu, eta, ok = sample_pairs(key, flat, config=config)
+    pairs = score_pairs(params, canvas, flat, mu, eta, ok, config=config)
+    return canvas, planar, pairs
+
+
+def _bad_camera(camera: Camera):
+    """True where the camera cannot deproject (non-finite or non-positive focal lengths)."""
+    finite = (jnp.isfinite(camera.fx) & jnp.isfinite(camera.fy) & jnp.isfinite(camera.cx)
+              & jnp.isfinite(camera.cy) & jnp.all(jnp.isfinite(camera.world_from_camera)))
+    return ~(finite & (camera.fx > 0) & (camera.fy > 0))
+
+
+def _plan_one(params, depth, camera, key, config: PlanarSlicesConfig) -> PlanResult:
+    """Planner on one scene, grasps in the world frame."""
+    _, planar, pairs = _plan_single(params, depth, camera, key, config)
+    index, keep = _nms(pairs["score"], pairs["valid"], pairs["position"], pairs["rotation"],
+                       config=config)
+    pose = camera.world_from_camera
+    rot_cam = pairs["rotation"][index]
+    rot_world = jnp.einsum("ij,kjl->kil", pose[:3, :3], rot_cam)
+    pos_world = jnp.einsum("ij,kj->ki", pose[:3, :3], pairs["position"][index]) + pose[None, :3, 3]
+    bad = _bad_camera(camera) | ~jnp.any(jnp.isfinite(depth) & (depth > 0))
+    keep = keep & ~bad
+    quat = matrix_to_quat(rot_world)
+    identity = jnp.zeros_like(quat).at[:, 0].set(1.0)
+    grasps = Grasps(
+        position=jnp.where(keep[:, None], pos_world, 0.0),
+        quaternion=jnp.where(keep[:, None], quat, identity),
+        width=jnp.where(keep, pairs["width"][index], 0.0),
+        score=jnp.where(keep, pairs["score"][index], -jnp.inf),
+        valid=keep,
+    ).sanitized()
+    status = jnp.where(bad, Status.BAD_INPUT,
+                       jnp.where(jnp.any(grasps.valid), Status.OK, Status.NO_GRASP_FOUND))
+    info = {
+        "num_planar": jnp.sum(planar.feasible, -1).astype(jnp.int32),
+        "num_pairs": jnp.sum(pairs["valid"]).astype(jnp.int32),
+    }
+    return PlanResult(grasps=grasps, status=status.astype(jnp.int32), info=info)
+
+
+def _flatten_batch(batch: DepthBatch):
+    """Depth ``[n, H, W]``, camera with batch ``[n]``, and the batch shape."""
+    depth = batch.depth
+    batch_shape = depth.shape[:-2]
+    height, width = depth.shape[-2:]
+    n = int(np.prod(batch_shape)) if batch_shape else 1
+    cam = batch.camera
+
+    def bcast(x, tail):
+        return jnp.broadcast_to(x, (*batch_shape, *tail)).reshape(n, *tail)
+
+    camera = Camera(fx=bcast(cam.fx, ()), fy=bcast(cam.fy, ()), cx=bcast(cam.cx, ()),
+                    cy=bcast(cam.cy, ()), world_from_camera=bcast(cam.world_from_camera, (4, 4)),
+                    height=cam.height, width=cam.width)
+    return depth.reshape(n, height, width).astype(jnp.float32), camera, batch_shape
+
+
+@functools.partial(jax.jit, static_argnames=("config",))
+def plan(params: PlanarSlicesParams, inputs: DepthBatch, *, config: PlanarSlicesConfig,
+         key) -> PlanResult:
+    """Plans parallel-jaw grasps on a batch of depth maps (Klingbeil et al. 2011).
+
+    Jitted (``config`` static) and vmapped over the leading batch axes of the depth.
+
+    Args:
+      params: :class:`PlanarSlicesParams` (theta, discount scale), not batched.
+      inputs: :class:`DepthBatch`, depth ``[*b, H, W]`` metres (0/NaN = no reading), camera
+        with batch shape broadcastable to ``*b``.
+      config: :class:`PlanarSlicesConfig` (static).
+      key: PRNG key (split once per scene).
+    Returns:
+      :class:`PlanResult` with grasps ``[*b, K]`` (K = ``config.num_grasps``, best first, WORLD
+      frame, width = mean spread, score = J_G), status ``[*b]``, and info ``num_planar``
+      ``[*b, A]`` (feasible planar grasps kept per angle) and ``num_pairs`` ``[*b]``.
+    """
+    depth, camera, batch_shape = _flatten_batch(inputs)
+    keys = jax.random.split(key, depth.shape[0])
+    result = jax.vmap(lambda d, c, k: _plan_one(params, d, c, k, config))(depth, camera, keys)
+    return jax.tree.map(lambda x: x.reshape(*batch_shape, *x.shape[1:]), result)
+
+
+@functools.partial(jax.jit, static_argnames=("config",))
+def surrogate_score(params: PlanarSlicesParams, batch: DepthBatch, *,
+                    config: PlanarSlicesConfig, key) -> Float[Array, ""]:
+    """A smooth surrogate of the planner's final score, for ``jax.grad`` w.r.t. ``params``.
+
+    Per scene: the softmax-weighted mean of J_G over the valid sampled pairs (temperature
+    ``config.surrogate_temperature``) instead of the top-k; 0 for a scene without a valid
+    pair. Returns the mean over the batch. The sampling and the discrete selections are held
+    fixed (no gradient), so the gradient flows through J_g and the discounts.
+
+    Args:
+      params: :class:`PlanarSlicesParams`.
+      batch: :class:`DepthBatch` ``[*b, H, W]``.
+      config: static config.
+      key: PRNG key.
+    Returns:
+      scalar.
+    """
+    depth, camera, _ = _flatten_batch(batch)
+    keys = jax.random.split(key, depth.shape[0])
+
+    def one(d, c, k):
+        _, _, pairs = _plan_single(params, d, c, k, config)
+        valid = pairs["valid"]
+        raw = jnp.where(valid, pairs["raw_score"], 0.0)
+        logits = jnp.where(valid, raw / config.surrogate_temperature, -jnp.inf)
+        any_valid = jnp.any(valid)
+        logits = jnp.where(any_valid, logits, 0.0)
+        weight = jax.nn.softmax(logits)
+        return jnp.where(any_valid, jnp.sum(weight * raw), 0.0)
+
+    return jnp.mean(jax.vmap(one)(depth, camera, keys))
+
+
+# ----------------------------------------------------------------------------- public helpers
+
+
+def auto_band(max_spread: float, focal: float, near_depth: float, *, multiple: int = 4) -> int:
+    """Static band B: pixels spanned by s_max at ``near_depth``, rounded up to ``multiple``."""
+    if not (focal > 0 and near_depth > 0 and max_spread > 0):
+        raise ValueError("auto_band needs focal, near_depth and max_spread > 0")
+    band = int(math.ceil(max_spread * focal / near_depth))
+    return max(multiple, int(math.ceil(band / multiple)) * multiple)
+
+
+_CONFIG_FIELDS = {f.name for f in dataclasses.fields(PlanarSlicesConfig)}
+_PARAM_FIELDS = {"theta", "discount_scale"}
+
+
+def load_config(path: str | Path | None = None, **overrides: Any
+                ) -> tuple[PlanarSlicesConfig, PlanarSlicesParams]:
+    """Config and params from ``configs/planners/planar_slices.yaml`` (or ``path``).
+
+    The YAML holds ``format_version``, a ``config`` mapping (PlanarSlicesConfig fields) and a
+    ``params`` mapping (theta, discount_scale); keyword overrides go to either.
+
+    Raises:
+      ValueError: unknown keys or bad values.
+    """
+    if path is None:
+        path = config_dir() / "planners" / "planar_slices.yaml"
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"path: no such file {str(path)!r}")
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"path: {str(path)!r} must hold a mapping")
+    version = data.get("format_version", FORMAT_VERSION)
+    if version != FORMAT_VERSION:
+        raise ValueError(f"path: {str(path)!r} has format_version {version!r}, "
+                         f"expected {FORMAT_VERSION}")
+    cfg = dict(data.get("config") or {})
+    prm = dict(data.get("params") or {})
+    unknown = sorted(set(cfg) - _CONFIG_FIELDS) + sorted(set(prm) - _PARAM_FIELDS)
+    unknown += sorted(set(data) - {"format_version", "config", "params"})
+    if unknown:
+        raise ValueError(f"path: {str(path)!r} has unknown keys {unknown}")
+    for name, value in overrides.items():
+        if name in _CONFIG_FIELDS:
+            cfg[name] = value
+        elif name in _PARAM_FIELDS:
+            prm[name] = value
+        else:
+            raise ValueError(f"{name}: unknown planar_slices option; known: "
+                             f"{sorted(_CONFIG_FIELDS | _PARAM_FIELDS)}")
+    if "angles" in cfg:
+        cfg["angles"] = tuple(cfg["angles"])
+    return PlanarSlicesConfig(**cfg), PlanarSlicesParams.create(**prm)
+
+
+def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps: int = 16,
+                    **options: Any) -> PlanResult:
+    """Validates a depth batch, builds config and params, and runs :func:`plan`.
+
+    Defaults come from ``configs/planners/planar_slices.yaml`` and the gripper (s_max =
+    ``gripper.max_width``, delta_max = ``gripper.finger_depth``, pad width =
+    ``gripper.pad_width``). Unless given in ``options``: ``downsample`` brings the working
+    image to at most about 160 pixels wide, and ``band`` is :func:`auto_band` at the nearest
+    valid depth (2nd percentile) of the batch.
+
+    Args:
+      batch: :class:`DepthBatch` with depth ``[*b, H, W]``.
+      gripper: a parallel-jaw :class:`GripperSpec`.
+      key: PRNG key.
+      num_grasps: K.
+      **options: any PlanarSlicesConfig field, ``theta`` or ``discount_scale``.
+    Returns:
+      :class:`PlanResult` with grasps ``[*b, K]`` in the world frame.
+    Raises:
+      TypeError / ValueError naming the bad argument.
+    """
+    if not isinstance(batch, DepthBatch):
+        raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
+    if not isinstance(gripper, GripperSpec):
+        raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")
+    if gripper.kind != GripperKind.PARALLEL_JAW:
+        raise ValueError(f"gripper: planar_slices plans for a parallel jaw, got "
+                         f"{gripper.kind.value!r}")
+    if isinstance(num_grasps, bool) or not isinstance(num_grasps, (int, np.integer)) \
+            or num_grasps < 1:
+        raise ValueError(f"num_grasps must be an integer >= 1, got {num_grasps!r}")
+    if key is None:
+        raise TypeError("key must be a jax PRNG key, got None")
+    depth = np.asarray(batch.depth)
+    if depth.ndim < 2 or depth.shape[-1] < 3 or depth.shape[-2] < 3:
+        raise ValueError(f"batch.depth must be [*b, H, W] with H, W >= 3, got {depth.shape}")
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise ValueError(f"batch.depth must be floating point metres, got {depth.dtype}")
+    height, width = depth.shape[-2:]
+    cam = batch.camera
+    if (cam.height, cam.width) != (height, width):
+        raise ValueError(f"batch.camera is {cam.height}x{cam.width} but batch.depth is "
+                         f"{height}x{width}")
+    try:
+        np.broadcast_shapes(np.shape(cam.fx), depth.shape[:-2])
+    except ValueError as e:
+        raise ValueError(f"batch.camera batch shape {np.shape(cam.fx)} does not broadcast to "
+                         f"the depth batch shape {depth.shape[:-2]}") from e
+    fx = np.asarray(cam.fx, float)
+    if not (np.all(np.isfinite(fx)) and np.all(fx > 0)):
+        raise ValueError("batch.camera.fx must be finite and > 0")
+    valid = np.isfinite(depth) & (depth > 0)
+    if not valid.any():
+        raise ValueError("batch.depth has no valid reading (all 0 or NaN)")
+    if np.any(depth[valid] > 100):
+        raise ValueError("batch.depth must be metres (found readings > 100)")
+    opts = dict(options)
+    unknown = sorted(set(opts) - _CONFIG_FIELDS - _PARAM_FIELDS)
+    if unknown:
+        raise ValueError(f"{unknown[0]}: unknown planar_slices option; known: "
+                         f"{sorted(_CONFIG_FIELDS | _PARAM_FIELDS)}")
+    opts.setdefault("max_spread", gripper.max_width)
+    opts.setdefault("min_spread", max(gripper.min_width, 0.005))
+    opts.setdefault("max_grasp_depth", gripper.finger_depth)
+    opts.setdefault("pad_width", gripper.pad_width)
+    opts["num_grasps"] = int(num_grasps)
+    opts.setdefault("nms_pool", max(64, 4 * int(num_grasps)))
+    opts.setdefault("num_samples", max(256, opts["nms_pool"]))
+    if "downsample" not in opts:
+        opts["downsample"] = max(1, int(round(width / 160)))
+    if "band" not in opts:
+        near = float(np.percentile(depth[valid], 2))
+        focal = float(np.max(np.asarray(cam.fy, float))) / opts["downsample"]
+        opts["band"] = auto_band(opts["max_spread"], focal, max(near, 0.05))
+    config, params = load_config(**opts)
+    batch = DepthBatch(depth=jnp.asarray(depth, jnp.float32), camera=cam,
+                       segmentation=batch.segmentation)
+    return plan(params, batch, config=config, key=key)

@@ -1,0 +1,918 @@
+"""Seed 004: grasp selection by shape-template heightmaps (Herzog et al. 2014).
+
+Pipeline (paper section 2, Fig. 2):
+
+1. Segment the table and the objects (:mod:`jaxgrasp.planners.segmentation`).
+2. Candidate frames (2.2): the convex hull of each object's points (scipy, outside jit,
+   padded to ``max_facets`` with a mask); facets whose outward normal faces the viewpoint
+   give a height axis at their centre; ``num_rotations`` (the paper's r) rotations about it.
+3. Heightmaps (2.3, :func:`extract_heightmap`, jitted and vmapped over all frames): an
+   n x n grid of side ``template_width`` in the plane Z through the facet centre, heights
+   measured along the height axis (outwards positive, so object points are <= 0):
+
+   - surface: the highest object point projecting into the tile;
+   - occlusion: otherwise, if an object point p lies between the viewpoint v and the tile's
+     line S (the sight line v->p, projected along the height axis onto Z, passes within
+     ``occlusion_threshold`` of the tile centre, beyond p), the height where the sight line
+     through p meets S; the highest such value;
+   - void: otherwise; height = the lower height bound (the hand box clamps it later);
+   - background: the table plane's intersection with S (and points of other objects); it
+     overwrites a tile whose current height is lower.
+
+   Heights are clipped to ``height_range``.
+4. Matching (2.5, 2.6): for library entry l, the hand's bounding box (``hand_box``, placed
+   by the entry's hand pose) gives a lower envelope per tile; in both c and l every tile
+   below it, and every void tile, becomes void at the envelope height ("tiles with exceeding
+   values are set to type void"). Distances A (eqs. 1-4) or B (eq. 5) of the masked pair;
+   beta and gamma over the failure pool; matching cost m (eq. 6). The |C| x |L| matrix and
+   beta over all failures are batched computations (:func:`match_costs`).
+5. Ranking: each candidate takes its cheapest feasible entry; the hand pose of that entry is
+   moved into the candidate frame (world ``Grasps``); approaches from below the table and
+   hand positions outside the workspace box are infeasible; ``lax.top_k`` gives K grasps.
+
+Reconstructions (the extracted text lost or left open these; see also the module report):
+
+- eq. (1) is used as a mean: ``s_sigma = (1/n^2) sum_i W_i |c_i - l_i|`` (the authors' code,
+  ``TemplateDissimilarity::getScore`` of the first version, divides the weighted sum by the
+  number of tiles); without it beta and gamma are O(100) and ``f_3``/``f_10`` of eq. (6) would
+  be 1 for every failure, so feedback would have no effect.
+- eq. (3): when no surface tile overlaps, ``o_sigma`` is capped at 1000 (the code's 0.001
+  floor of the overlap ratio); when neither map has a surface tile, too.
+- eq. (6): each factor ``1 - exp(-k x^2)`` is floored at 1e-4 (as in the code) so that m
+  stays finite; an empty failure set gives the factor 1 (``beta = gamma = inf``).
+- Heights in metres. The hand box and the envelope follow ``DismatchMeasure::computeMask``:
+  outside the hand's footprint every tile is void (nothing there can touch the hand).
+- A library hand pose is the world-from-grasp pose of the demonstrated grasp in the jaxgrasp
+  grasp frame (+z approach, +x closing), stored relative to its template frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import functools
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int
+
+from jaxgrasp.geometry import matrix_to_quat
+from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
+
+if TYPE_CHECKING:  # pragma: no cover
+    from jaxgrasp.planners.template_library import TemplateLibrary
+
+__all__ = [
+    "DEFAULT_LIBRARY_DIR",
+    "Heightmap",
+    "TemplateConfig",
+    "TemplateInputs",
+    "TemplateParams",
+    "TileType",
+    "apply_envelope",
+    "candidate_frames",
+    "default_library_path",
+    "default_params",
+    "distance_a",
+    "distance_b",
+    "extract_heightmap",
+    "extract_heightmaps",
+    "facet_frames",
+    "frame_from_facet",
+    "hand_box",
+    "hand_envelope",
+    "match_costs",
+    "matching_cost",
+    "pair_distance",
+    "plan",
+    "plan_from_depth",
+    "prepare_inputs",
+    "rotation_frames",
+    "tile_centres",
+]
+
+DEFAULT_LIBRARY_DIR = Path("out") / "templates"
+_BIG = 1e30
+
+
+class TileType(enum.IntEnum):
+    """Region type of a heightmap tile (the paper's s, v, o, b)."""
+
+    SURFACE = 0
+    VOID = 1
+    OCCLUSION = 2
+    BACKGROUND = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class TemplateConfig:
+    """Static settings of the template planner (paper defaults).
+
+    Attributes:
+      num_tiles: the paper's n (heightmaps are n x n), 30.
+      template_width: side of a heightmap in metres (0.15 PR2, 0.25 Barrett); None takes
+        ``GripperSpec.template_width``.
+      num_rotations: the paper's r, rotations about each height axis, 16.
+      max_facets: hull facets kept per object (padded with a mask); the largest facets
+        first, near-duplicates (same normal within 10 degrees, centres within 1.5 tiles)
+        dropped.
+      max_objects: object clusters planned on.
+      num_object_points: object points per cluster used for heightmaps (padded subsample).
+      occlusion_threshold: distance (tiles) of a sight line from a tile centre below which it
+        occludes the tile's line S (the paper's threshold on the distance to conv({v} u S)).
+      height_range: (low, high) clip of the heights in metres; None takes
+        (-template_width, template_width / 2).
+      distance: "A" (eq. 4) or "B" (eq. 5); the paper prefers B.
+      max_approach_up: a grasp whose approach direction has a component along the table
+        normal above this approaches from below the table and is infeasible.
+      min_grasp_height: lowest height of the grasp origin above the table (metres).
+      workspace_min, workspace_max: box (world frame) the grasp origin must lie in.
+      chunk_size: candidates per chunk of the |C| x |L| computation.
+    """
+
+    num_tiles: int = 30
+    template_width: float | None = None
+    num_rotations: int = 16
+    max_facets: int = 32
+    max_objects: int = 4
+    num_object_points: int = 384
+    occlusion_threshold: float = 0.5
+    height_range: tuple[float, float] | None = None
+    distance: str = "B"
+    max_approach_up: float = 0.2
+    min_grasp_height: float = 0.0
+    workspace_min: tuple[float, float, float] = (-0.6, -0.6, -0.05)
+    workspace_max: tuple[float, float, float] = (0.6, 0.6, 0.8)
+    chunk_size: int = 64
+
+    def __post_init__(self):
+        if self.num_tiles < 2:
+            raise ValueError(f"TemplateConfig.num_tiles must be >= 2, got {self.num_tiles}")
+        if self.num_rotations < 1:
+            raise ValueError(f"TemplateConfig.num_rotations must be >= 1, got {self.num_rotations}")
+        if self.distance not in ("A", "B"):
+            raise ValueError(f"TemplateConfig.distance must be 'A' or 'B', got {self.distance!r}")
+        if self.template_width is not None and not self.template_width > 0:
+            raise ValueError(
+                f"TemplateConfig.template_width must be > 0, got {self.template_width}"
+            )
+        if self.height_range is not None:
+            object.__setattr__(self, "height_range", tuple(float(v) for v in self.height_range))
+        for name in ("workspace_min", "workspace_max"):
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+
+    def width(self) -> float:
+        """The template width (metres); requires it to be set."""
+        if self.template_width is None:
+            raise ValueError("TemplateConfig.template_width is None; use for_gripper()")
+        return float(self.template_width)
+
+    def heights(self) -> tuple[float, float]:
+        """(low, high) height clip in metres."""
+        if self.height_range is not None:
+            return self.height_range
+        w = self.width()
+        return (-w, 0.5 * w)
+
+    def for_gripper(self, gripper: GripperSpec) -> TemplateConfig:
+        """This config with the template width taken from the gripper where unset."""
+        if self.template_width is not None:
+            return self
+        return dataclasses.replace(self, template_width=float(gripper.template_width))
+
+
+@pytree_dataclass
+class TemplateParams:
+    """Differentiable weights of the distances and the matching cost.
+
+    Attributes:
+      w1, w2: distance A weights (surface-surface, other), the paper's w1 = 50, w2 = 12.
+      k_surface, k_void, k_occlusion, k_background: distance B region weights, the paper's
+        k_s = 2, k_v = 1, k_o = 0, k_b = 1.
+      k0: distance B shape weight, the paper's k0 = 500.
+      k1, k2: matching-cost shapes for beta and gamma (eq. 6): 3 and 10 with A, 1 and 1 with B.
+    """
+
+    w1: Float[Array, ""]
+    w2: Float[Array, ""]
+    k_surface: Float[Array, ""]
+    k_void: Float[Array, ""]
+    k_occlusion: Float[Array, ""]
+    k_background: Float[Array, ""]
+    k0: Float[Array, ""]
+    k1: Float[Array, ""]
+    k2: Float[Array, ""]
+
+
+def default_params(distance: str = "B") -> TemplateParams:
+    """The paper's weights (section 3.1.3) for distance "A" or "B"."""
+    if distance not in ("A", "B"):
+        raise ValueError(f"distance must be 'A' or 'B', got {distance!r}")
+    k1, k2 = (3.0, 10.0) if distance == "A" else (1.0, 1.0)
+    f = lambda v: jnp.asarray(v, jnp.float32)
+    return TemplateParams(
+        w1=f(50.0), w2=f(12.0), k_surface=f(2.0), k_void=f(1.0), k_occlusion=f(0.0),
+        k_background=f(1.0), k0=f(500.0), k1=f(k1), k2=f(k2),
+    )
+
+
+@pytree_dataclass
+class Heightmap:
+    """Grasp heightmaps, flattened row-major (row i along the frame's y, column j along x).
+
+    Attributes:
+      heights: ``[*batch, n*n]`` metres along the height axis (outwards positive).
+      types: ``[*batch, n*n]`` int32 :class:`TileType`.
+    """
+
+    heights: Float[Array, "*batch T"]
+    types: Int[Array, "*batch T"]
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+def hand_box(gripper: GripperSpec) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Axis-aligned bounding box of the open hand in the grasp frame (min corner, max corner).
+
+    x spans the open fingers (max_width / 2 + finger_thickness), y the larger of the pads and
+    the palm, z from the back of the palm (-(finger_depth + palm z)) to the fingertips
+    (+pad_height / 2 beyond the contact point).
+    """
+    hx = 0.5 * gripper.max_width + gripper.finger_thickness
+    hy = 0.5 * max(gripper.pad_width, gripper.palm_size[1])
+    z0 = -(gripper.finger_depth + gripper.palm_size[2])
+    z1 = 0.5 * gripper.pad_height
+    return (-hx, -hy, z0), (hx, hy, z1)
+
+
+def tile_centres(num_tiles: int, width: float) -> Float[Array, "T 2"]:
+    """(x, y) of every tile centre in the template plane, row-major (row = y)."""
+    step = width / num_tiles
+    c = (jnp.arange(num_tiles, dtype=jnp.float32) + 0.5) * step - 0.5 * width
+    yy, xx = jnp.meshgrid(c, c, indexing="ij")
+    return jnp.stack([xx.ravel(), yy.ravel()], -1)
+
+
+def _reference_axis(normal: np.ndarray) -> np.ndarray:
+    """World x (or y when the normal is near x) made orthogonal to ``normal``."""
+    ref = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    ref = ref - ref.dot(normal) * normal
+    return ref / np.linalg.norm(ref)
+
+
+def facet_frames(
+    points: np.ndarray, viewpoint: np.ndarray, *, max_facets: int, tile: float = 0.005
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hull facets facing the viewpoint, largest first (NumPy/scipy, outside jit).
+
+    Args:
+      points: ``[N, 3]`` object points (valid ones only).
+      viewpoint: ``[3]``.
+      max_facets: F, the padded size.
+      tile: tile size; facets with a normal within 10 degrees of a kept one and a centre
+        within 1.5 tiles of it are dropped as duplicates.
+    Returns:
+      (centres ``[F, 3]``, outward normals ``[F, 3]``, valid ``[F]``).
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    centres = np.zeros((max_facets, 3))
+    normals = np.tile(np.array([0.0, 0.0, 1.0]), (max_facets, 1))
+    valid = np.zeros(max_facets, bool)
+    pts = np.asarray(points, np.float64)
+    pts = pts[np.all(np.isfinite(pts), 1)]
+    if len(pts) < 4:
+        return centres, normals, valid
+    try:
+        hull = ConvexHull(pts)
+    except (QhullError, ValueError):
+        return centres, normals, valid
+    tri = pts[hull.simplices]  # [S, 3, 3]
+    cen = tri.mean(1)
+    nrm = hull.equations[:, :3]  # outward unit normals
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    facing = np.sum(nrm * (np.asarray(viewpoint)[None] - cen), 1) > 0
+    order = [i for i in np.argsort(-area) if facing[i]]
+    kept: list[int] = []
+    for i in order:
+        dup = any(
+            nrm[i].dot(nrm[j]) > np.cos(np.deg2rad(10.0))
+            and np.linalg.norm(cen[i] - cen[j]) < 1.5 * tile
+            for j in kept
+        )
+        if not dup:
+            kept.append(i)
+        if len(kept) == max_facets:
+            break
+    k = len(kept)
+    centres[:k] = cen[kept]
+    normals[:k] = nrm[kept]
+    valid[:k] = True
+    return centres, normals, valid
+
+
+def candidate_frames(
+    points: np.ndarray, viewpoint: np.ndarray, *, max_facets: int, tile: float = 0.005
+) -> tuple[np.ndarray, np.ndarray]:
+    """World-from-template frames (rotation 0) of the facets facing the viewpoint.
+
+    Returns:
+      (frames ``[F, 4, 4]``, valid ``[F]``); z of each frame is the outward facet normal,
+      x the world x (or y) axis made orthogonal to it.
+    """
+    centres, normals, valid = facet_frames(points, viewpoint, max_facets=max_facets, tile=tile)
+    frames = np.stack([frame_from_facet(c, n) for c, n in zip(centres, normals)])
+    return frames.astype(np.float32), valid
+
+
+def frame_from_facet(centre: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """World-from-template ``[4, 4]`` at ``centre`` with z = ``normal`` (rotation 0)."""
+    z = np.asarray(normal, np.float64) / np.linalg.norm(normal)
+    x = _reference_axis(z)
+    frame = np.eye(4)
+    frame[:3, :3] = np.stack([x, np.cross(z, x), z], 1)
+    frame[:3, 3] = centre
+    return frame
+
+
+def rotation_frames(frame: Float[Array, "4 4"], num_rotations: int) -> Float[Array, "R 4 4"]:
+    """The ``num_rotations`` frames rotated about the frame's z axis by 2 pi k / r."""
+    angles = 2.0 * jnp.pi * jnp.arange(num_rotations, dtype=jnp.float32) / num_rotations
+    c, s = jnp.cos(angles), jnp.sin(angles)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    rz = jnp.stack(
+        [jnp.stack([c, -s, zero], -1), jnp.stack([s, c, zero], -1),
+         jnp.stack([zero, zero, one], -1)], -2,
+    )  # [R, 3, 3]
+    rot = jnp.einsum("ij,rjk->rik", frame[:3, :3], rz)
+    out = jnp.zeros((num_rotations, 4, 4), frame.dtype).at[:, :3, :3].set(rot)
+    out = out.at[:, :3, 3].set(jnp.broadcast_to(frame[:3, 3], (num_rotations, 3)))
+    return out.at[:, 3, 3].set(1.0)
+
+
+# ----------------------------------------------------------------------------- extraction
+
+
+def _scatter_max(index: Array, values: Array, size: int) -> Array:
+    """Per-bin maximum of ``values`` (bins ``[0, size)``, index == size is dropped)."""
+    return jnp.full((size + 1,), -jnp.inf, values.dtype).at[index].max(values)[:size]
+
+
+def _tile_index(local: Array, num_tiles: int, width: float) -> Array:
+    """Flat tile index of local points (``n*n`` for points outside the grid)."""
+    step = width / num_tiles
+    col = jnp.floor((local[:, 0] + 0.5 * width) / step).astype(jnp.int32)
+    row = jnp.floor((local[:, 1] + 0.5 * width) / step).astype(jnp.int32)
+    inside = (col >= 0) & (col < num_tiles) & (row >= 0) & (row < num_tiles)
+    return jnp.where(inside, row * num_tiles + col, num_tiles * num_tiles)
+
+
+def extract_heightmap(
+    points: Float[Array, "N 3"],
+    valid: Bool[Array, " N"],
+    world_from_template: Float[Array, "4 4"],
+    viewpoint: Float[Array, " 3"],
+    table_normal: Float[Array, " 3"],
+    table_offset: Float[Array, ""],
+    *,
+    num_tiles: int,
+    width: float,
+    height_range: tuple[float, float],
+    occlusion_threshold: float = 0.5,
+    background_points: Float[Array, "B 3"] | None = None,
+    background_valid: Bool[Array, " B"] | None = None,
+) -> Heightmap:
+    """One grasp heightmap (paper section 2.3); vmap it over frames.
+
+    Args:
+      points: ``[N, 3]`` object points (world); valid: ``[N]``.
+      world_from_template: ``[4, 4]`` template frame (z = height axis, outwards).
+      viewpoint: ``[3]`` camera centre.
+      table_normal, table_offset: the table plane ``normal . x = offset``.
+      num_tiles: n (static); width: template side (static, metres).
+      height_range: (low, high) clip (static, metres).
+      occlusion_threshold: tiles; a sight line closer than this to a tile centre occludes.
+      background_points, background_valid: other objects' points ``[B, 3]`` (optional).
+    Returns:
+      :class:`Heightmap` with ``[n*n]`` heights and types.
+    """
+    low, high = height_range
+    t = num_tiles * num_tiles
+    rot = world_from_template[:3, :3]
+    origin = world_from_template[:3, 3]
+    local = (points - origin[None, :]) @ rot
+    h = local[:, 2]
+    idx = jnp.where(valid, _tile_index(local, num_tiles, width), t)
+    surface = _scatter_max(idx, h, t)
+    is_surface = surface > -jnp.inf
+
+    # Occlusion: the sight line v->p, projected along the height axis, beyond p (t > 1).
+    q = tile_centres(num_tiles, width)  # [T, 2]
+    v = (viewpoint - origin) @ rot
+    d = local[:, :2] - v[None, :2]  # [N, 2]
+    dd = jnp.sum(d * d, -1)
+    ok = valid & (dd > 1e-12)
+    inv = jnp.where(ok, 1.0 / jnp.where(ok, dd, 1.0), 0.0)
+    rel_x = (q[:, 0] - v[0])[:, None]  # [T, 1]
+    rel_y = (q[:, 1] - v[1])[:, None]
+    dx, dy = d[None, :, 0], d[None, :, 1]  # [1, N]
+    # One fused elementwise expression and one reduction over the points (no matmul).
+    along = (rel_x * dx + rel_y * dy) * inv[None, :]  # [T, N]
+    cross = rel_x * dy - rel_y * dx
+    thr = occlusion_threshold * width / num_tiles
+    occludes = ok[None, :] & (along > 1.0) & (cross * cross * inv[None, :] < thr * thr)
+    shadow = v[2] + along * (h[None, :] - v[2])
+    occlusion = jnp.max(jnp.where(occludes, shadow, -jnp.inf), axis=1)
+    is_occ = ~is_surface & (occlusion > -jnp.inf)
+
+    heights = jnp.where(is_surface, surface, jnp.where(is_occ, occlusion, low))
+    types = jnp.where(
+        is_surface, TileType.SURFACE, jnp.where(is_occ, TileType.OCCLUSION, TileType.VOID)
+    ).astype(jnp.int32)
+
+    # Background: the table's intersection with each tile's line S, and other objects.
+    n_local = rot.T @ table_normal
+    off_local = table_offset - jnp.sum(table_normal * origin)
+    nz = n_local[2]
+    hits = jnp.abs(nz) > 1e-6
+    safe_nz = jnp.where(hits, nz, 1.0)
+    table_h = jnp.where(hits, (off_local - q @ n_local[:2]) / safe_nz, -jnp.inf)
+    background = table_h
+    if background_points is not None:
+        blocal = (background_points - origin[None, :]) @ rot
+        bidx = jnp.where(background_valid, _tile_index(blocal, num_tiles, width), t)
+        background = jnp.maximum(background, _scatter_max(bidx, blocal[:, 2], t))
+    over = background > heights
+    heights = jnp.where(over, background, heights)
+    types = jnp.where(over, TileType.BACKGROUND, types).astype(jnp.int32)
+    return Heightmap(heights=jnp.clip(heights, low, high), types=types)
+
+
+def extract_heightmaps(
+    points: Float[Array, "N 3"],
+    valid: Bool[Array, " N"],
+    frames: Float[Array, "C 4 4"],
+    viewpoint: Float[Array, " 3"],
+    table_normal: Float[Array, " 3"],
+    table_offset: Float[Array, ""],
+    *,
+    num_tiles: int,
+    width: float,
+    height_range: tuple[float, float],
+    occlusion_threshold: float = 0.5,
+    batch_size: int = 16,
+) -> Heightmap:
+    """:func:`extract_heightmap` for C frames of one object (``lax.map`` in vmapped chunks)."""
+    fn = functools.partial(
+        extract_heightmap, num_tiles=num_tiles, width=width, height_range=height_range,
+        occlusion_threshold=occlusion_threshold,
+    )
+    return jax.lax.map(
+        lambda f: fn(points, valid, f, viewpoint, table_normal, table_offset),
+        frames, batch_size=batch_size,
+    )
+
+
+# ----------------------------------------------------------------------------- matching
+
+
+def hand_envelope(
+    template_from_grasp: Float[Array, "4 4"],
+    box: tuple[tuple[float, float, float], tuple[float, float, float]],
+    *,
+    num_tiles: int,
+    width: float,
+    height_range: tuple[float, float],
+) -> Float[Array, " T"]:
+    """Lowest height of the hand box over each tile's line S (``high`` where S misses it).
+
+    The box is given in the grasp frame and placed by ``template_from_grasp``; the line of
+    tile q is (q_x, q_y, h) in the template frame (slab intersection).
+    """
+    low, high = height_range
+    q = tile_centres(num_tiles, width)
+    rot = template_from_grasp[:3, :3]
+    trans = template_from_grasp[:3, 3]
+    base = jnp.concatenate([q, jnp.zeros((q.shape[0], 1), q.dtype)], -1)
+    o = (base - trans[None, :]) @ rot  # line origins in the grasp frame [T, 3]
+    d = rot[2, :]  # template z in the grasp frame
+    b0 = jnp.asarray(box[0], jnp.float32)
+    b1 = jnp.asarray(box[1], jnp.float32)
+    par = jnp.abs(d) < 1e-9
+    safe_d = jnp.where(par, 1.0, d)
+    t0 = (b0[None, :] - o) / safe_d[None, :]
+    t1 = (b1[None, :] - o) / safe_d[None, :]
+    lo = jnp.where(par[None, :], -_BIG, jnp.minimum(t0, t1))
+    hi = jnp.where(par[None, :], _BIG, jnp.maximum(t0, t1))
+    inside = (o >= b0[None, :]) & (o <= b1[None, :])
+    ok_par = jnp.all(jnp.where(par[None, :], inside, True), -1)
+    enter = jnp.max(lo, -1)
+    leave = jnp.min(hi, -1)
+    hit = ok_par & (enter <= leave)
+    return jnp.clip(jnp.where(hit, enter, high), low, high)
+
+
+def apply_envelope(hm: Heightmap, envelope: Float[Array, "*b T"]) -> Heightmap:
+    """Void tiles and tiles below the hand envelope become void at the envelope height."""
+    void = (hm.types == TileType.VOID) | (hm.heights < envelope)
+    return Heightmap(
+        heights=jnp.where(void, envelope, hm.heights),
+        types=jnp.where(void, TileType.VOID, hm.types).astype(jnp.int32),
+    )
+
+
+def distance_a(c: Heightmap, l: Heightmap, params: TemplateParams) -> Float[Array, "*b"]:
+    """Distance A, sigma = o_sigma * s_sigma (eqs. 1-4) of masked heightmaps (broadcasts).
+
+    s_sigma = (1/n^2) sum_i W_i |c_i - l_i| with W = w1 where both tiles are surface, else w2;
+    o_sigma = max(#s(c), #s(l)) / #s(c, l), capped at 1000.
+    """
+    t = c.heights.shape[-1]
+    cs = c.types == TileType.SURFACE
+    ls = l.types == TileType.SURFACE
+    both = cs & ls
+    diff = jnp.abs(c.heights - l.heights)
+    s_sigma = jnp.sum(jnp.where(both, params.w1, params.w2) * diff, -1) / t
+    n_c = jnp.sum(cs, -1).astype(jnp.float32)
+    n_l = jnp.sum(ls, -1).astype(jnp.float32)
+    n_cl = jnp.sum(both, -1).astype(jnp.float32)
+    most = jnp.maximum(n_c, n_l)
+    ratio = jnp.where(most > 0, n_cl / jnp.where(most > 0, most, 1.0), 0.0)
+    o_sigma = 1.0 / jnp.clip(ratio, 1e-3, 1.0)
+    return o_sigma * s_sigma
+
+
+def distance_b(c: Heightmap, l: Heightmap, params: TemplateParams) -> Float[Array, "*b"]:
+    """Distance B, kappa = k0 s_kappa + o_kappa (eq. 5) of masked heightmaps (broadcasts).
+
+    o_kappa = (1/n^2) sum_j k_j (max{#j(c), #j(l)} - #j(c, l)); s_kappa = (1/n^2) sum |c - l|.
+    """
+    t = c.heights.shape[-1]
+    weights = (params.k_surface, params.k_void, params.k_occlusion, params.k_background)
+    o_kappa = 0.0
+    for tile_type, k in zip(TileType, weights):
+        cj = c.types == tile_type
+        lj = l.types == tile_type
+        n_c = jnp.sum(cj, -1).astype(jnp.float32)
+        n_l = jnp.sum(lj, -1).astype(jnp.float32)
+        n_cl = jnp.sum(cj & lj, -1).astype(jnp.float32)
+        o_kappa = o_kappa + k * (jnp.maximum(n_c, n_l) - n_cl)
+    s_kappa = jnp.sum(jnp.abs(c.heights - l.heights), -1) / t
+    return params.k0 * s_kappa + o_kappa / t
+
+
+def pair_distance(
+    c: Heightmap, l: Heightmap, envelope: Array, params: TemplateParams, *, distance: str
+) -> Array:
+    """Distance of c and l after both are masked with the hand envelope (broadcasts)."""
+    fn = distance_a if distance == "A" else distance_b
+    return fn(apply_envelope(c, envelope), apply_envelope(l, envelope), params)
+
+
+def _feedback_factor(x: Array, k: Array) -> Array:
+    """1 - exp(-k x^2), floored at 1e-4; 1 for x = inf (no failures)."""
+    finite = jnp.isfinite(x)
+    xs = jnp.where(finite, x, 0.0)
+    return jnp.where(finite, jnp.maximum(1.0 - jnp.exp(-k * xs * xs), 1e-4), 1.0)
+
+
+def matching_cost(sigma: Array, beta: Array, gamma: Array, params: TemplateParams) -> Array:
+    """m = sigma / ([1 - exp(-k1 beta^2)] [1 - exp(-k2 gamma^2)]) (eq. 6)."""
+    return sigma / (_feedback_factor(beta, params.k1) * _feedback_factor(gamma, params.k2))
+
+
+def match_costs(
+    candidates: Heightmap,
+    library: TemplateLibrary,
+    params: TemplateParams,
+    *,
+    distance: str = "B",
+    chunk_size: int = 64,
+) -> tuple[Array, Array, Array, Array]:
+    """The |C| x |L| matching costs with feedback, batched.
+
+    Args:
+      candidates: ``[C, T]`` heightmaps.
+      library: a :class:`~jaxgrasp.planners.template_library.TemplateLibrary` with L entries
+        and a failure pool of P slots (``failure_entry`` names the owning entry).
+      params: weights; distance: "A" or "B" (static); chunk_size: candidates per chunk.
+    Returns:
+      (m ``[C, L]``, sigma ``[C, L]``, beta ``[C, L]``, gamma ``[L]``); beta/gamma are inf
+      for an entry without failures.
+    """
+    fn = distance_a if distance == "A" else distance_b
+    env = library.envelope  # [L, T]
+    lib = apply_envelope(Heightmap(library.heights, library.types), env)
+    fail_env = env[library.failure_entry]  # [P, T]
+    fails = apply_envelope(Heightmap(library.failure_heights, library.failure_types), fail_env)
+    num_entries = env.shape[0]
+    owner = library.failure_entry
+    fvalid = library.failure_valid
+
+    def per_candidate(c: Heightmap):
+        cl = apply_envelope(Heightmap(c.heights[None, :], c.types[None, :]), env)
+        sigma = fn(cl, lib, params)  # [L]
+        cf = apply_envelope(Heightmap(c.heights[None, :], c.types[None, :]), fail_env)
+        dist_f = jnp.where(fvalid, fn(cf, fails, params), jnp.inf)  # [P]
+        beta = jnp.full((num_entries,), jnp.inf).at[owner].min(dist_f)
+        return sigma, beta
+
+    sigma, beta = jax.lax.map(per_candidate, candidates, batch_size=chunk_size)
+    lib_of_fail = Heightmap(lib.heights[owner], lib.types[owner])
+    gamma_f = jnp.where(fvalid, fn(lib_of_fail, fails, params), jnp.inf)
+    gamma = jnp.full((num_entries,), jnp.inf).at[owner].min(gamma_f)
+    m = matching_cost(sigma, beta, gamma[None, :], params)
+    return m, sigma, beta, gamma
+
+
+# ----------------------------------------------------------------------------- planner
+
+
+@pytree_dataclass
+class TemplateInputs:
+    """Everything the jitted planner needs for one scene.
+
+    Attributes:
+      object_points: ``[K, N, 3]`` world points of K object clusters; object_valid ``[K, N]``.
+      frames: ``[F, 4, 4]`` world-from-template facet frames (rotation 0).
+      frame_object: ``[F]`` int32 cluster of each frame; frame_valid ``[F]``.
+      viewpoint: ``[3]`` camera centre.
+      table_normal: ``[3]`` (up); table_offset: ``[]``.
+      library: the template library.
+    """
+
+    object_points: Float[Array, "K N 3"]
+    object_valid: Bool[Array, "K N"]
+    frames: Float[Array, "F 4 4"]
+    frame_object: Int[Array, " F"]
+    frame_valid: Bool[Array, " F"]
+    viewpoint: Float[Array, " 3"]
+    table_normal: Float[Array, " 3"]
+    table_offset: Float[Array, ""]
+    library: Any
+
+
+def _candidate_heightmaps(inputs: TemplateInputs, config: TemplateConfig):
+    """World-from-template frames ``[C, 4, 4]``, validity ``[C]`` and heightmaps ``[C, T]``."""
+    r = config.num_rotations
+    frames = jax.vmap(lambda f: rotation_frames(f, r))(inputs.frames)  # [F, R, 4, 4]
+    num_frames = frames.shape[0]
+    frames = frames.reshape(num_frames * r, 4, 4)
+    obj = jnp.repeat(inputs.frame_object, r)
+    valid = jnp.repeat(inputs.frame_valid, r)
+    k, n = inputs.object_valid.shape
+    flat_points = inputs.object_points.reshape(k * n, 3)
+    flat_valid = inputs.object_valid.reshape(k * n)
+    owner = jnp.repeat(jnp.arange(k), n)
+
+    def one(frame, o):
+        return extract_heightmap(
+            inputs.object_points[o], inputs.object_valid[o], frame, inputs.viewpoint,
+            inputs.table_normal, inputs.table_offset, num_tiles=config.num_tiles,
+            width=config.width(), height_range=config.heights(),
+            occlusion_threshold=config.occlusion_threshold,
+            background_points=flat_points, background_valid=flat_valid & (owner != o),
+        )
+
+    hms = jax.lax.map(lambda a: one(*a), (frames, obj), batch_size=16)
+    return frames, valid, hms
+
+
+def plan(
+    params: TemplateParams, inputs: TemplateInputs, *, config: TemplateConfig, key: Array,
+    num_grasps: int = 16,
+) -> PlanResult:
+    """Template-matching grasp planner (jit with ``config`` and ``num_grasps`` static).
+
+    Args:
+      params: :class:`TemplateParams`.
+      inputs: :class:`TemplateInputs` (clusters, facet frames, table, library).
+      config: :class:`TemplateConfig` with ``template_width`` set.
+      key: PRNG key (unused: the planner is deterministic given its inputs; kept for the
+        common planner signature).
+      num_grasps: K.
+    Returns:
+      PlanResult with K world-frame grasps, best (lowest matching cost m) first, score = -m;
+      ``info`` holds per grasp ``entry`` (library index), ``candidate_heights`` and
+      ``candidate_types`` (for :func:`~jaxgrasp.planners.template_library.record_failure`),
+      ``matching_cost``, ``sigma``, ``beta``, ``gamma`` and ``template_frame``.
+    """
+    del key
+    lib = inputs.library
+    frames, cand_valid, hms = _candidate_heightmaps(inputs, config)
+    m, sigma, beta, gamma = match_costs(
+        hms, lib, params, distance=config.distance, chunk_size=config.chunk_size
+    )
+    world_from_grasp = jnp.einsum("cij,ljk->clik", frames, lib.template_from_grasp)
+    approach = world_from_grasp[..., :3, 2]
+    pos = world_from_grasp[..., :3, 3]
+    up = inputs.table_normal
+    from_below = jnp.sum(approach * up, -1) > config.max_approach_up
+    height = jnp.sum(pos * up, -1) - inputs.table_offset
+    lo = jnp.asarray(config.workspace_min, jnp.float32)
+    hi = jnp.asarray(config.workspace_max, jnp.float32)
+    in_box = jnp.all((pos >= lo) & (pos <= hi), -1)
+    feasible = (
+        ~from_below & (height >= config.min_grasp_height) & in_box & cand_valid[:, None]
+        & jnp.isfinite(m)
+    )
+    cost = jnp.where(feasible, m, jnp.inf)
+    best_entry = jnp.argmin(cost, 1)
+    best_cost = jnp.take_along_axis(cost, best_entry[:, None], 1)[:, 0]
+    k = min(num_grasps, best_cost.shape[0])
+    neg, order = jax.lax.top_k(-best_cost, k)
+    entry = best_entry[order]
+    pose = world_from_grasp[order, entry]
+    valid = jnp.isfinite(neg)
+    grasps = Grasps(
+        position=pose[:, :3, 3],
+        quaternion=matrix_to_quat(pose[:, :3, :3]),
+        width=lib.fingers[entry, 0],
+        score=jnp.where(valid, neg, -jnp.inf),
+        valid=valid,
+        fingers=lib.fingers[entry],
+    )
+    if k < num_grasps:
+        pad = num_grasps - k
+        grasps = jax.tree_util.tree_map(
+            lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad, 0)]), grasps
+        )
+        grasps = grasps.replace(valid=grasps.valid.at[k:].set(False))
+        order = jnp.concatenate([order, jnp.repeat(order[:1], pad)])
+        entry = jnp.concatenate([entry, jnp.repeat(entry[:1], pad)])
+    grasps = grasps.sanitized()
+    has_object = jnp.any(cand_valid)
+    status = jnp.where(
+        ~has_object, Status.BAD_INPUT, jnp.where(jnp.any(grasps.valid), Status.OK,
+                                                 Status.NO_GRASP_FOUND)
+    ).astype(jnp.int32)
+    info = {
+        "entry": entry.astype(jnp.int32),
+        "candidate_heights": hms.heights[order],
+        "candidate_types": hms.types[order],
+        "template_frame": frames[order],
+        "matching_cost": m[order, entry],
+        "sigma": sigma[order, entry],
+        "beta": beta[order, entry],
+        "gamma": gamma[entry],
+        "num_candidates": jnp.sum(cand_valid).astype(jnp.int32),
+        "num_feasible": jnp.sum(jnp.any(feasible, 1)).astype(jnp.int32),
+    }
+    return PlanResult(grasps=grasps, status=status, info=info)
+
+
+_plan_jit = jax.jit(plan, static_argnames=("config", "num_grasps"))
+
+
+@functools.partial(jax.jit, static_argnames=("num_points", "max_clusters", "num_object_points"))
+def _segment_and_sample(key, points, valid, viewpoint, *, num_points, max_clusters,
+                        num_object_points):
+    """Segmentation plus a per-cluster subsample of ``num_object_points`` points."""
+    from jaxgrasp.planners.segmentation import segment_scene, subsample
+
+    k_seg, k_sub = jax.random.split(key)
+    seg = segment_scene(k_seg, points, valid, viewpoint, num_points=num_points,
+                        max_clusters=max_clusters)
+    keys = jax.random.split(k_sub, max_clusters)
+
+    def per_cluster(kk, c):
+        idx, ok = subsample(kk, (seg.labels == c) & seg.valid, num_object_points)
+        return seg.points[idx], ok & seg.cluster_valid[c]
+
+    obj, ok = jax.vmap(per_cluster)(keys, jnp.arange(max_clusters))
+    return seg, obj, ok
+
+
+def prepare_inputs(
+    key: Array,
+    points: Float[Array, "N 3"],
+    valid: Bool[Array, " N"],
+    viewpoint: Float[Array, " 3"],
+    library: TemplateLibrary,
+    *,
+    config: TemplateConfig,
+    segment_points: int = 1024,
+) -> TemplateInputs:
+    """Segmentation (jitted), hulls and facet frames (NumPy) -> :class:`TemplateInputs`.
+
+    Args:
+      key: PRNG key (RANSAC and subsampling).
+      points: ``[N, 3]`` world points of one depth image; valid ``[N]``.
+      viewpoint: ``[3]`` camera centre.
+      library: the template library.
+      config: planner config with ``template_width`` set.
+      segment_points: padded size of the segmentation subsample.
+    """
+    seg, obj, ok = _segment_and_sample(
+        key, points, valid, viewpoint, num_points=segment_points,
+        max_clusters=config.max_objects, num_object_points=config.num_object_points,
+    )
+    obj_np, ok_np = np.asarray(obj), np.asarray(ok)
+    vp = np.asarray(viewpoint, np.float64)
+    tile = config.width() / config.num_tiles
+    frames, fvalid, fobj = [], [], []
+    for c in range(config.max_objects):
+        f, v = candidate_frames(obj_np[c][ok_np[c]], vp, max_facets=config.max_facets, tile=tile)
+        frames.append(f)
+        fvalid.append(v)
+        fobj.append(np.full(config.max_facets, c, np.int32))
+    return TemplateInputs(
+        object_points=obj, object_valid=ok,
+        frames=jnp.asarray(np.concatenate(frames)),
+        frame_object=jnp.asarray(np.concatenate(fobj)),
+        frame_valid=jnp.asarray(np.concatenate(fvalid)),
+        viewpoint=jnp.asarray(viewpoint, jnp.float32),
+        table_normal=seg.table.normal, table_offset=seg.table.offset, library=library,
+    )
+
+
+def default_library_path(gripper: GripperSpec) -> Path:
+    """Where :func:`plan_from_depth` looks for a library when none is given.
+
+    ``$JAXGRASP_TEMPLATE_LIBRARY`` if set, else ``out/templates/<gripper.name>.npz`` under the
+    current folder (what ``experiments/make_demos.py`` writes).
+    """
+    env = os.environ.get("JAXGRASP_TEMPLATE_LIBRARY")
+    if env:
+        return Path(env)
+    return DEFAULT_LIBRARY_DIR / f"{gripper.name}.npz"
+
+
+def plan_from_depth(
+    batch: DepthBatch,
+    *,
+    gripper: GripperSpec,
+    key: Array,
+    num_grasps: int = 16,
+    library: TemplateLibrary | str | os.PathLike | None = None,
+    distance: str | None = None,
+    params: TemplateParams | None = None,
+    config: TemplateConfig | None = None,
+    **options: Any,
+) -> PlanResult:
+    """Plans template grasps on one depth image (the un-jitted convenience entry point).
+
+    Args:
+      batch: a DepthBatch with batch shape ``()`` (one image).
+      gripper: the gripper; its ``template_width`` sets the heightmap size.
+      key: PRNG key.
+      num_grasps: K.
+      library: a TemplateLibrary, a path to one, or None for :func:`default_library_path`.
+      distance: "A" or "B" (default: the config's, "B").
+      params: weights (default: the paper's for the distance).
+      config: a TemplateConfig; other ``options`` override its fields.
+    Returns:
+      PlanResult with ``[K]`` world-frame grasps (see :func:`plan`).
+    """
+    from jaxgrasp.geometry import depth_to_pointcloud
+    from jaxgrasp.planners.template_library import TemplateLibrary, load_library
+
+    if not isinstance(batch, DepthBatch):
+        raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
+    if batch.batch_shape != ():
+        raise ValueError(f"batch: expected one depth image (batch shape ()), got "
+                         f"{batch.batch_shape}")
+    if not isinstance(gripper, GripperSpec):
+        raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")
+    if not isinstance(num_grasps, int) or num_grasps < 1:
+        raise ValueError(f"num_grasps must be an int >= 1, got {num_grasps!r}")
+    config = config or TemplateConfig()
+    known = {f.name for f in dataclasses.fields(TemplateConfig)}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise ValueError(f"options: unknown template planner options {unknown}")
+    if distance is not None:
+        options["distance"] = distance
+    config = dataclasses.replace(config, **options).for_gripper(gripper)
+    if library is None:
+        path = default_library_path(gripper)
+        if not path.exists():
+            raise FileNotFoundError(
+                f"library: no template library given and none at {str(path)!r}; build one "
+                "with `python experiments/make_demos.py` or pass library=PATH (or set "
+                "JAXGRASP_TEMPLATE_LIBRARY)"
+            )
+        library = load_library(path)
+    elif not isinstance(library, TemplateLibrary):
+        library = load_library(library)
+    if library.num_entries == 0:
+        raise ValueError("library: the template library has no entries")
+    if library.num_tiles != config.num_tiles or abs(library.template_width - config.width()) > 1e-9:
+        raise ValueError(
+            f"library: built for {library.num_tiles} tiles of width {library.template_width} m,"
+            f" but the planner uses {config.num_tiles} tiles of width {config.width()} m"
+        )
+    config = dataclasses.replace(config, height_range=tuple(library.height_range))
+    params = params or default_params(config.distance)
+    cloud = depth_to_pointcloud(batch, world=True)
+    viewpoint = batch.camera.world_from_camera[:3, 3]
+    k_prep, k_plan = jax.random.split(key)
+    inputs = prepare_inputs(k_prep, cloud.points, cloud.valid, viewpoint, library,
+                            config=config)
+    return _plan_jit(params, inputs, config=config, key=k_plan, num_grasps=num_grasps)

@@ -1,0 +1,314 @@
+"""Gripper models built with ``mujoco.MjSpec`` from boxes, one per :class:`GripperKind`.
+
+How the hand moves (the choice made for both backends): a mocap body ``gripper_mocap`` is
+placed once per rollout at the grasp pose and never moves; its child ``gripper_hand`` has
+three slide joints along the mocap (= grasp) frame's x, y, z axes, driven by stiff,
+force-limited position servos, with gravity compensation on every gripper body. The
+approach is a ramp of the z slide, the lift a ramp of the three slides towards
+``R^T (0, 0, lift_height)``. So the hand is a dynamic body with real velocities (friction
+at the pads sees the relative motion), no weld constraint is needed, and the per-rollout
+orientation is a mocap pose, which is a control input on both the C path
+(``mjSTATE_MOCAP_QUAT``) and in MJX (``Data.mocap_quat``).
+
+Hand frame = grasp frame when the slides are at 0: origin between the fingertip contacts,
++z approach, +x closing axis (finger 1 at -x, finger 2 at +x). Every gripper geom is a box
+in geom group 3 (the attraction model casts rays at groups 0-2 only), and has a material.
+
+Kinds:
+  parallel_jaw: two slide fingers (pads = the finger boxes, friction ``GripperSpec.friction``)
+    with position servos whose force is limited to ``max_force``; the servo target lies
+    ``close_overshoot`` beyond full closure so that the limit binds on any object.
+  three_finger: Barrett-like; a thumb at +x and two fingers at -x on spread hinges (one
+    spread joint drives both through a joint equality), each finger a proximal and a distal
+    box rigidly bent by 30 degrees on one actuated flexion hinge (torque limit
+    ``max_force * finger_length``).
+  vacuum / magnetic: a cup or plate box of half-side 0.886 ``cup_radius`` (the disc's area)
+    at z in [-0.005, 0]; the attraction is an applied force (``jaxgrasp.sim.attraction``).
+  expandable: three jaws at 0/120/240 degrees on radial slides, pushed outwards with a
+    force-limited servo inside a bore.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+
+from jaxgrasp.grippers import GripperKind, GripperSpec
+from jaxgrasp.sim.config import SimConfig
+
+__all__ = ["GRIPPER_GEOM_GROUP", "GripperLayout", "add_gripper", "finger_controls"]
+
+GRIPPER_GEOM_GROUP = 3
+_PARK_HEIGHT = 2.0  # where the mocap waits while the scene settles
+_BOX = mujoco.mjtGeom.mjGEOM_BOX
+_SLIDE = mujoco.mjtJoint.mjJNT_SLIDE
+_HINGE = mujoco.mjtJoint.mjJNT_HINGE
+_BARRETT_BEND = math.radians(30.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class GripperLayout:
+    """Names of the gripper's parts in the model (resolved to ids after compiling).
+
+    Attributes:
+      kind: the gripper kind.
+      arm_joints: the three hand slides (x, y, z of the grasp frame).
+      finger_joints: joints whose initial value is set at the pre-grasp (finger order).
+      finger_bodies: root body of each finger (contact bookkeeping), empty for surface
+        grippers (the cup/plate is the hand body itself).
+      gripper_geoms: every gripper geom.
+      contact_geom: the cup or plate geom (surface grippers), else "".
+      num_finger_actuators: actuators after the three arm servos.
+    """
+
+    kind: GripperKind
+    arm_joints: tuple[str, ...]
+    finger_joints: tuple[str, ...]
+    finger_bodies: tuple[str, ...]
+    gripper_geoms: tuple[str, ...]
+    contact_geom: str
+    num_finger_actuators: int
+
+
+def _geom(body, name, size, pos, gripper: GripperSpec, mass: float, quat=(1.0, 0, 0, 0)):
+    return body.add_geom(
+        name=name, type=_BOX, size=list(size), pos=list(pos), quat=list(quat),
+        mass=float(mass), friction=[gripper.friction, 0.005, 0.0001], condim=4,
+        group=GRIPPER_GEOM_GROUP, material="gripper_material",
+    )
+
+
+def _servo(spec, name, joint, kp, lo, hi, force, kv=0.0):
+    spec.add_actuator(
+        name=name, target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+        gainprm=[kp] + [0.0] * 9, biasprm=[0.0, -kp, -kv] + [0.0] * 7,
+        ctrllimited=True, ctrlrange=[lo, hi], forcelimited=True, forcerange=[-force, force],
+    )
+
+
+def _palm(hand, gripper: GripperSpec, face_z: float, mass: float, geoms: list[str]):
+    px, py, pz = gripper.palm_size
+    _geom(hand, "gripper_palm", (px / 2, py / 2, pz / 2), (0, 0, face_z - pz / 2), gripper,
+          mass)
+    geoms.append("gripper_palm")
+
+
+def add_gripper(spec: mujoco.MjSpec, gripper: GripperSpec, config: SimConfig) -> GripperLayout:
+    """Adds the gripper (mocap, hand slides, fingers, servos) to a scene's MjSpec.
+
+    Args:
+      spec: the scene spec (``jaxgrasp.scene.build.build_spec``); modified in place.
+      gripper: the gripper.
+      config: servo gains and finger masses.
+    Returns:
+      the :class:`GripperLayout` naming the parts.
+    """
+    spec.add_material(name="gripper_material", rgba=[0.2, 0.3, 0.9, 1.0])
+    mocap = spec.worldbody.add_body(name="gripper_mocap", mocap=True, pos=[0, 0, _PARK_HEIGHT])
+    hand = mocap.add_body(name="gripper_hand", gravcomp=1.0)
+    arm_joints = ("gripper_x", "gripper_y", "gripper_z")
+    for name, axis in zip(arm_joints, np.eye(3)):
+        hand.add_joint(name=name, type=_SLIDE, axis=list(axis), armature=0.01)
+        # Damping in the servo (explicit), not in the joint: Euler's implicit joint damping
+        # is applied after the constraint solve and lets a pinched object creep.
+        _servo(spec, f"{name}_servo", name, config.arm_stiffness, -1.0, 1.0,
+               config.arm_force_limit, kv=config.arm_damping)
+    kind = gripper.kind
+    geoms: list[str] = []
+    finger_joints: list[str] = []
+    finger_bodies: list[str] = []
+    contact_geom = ""
+    n_fingers = 0
+    nf_mass = config.finger_mass
+    if kind in (GripperKind.PARALLEL_JAW, GripperKind.EXPANDABLE):
+        face_z = gripper.pad_height / 2 - gripper.finger_depth
+        _palm(hand, gripper, face_z, max(gripper.mass - 3 * nf_mass, 0.05), geoms)
+        if kind == GripperKind.PARALLEL_JAW:
+            angles = (math.pi, 0.0)  # finger 1 at -x, finger 2 at +x
+            lo, hi = gripper.min_width / 2, gripper.max_width / 2
+            ctrl_lo, ctrl_hi = lo - config.close_overshoot, hi
+        else:
+            angles = (0.0, 2 * math.pi / 3, 4 * math.pi / 3)
+            lo, hi = gripper.min_width / 2, gripper.max_width / 2
+            ctrl_lo, ctrl_hi = lo, hi + config.close_overshoot
+        kp = gripper.max_force / config.close_overshoot
+        t = gripper.finger_thickness
+        for k, a in enumerate(angles):
+            axis = [math.cos(a), math.sin(a), 0.0]
+            quat = [math.cos(a / 2), 0.0, 0.0, math.sin(a / 2)]
+            body = hand.add_body(name=f"gripper_finger{k + 1}", gravcomp=1.0)
+            joint = f"gripper_finger{k + 1}_joint"
+            body.add_joint(name=joint, type=_SLIDE, axis=axis, range=[lo, hi], limited=True,
+                           damping=config.finger_damping, armature=0.001)
+            # Parallel jaw: the inner face is at radius q; expandable: the outer face.
+            offset = t / 2 if kind == GripperKind.PARALLEL_JAW else -t / 2
+            pos = [offset * axis[0], offset * axis[1], gripper.pad_height / 2
+                   - gripper.finger_depth / 2]
+            gname = f"gripper_finger{k + 1}_geom"
+            _geom(body, gname, (t / 2, gripper.pad_width / 2, gripper.finger_depth / 2), pos,
+                  gripper, nf_mass, quat)
+            geoms.append(gname)
+            finger_joints.append(joint)
+            finger_bodies.append(body.name)
+            _servo(spec, f"gripper_finger{k + 1}_servo", joint, kp, ctrl_lo, ctrl_hi,
+                   gripper.max_force)
+            n_fingers += 1
+        for i in range(len(angles)):
+            for j in range(i + 1, len(angles)):
+                spec.add_exclude(bodyname1=f"gripper_finger{i + 1}",
+                                 bodyname2=f"gripper_finger{j + 1}")
+    elif kind in (GripperKind.VACUUM, GripperKind.MAGNETIC):
+        half = 0.886 * gripper.cup_radius
+        px, py, pz = gripper.palm_size
+        _geom(hand, "gripper_palm", (px / 2, py / 2, pz / 2), (0, 0, -0.005 - pz / 2), gripper,
+              gripper.mass * 0.8)
+        _geom(hand, "gripper_cup", (half, half, 0.0025), (0, 0, -0.0025), gripper,
+              gripper.mass * 0.2)
+        geoms += ["gripper_palm", "gripper_cup"]
+        contact_geom = "gripper_cup"
+    elif kind == GripperKind.THREE_FINGER:
+        n_fingers = _add_barrett(spec, hand, gripper, config, geoms, finger_joints,
+                                 finger_bodies)
+    else:  # pragma: no cover - GripperSpec validates the kind
+        raise ValueError(f"gripper: unsupported kind {kind!r}")
+    return GripperLayout(
+        kind=kind, arm_joints=arm_joints, finger_joints=tuple(finger_joints),
+        finger_bodies=tuple(finger_bodies), gripper_geoms=tuple(geoms),
+        contact_geom=contact_geom, num_finger_actuators=n_fingers,
+    )
+
+
+def _barrett_base(gripper: GripperSpec) -> float:
+    """|x| of the finger hinges: fully open fingers stand max_width apart."""
+    return gripper.max_width / 2
+
+
+def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, finger_joints,
+                 finger_bodies) -> int:
+    """Palm, spread joints and three bent fingers of the Barrett-like hand."""
+    length = gripper.finger_length if gripper.finger_length > 0 else gripper.finger_depth
+    proximal, distal = 0.6 * length, 0.4 * length
+    t = gripper.finger_thickness
+    _palm(hand, gripper, 0.0, max(gripper.mass - 3 * 2 * config.finger_mass, 0.1), geoms)
+    base = _barrett_base(gripper)
+    y_off = gripper.palm_size[1] / 4
+    # Finger k: hinge at (x, y, 0) on the palm face; flexion about the finger's local y axis
+    # turns the finger towards +x (its local frame is rotated by yaw about z).
+    placements = [(-base, -y_off, 0.0), (-base, y_off, 0.0), (base, 0.0, math.pi)]
+    torque = gripper.max_force * length
+    for k, (x, y, yaw) in enumerate(placements):
+        parent = hand
+        if k < 2:
+            parent = hand.add_body(name=f"gripper_spread{k + 1}", pos=[x, y, 0.0],
+                                   gravcomp=1.0)
+            sj = f"gripper_spread{k + 1}_joint"
+            sign = 1.0 if k == 0 else -1.0
+            parent.add_joint(name=sj, type=_HINGE, axis=[0, 0, sign],
+                             range=[0.0, max(gripper.max_spread, 1e-3)], limited=True,
+                             damping=0.5, armature=0.001)
+            _geom(parent, f"gripper_spread{k + 1}_geom", (0.008, 0.008, 0.004),
+                  (0, 0, -0.004), gripper, 0.01)
+            geoms.append(f"gripper_spread{k + 1}_geom")
+            pos = [0.0, 0.0, 0.0]
+        else:
+            pos = [x, y, 0.0]
+        quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+        body = parent.add_body(name=f"gripper_finger{k + 1}", pos=pos, quat=quat, gravcomp=1.0)
+        joint = f"gripper_finger{k + 1}_joint"
+        body.add_joint(name=joint, type=_HINGE, axis=[0, 1, 0], range=[0.0, 2.4],
+                       limited=True, damping=config.finger_damping * 0.01, armature=0.001)
+        gname = f"gripper_finger{k + 1}_proximal"
+        _geom(body, gname, (t / 2, gripper.pad_width / 2, proximal / 2),
+              (t / 2, 0, proximal / 2), gripper, config.finger_mass)
+        bend = _BARRETT_BEND
+        dquat = [math.cos(bend / 2), 0.0, math.sin(bend / 2), 0.0]
+        dpos = [t / 2 + math.sin(bend) * distal / 2, 0.0,
+                proximal + math.cos(bend) * distal / 2]
+        dname = f"gripper_finger{k + 1}_distal"
+        _geom(body, dname, (t / 2, gripper.pad_width / 2, distal / 2), dpos, gripper,
+              config.finger_mass, dquat)
+        geoms += [gname, dname]
+        finger_joints.append(joint)
+        finger_bodies.append(body.name)
+        _servo(spec, f"gripper_finger{k + 1}_servo", joint, torque / 0.1, -0.1, 2.5, torque)
+    # One spread actuator; the second spread hinge follows through a joint equality.
+    spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="gripper_spread2_joint",
+                      name2="gripper_spread1_joint", data=[0, 1, 0, 0, 0] + [0.0] * 6)
+    _servo(spec, "gripper_spread_servo", "gripper_spread1_joint", 20.0, 0.0,
+           max(gripper.max_spread, 1e-3), 5.0)
+    finger_joints.append("gripper_spread1_joint")
+    finger_joints.append("gripper_spread2_joint")
+    for i in range(3):
+        for j in range(i + 1, 3):
+            spec.add_exclude(bodyname1=f"gripper_finger{i + 1}",
+                             bodyname2=f"gripper_finger{j + 1}")
+    return 4
+
+
+def _barrett_geometry(gripper: GripperSpec):
+    length = gripper.finger_length if gripper.finger_length > 0 else gripper.finger_depth
+    return length, _barrett_base(gripper)
+
+
+def finger_controls(gripper: GripperSpec, config: SimConfig, width: np.ndarray,
+                    fingers: np.ndarray | None):
+    """Pre-grasp finger state and servo targets for K grasps (NumPy, outside jit).
+
+    Args:
+      gripper: the gripper.
+      config: clearances and overshoot.
+      width: ``[K]`` opening at contact (already checked to be feasible).
+      fingers: ``[K, F]`` finger configuration or None (Barrett: spread angle in column 0).
+    Returns:
+      (qpos_open ``[K, J]`` for ``GripperLayout.finger_joints``, ctrl_open ``[K, A]``,
+      ctrl_closed ``[K, A]`` for the finger actuators, approach_z ``[K]`` the z slide at the
+      end of the approach).
+    """
+    width = np.asarray(width, np.float64)
+    k = width.shape[0]
+    kind = gripper.kind
+    if kind == GripperKind.PARALLEL_JAW:
+        q = np.minimum(width / 2 + config.finger_clearance, gripper.max_width / 2)
+        q = np.maximum(q, gripper.min_width / 2)
+        qpos = np.stack([q, q], -1)
+        closed = np.full((k, 2), gripper.min_width / 2 - config.close_overshoot)
+        return qpos, qpos.copy(), closed, np.zeros(k)
+    if kind == GripperKind.EXPANDABLE:
+        q = np.maximum(width / 2 - config.finger_clearance, gripper.min_width / 2)
+        q = np.minimum(q, gripper.max_width / 2)
+        qpos = np.stack([q, q, q], -1)
+        closed = np.full((k, 3), gripper.max_width / 2 + config.close_overshoot)
+        return qpos, qpos.copy(), closed, np.zeros(k)
+    if kind in (GripperKind.VACUUM, GripperKind.MAGNETIC):
+        empty = np.zeros((k, 0))
+        return empty, empty, empty, np.full(k, config.surface_press_depth)
+    # Barrett-like: flexion angle theta at which the fingertips stand `width` apart.
+    length, base = _barrett_geometry(gripper)
+    reach = 0.6 * length + 0.4 * length * math.cos(_BARRETT_BEND)
+    side = 0.4 * length * math.sin(_BARRETT_BEND)
+    # tip x offset from the hinge at flexion theta (finger along +z at theta 0, bent inwards)
+    def tip(theta):
+        return reach * np.sin(theta) + side * np.cos(theta), reach * np.cos(theta) - side * \
+            np.sin(theta)
+
+    def angle_for(half_opening):
+        target = np.clip(base - half_opening, -side, reach)
+        theta = np.zeros_like(target)
+        for _ in range(30):  # Newton on tip_x(theta) = target
+            x, z = tip(theta)
+            theta = np.clip(theta - (x - target) / np.maximum(z, 1e-3), -0.3, 1.5)
+        return theta
+
+    theta_contact = angle_for(width / 2)
+    theta_open = np.maximum(angle_for(width / 2 + config.finger_clearance), 0.0)
+    spread = np.zeros(k) if fingers is None else np.clip(
+        np.asarray(fingers, np.float64)[:, 0], 0.0, gripper.max_spread)
+    qpos = np.stack([theta_open, theta_open, theta_open, spread, spread], -1)
+    ctrl_open = np.stack([theta_open, theta_open, theta_open, spread], -1)
+    closed = np.stack([np.full(k, 2.4)] * 3 + [spread], -1)
+    _, z_contact = tip(theta_contact)
+    return qpos, ctrl_open, closed, -z_contact

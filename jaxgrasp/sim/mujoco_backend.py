@@ -1,0 +1,209 @@
+"""The protocol on MuJoCo C: the CPU fast path and the reference for MJX.
+
+Fingered grippers (parallel jaw, three-finger, expandable) run open loop through
+``mujoco.rollout.rollout`` on ``SimConfig.num_threads`` threads; the controls per step are
+the servo targets (``mjSTATE_CTRL``) and the constant grasp pose of the mocap body
+(``mjSTATE_MOCAP_POS | mjSTATE_MOCAP_QUAT``). Contacts are read from contact sensors
+(``data="found"``) added to the C model only (MJX reads ``Data`` contacts directly).
+
+Vacuum and magnetic grippers need a force that depends on the state (the attraction acts only
+while the cup touches a surface that seals). They are stepped with ``mujoco.mj_step`` in a
+Python loop per rollout (slower, about 10x, but exact), computing the force of
+``jaxgrasp.sim.attraction`` from ``MjData`` contacts at every step; the rollouts are split
+over ``num_threads`` Python threads (``mj_step`` releases the GIL).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import threading
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from jaxgrasp.sim import attraction
+from jaxgrasp.sim.config import SimConfig
+from jaxgrasp.sim.model import SimModel
+from jaxgrasp.sim.prepare import Prepared, target_table
+from jaxgrasp.sim.protocol import Summary, phase_steps
+
+__all__ = ["rollout_summaries"]
+
+_CONTROL_SPEC = (mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_MOCAP_POS
+                 | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_local = threading.local()
+
+
+def _datas(sim: SimModel, n: int) -> list[mujoco.MjData]:
+    """Per-model cached MjData objects (one per thread)."""
+    cache = getattr(_local, "datas", None)
+    if cache is None:
+        cache = _local.datas = {}
+    key = id(sim.model)
+    if key not in cache or len(cache[key][1]) < n:
+        cache[key] = (sim.model, [mujoco.MjData(sim.model) for _ in range(n)])
+    return cache[key][1][:n]
+
+
+def _initial_states(sim: SimModel, qpos0: np.ndarray) -> np.ndarray:
+    m = sim.model
+    data = mujoco.MjData(m)
+    size = mujoco.mj_stateSize(m, _FULL)
+    template = np.zeros(size)
+    mujoco.mj_getState(m, data, template, _FULL)
+    states = np.tile(template, (qpos0.shape[0], 1))
+    states[:, 0] = 0.0  # time
+    states[:, 1:1 + m.nq] = qpos0
+    states[:, 1 + m.nq:1 + m.nq + m.nv] = 0.0
+    return states
+
+
+def _obj_pos(sim: SimModel, qpos: np.ndarray) -> np.ndarray:
+    """Object positions ``[..., n, 3]`` from qpos ``[..., nq]``."""
+    idx = sim.obj_qadr[:, None] + np.arange(3)[None, :]
+    return qpos[..., idx]
+
+
+def _hand_pos(sim: SimModel, prep: Prepared, qpos: np.ndarray) -> np.ndarray:
+    """World hand position ``[K, 3]`` from qpos ``[K, nq]``."""
+    slides = qpos[:, sim.arm_qadr]
+    return prep.mocap_pos + np.einsum("kij,kj->ki", prep.rotation, slides)
+
+
+def _summaries(sim: SimModel, prep: Prepared, config: SimConfig, time, qpos, qvel,
+               approach_contact, finger_contact) -> Summary:
+    """Summary arrays ``[K, ...]`` from trajectories (qpos ``[K, T, nq]``)."""
+    ph = phase_steps(config)
+    t = qpos.shape[1]
+    close_end = ph["close"][1] - 1
+    expected = config.timestep * np.arange(1, t + 1)
+    unstable = (~np.all(np.isfinite(qpos), axis=(1, 2)) | ~np.all(np.isfinite(qvel), axis=(1, 2))
+                | (np.max(np.abs(np.nan_to_num(qvel, nan=np.inf)), axis=(1, 2))
+                   > config.max_speed)
+                | np.any(np.abs(time - expected[None, :]) > 0.5 * config.timestep, axis=1))
+    return Summary(
+        feasible=prep.feasible.copy(),
+        unstable=unstable,
+        approach_contact=approach_contact,
+        finger_contact=finger_contact,
+        obj_start=_obj_pos(sim, prep.qpos0),
+        obj_close=_obj_pos(sim, qpos[:, close_end]),
+        obj_end=_obj_pos(sim, qpos[:, -1]),
+        hand_close=_hand_pos(sim, prep, qpos[:, close_end]),
+        hand_end=_hand_pos(sim, prep, qpos[:, -1]),
+    )
+
+
+def _rollout_fingered(sim: SimModel, prep: Prepared, config: SimConfig) -> Summary:
+    m = sim.model
+    ctrl, _ = target_table(prep.plan, config)
+    k, t, _ = ctrl.shape
+    mocap = np.concatenate([prep.mocap_pos, prep.mocap_quat], -1)
+    control = np.concatenate([ctrl, np.broadcast_to(mocap[:, None, :], (k, t, 7))], -1)
+    init = _initial_states(sim, prep.qpos0)
+    nthread = max(1, min(config.num_threads, k))
+    state, sensordata = mujoco.rollout.rollout(
+        m, _datas(sim, nthread), init, np.ascontiguousarray(control),
+        control_spec=_CONTROL_SPEC, nstep=t, persistent_pool=nthread > 1)
+    nq, nv = m.nq, m.nv
+    time = state[..., 0]
+    qpos = state[..., 1:1 + nq]
+    qvel = state[..., 1 + nq:1 + nq + nv]
+    ph = phase_steps(config)
+    a1 = ph["approach"][1]
+    close_end = ph["close"][1] - 1
+    approach_contact = np.any(sensordata[:, :a1, sim.sensor_hand] > 0, axis=(1, 2))
+    finger_contact = sensordata[:, close_end][:, sim.sensor_finger] > 0
+    return _summaries(sim, prep, config, time, qpos, qvel, approach_contact, finger_contact)
+
+
+def _contacts(sim: SimModel, data: mujoco.MjData):
+    """(gripper touches object/table, finger/cup touches object ``[F, n]``) right now."""
+    n = sim.num_objects
+    touch_any = False
+    fingers = np.zeros((sim.num_fingers, n), bool)
+    for c in data.contact[:data.ncon] if data.ncon else []:
+        g1, g2 = int(c.geom[0]), int(c.geom[1])
+        for a, b in ((g1, g2), (g2, g1)):
+            if sim.geom_gripper[a] and (sim.geom_object[b] >= 0 or sim.geom_table[b]):
+                touch_any = True
+                if sim.geom_finger[a] >= 0 and sim.geom_object[b] >= 0:
+                    fingers[sim.geom_finger[a], sim.geom_object[b]] = True
+    return touch_any, fingers
+
+
+def _step_one(sim: SimModel, prep: Prepared, config: SimConfig, ctrl: np.ndarray,
+              attract: np.ndarray, index: int, gripper_params: attraction.AttractionParams):
+    """Impure: one surface-gripper rollout with mj_step; returns its trajectory pieces."""
+    m = sim.model
+    data = mujoco.MjData(m)
+    data.qpos[:] = prep.qpos0[index]
+    data.qvel[:] = 0.0
+    data.mocap_pos[0] = prep.mocap_pos[index]
+    data.mocap_quat[0] = prep.mocap_quat[index]
+    t = ctrl.shape[1]
+    ph = phase_steps(config)
+    a1 = ph["approach"][1]
+    close_end = ph["close"][1] - 1
+    times = np.zeros(t)
+    qpos = np.zeros((t, m.nq))
+    qvel = np.zeros((t, m.nv))
+    approach_contact = False
+    finger_contact = np.zeros((sim.num_fingers, sim.num_objects), bool)
+    mujoco.mj_forward(m, data)
+    sealed = -1
+    for s in range(t):
+        data.ctrl[:] = ctrl[index, s]
+        data.xfrc_applied[:] = 0.0
+        if s == a1:
+            sealed = attraction.seal_c(sim, data, gripper_params, prep.rotation[index],
+                                       sim.ferromagnetic)
+        if attract[index, s] and prep.feasible[index]:
+            attraction.apply_force_c(sim, data, gripper_params, prep.rotation[index], sealed)
+        mujoco.mj_step(m, data)
+        times[s], qpos[s], qvel[s] = data.time, data.qpos, data.qvel
+        if s < a1 or s == close_end:
+            mujoco.mj_forward(m, data)  # contacts of the state just reached
+            touch, fingers = _contacts(sim, data)
+            if s < a1:
+                approach_contact |= touch
+            else:
+                finger_contact = fingers
+    return times, qpos, qvel, approach_contact, finger_contact
+
+
+def _rollout_surface(sim: SimModel, prep: Prepared, config: SimConfig,
+                     params: attraction.AttractionParams) -> Summary:
+    ctrl, attract = target_table(prep.plan, config)
+    k = ctrl.shape[0]
+    run = lambda i: _step_one(sim, prep, config, ctrl, attract, i, params)
+    if config.num_threads > 1 and k > 1:
+        with concurrent.futures.ThreadPoolExecutor(config.num_threads) as pool:
+            results = list(pool.map(run, range(k)))
+    else:
+        results = [run(i) for i in range(k)]
+    time = np.stack([r[0] for r in results])
+    qpos = np.stack([r[1] for r in results])
+    qvel = np.stack([r[2] for r in results])
+    approach_contact = np.array([r[3] for r in results], bool)
+    finger_contact = np.stack([r[4] for r in results])
+    return _summaries(sim, prep, config, time, qpos, qvel, approach_contact, finger_contact)
+
+
+def rollout_summaries(sim: SimModel, prep: Prepared, config: SimConfig,
+                      params: attraction.AttractionParams | None = None) -> Summary:
+    """Rolls out K prepared grasps on MuJoCo C (host NumPy in, :class:`Summary` ``[K]`` out).
+
+    Args:
+      sim: the C model (with contact sensors).
+      prep: the prepared grasps.
+      config: the protocol.
+      params: attraction parameters for vacuum/magnetic grippers (None for fingered ones).
+    Returns:
+      NumPy :class:`Summary` with leading axis K.
+    """
+    if params is None:
+        return _rollout_fingered(sim, prep, config)
+    return _rollout_surface(sim, prep, config, params)

@@ -1,0 +1,130 @@
+"""Host-side preparation shared by both backends: checks, pre-grasp state, target tables."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxgrasp.grippers import GripperKind, GripperSpec
+from jaxgrasp.scene.spec import SceneSpec
+from jaxgrasp.sim.config import SimConfig
+from jaxgrasp.sim.grippers_mjcf import finger_controls
+from jaxgrasp.sim.model import SimModel, quat_to_matrix_np
+from jaxgrasp.sim.protocol import Plan, step_targets
+from jaxgrasp.types import Grasps
+
+__all__ = ["Prepared", "feasibility", "grasp_arrays", "prepare", "target_table"]
+
+_DUMMY_QUAT = np.array([0.0, 1.0, 0.0, 0.0])  # approach straight down
+
+
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """K grasps ready to roll out (NumPy; infeasible ones replaced by a safe dummy pose).
+
+    Attributes:
+      feasible: ``[K]`` passed the checks.
+      mocap_pos: ``[K, 3]`` grasp position (the mocap body's position).
+      mocap_quat: ``[K, 4]`` unit grasp quaternion.
+      rotation: ``[K, 3, 3]`` world-from-grasp rotation.
+      qpos0: ``[K, nq]`` initial joint positions (pre-grasp).
+      plan: :class:`Plan` with leading axis K (jnp arrays).
+    """
+
+    feasible: np.ndarray
+    mocap_pos: np.ndarray
+    mocap_quat: np.ndarray
+    rotation: np.ndarray
+    qpos0: np.ndarray
+    plan: Plan
+
+
+def grasp_arrays(grasps: Grasps) -> tuple[np.ndarray, ...]:
+    """(position ``[K, 3]``, quaternion ``[K, 4]``, width ``[K]``, valid ``[K]``, fingers or
+    None) as float64 NumPy, validating the shapes (un-batched ``[K]`` grasps)."""
+    if not isinstance(grasps, Grasps):
+        raise TypeError(f"grasps must be jaxgrasp.types.Grasps, got {type(grasps).__name__}")
+    pos = np.asarray(grasps.position, np.float64)
+    quat = np.asarray(grasps.quaternion, np.float64)
+    width = np.asarray(grasps.width, np.float64)
+    valid = np.asarray(grasps.valid, bool)
+    if pos.ndim != 2 or pos.shape[-1] != 3:
+        raise ValueError(f"grasps.position must be [K, 3], got {pos.shape}")
+    k = pos.shape[0]
+    if quat.shape != (k, 4) or width.shape != (k,) or valid.shape != (k,):
+        raise ValueError(
+            f"grasps: quaternion [K, 4], width [K], valid [K] expected for K={k}, got "
+            f"{quat.shape}, {width.shape}, {valid.shape}")
+    fingers = None if grasps.fingers is None else np.asarray(grasps.fingers, np.float64)
+    if fingers is not None and (fingers.ndim != 2 or fingers.shape[0] != k):
+        raise ValueError(f"grasps.fingers must be [K, F], got {fingers.shape}")
+    return pos, quat, width, valid, fingers
+
+
+def feasibility(scene: SceneSpec, pos, quat, width, valid, gripper: GripperSpec,
+                config: SimConfig) -> np.ndarray:
+    """``[K]`` bool: valid, finite, non-zero quaternion, width within the gripper's range,
+    reachable (origin and pre-grasp above the table, approach not from below)."""
+    finite = (np.all(np.isfinite(pos), -1) & np.all(np.isfinite(quat), -1)
+              & np.isfinite(width))
+    norm = np.linalg.norm(np.where(np.isfinite(quat), quat, 0.0), axis=-1)
+    ok = valid & finite & (norm > 1e-6)
+    w = np.where(np.isfinite(width), width, np.inf)
+    ok &= (w >= 0) & (w <= gripper.max_width + 1e-9)
+    if gripper.kind == GripperKind.EXPANDABLE:
+        ok &= w >= gripper.min_width
+    q = np.where(ok[:, None], quat / np.maximum(norm, 1e-12)[:, None], _DUMMY_QUAT)
+    approach = quat_to_matrix_np(q)[:, :, 2]
+    p = np.where(ok[:, None], pos, 0.0)
+    pre = p - config.pregrasp_offset * approach
+    ok &= approach[:, 2] <= config.max_approach_elevation
+    ok &= (p[:, 2] >= scene.table_height) & (pre[:, 2] >= scene.table_height)
+    return ok
+
+
+def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, gripper: GripperSpec,
+            config: SimConfig) -> Prepared:
+    """Checks K grasps and builds their pre-grasp states and plans."""
+    pos, quat, width, valid, fingers = grasp_arrays(grasps)
+    ok = feasibility(scene, pos, quat, width, valid, gripper, config)
+    k = pos.shape[0]
+    dummy_pos = np.array([0.0, 0.0, scene.table_height + 1.0])
+    pos = np.where(ok[:, None], pos, dummy_pos)
+    norm = np.linalg.norm(np.where(np.isfinite(quat), quat, 0.0), axis=-1, keepdims=True)
+    quat = np.where(ok[:, None], quat / np.maximum(norm, 1e-12), _DUMMY_QUAT)
+    width = np.where(ok, width, 0.5 * (gripper.max_width + gripper.min_width))
+    if fingers is not None:
+        fingers = np.where(ok[:, None] & np.isfinite(fingers), fingers, 0.0)
+    rot = quat_to_matrix_np(quat)
+    qpos_open, ctrl_open, ctrl_closed, approach_z = finger_controls(gripper, config, width,
+                                                                    fingers)
+    qpos0 = np.tile(sim.init_qpos, (k, 1))
+    qpos0[:, sim.arm_qadr[2]] = -config.pregrasp_offset
+    if sim.finger_qadr.size:
+        qpos0[:, sim.finger_qadr] = qpos_open
+    plan = Plan(
+        lift_dir=jnp.asarray(rot[:, 2, :], jnp.float32),
+        shake_dir=jnp.asarray(rot[:, 1, :], jnp.float32),
+        approach_z=jnp.asarray(approach_z, jnp.float32),
+        ctrl_open=jnp.asarray(ctrl_open, jnp.float32),
+        ctrl_closed=jnp.asarray(ctrl_closed, jnp.float32),
+    )
+    return Prepared(feasible=ok, mocap_pos=pos, mocap_quat=quat, rotation=rot, qpos0=qpos0,
+                    plan=plan)
+
+
+@functools.partial(jax.jit, static_argnames=("config",))
+def _table(plan: Plan, config: SimConfig):
+    steps = jnp.arange(config.num_steps, dtype=jnp.int32)
+    per_step = jax.vmap(lambda s, p: step_targets(s, p, config), in_axes=(0, None))
+    return jax.vmap(lambda p: per_step(steps, p))(plan)
+
+
+def target_table(plan: Plan, config: SimConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Targets of every step for K plans: (ctrl ``[K, T, 3 + A]``, attraction ``[K, T]``)."""
+    ctrl, attract = _table(plan, config)
+    return np.asarray(ctrl, np.float64), np.asarray(attract, bool)

@@ -1,0 +1,180 @@
+"""The rollout protocol shared by both backends: phases, per-step targets, classification.
+
+Timeline of one rollout (steps of ``SimConfig.timestep``; control applied at step s):
+  approach  s in [0, A):          hand z slide ramps from -pregrasp_offset to approach_z,
+                                  fingers held open (A = approach_steps)
+  close     s in [A, A+C):        hand still, finger servos at the closed target, attraction
+                                  on for vacuum/magnetic (C = close_steps)
+  lift      s in [A+C, A+C+L):    hand rises lift_height along world +z, cosine ramp
+  hold      next hold_steps:      hand still at the top
+  shake     next shake_steps:     hand oscillates along world y (optional)
+
+Classification (first match wins): infeasible (checked before simulation), sim_unstable
+(NaN or a joint speed above ``max_speed`` anywhere), premature_contact (any gripper geom
+touched an object or the table during the approach), no_contact (no finger / cup touched the
+object at the end of the close phase), dropped (the object rose less than
+``min_lift_fraction * lift_height``), slip (lifted, but it moved more than ``slip_tolerance``
+relative to the hand between the end of closing and the end of the rollout), else success.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float
+
+from jaxgrasp.sim.config import SimConfig
+from jaxgrasp.types import Failure, Outcomes, pytree_dataclass
+
+__all__ = ["Plan", "Summary", "classify", "phase_steps", "step_targets"]
+
+
+def phase_steps(config: SimConfig) -> dict[str, tuple[int, int]]:
+    """[start, end) step of every phase."""
+    bounds = {}
+    start = 0
+    for name in ("approach", "close", "lift", "hold", "shake"):
+        n = getattr(config, f"{name}_steps")
+        bounds[name] = (start, start + n)
+        start += n
+    return bounds
+
+
+@pytree_dataclass
+class Plan:
+    """Per-grasp quantities that the per-step targets depend on (one rollout).
+
+    Attributes:
+      lift_dir: world +z in the grasp frame, ``[3]``.
+      shake_dir: world +y in the grasp frame, ``[3]``.
+      approach_z: z slide at the end of the approach (m), ``[]``.
+      ctrl_open: finger servo targets while open, ``[A]``.
+      ctrl_closed: finger servo targets while closed, ``[A]``.
+    """
+
+    lift_dir: Float[Array, "3"]
+    shake_dir: Float[Array, "3"]
+    approach_z: Float[Array, ""]
+    ctrl_open: Float[Array, "A"]
+    ctrl_closed: Float[Array, "A"]
+
+
+def step_targets(step: Array, plan: Plan, config: SimConfig) -> tuple[Array, Array]:
+    """Servo targets at one step (pure; works under jit and vmap).
+
+    Args:
+      step: int32 step index ``[]``.
+      plan: the grasp's :class:`Plan`.
+      config: the protocol.
+    Returns:
+      (ctrl ``[3 + A]`` = hand slide targets x, y, z then finger targets,
+      attraction_on ``[]`` bool).
+    """
+    ph = phase_steps(config)
+    s = step.astype(jnp.float32)
+    a0, a1 = ph["approach"]
+    c0, c1 = ph["close"]
+    l0, l1 = ph["lift"]
+    s0, _ = ph["shake"]
+    u_app = jnp.clip((s + 1.0 - a0) / (a1 - a0), 0.0, 1.0)
+    z_app = -config.pregrasp_offset + (plan.approach_z + config.pregrasp_offset) * u_app
+    u_lift = jnp.clip((s + 1.0 - l0) / (l1 - l0), 0.0, 1.0)
+    lift = config.lift_height * 0.5 * (1.0 - jnp.cos(jnp.pi * u_lift))
+    t_shake = jnp.maximum(s + 1.0 - s0, 0.0) * config.timestep
+    shake = jnp.where(
+        s >= s0, config.shake_amplitude * jnp.sin(2 * jnp.pi * config.shake_frequency * t_shake),
+        0.0)
+    base = jnp.stack([jnp.zeros_like(z_app), jnp.zeros_like(z_app), z_app])
+    arm = base + plan.lift_dir * lift + plan.shake_dir * shake
+    closing = s >= c0
+    fingers = jnp.where(closing, plan.ctrl_closed, plan.ctrl_open)
+    del c1
+    return jnp.concatenate([arm, fingers]), closing
+
+
+@pytree_dataclass
+class Summary:
+    """What a rollout records for classification (one rollout; n objects, F fingers).
+
+    Attributes:
+      feasible: the grasp passed the pre-checks ``[]``.
+      unstable: NaN or exploding state at any step ``[]``.
+      approach_contact: a gripper geom touched an object or the table during the approach.
+      finger_contact: ``[F, n]`` finger f (the cup for surface grippers) touches object i at
+        the end of the close phase.
+      obj_start, obj_close, obj_end: object positions ``[n, 3]`` before the rollout, at the
+        end of closing, at the end.
+      hand_close, hand_end: hand position in the world ``[3]`` at the same times.
+    """
+
+    feasible: Bool[Array, ""]
+    unstable: Bool[Array, ""]
+    approach_contact: Bool[Array, ""]
+    finger_contact: Bool[Array, "F n"]
+    obj_start: Float[Array, "n 3"]
+    obj_close: Float[Array, "n 3"]
+    obj_end: Float[Array, "n 3"]
+    hand_close: Float[Array, "3"]
+    hand_end: Float[Array, "3"]
+
+
+def _classify_one(summary: Summary, config: SimConfig, target: int | None) -> Outcomes:
+    lift = summary.obj_end[:, 2] - summary.obj_start[:, 2]
+    lift = jnp.where(jnp.isfinite(lift), lift, 0.0)
+    lifted = lift >= config.min_lift_fraction * config.lift_height
+    rel_close = summary.obj_close - summary.hand_close[None, :]
+    rel_end = summary.obj_end - summary.hand_end[None, :]
+    slip_all = jnp.linalg.norm(rel_end - rel_close, axis=-1)
+    slip_all = jnp.where(jnp.isfinite(slip_all), slip_all, jnp.inf)
+    touched = jnp.any(summary.finger_contact, axis=0)
+    if target is None:
+        main = jnp.argmax(lift)
+        touched_main = jnp.any(touched)
+    else:
+        main = jnp.asarray(target)
+        touched_main = touched[target]
+    lift_main = lift[main]
+    slip_main = slip_all[main]
+    failure = jnp.select(
+        [
+            ~summary.feasible,
+            summary.unstable,
+            summary.approach_contact,
+            ~touched_main,
+            ~lifted[main],
+            slip_main > config.slip_tolerance,
+        ],
+        [
+            Failure.INFEASIBLE,
+            Failure.SIM_UNSTABLE,
+            Failure.PREMATURE_CONTACT,
+            Failure.NO_CONTACT,
+            Failure.DROPPED,
+            Failure.SLIP,
+        ],
+        Failure.NONE,
+    ).astype(jnp.int32)
+    ok = summary.feasible & ~summary.unstable
+    return Outcomes(
+        success=failure == Failure.NONE,
+        failure=failure,
+        lift_height=jnp.where(ok, lift_main, 0.0),
+        slip=jnp.where(ok & jnp.isfinite(slip_main), slip_main, 0.0),
+        num_lifted=jnp.where(ok, jnp.sum(lifted).astype(jnp.int32), 0),
+    )
+
+
+def classify(summary: Summary, config: SimConfig, target: int | None = None) -> Outcomes:
+    """Outcome of each rollout (vmapped over any leading axes of ``summary``).
+
+    Args:
+      summary: :class:`Summary` with leading batch axes ``[*b]``.
+      config: thresholds.
+      target: object index whose lift counts (None: the object that rose most).
+    Returns:
+      :class:`jaxgrasp.types.Outcomes` ``[*b]``.
+    """
+    fn = lambda s: _classify_one(s, config, target)
+    for _ in range(summary.feasible.ndim):
+        fn = jax.vmap(fn)
+    return fn(summary)

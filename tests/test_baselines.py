@@ -1,0 +1,405 @@
+"""Baseline planners (PCA, antipodal) against the NumPy references, under jit and vmap."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import reference_baselines as ref
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from jaxgrasp.geometry import quat_to_matrix
+from jaxgrasp.grippers import pr2_gripper, vacuum_cup
+from jaxgrasp.planners import baselines as bl
+from jaxgrasp.types import Camera, DepthBatch, PointCloud, Status
+
+BATCH_SHAPES = [(), (1,), (3, 2)]
+GRIPPER = pr2_gripper()
+H, W, F = 40, 52, 46.0  # small analytic images
+PCA_CFG = bl.PCAConfig(num_rotations=16, num_grasps=16)
+ANTI_CFG = bl.AntipodalConfig(num_grasps=12, samples_per_grasp=1)
+N_POINTS = 96
+
+
+def _camera(pose=None):
+    pose = ref.look_down_pose(0.45) if pose is None else pose
+    return Camera.create(fx=F, fy=F, cx=(W - 1) / 2, cy=(H - 1) / 2, height=H, width=W,
+                         world_from_camera=pose)
+
+
+def _box_depth(centre=(0.01, -0.005, 0.03), half=(0.055, 0.024, 0.03)):
+    pose = ref.look_down_pose(0.45)
+    return ref.render_boxes(pose, F, F, (W - 1) / 2, (H - 1) / 2, H, W, [(centre, half)])
+
+
+def _random_clouds(batch_shape, seed=0):
+    """Elongated blobs above the table z = 0, with some padding points."""
+    rng = np.random.default_rng(seed)
+    n = int(np.prod(batch_shape, dtype=int))
+    pts = np.zeros((n, N_POINTS, 3), np.float32)
+    valid = np.zeros((n, N_POINTS), bool)
+    for i in range(n):
+        scale = rng.uniform([0.02, 0.008, 0.008], [0.06, 0.02, 0.02])
+        rot = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+        p = rng.normal(size=(N_POINTS, 3)) * scale @ rot.T
+        p[:, 2] += 0.06 + rng.uniform(0, 0.05)
+        pts[i] = p
+        valid[i] = rng.uniform(size=N_POINTS) > 0.2
+    pts[~valid] = np.nan  # padding may hold anything
+    return pts.reshape(*batch_shape, N_POINTS, 3), valid.reshape(*batch_shape, N_POINTS)
+
+
+def _match(rot_a, rot_b):
+    """Permutation matching rotation matrices a[i] to b[perm[i]] (asserting a bijection)."""
+    d = np.abs(rot_a[:, None] - rot_b[None, :]).max((-1, -2))
+    perm = d.argmin(1)
+    assert len(set(perm.tolist())) == len(perm)
+    return perm, d[np.arange(len(perm)), perm]
+
+
+def _check_pca(result, pts, valid, cfg=PCA_CFG, theta0=0.0):
+    want = ref.pca_plan(pts, valid, (0, 0, 1), 0.0, config=cfg, gripper=GRIPPER, theta0=theta0)
+    rot = np.asarray(quat_to_matrix(result.grasps.quaternion))
+    perm, dist = _match(rot, want["rotation"])
+    assert dist.max() < 2e-4
+    np.testing.assert_allclose(np.asarray(result.grasps.position), want["position"][perm],
+                               atol=2e-5)
+    np.testing.assert_allclose(np.asarray(result.grasps.width), want["width"][perm], atol=2e-5)
+    np.testing.assert_array_equal(np.asarray(result.grasps.valid), want["valid"][perm])
+    v = want["valid"][perm]
+    np.testing.assert_allclose(np.asarray(result.grasps.score)[v], want["score"][perm][v],
+                               atol=2e-5)
+    assert np.all(np.diff(np.asarray(result.grasps.score)[v]) <= 1e-6)
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_pca_matches_reference_for_batch_shapes(shape):
+    pts, valid = _random_clouds(shape, seed=len(shape))
+    cloud = PointCloud(jnp.asarray(pts), jnp.zeros_like(jnp.asarray(pts)), jnp.asarray(valid))
+    res = bl.pca_plan(bl.PCAParams.default(), cloud, config=PCA_CFG, gripper=GRIPPER,
+                      key=jax.random.key(0))
+    assert res.grasps.valid.shape == (*shape, PCA_CFG.num_grasps)
+    assert res.status.shape == shape
+    flat = jax.tree.map(lambda a: a.reshape(-1, *a.shape[len(shape):]), res)
+    for i, (p, v) in enumerate(zip(pts.reshape(-1, N_POINTS, 3), valid.reshape(-1, N_POINTS))):
+        _check_pca(jax.tree.map(lambda a, i=i: a[i], flat), p, v)
+    any_valid = np.asarray(res.grasps.valid).any(-1)
+    np.testing.assert_array_equal(np.asarray(res.status),
+                                  np.where(any_valid, Status.OK, Status.NO_GRASP_FOUND))
+    assert any_valid.any()
+
+
+def test_pca_under_jit_and_vmap_and_no_recompilation():
+    pts, valid = _random_clouds((1,), seed=7)
+    cloud = PointCloud(jnp.asarray(pts), jnp.zeros_like(jnp.asarray(pts)), jnp.asarray(valid))
+    params = bl.PCAParams.default()
+    plan = lambda c, k: bl.pca_plan(params, c, config=PCA_CFG, gripper=GRIPPER, key=k)
+    batched = plan(cloud, jax.random.key(1))
+    vmapped = jax.jit(jax.vmap(plan))(cloud, jax.random.split(jax.random.key(1), 1))
+    single = plan(jax.tree.map(lambda a: a[0], cloud), jax.random.key(3))
+    for got in (vmapped.grasps.position, single.grasps.position[None]):
+        np.testing.assert_allclose(np.asarray(got), np.asarray(batched.grasps.position),
+                                   atol=1e-6)
+    size = bl.pca_plan._cache_size()
+    pts2, valid2 = _random_clouds((1,), seed=8)
+    plan(PointCloud(jnp.asarray(pts2), jnp.zeros_like(jnp.asarray(pts2)), jnp.asarray(valid2)),
+         jax.random.key(2))
+    assert bl.pca_plan._cache_size() == size
+
+
+def test_pca_angle_jitter_uses_the_key():
+    cfg = bl.PCAConfig(num_rotations=8, num_grasps=8, angle_jitter=True)
+    pts, valid = _random_clouds((), seed=3)
+    cloud = PointCloud(jnp.asarray(pts), jnp.zeros_like(jnp.asarray(pts)), jnp.asarray(valid))
+    run = lambda k: bl.pca_plan(bl.PCAParams.default(), cloud, config=cfg, gripper=GRIPPER,
+                                key=jax.random.key(k))
+    a, b, c = run(5), run(5), run(6)
+    np.testing.assert_array_equal(np.asarray(a.grasps.quaternion), np.asarray(b.grasps.quaternion))
+    assert not np.allclose(np.asarray(a.grasps.quaternion), np.asarray(c.grasps.quaternion))
+    theta0 = float(jax.random.uniform(jax.random.key(5), (), jnp.float32) * (2 * np.pi / 8))
+    _check_pca(a, pts, valid, cfg=cfg, theta0=theta0)
+
+
+def test_pca_box_on_table_closes_across_short_side():
+    depth, seg = _box_depth()
+    batch = DepthBatch(jnp.asarray(depth), _camera(), None)
+    res = bl.plan_from_depth(batch, gripper=GRIPPER, key=jax.random.key(0), planner="pca",
+                             num_grasps=32)
+    assert int(res.status) == Status.OK
+    best = np.asarray(quat_to_matrix(res.grasps.quaternion[0]))
+    assert abs(best[1, 0]) > 0.99  # closing axis x along world y: the box's short side
+    assert best[2, 2] < -0.99  # approach straight down
+    pos = np.asarray(res.grasps.position[0])
+    np.testing.assert_allclose(pos[:2], [0.01, -0.005], atol=0.006)
+    assert 0.0 < pos[2] < 0.06
+    assert 0.04 < float(res.grasps.width[0]) < 0.055
+    np.testing.assert_allclose(np.asarray(res.info["table_normal"]), [0, 0, 1], atol=1e-3)
+    assert abs(float(res.info["table_offset"])) < 1e-3
+    # with the segmentation the same grasp comes out
+    res_seg = bl.plan_from_depth(DepthBatch(jnp.asarray(depth), _camera(), jnp.asarray(seg)),
+                                 gripper=GRIPPER, key=jax.random.key(0), num_grasps=32)
+    np.testing.assert_allclose(np.asarray(res_seg.grasps.position[0]), pos, atol=2e-3)
+
+
+def test_pca_table_collisions_rank_lower():
+    depth, _ = _box_depth()
+    batch = DepthBatch(jnp.asarray(depth), _camera(), None)
+    res = bl.plan_from_depth(batch, gripper=GRIPPER, key=jax.random.key(0), planner="pca",
+                             num_grasps=32)
+    clear = np.asarray(res.info["table_clearance"]) >= 0
+    valid = np.asarray(res.grasps.valid)
+    assert clear[valid].any() and (~clear[valid]).any()
+    first_colliding = np.argmax(~clear & valid)
+    assert clear[valid][:first_colliding].all() and not clear[valid][first_colliding:].any()
+    rej = bl.plan_from_depth(batch, gripper=GRIPPER, key=jax.random.key(0), planner="pca",
+                             num_grasps=32, reject_table_collisions=True)
+    assert np.all(np.asarray(rej.info["table_clearance"])[np.asarray(rej.grasps.valid)] >= 0)
+
+
+def test_fit_table_plane_matches_reference():
+    rng = np.random.default_rng(4)
+    pts = np.concatenate([
+        np.c_[rng.uniform(-0.2, 0.2, (150, 2)), 0.7 + 0.001 * rng.normal(size=150)],
+        rng.uniform(-0.1, 0.1, (50, 3)) + [0, 0, 0.6],
+    ]).astype(np.float32)
+    valid = rng.uniform(size=200) > 0.1
+    key = jax.random.key(9)
+    n, h, inl = bl.fit_table_plane(jnp.asarray(pts), jnp.asarray(valid), key=key,
+                                   iterations=16, inlier_threshold=0.005,
+                                   up_hint=jnp.array([0.0, 0.0, -1.0]))
+    n_ref, h_ref, inl_ref = ref.fit_table_plane(pts, valid, key, iterations=16,
+                                                inlier_threshold=0.005, up_hint=(0, 0, -1))
+    np.testing.assert_allclose(np.asarray(n), n_ref, atol=1e-4)
+    np.testing.assert_allclose(float(h), h_ref, atol=1e-4)
+    assert np.asarray(inl).sum() == inl_ref.sum()
+    np.testing.assert_allclose(n_ref, [0, 0, -1], atol=0.01)
+
+
+# ---------------------------------------------------------------------------------------------
+# Antipodal
+
+
+def _check_antipodal(res, depth, key, pose, seg=None):
+    want = ref.antipodal_depth(depth, F, F, (W - 1) / 2, (H - 1) / 2, pose, key,
+                               config=ANTI_CFG, gripper=GRIPPER, seg=seg)
+    got_px = np.asarray(res.info["contact_pixels"])
+    lookup = {tuple(p[0]): i for i, p in enumerate(want["pixels"])}
+    perm = np.array([lookup[tuple(p[0])] for p in got_px])
+    np.testing.assert_array_equal(got_px, want["pixels"][perm])
+    valid = np.asarray(res.grasps.valid)
+    np.testing.assert_array_equal(valid, want["valid"][perm])
+    assert valid.any()
+    np.testing.assert_allclose(np.asarray(res.grasps.position)[valid],
+                               want["position"][perm][valid], atol=1e-5)
+    np.testing.assert_allclose(np.asarray(quat_to_matrix(res.grasps.quaternion))[valid],
+                               want["rotation"][perm][valid], atol=1e-5)
+    np.testing.assert_allclose(np.asarray(res.grasps.width)[valid], want["width"][perm][valid],
+                               atol=1e-5)
+    np.testing.assert_allclose(np.asarray(res.grasps.score)[valid], want["score"][perm][valid],
+                               atol=1e-4)
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_antipodal_depth_matches_reference_for_batch_shapes(shape):
+    n = int(np.prod(shape, dtype=int))
+    rng = np.random.default_rng(11)
+    depths = []
+    for _ in range(n):
+        centre = (rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0.03)
+        half = (rng.uniform(0.02, 0.06), rng.uniform(0.015, 0.03), 0.03)
+        depths.append(_box_depth(centre, half)[0])
+    depth = np.stack(depths).reshape(*shape, H, W)
+    batch = DepthBatch(jnp.asarray(depth), _camera(), None)
+    key = jax.random.key(3)
+    res = bl.antipodal_plan(bl.AntipodalParams.default(), batch, config=ANTI_CFG,
+                            gripper=GRIPPER, key=key)
+    assert res.grasps.valid.shape == (*shape, ANTI_CFG.num_grasps)
+    keys = [key] if not shape else list(jax.random.split(key, n))
+    flat = jax.tree.map(lambda a: a.reshape(-1, *a.shape[len(shape):]), res)
+    pose = ref.look_down_pose(0.45)
+    for i in range(n):
+        _check_antipodal(jax.tree.map(lambda a, i=i: a[i], flat), depth.reshape(-1, H, W)[i],
+                         keys[i], pose)
+
+
+def test_antipodal_box_contacts_on_opposite_faces_and_same_key():
+    centre, half = (0.01, -0.005, 0.03), (0.055, 0.024, 0.03)
+    depth, seg = _box_depth(centre, half)
+    batch = DepthBatch(jnp.asarray(depth), _camera(), jnp.asarray(seg))
+    res = bl.plan_from_depth(batch, gripper=GRIPPER, key=jax.random.key(1), planner="antipodal")
+    again = bl.plan_from_depth(batch, gripper=GRIPPER, key=jax.random.key(1),
+                               planner="antipodal")
+    other = bl.plan_from_depth(batch, gripper=GRIPPER, key=jax.random.key(2),
+                               planner="antipodal")
+    np.testing.assert_array_equal(np.asarray(res.grasps.position),
+                                  np.asarray(again.grasps.position))
+    assert not np.array_equal(np.asarray(res.grasps.position), np.asarray(other.grasps.position))
+    valid = np.asarray(res.grasps.valid)
+    assert int(res.status) == Status.OK and valid.sum() >= 8
+    rot = np.asarray(quat_to_matrix(res.grasps.quaternion))[valid]
+    pos = np.asarray(res.grasps.position)[valid]
+    width = np.asarray(res.grasps.width)[valid]
+    np.testing.assert_allclose(rot[:, 2, 2], -1.0, atol=1e-5)  # top-down approach
+    across_y = np.abs(rot[:, 1, 0]) > 0.99  # the 9 cm long side does not fit a 9 cm stroke
+    assert across_y.all()
+    contacts = np.concatenate([pos - rot[:, :, 0] * width[:, None] / 2,
+                               pos + rot[:, :, 0] * width[:, None] / 2])
+    np.testing.assert_allclose(np.abs(contacts[:, 1] - centre[1]), half[1], atol=0.006)
+    assert np.all(np.abs(pos[:, 0] - centre[0]) < half[0])
+    assert np.all((pos[:, 2] > 0.03) & (pos[:, 2] < 0.06))
+
+
+def test_antipodal_cloud_matches_reference_and_finds_opposite_faces():
+    centre, half = np.array([0.0, 0.02, 0.04]), np.array([0.05, 0.03, 0.04])
+    pts, nrm = ref.box_surface_cloud(centre, half, spacing=0.01)
+    valid = np.ones(len(pts), bool)
+    valid[::7] = False
+    cfg = bl.AntipodalConfig(num_grasps=6, samples_per_grasp=1, line_radius=0.006)
+    key = jax.random.key(4)
+    cloud = PointCloud(jnp.asarray(pts), jnp.asarray(nrm), jnp.asarray(valid))
+    res = bl.antipodal_plan(bl.AntipodalParams.default(), cloud, config=cfg, gripper=GRIPPER,
+                            key=key)
+    want = ref.antipodal_cloud(pts, nrm, valid, key, config=cfg, gripper=GRIPPER)
+    got_pairs = np.asarray(res.info["contact_indices"])
+    lookup = {int(p[0]): i for i, p in enumerate(want["pair"])}
+    perm = np.array([lookup[int(p[0])] for p in got_pairs])
+    v = np.asarray(res.grasps.valid)
+    np.testing.assert_array_equal(v, want["valid"][perm])
+    assert v.sum() >= 2
+    np.testing.assert_array_equal(got_pairs[v], want["pair"][perm][v])
+    np.testing.assert_allclose(np.asarray(res.grasps.position)[v], want["position"][perm][v],
+                               atol=1e-5)
+    np.testing.assert_allclose(np.asarray(quat_to_matrix(res.grasps.quaternion))[v],
+                               want["rotation"][perm][v], atol=1e-4)
+    # the pairs lie on opposite faces: normals opposite, width = a box dimension
+    n1, n2 = nrm[got_pairs[v, 0]], nrm[got_pairs[v, 1]]
+    np.testing.assert_allclose(np.sum(n1 * n2, -1), -1.0, atol=1e-6)
+    dims = 2 * half
+    assert np.all(np.min(np.abs(np.asarray(res.grasps.width)[v][:, None] - dims[None]), 1) < 0.01)
+
+
+def test_antipodal_under_vmap_and_no_recompilation():
+    depth, _ = _box_depth()
+    batch = DepthBatch(jnp.asarray(np.roll(depth, 3, axis=1))[None], _camera(), None)
+    keys = jax.random.split(jax.random.key(0), 1)
+    params = bl.AntipodalParams.default()
+    plan = lambda b, k: bl.antipodal_plan(params, b, config=ANTI_CFG, gripper=GRIPPER, key=k)
+    vm = jax.jit(jax.vmap(plan, in_axes=(DepthBatch(0, None, None), 0)))(batch, keys)
+    one = plan(DepthBatch(batch.depth[0], batch.camera, None), keys[0])
+    batched = plan(batch, jax.random.key(0))
+    for got in (vm.grasps.position, one.grasps.position[None]):
+        np.testing.assert_allclose(np.asarray(got), np.asarray(batched.grasps.position),
+                                   atol=1e-6)
+    size = bl.antipodal_plan._cache_size()
+    plan(DepthBatch(batch.depth + 0.001, batch.camera, None), keys[0])
+    assert bl.antipodal_plan._cache_size() == size
+
+
+def test_depth_holes_never_become_valid_grasps():
+    depth, seg = _box_depth()
+    holes = depth.copy()
+    rng = np.random.default_rng(0)
+    holes[rng.uniform(size=depth.shape) < 0.15] = 0.0
+    holes[rng.uniform(size=depth.shape) < 0.05] = np.nan
+    all_holes = np.full_like(depth, np.nan)
+    # same shapes and options as the box tests above (no recompilation)
+    runs = [("pca", dict(num_grasps=32), None), ("antipodal", {}, jnp.asarray(seg))]
+    for planner, kw, s in runs:
+        res = bl.plan_from_depth(DepthBatch(jnp.asarray(holes), _camera(), s), gripper=GRIPPER,
+                                 key=jax.random.key(0), planner=planner, **kw)
+        g = res.grasps
+        v = np.asarray(g.valid)
+        assert v.any()
+        assert np.all(np.isfinite(np.asarray(g.position)[v]))
+        assert np.all(np.isfinite(np.asarray(g.width)[v]))
+        res = bl.plan_from_depth(DepthBatch(jnp.asarray(all_holes), _camera(), s),
+                                 gripper=GRIPPER, key=jax.random.key(0), planner=planner, **kw)
+        assert int(res.status) == Status.NO_GRASP_FOUND
+        assert not np.asarray(res.grasps.valid).any()
+
+
+# ---------------------------------------------------------------------------------------------
+# Input validation
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(nan_rows=st.lists(st.integers(0, N_POINTS - 1), min_size=1, max_size=5),
+       drop=st.floats(0.0, 1.0))
+def test_pca_nan_points_and_empty_clouds_give_a_status(nan_rows, drop):
+    pts, valid = _random_clouds((), seed=1)
+    pts = np.nan_to_num(pts)
+    valid = valid.copy()
+    n_keep = int(round((1 - drop) * N_POINTS))
+    valid[n_keep:] = False
+    bad = pts.copy()
+    bad[nan_rows] = np.nan
+    res = bl.pca_plan(bl.PCAParams.default(), PointCloud(
+        jnp.asarray(bad), jnp.zeros_like(jnp.asarray(bad)), jnp.asarray(valid)),
+        config=PCA_CFG, gripper=GRIPPER, key=jax.random.key(0))
+    nan_valid = valid[nan_rows].any()
+    count = valid.sum()
+    if nan_valid:
+        assert int(res.status) == Status.BAD_INPUT
+        assert not np.asarray(res.grasps.valid).any()
+    elif count < PCA_CFG.min_points:
+        assert int(res.status) == Status.NO_GRASP_FOUND
+    assert np.all(np.isfinite(np.asarray(res.grasps.position)[np.asarray(res.grasps.valid)]))
+
+
+@settings(max_examples=20, deadline=None)
+@given(case=st.sampled_from(["1d", "size", "negative", "inf", "int", "seg_shape", "gripper",
+                             "planner", "option", "num_grasps", "focal"]))
+def test_plan_from_depth_rejects_bad_input(case):
+    depth, seg = _box_depth()
+    cam = _camera()
+    kwargs = dict(gripper=GRIPPER, key=jax.random.key(0))
+    d, s = depth, None
+    if case == "1d":
+        d = depth[0]
+    elif case == "size":
+        d = depth[:, :-1]
+    elif case == "negative":
+        d = depth.copy()
+        d[3, 4] = -0.1
+    elif case == "inf":
+        d = depth.copy()
+        d[3, 4] = np.inf
+    elif case == "int":
+        d = (depth * 1000).astype(np.int32)
+    elif case == "seg_shape":
+        s = seg[:-1]
+    elif case == "gripper":
+        kwargs["gripper"] = vacuum_cup()
+    elif case == "planner":
+        kwargs["planner"] = "nope"
+    elif case == "option":
+        kwargs["bogus_option"] = 1
+    elif case == "num_grasps":
+        kwargs["num_grasps"] = 0
+    elif case == "focal":
+        cam = cam.replace(fx=jnp.asarray(-1.0))
+    batch = DepthBatch(jnp.asarray(d) if d.ndim else d, cam,
+                       None if s is None else jnp.asarray(s))
+    with pytest.raises((ValueError, TypeError)) as info:
+        bl.plan_from_depth(batch, **kwargs)
+    names = {"1d": "depth", "size": "depth", "negative": "depth", "inf": "depth", "int": "depth",
+             "seg_shape": "segmentation", "gripper": "gripper", "planner": "planner",
+             "option": "bogus_option", "num_grasps": "num_grasps", "focal": "fx"}
+    assert names[case] in str(info.value)
+
+
+def test_configs_validate_and_yaml_defaults_match():
+    import yaml
+
+    from jaxgrasp.grippers import config_dir
+
+    with pytest.raises(ValueError, match="num_grasps"):
+        bl.PCAConfig(num_rotations=8, num_grasps=9)
+    with pytest.raises(ValueError, match="friction_coef"):
+        bl.AntipodalConfig(friction_coef=0.0)
+    for name, cls in (("pca", bl.PCAConfig), ("antipodal", bl.AntipodalConfig)):
+        data = yaml.safe_load((config_dir() / "planners" / f"{name}.yaml").read_text())
+        assert cls(**data["config"]) == cls()
+    assert math.isclose(bl.AntipodalConfig().cone_half_angle, math.atan(0.5))
