@@ -3,7 +3,7 @@
 # lift 80 (0.32 s), hold 40 (0.16 s), shake 0 (off): 185 steps = 0.74 s per grasp.
 timestep: 0.004
 integrator: euler
-solver_iterations: 6
+solver_iterations: 10
 ls_iterations: 6
 impratio: 10.0
 contact_timeconst: 0.01

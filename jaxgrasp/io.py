@@ -268,7 +268,8 @@ def _camera_from_mapping(data: Mapping, where: str) -> Camera:
             raise ValueError(f"{where}: focal length {key} must be > 0, got {values[key]!r}")
     for key in ("width", "height"):
         v = data[key]
-        if isinstance(v, bool) or not isinstance(v, int | float) or v != int(v) or v <= 0:
+        if (isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
+                or v != int(v) or v <= 0):
             raise ValueError(f"{where}: {key} must be a positive integer, got {v!r}")
         values[key] = int(v)
     pose = data.get("world_from_camera")

@@ -360,8 +360,10 @@ def antipodal_cloud(points, normals, valid, key, *, config, gripper, antipodalit
 def fit_table_plane(points, valid, key, *, iterations, inlier_threshold, up_hint=(0, 0, 1)):
     """Reference RANSAC + least squares (same triples as the JAX version)."""
     pts = np.where(np.asarray(valid)[:, None], np.asarray(points, np.float64), 0.0)
-    logits = np.where(valid, 0.0, -np.inf)
-    triples = np.asarray(jax.random.categorical(key, logits, shape=(iterations, 3)))
+    valid = np.asarray(valid, bool)
+    u = np.asarray(jax.random.uniform(key, (iterations, 3)))
+    rank = np.floor(u * valid.sum()).astype(int)
+    triples = np.flatnonzero(valid)[np.minimum(rank, valid.sum() - 1)]
     best, best_count = None, -1
     for tri in triples:
         a, b, c = pts[tri]

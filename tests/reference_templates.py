@@ -130,3 +130,37 @@ def matching_cost(sigma, beta, gamma, *, k1, k2):
         return 1.0 if not np.isfinite(x) else max(1.0 - np.exp(-k * x * x), 1e-4)
 
     return sigma / (f(beta, k1) * f(gamma, k2))
+
+
+def box_scene_depth(half=(0.03, 0.05, 0.04), centre=(0.0, 0.0, 0.04), *, height=60, width=80,
+                    pos=(0.0, -0.35, 0.45)):
+    """Depth image of an axis-aligned box on the table z = 0 (analytic ray casting).
+
+    Returns (DepthBatch, Camera).
+    """
+    import jax.numpy as jnp
+
+    from jaxgrasp.scene.build import camera_from_spec
+    from jaxgrasp.scene.spec import CameraSpec
+    from jaxgrasp.types import DepthBatch
+
+    cam = CameraSpec(height=height, width=width, pos=pos)
+    camera = camera_from_spec(cam)
+    pose = np.asarray(camera.world_from_camera, np.float64)
+    fx, fy, cx, cy = (float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy))
+    v, u = np.mgrid[0:height, 0:width].astype(np.float64)
+    dirs = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], -1) @ pose[:3, :3].T
+    o = pose[:3, 3]
+    lo = np.asarray(centre) - np.asarray(half)
+    hi = np.asarray(centre) + np.asarray(half)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0 = (lo - o) / dirs
+        t1 = (hi - o) / dirs
+        tt = -o[2] / dirs[..., 2]
+    near = np.nanmax(np.minimum(t0, t1), -1)
+    far = np.nanmin(np.maximum(t0, t1), -1)
+    hit_box = (near <= far) & (near > 0)
+    hit_table = tt > 0
+    depth = np.where(hit_table, tt, 0.0)
+    depth = np.where(hit_box & (near < np.where(hit_table, tt, np.inf)), near, depth)
+    return DepthBatch(depth=jnp.asarray(depth, jnp.float32), camera=camera), camera

@@ -76,7 +76,6 @@ def test_two_families_compile_in_mjx_with_collisions():
     assert m.ngeom == model.ngeom
 
 
-@pytest.mark.slow
 def test_all_families_compile_in_mjx():
     rng = np.random.default_rng(1)
     for name in FAMILIES:
@@ -124,15 +123,20 @@ def test_prism_geom_approximates_a_cylinder():
 
 def test_object_from_trimesh_hull_and_decompose():
     ring = trimesh.creation.annulus(r_min=0.02, r_max=0.04, height=0.05)
-    hull = object_from_trimesh(ring, name="ring", mass=0.2, method="hull")
+    bar = trimesh.creation.box((0.1, 0.02, 0.02))
+    post = trimesh.creation.box(
+        (0.02, 0.02, 0.1), transform=trimesh.transformations.translation_matrix((0.04, 0, 0.04)))
+    ell = trimesh.util.concatenate([bar, post])  # an L: its hull is 1.7x its volume
+    hull = object_from_trimesh(ell, name="ell", mass=0.2, method="hull")
     assert len(hull.geoms) == 1 and len(hull.geoms[0].vertices) <= 64
-    pieces = object_from_trimesh(ring, name="ring", mass=0.2, method="decompose",
+    pieces = object_from_trimesh(ell, name="ell", mass=0.2, method="decompose",
                                  max_pieces=8)
     assert 2 <= len(pieces.geoms) <= 8
     assert all(len(g.vertices) <= 64 for g in pieces.geoms)
-    # the pieces leave the hole (mostly) empty: less volume than the single hull
+    # the pieces leave the inside of the L empty: about the L's volume, not its hull's
     vol = sum(geom_volume(g) for g in pieces.geoms)
-    assert vol < 0.95 * geom_volume(hull.geoms[0])
+    assert vol < 0.7 * geom_volume(hull.geoms[0])
+    assert abs(vol - 8e-5) < 0.2 * 8e-5
     model = build_model(_scene(pieces))
     assert model.ngeom == 1 + len(pieces.geoms)
     mjx.put_model(model)

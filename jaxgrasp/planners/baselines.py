@@ -88,7 +88,9 @@ __all__ = [
     "fit_table_plane",
     "gripper_box_corners",
     "pca_plan",
+    "pca_plan_depth",
     "plan_from_depth",
+    "ransac_samples",
 ]
 
 PLANNERS = ("pca", "antipodal")
@@ -660,9 +662,16 @@ def _plane_from_points(points, weight):
 
 
 def ransac_samples(key: Array, valid: Array, iterations: int) -> Array:
-    """Indices ``[iterations, 3]`` of the RANSAC point triples (uniform among valid points)."""
-    logits = jnp.where(valid, 0.0, -jnp.inf)
-    return jax.random.categorical(key, logits, shape=(iterations, 3))
+    """Indices ``[iterations, 3]`` of the RANSAC point triples (uniform among valid points).
+
+    Draws u ~ U[0, 1) and takes the floor(u * count)-th valid point (cumulative-sum search),
+    O(N + T log N) instead of a categorical over all N points per draw.
+    """
+    count = jnp.sum(valid)
+    rank = jnp.floor(jax.random.uniform(key, (iterations, 3)) * count).astype(jnp.int32)
+    cumulative = jnp.cumsum(valid.astype(jnp.int32))
+    idx = jnp.searchsorted(cumulative, rank + 1, side="left")
+    return jnp.clip(idx, 0, valid.shape[0] - 1)
 
 
 @functools.partial(jax.jit, static_argnames=("iterations", "inlier_threshold"))
@@ -731,9 +740,30 @@ def _segment_single(points, valid, seg, cam_pos, key, *, object_id, above_table,
 
 @functools.partial(jax.jit, static_argnames=("config", "gripper", "object_id", "above_table",
                                               "iterations", "inlier_threshold"))
-def _pca_from_depth(params, batch, key, *, config, gripper, object_id, above_table, iterations,
-                    inlier_threshold):
-    """Deproject, segment, fit the table and run the PCA planner (world frame)."""
+def pca_plan_depth(
+    params: PCAParams,
+    batch: DepthBatch,
+    *,
+    config: PCAConfig = PCAConfig(),
+    gripper: GripperSpec = _DEFAULT_GRIPPER,
+    key: Array,
+    object_id: int | None = None,
+    above_table: float = 0.005,
+    iterations: int = 64,
+    inlier_threshold: float = 0.005,
+) -> PlanResult:
+    """The PCA planner on depth maps (jitted): deproject, segment, fit the table, plan.
+
+    Args:
+      params, config, gripper, key: as in :func:`pca_plan`.
+      batch: depth ``[*batch, H, W]`` with camera and optional segmentation.
+      object_id: segmentation id to grasp (default: the id with the most pixels); ignored
+        without a segmentation.
+      above_table: without a segmentation, object points lie this far (m) above the table.
+      iterations, inlier_threshold: RANSAC settings of :func:`fit_table_plane`.
+    Returns:
+      PlanResult ``[*batch, K]`` in the world frame; info adds table_normal, table_offset.
+    """
     batch_shape = batch.depth.shape[:-2]
     cloud = depth_to_pointcloud(batch, world=True)
     n = cloud.valid.shape[-1]
@@ -859,8 +889,8 @@ def plan_from_depth(
         if object_id is not None and (isinstance(object_id, bool)
                                       or not isinstance(object_id, int) or object_id < 1):
             raise ValueError(f"object_id must be an int >= 1, got {object_id!r}")
-        return _pca_from_depth(
-            params, batch, key, config=config, gripper=gripper, object_id=object_id,
+        return pca_plan_depth(
+            params, batch, key=key, config=config, gripper=gripper, object_id=object_id,
             above_table=float(extra_kw["above_table"]),
             iterations=int(extra_kw["plane_iterations"]),
             inlier_threshold=float(extra_kw["plane_inlier_threshold"]))

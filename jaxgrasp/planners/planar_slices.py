@@ -396,7 +396,7 @@ def _features(params: PlanarSlicesParams, config: PlanarSlicesConfig, point_i, n
 def planar_search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarSlicesConfig):
     """Banded column search: the best partner j = i + k (1 <= k <= B) of every start pixel.
 
-    An unrolled loop over the B static offsets; each step scores the pairs (i, i + k) of all canvas
+    A ``lax.scan`` over the B offsets; each step scores the pairs (i, i + k) of all canvas
     pixels at once and keeps the best feasible J_g per start pixel.
 
     Returns:
@@ -413,17 +413,14 @@ def planar_search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarS
     hole = jnp.pad(canvas.hole, pad2).astype(jnp.float32)
 
     def shifted(x, k):
-        return jax.lax.slice_in_dim(x, k, k + size, axis=1)
+        return jax.lax.dynamic_slice_in_dim(x, k, size, axis=1)
 
-    shape = (num_angles, size, size)
-    interior_min = jnp.full(shape, jnp.inf)
-    holes = jnp.zeros(shape)
-    best = jnp.full(shape, -jnp.inf)
-    best_k = jnp.zeros(shape, jnp.int32)
-    for k in range(1, band + 1):  # static offsets: plain slices, unrolled
-        if k >= 2:
-            interior_min = jnp.minimum(interior_min, shifted(depth, k - 1))
-            holes = holes + shifted(hole, k - 1)
+    def step(carry, k):
+        interior_min, holes, best, best_k = carry
+        grow = k >= 2
+        interior_min = jnp.where(grow, jnp.minimum(interior_min, shifted(depth, k - 1)),
+                                 interior_min)
+        holes = jnp.where(grow, holes + shifted(hole, k - 1), holes)
         ok = canvas.contact & shifted(contact, k)
         _, score, _, _, _, _, feasible = _features(
             params, config, canvas.points, canvas.normals, shifted(points, k),
@@ -431,6 +428,12 @@ def planar_search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarS
         better = feasible & (score > best)
         best = jnp.where(better, score, best)
         best_k = jnp.where(better, k, best_k)
+        return (interior_min, holes, best, best_k), None
+
+    shape = (num_angles, size, size)
+    init = (jnp.full(shape, jnp.inf), jnp.zeros(shape), jnp.full(shape, -jnp.inf),
+            jnp.zeros(shape, jnp.int32))
+    (_, _, best, best_k), _ = jax.lax.scan(step, init, jnp.arange(1, band + 1))
     return best, best_k
 
 
@@ -630,15 +633,32 @@ def _nms(score, valid, position, rotation, *, config: PlanarSlicesConfig):
     return idx[order], keep[order]
 
 
-def _plan_single(params, depth, camera, key, config: PlanarSlicesConfig):
-    """The whole planner on one depth map ``[H, W]`` with an un-batched camera."""
-    dense, points, normals, contact, measured, _ = prepare(depth, camera, config=config)
-    canvas = rotate_maps(dense, points, normals, contact, measured, config=config)
-    best, best_k = planar_search(jax.lax.stop_gradient(params), canvas, config=config)
-    planar = top_planar(params, canvas, best, best_k, config=config)
-    flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), planar)
-    mu, eta, ok = sample_pairs(key, flat, config=config)
-    pairs = score_pairs(params, canvas, flat, mu, eta, ok, config=config)
+def _pairs_batch(params, depth, camera, keys, config: PlanarSlicesConfig):
+    """Planar grasps and scored pairs of n scenes: depth ``[n, H, W]``, camera/keys ``[n]``.
+
+    Batching at the edge: the dense maps and canvases are vmapped, the banded search runs on
+    the flattened ``[n * A, D, D]`` canvases directly (a vmapped scan is much slower on CPU),
+    and the per-scene sampling and scoring are vmapped again.
+    """
+
+    def canvases(d, c):
+        dense, points, normals, contact, measured, _ = prepare(d, c, config=config)
+        return rotate_maps(dense, points, normals, contact, measured, config=config)
+
+    canvas = jax.vmap(canvases)(depth, camera)
+    n, num_angles = canvas.depth.shape[:2]
+    flat_canvas = jax.tree.map(lambda x: x.reshape(n * num_angles, *x.shape[2:]), canvas)
+    best, best_k = planar_search(jax.lax.stop_gradient(params), flat_canvas, config=config)
+    best = best.reshape(n, num_angles, *best.shape[1:])
+    best_k = best_k.reshape(n, num_angles, *best_k.shape[1:])
+
+    def rest(cv, b, bk, key):
+        planar = top_planar(params, cv, b, bk, config=config)
+        flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), planar)
+        mu, eta, ok = sample_pairs(key, flat, config=config)
+        return planar, score_pairs(params, cv, flat, mu, eta, ok, config=config)
+
+    planar, pairs = jax.vmap(rest)(canvas, best, best_k, keys)
     return canvas, planar, pairs
 
 
@@ -649,9 +669,9 @@ def _bad_camera(camera: Camera):
     return ~(finite & (camera.fx > 0) & (camera.fy > 0))
 
 
-def _plan_one(params, depth, camera, key, config: PlanarSlicesConfig) -> PlanResult:
-    """Planner on one scene, grasps in the world frame."""
-    _, planar, pairs = _plan_single(params, depth, camera, key, config)
+def _finish_one(planar: PlanarGrasp, pairs, depth, camera, config: PlanarSlicesConfig
+                ) -> PlanResult:
+    """NMS, world frame and status of one scene's scored pairs."""
     index, keep = _nms(pairs["score"], pairs["valid"], pairs["position"], pairs["rotation"],
                        config=config)
     pose = camera.world_from_camera
@@ -715,7 +735,9 @@ def plan(params: PlanarSlicesParams, inputs: DepthBatch, *, config: PlanarSlices
     """
     depth, camera, batch_shape = _flatten_batch(inputs)
     keys = jax.random.split(key, depth.shape[0])
-    result = jax.vmap(lambda d, c, k: _plan_one(params, d, c, k, config))(depth, camera, keys)
+    _, planar, pairs = _pairs_batch(params, depth, camera, keys, config)
+    result = jax.vmap(lambda p, q, d, c: _finish_one(p, q, d, c, config))(
+        planar, pairs, depth, camera)
     return jax.tree.map(lambda x: x.reshape(*batch_shape, *x.shape[1:]), result)
 
 
@@ -740,8 +762,9 @@ def surrogate_score(params: PlanarSlicesParams, batch: DepthBatch, *,
     depth, camera, _ = _flatten_batch(batch)
     keys = jax.random.split(key, depth.shape[0])
 
-    def one(d, c, k):
-        _, _, pairs = _plan_single(params, d, c, k, config)
+    _, _, pairs = _pairs_batch(params, depth, camera, keys, config)
+
+    def one(pairs):
         valid = pairs["valid"]
         raw = jnp.where(valid, pairs["raw_score"], 0.0)
         logits = jnp.where(valid, raw / config.surrogate_temperature, -jnp.inf)
@@ -750,7 +773,7 @@ def surrogate_score(params: PlanarSlicesParams, batch: DepthBatch, *,
         weight = jax.nn.softmax(logits)
         return jnp.where(any_valid, jnp.sum(weight * raw), 0.0)
 
-    return jnp.mean(jax.vmap(one)(depth, camera, keys))
+    return jnp.mean(jax.vmap(one)(pairs))
 
 
 # ----------------------------------------------------------------------------- public helpers

@@ -38,6 +38,7 @@ __all__ = [
     "TemplateLibrary",
     "add_demonstration",
     "add_entry",
+    "compact_failures",
     "library_summary",
     "load_library",
     "new_library",
@@ -302,6 +303,25 @@ def record_failure(
     if heights.shape != (t,) or types.shape != (t,):
         raise ValueError(f"candidate: expected {t} tiles, got {heights.shape}")
     return _record(library, heights, types, jnp.int32(entry))
+
+
+def compact_failures(library: TemplateLibrary) -> TemplateLibrary:
+    """The library with its failure pool cut to the valid failures (un-jitted).
+
+    The pool is padded to the next power of two (at least 1) so that planning compiles once
+    per size bucket and the beta computation does not pay for empty slots.
+    """
+    valid = np.asarray(library.failure_valid)
+    idx = np.flatnonzero(valid)
+    size = 1 << max(0, int(np.ceil(np.log2(max(1, len(idx))))))
+    take = np.concatenate([idx, np.zeros(size - len(idx), np.int64)]).astype(np.int32)
+    ok = np.arange(size) < len(idx)
+    return library.replace(
+        failure_heights=library.failure_heights[take],
+        failure_types=library.failure_types[take],
+        failure_entry=library.failure_entry[take],
+        failure_valid=jnp.asarray(ok),
+    )
 
 
 def library_summary(library: TemplateLibrary) -> dict[str, Any]:

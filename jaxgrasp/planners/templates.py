@@ -132,7 +132,8 @@ class TemplateConfig:
         normal above this approaches from below the table and is infeasible.
       min_grasp_height: lowest height of the grasp origin above the table (metres).
       workspace_min, workspace_max: box (world frame) the grasp origin must lie in.
-      chunk_size: candidates per chunk of the |C| x |L| computation.
+      chunk_size: candidates per chunk of the |C| x |L| computation (None: about 2^25 tile
+        pairs per chunk).
     """
 
     num_tiles: int = 30
@@ -148,7 +149,7 @@ class TemplateConfig:
     min_grasp_height: float = 0.0
     workspace_min: tuple[float, float, float] = (-0.6, -0.6, -0.05)
     workspace_max: tuple[float, float, float] = (0.6, 0.6, 0.8)
-    chunk_size: int = 64
+    chunk_size: int | None = None
 
     def __post_init__(self):
         if self.num_tiles < 2:
@@ -587,45 +588,126 @@ def matching_cost(sigma: Array, beta: Array, gamma: Array, params: TemplateParam
     return sigma / (_feedback_factor(beta, params.k1) * _feedback_factor(gamma, params.k2))
 
 
+_CODE_SHIFT = {TileType.SURFACE: 0, TileType.OCCLUSION: 10, TileType.BACKGROUND: 20}
+
+
+def _candidate_terms(hm: Heightmap) -> tuple[Array, Array, Array]:
+    """Void heights pushed to -1e9 (so max(h, envelope) masks them) and packed type codes."""
+    void = hm.types == TileType.VOID
+    heights = jnp.where(void, -1e9, hm.heights)
+    code = jnp.zeros(hm.types.shape, jnp.int32)
+    for tile_type, shift in _CODE_SHIFT.items():
+        code = jnp.where(hm.types == tile_type, jnp.int32(1 << shift), code)
+    return heights, hm.types, code
+
+
+def _type_counts(types: Array) -> Array:
+    """``[..., 4]`` number of tiles of each TileType."""
+    return jnp.stack([jnp.sum(types == t, -1) for t in TileType], -1).astype(jnp.float32)
+
+
+def _unpack(packed: Array) -> list[Array]:
+    """Three 10-bit counts (surface, occlusion, background) from a packed int32 sum."""
+    return [((packed >> shift) & 1023).astype(jnp.float32) for shift in (0, 10, 20)]
+
+
+def _fast_distance(
+    c: tuple[Array, Array, Array], envelope: Array, lib: Heightmap, lib_counts: Array,
+    params: TemplateParams, distance: str,
+) -> Array:
+    """Distance of candidate terms c against masked templates ``lib`` (broadcasting).
+
+    Equal to ``pair_distance`` but written as five fused reductions over the tiles:
+    masked-candidate type counts and overlaps are packed three 10-bit counts per int32.
+    """
+    ch, ct, code = c
+    t = ch.shape[-1]
+    keep = ch >= envelope  # candidate tile survives the hand mask (void tiles never do)
+    same = keep & (ct == lib.types)
+    diff = jnp.abs(jnp.maximum(ch, envelope) - lib.heights)
+    n_c = _unpack(jnp.sum(jnp.where(keep, code, 0), -1))
+    n_cl = _unpack(jnp.sum(jnp.where(same, code, 0), -1))
+    n_l = [lib_counts[..., int(j)] for j in (TileType.SURFACE, TileType.OCCLUSION,
+                                             TileType.BACKGROUND)]
+    if distance == "A":
+        both = jnp.sum(jnp.where(same & (ct == TileType.SURFACE), diff, 0.0), -1)
+        s_sigma = (params.w2 * jnp.sum(diff, -1) + (params.w1 - params.w2) * both) / t
+        most = jnp.maximum(n_c[0], n_l[0])
+        ratio = jnp.where(most > 0, n_cl[0] / jnp.where(most > 0, most, 1.0), 0.0)
+        return s_sigma / jnp.clip(ratio, 1e-3, 1.0)
+    void_cl = jnp.sum(((~keep) & (lib.types == TileType.VOID)).astype(jnp.int32), -1)
+    n_c_void = t - (n_c[0] + n_c[1] + n_c[2])
+    o_kappa = (
+        params.k_surface * (jnp.maximum(n_c[0], n_l[0]) - n_cl[0])
+        + params.k_occlusion * (jnp.maximum(n_c[1], n_l[1]) - n_cl[1])
+        + params.k_background * (jnp.maximum(n_c[2], n_l[2]) - n_cl[2])
+        + params.k_void * (jnp.maximum(n_c_void, lib_counts[..., int(TileType.VOID)])
+                           - void_cl.astype(jnp.float32))
+    )
+    return params.k0 * jnp.sum(diff, -1) / t + o_kappa / t
+
+
 def match_costs(
     candidates: Heightmap,
     library: TemplateLibrary,
     params: TemplateParams,
     *,
     distance: str = "B",
-    chunk_size: int = 64,
+    chunk_size: int | None = None,
 ) -> tuple[Array, Array, Array, Array]:
     """The |C| x |L| matching costs with feedback, batched.
+
+    sigma is one ``[C, L]`` computation, beta one ``[C, P]`` computation over the whole
+    failure pool reduced per owning entry (scatter-min), gamma one ``[P]`` computation.
 
     Args:
       candidates: ``[C, T]`` heightmaps.
       library: a :class:`~jaxgrasp.planners.template_library.TemplateLibrary` with L entries
         and a failure pool of P slots (``failure_entry`` names the owning entry).
-      params: weights; distance: "A" or "B" (static); chunk_size: candidates per chunk.
+      params: weights; distance: "A" or "B" (static); chunk_size: candidates per chunk
+        (static; None: chunks of about 2^25 tile pairs).
     Returns:
       (m ``[C, L]``, sigma ``[C, L]``, beta ``[C, L]``, gamma ``[L]``); beta/gamma are inf
       for an entry without failures.
     """
-    fn = distance_a if distance == "A" else distance_b
     env = library.envelope  # [L, T]
     lib = apply_envelope(Heightmap(library.heights, library.types), env)
-    fail_env = env[library.failure_entry]  # [P, T]
-    fails = apply_envelope(Heightmap(library.failure_heights, library.failure_types), fail_env)
-    num_entries = env.shape[0]
+    lib_counts = _type_counts(lib.types)
     owner = library.failure_entry
     fvalid = library.failure_valid
+    fail_env = env[owner]  # [P, T]
+    fails = apply_envelope(Heightmap(library.failure_heights, library.failure_types), fail_env)
+    fail_counts = _type_counts(fails.types)
+    num_entries = env.shape[0]
 
-    def per_candidate(c: Heightmap):
-        cl = apply_envelope(Heightmap(c.heights[None, :], c.types[None, :]), env)
-        sigma = fn(cl, lib, params)  # [L]
-        cf = apply_envelope(Heightmap(c.heights[None, :], c.types[None, :]), fail_env)
-        dist_f = jnp.where(fvalid, fn(cf, fails, params), jnp.inf)  # [P]
-        beta = jnp.full((num_entries,), jnp.inf).at[owner].min(dist_f)
+    def per_chunk(c: Heightmap):
+        terms = tuple(a[:, None, :] for a in _candidate_terms(c))  # [B, 1, T]
+        sigma = _fast_distance(terms, env[None], Heightmap(lib.heights[None], lib.types[None]),
+                               lib_counts[None], params, distance)  # [B, L]
+        dist_f = _fast_distance(terms, fail_env[None],
+                                Heightmap(fails.heights[None], fails.types[None]),
+                                fail_counts[None], params, distance)  # [B, P]
+        dist_f = jnp.where(fvalid[None, :], dist_f, jnp.inf)
+        beta = jnp.full((c.heights.shape[0], num_entries), jnp.inf).at[:, owner].min(dist_f)
         return sigma, beta
 
-    sigma, beta = jax.lax.map(per_candidate, candidates, batch_size=chunk_size)
+    num, t = candidates.heights.shape
+    if chunk_size is None:  # chunks of about 2^25 tile pairs
+        chunk_size = max(1, min(num, (1 << 25) // max(1, t * (num_entries + owner.shape[0]))))
+    pad = (-num) % chunk_size
+    padded = jax.tree_util.tree_map(
+        lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad, 0)]), candidates
+    )
+    chunks = jax.tree_util.tree_map(
+        lambda a: a.reshape(-1, chunk_size, a.shape[-1]), padded
+    )
+    sigma, beta = jax.lax.map(per_chunk, chunks)
+    sigma = sigma.reshape(-1, num_entries)[:num]
+    beta = beta.reshape(-1, num_entries)[:num]
     lib_of_fail = Heightmap(lib.heights[owner], lib.types[owner])
-    gamma_f = jnp.where(fvalid, fn(lib_of_fail, fails, params), jnp.inf)
+    gamma_f = _fast_distance(_candidate_terms(lib_of_fail), fail_env, fails, fail_counts,
+                             params, distance)
+    gamma_f = jnp.where(fvalid, gamma_f, jnp.inf)
     gamma = jnp.full((num_entries,), jnp.inf).at[owner].min(gamma_f)
     m = matching_cost(sigma, beta, gamma[None, :], params)
     return m, sigma, beta, gamma
@@ -871,7 +953,11 @@ def plan_from_depth(
       PlanResult with ``[K]`` world-frame grasps (see :func:`plan`).
     """
     from jaxgrasp.geometry import depth_to_pointcloud
-    from jaxgrasp.planners.template_library import TemplateLibrary, load_library
+    from jaxgrasp.planners.template_library import (
+        TemplateLibrary,
+        compact_failures,
+        load_library,
+    )
 
     if not isinstance(batch, DepthBatch):
         raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
@@ -909,6 +995,7 @@ def plan_from_depth(
             f" but the planner uses {config.num_tiles} tiles of width {config.width()} m"
         )
     config = dataclasses.replace(config, height_range=tuple(library.height_range))
+    library = compact_failures(library)
     params = params or default_params(config.distance)
     cloud = depth_to_pointcloud(batch, world=True)
     viewpoint = batch.camera.world_from_camera[:3, 3]

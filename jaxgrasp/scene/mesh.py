@@ -10,14 +10,15 @@ axis-aligned k-d split driven by concavity measured on voxels:
 1. the mesh is voxelised (``pitch = max extent / resolution``), closed cavities are filled
    with ``scipy.ndimage.binary_fill_holes``;
 2. starting from the bounding box, the cell whose convex hull wastes the most volume
-   (hull volume of its voxels minus their volume) is split along its longest axis at the
-   best of three cut positions (quartiles and median of its voxels), until ``max_pieces``
+   (empty voxel-grid points inside the hull of its voxel centres) is split at the best of 15 cuts (the
+   15/30/50/70/85th percentiles of its voxels along each axis), until ``max_pieces``
    cells exist or every cell wastes less than ``tolerance`` of its hull volume;
-3. each cell's piece is the convex hull of the mesh surface points (vertices and even
-   surface samples) and voxel centres inside the cell, reduced to ``max_vertices``.
+3. each cell's piece is the convex hull of the mesh surface points (vertices and 2000
+   surface samples) and interior voxel centres inside the cell, reduced to ``max_vertices``.
 
-It is coarse (a cell's piece fills concavities smaller than the cell) but deterministic
-and MJX-friendly: few pieces, each convex with <= 64 vertices.
+It is coarse (a cell's piece fills concavities smaller than the cell, and a cell holding
+several disconnected bits, like the middle of a ring, becomes one piece that fills the gap
+between them) but deterministic and MJX-friendly: few pieces, each convex, <= 64 vertices.
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ def convex_pieces(
     Returns:
       A list of ``[V_i, 3]`` arrays (V_i <= max_vertices), one per piece.
     """
-    from scipy.ndimage import binary_fill_holes
+    from scipy.ndimage import binary_erosion, binary_fill_holes
 
     pitch = float(np.max(mesh.extents)) / resolution
     grid = mesh.voxelized(pitch)
@@ -94,10 +95,22 @@ def convex_pieces(
     def inside(points, lo, hi):
         return np.all((points >= lo - 1e-9) & (points <= hi + 1e-9), axis=1)
 
+    lattice = grid.indices_to_points(np.argwhere(np.ones(filled.shape, bool)))
+
     def waste(lo, hi):
+        """(empty lattice points inside the hull of the cell's voxels, hull size) x voxel."""
+        from scipy.spatial import ConvexHull, QhullError
+
         v = voxels[inside(voxels, lo, hi)]
-        hull = _hull_volume(v)
-        return hull - len(v) * vox_vol, hull
+        if len(v) < 4:
+            return 0.0, 0.0
+        try:
+            eq = ConvexHull(v).equations
+        except QhullError:  # flat cell: it is its own hull
+            return 0.0, len(v) * vox_vol
+        cand = lattice[inside(lattice, lo, hi)]
+        in_hull = np.all(cand @ eq[:, :3].T + eq[:, 3] <= 1e-9, axis=1).sum()
+        return (in_hull - len(v)) * vox_vol, in_hull * vox_vol
 
     lo0, hi0 = np.asarray(mesh.bounds[0], float), np.asarray(mesh.bounds[1], float)
     cells = [(lo0, hi0)]
@@ -109,21 +122,25 @@ def convex_pieces(
             break
         lo, hi = cells[worst]
         v = voxels[inside(voxels, lo, hi)]
-        axis = int(np.argmax(hi - lo))
         best = None
-        for q in (25, 50, 75):
-            cut = float(np.percentile(v[:, axis], q))
-            hi_a, lo_b = hi.copy(), lo.copy()
-            hi_a[axis], lo_b[axis] = cut, cut
-            total = waste(lo, hi_a)[0] + waste(lo_b, hi)[0]
-            if lo[axis] < cut < hi[axis] and (best is None or total < best[0]):
-                best = (total, (lo, hi_a), (lo_b, hi))
+        for axis in range(3):
+            for q in (15, 30, 50, 70, 85):
+                cut = float(np.percentile(v[:, axis], q))
+                if not lo[axis] + pitch < cut < hi[axis] - pitch:
+                    continue
+                hi_a, lo_b = hi.copy(), lo.copy()
+                hi_a[axis], lo_b[axis] = cut, cut
+                total = waste(lo, hi_a)[0] + waste(lo_b, hi)[0]
+                if best is None or total < best[0]:
+                    best = (total, (lo, hi_a), (lo_b, hi))
         if best is None:
             break
         cells[worst:worst + 1] = [best[1], best[2]]
+    interior = grid.indices_to_points(np.argwhere(binary_erosion(filled)))
     pieces = []
     for lo, hi in cells:
-        pts = np.concatenate([surface[inside(surface, lo, hi)], voxels[inside(voxels, lo, hi)]])
+        pts = np.concatenate([surface[inside(surface, lo, hi)],
+                              interior[inside(interior, lo, hi)]])
         if _hull_volume(pts) > 1e-12:
             pieces.append(reduce_vertices(pts, max_vertices))
     return pieces

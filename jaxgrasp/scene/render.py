@@ -42,6 +42,7 @@ from jaxgrasp.types import Camera, DepthBatch
 __all__ = [
     "DEFAULT_PIXEL_CHUNK",
     "camera_rays",
+    "ray_convex",
     "ray_cylinder",
     "render_depth",
     "render_depth_mujoco",
@@ -108,34 +109,88 @@ def segment_ids(model: mujoco.MjModel | mjx.Model) -> np.ndarray:
     return np.where(body == 0, 0, body).astype(np.int32)
 
 
-def _ray_image(m: mjx.Model, d: mjx.Data, origin, dirs, chunk: int):
+def ray_convex(
+    normals: Float[Array, "F 3"], offsets: Float[Array, " F"], pnt: Float[Array, "3"],
+    vec: Float[Array, "3"],
+):
+    """Ray parameter of the entry into the convex polytope {x: n.x + c <= 0}; inf if missed.
+
+    Padding planes (n = 0, c = -1) are always satisfied and change nothing.
+    """
+    num = -(normals @ pnt + offsets)  # > 0: the origin is inside this half-space
+    den = normals @ vec
+    safe = jnp.where(jnp.abs(den) > 1e-12, den, 1.0)
+    t = num / safe
+    entering = den < -1e-12
+    leaving = den > 1e-12
+    t_in = jnp.max(jnp.where(entering, t, -jnp.inf))
+    t_out = jnp.min(jnp.where(leaving, t, jnp.inf))
+    parallel_out = jnp.any(~entering & ~leaving & (num < 0))
+    hit = (t_in <= t_out) & (t_in >= 0) & ~parallel_out
+    return jnp.where(hit, t_in, jnp.inf)
+
+
+def _mesh_planes(m: mjx.Model, mesh_geoms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Facet planes (unique, padded to one count) of the convex hull of each mesh geom."""
+    from scipy.spatial import ConvexHull
+
+    vertadr = np.append(np.asarray(m.mesh_vertadr), np.asarray(m.mesh_vert).shape[0])
+    planes = []
+    for g in mesh_geoms:
+        k = int(np.asarray(m.geom_dataid)[g])
+        vert = np.asarray(m.mesh_vert)[vertadr[k]:vertadr[k + 1]]
+        eq = np.unique(np.round(ConvexHull(vert).equations, 9), axis=0)
+        planes.append(eq)
+    count = max(len(p) for p in planes)
+    normals = np.zeros((len(planes), count, 3), np.float32)
+    offsets = -np.ones((len(planes), count), np.float32)
+    for i, eq in enumerate(planes):
+        normals[i, :len(eq)] = eq[:, :3]
+        offsets[i, :len(eq)] = eq[:, 3]
+    return normals, offsets
+
+
+def _ray_image(m: mjx.Model, d: mjx.Data, origin, dirs, chunk: int, mesh_method: str):
     """Depth [P] (inf = no hit) and geom id [P] of rays ``dirs [P, 3]`` from ``origin``."""
-    cyl = np.nonzero(np.asarray(m.geom_type) == mujoco.mjtGeom.mjGEOM_CYLINDER)[0]
-    if cyl.size:
-        visible = (m.geom_matid != -1) | (m.geom_rgba[:, 3] != 0)
-        visible &= (m.geom_matid == -1) | (m.mat_rgba[m.geom_matid, 3] != 0)
-        cyl_xmat, cyl_xpos = d.geom_xmat[cyl], d.geom_xpos[cyl]
-        cyl_size, cyl_visible = m.geom_size[cyl], visible[cyl]
+    types = np.asarray(m.geom_type)
+    cyl = np.nonzero(types == mujoco.mjtGeom.mjGEOM_CYLINDER)[0]
+    mesh = np.nonzero(types == mujoco.mjtGeom.mjGEOM_MESH)[0] if mesh_method == "planes" else (
+        np.zeros(0, int))
+    visible = (m.geom_matid != -1) | (m.geom_rgba[:, 3] != 0)
+    visible &= (m.geom_matid == -1) | (m.mat_rgba[m.geom_matid, 3] != 0)
+    m_ray = m
+    if mesh.size:
+        # mjx.ray skips geom types it has no function for: hide the meshes from it (HFIELD)
+        # and intersect them here as convex polytopes (their collision hulls).
+        hidden = types.copy()
+        hidden[mesh] = mujoco.mjtGeom.mjGEOM_HFIELD
+        m_ray = m.replace(geom_type=hidden)
+        normals, offsets = _mesh_planes(m, mesh)
+        normals, offsets = jnp.asarray(normals), jnp.asarray(offsets)
 
     def one(vec):
         with jax.numpy_rank_promotion("allow"):  # mjx.ray broadcasts implicitly
-            dist, gid = mjx.ray(m, d, origin, vec)
+            dist, gid = mjx.ray(m_ray, d, origin, vec)
         dist = jnp.where(gid >= 0, dist, jnp.inf)
-        if cyl.size:
-            pnts = jnp.einsum("gji,gj->gi", cyl_xmat, origin[None, :] - cyl_xpos)
-            vecs = jnp.einsum("gji,j->gi", cyl_xmat, vec)
-            t = jax.vmap(ray_cylinder)(cyl_size, pnts, vecs)
-            t = jnp.where(cyl_visible, t, jnp.inf)
+        for ids, fn, args in ((cyl, ray_cylinder, lambda: (m.geom_size[cyl],)),
+                              (mesh, ray_convex, lambda: (normals, offsets))):
+            if not ids.size:
+                continue
+            xmat, xpos = d.geom_xmat[ids], d.geom_xpos[ids]
+            pnts = jnp.einsum("gji,gj->gi", xmat, origin[None, :] - xpos)
+            vecs = jnp.einsum("gji,j->gi", xmat, vec)
+            t = jax.vmap(fn)(*args(), pnts, vecs)
+            t = jnp.where(visible[ids], t, jnp.inf)
             k = jnp.argmin(t)
             closer = t[k] < dist
             dist = jnp.where(closer, t[k], dist)
-            gid = jnp.where(closer, jnp.asarray(cyl)[k], gid)
+            gid = jnp.where(closer, jnp.asarray(ids)[k], gid)
         return dist, gid
 
     return jax.lax.map(one, dirs, batch_size=min(chunk, dirs.shape[0]))
 
 
-def _render_single(m, d, camera, geom_mask, seg_table, chunk, kinematics):
+def _render_single(m, d, camera, geom_mask, seg_table, chunk, kinematics, mesh_method):
     """Depth [H, W] and segmentation [H, W] of one scene."""
     if geom_mask is not None:
         hide = ~geom_mask
@@ -146,7 +201,7 @@ def _render_single(m, d, camera, geom_mask, seg_table, chunk, kinematics):
             d = mjx.kinematics(m, d)
     origin, dirs = camera_rays(camera)
     h, w = camera.height, camera.width
-    dist, gid = _ray_image(m, d, origin, dirs.reshape(h * w, 3), chunk)
+    dist, gid = _ray_image(m, d, origin, dirs.reshape(h * w, 3), chunk, mesh_method)
     hit = jnp.isfinite(dist) & (gid >= 0)
     depth = jnp.where(hit, dist, 0.0).astype(jnp.float32).reshape(h, w)
     seg = jnp.where(hit, jnp.asarray(seg_table)[jnp.maximum(gid, 0)], -1)
@@ -154,12 +209,13 @@ def _render_single(m, d, camera, geom_mask, seg_table, chunk, kinematics):
 
 
 @functools.lru_cache(maxsize=64)
-def _renderer(batch_ndim: int, camera_batched: bool, masked: bool, chunk: int, kinematics: bool):
+def _renderer(batch_ndim: int, camera_batched: bool, masked: bool, chunk: int, kinematics: bool,
+              mesh_method: str):
     """A jitted renderer for one calling pattern (jit itself caches per topology and H, W)."""
 
     def run(m, d, camera, geom_mask, seg_table):
         fn = lambda dd, cam: _render_single(m, dd, cam, geom_mask if masked else None,
-                                            seg_table, chunk, kinematics)
+                                            seg_table, chunk, kinematics, mesh_method)
         for _ in range(batch_ndim):
             fn = jax.vmap(fn, in_axes=(0, 0 if camera_batched else None))
         return fn(d, camera)
@@ -176,6 +232,7 @@ def render_depth(
     segmentation: np.ndarray | None = None,
     kinematics: bool = True,
     pixel_chunk: int = DEFAULT_PIXEL_CHUNK,
+    mesh_method: str = "planes",
 ) -> DepthBatch:
     """Renders depth and segmentation of a batch of scenes of one topology (jitted).
 
@@ -188,6 +245,10 @@ def render_depth(
       kinematics: run ``mjx.kinematics`` first (set False when ``geom_xpos``/``geom_xmat``
         of the data are already current, e.g. after ``mjx.step``).
       pixel_chunk: pixels per vmapped block.
+      mesh_method: ``"planes"`` (mesh geoms as the convex polytopes of their hull facets,
+        :func:`ray_convex`: one plane test per facet, 3-4x fewer than ``mjx.ray``'s
+        per-triangle tests) or ``"mjx"`` (``mjx.ray``'s own triangle intersection). Both
+        agree on convex meshes, the only kind ``jaxgrasp.scene`` makes.
 
     Returns:
       ``DepthBatch`` with depth ``[*b, H, W]`` (metres along the optical axis, 0 = no hit),
@@ -205,6 +266,8 @@ def render_depth(
         raise TypeError(f"camera must be a jaxgrasp Camera, got {type(camera).__name__}")
     if int(pixel_chunk) <= 0:
         raise ValueError(f"pixel_chunk must be > 0, got {pixel_chunk}")
+    if mesh_method not in ("planes", "mjx"):
+        raise ValueError(f"mesh_method must be 'planes' or 'mjx', got {mesh_method!r}")
     batch = tuple(jnp.shape(mjx_data.qpos)[:-1])
     if camera.batch_shape not in ((), batch):
         raise ValueError(
@@ -220,7 +283,7 @@ def render_depth(
     if seg_table.shape != (ngeom,):
         raise ValueError(f"segmentation must have shape ({ngeom},), got {seg_table.shape}")
     run = _renderer(len(batch), camera.batch_shape != (), geom_mask is not None,
-                    int(pixel_chunk), bool(kinematics))
+                    int(pixel_chunk), bool(kinematics), mesh_method)
     depth, seg = run(mjx_model, mjx_data, camera, geom_mask, jnp.asarray(seg_table, jnp.int32))
     if camera.batch_shape != batch:
         camera = jax.tree.map(lambda x: jnp.broadcast_to(x, batch + jnp.shape(x)), camera)

@@ -18,9 +18,10 @@ Layouts (:func:`sample_scene`):
     MuJoCo distance between them is below 0.3 mm (``mj_geomDistance``), so they are in contact.
   - ``stacked``: an object resting on top of a flat-topped one, plus ``num_objects - 2``
     others around them.
-Then the scene is simulated in MuJoCo C for ``settle_time`` seconds with velocity damping
-(each DoF damped with a time constant of 0.1 s) so that the objects truly rest, and the
-settled poses are returned. Placement leaves a gap, so nothing interpenetrates at the start.
+Then the scene is simulated in MuJoCo C (:func:`settle`: ``settle_time`` seconds with
+velocity damping of time constant 0.1 s on every DoF, then undamped until every speed stays
+below 2 mm/s for 0.1 s, at most 2 s more) so that the objects truly rest, and the settled
+poses are returned. Placement leaves a gap, so nothing interpenetrates at the start.
 """
 
 from __future__ import annotations
@@ -123,6 +124,39 @@ def support_points(obj: ObjectSpec) -> np.ndarray:
     return np.concatenate(pts)
 
 
+def _core_points(obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Body-frame points and radii whose swept spheres bound each geom exactly.
+
+    Boxes and meshes: their vertices (radius 0); spheres: the centre (radius r); capsules:
+    the two segment ends (radius r); cylinders: 24-gon rings circumscribing the end discs.
+    """
+    pts, rad = [], []
+    for g in obj.geoms:
+        rot, pos = _quat_to_matrix(g.quat), np.asarray(g.pos)
+        if g.kind == "sphere":
+            local, r = np.zeros((1, 3)), g.size[0]
+        elif g.kind == "capsule":
+            local, r = np.array([[0.0, 0.0, -g.size[1]], [0.0, 0.0, g.size[1]]]), g.size[0]
+        elif g.kind == "cylinder":
+            t = 2 * np.pi * np.arange(24) / 24
+            ring = g.size[0] / math.cos(math.pi / 24) * np.stack([np.cos(t), np.sin(t)], 1)
+            local = np.concatenate([np.c_[ring, np.full(24, z)] for z in (-g.size[1],
+                                                                           g.size[1])])
+            r = 0.0
+        else:
+            local, r = _geom_points(g), 0.0
+        pts.append(local @ rot.T + pos)
+        rad.append(np.full(len(local), r))
+    return np.concatenate(pts), np.concatenate(rad)
+
+
+def _z_range(placed: PlacedObject) -> tuple[float, float]:
+    """Exact (lowest, highest) z of a placed object."""
+    pts, rad = _core_points(placed.spec)
+    z = (pts @ _quat_to_matrix(placed.quat).T)[:, 2] + placed.pos[2]
+    return float((z - rad).min()), float((z + rad).max())
+
+
 def _centre_of_mass(obj: ObjectSpec) -> np.ndarray:
     vol = np.array([geom_volume(g) for g in obj.geoms])
     cen = np.stack([geom_centroid(g) for g in obj.geoms])
@@ -186,13 +220,10 @@ def rest_pose(
     yaw = float(rng.uniform(0, 2 * np.pi)) if yaw is None else float(yaw)
     c, s = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ rots[k]
-    z = table_height + clearance - (support_points(obj) @ rot.T)[:, 2].min()
+    pts, rad = _core_points(obj)
+    z = table_height + clearance - ((pts @ rot.T)[:, 2] - rad).min()
     return PlacedObject(obj, (float(xy[0]), float(xy[1]), float(z)),
                         tuple(float(v) for v in _matrix_to_quat(rot)))
-
-
-def _world_points(placed: PlacedObject) -> np.ndarray:
-    return support_points(placed.spec) @ _quat_to_matrix(placed.quat).T + np.asarray(placed.pos)
 
 
 def _moved(placed: PlacedObject, delta) -> PlacedObject:
@@ -201,8 +232,9 @@ def _moved(placed: PlacedObject, delta) -> PlacedObject:
 
 def _footprint(placed: PlacedObject) -> float:
     """Radius of the object's xy shadow around its body origin."""
-    p = _world_points(placed)[:, :2] - np.asarray(placed.pos[:2])
-    return float(np.linalg.norm(p, axis=1).max())
+    pts, rad = _core_points(placed.spec)
+    p = (pts @ _quat_to_matrix(placed.quat).T)[:, :2]
+    return float((np.linalg.norm(p, axis=1) + rad).max())
 
 
 def _body_geoms(model: mujoco.MjModel, body: int) -> np.ndarray:
@@ -245,26 +277,45 @@ def interpenetration(scene: SceneSpec) -> float:
     return worst
 
 
-def settle(scene: SceneSpec, *, settle_time: float = 0.8, damping_time: float = 0.1) -> SceneSpec:
+def settle(
+    scene: SceneSpec,
+    *,
+    settle_time: float = 0.8,
+    damping_time: float = 0.1,
+    max_extra_time: float = 2.0,
+    rest_speed: float = 2e-3,
+) -> SceneSpec:
     """Simulates the scene in MuJoCo C until the objects rest and returns the settled poses.
+
+    Two phases: ``settle_time`` seconds with velocity damping on every DoF
+    (``dof_damping = dof_M0 / damping_time``), then undamped until every DoF speed stays
+    below ``rest_speed`` (m/s or rad/s) for 0.1 s, at most ``max_extra_time`` seconds.
 
     Args:
       scene: the scene (initial poses, no interpenetration).
-      settle_time: simulated seconds.
-      damping_time: time constant (s) of the velocity damping added to every DoF while
-        settling (``dof_damping = dof_M0 / damping_time``); 0 disables it.
+      settle_time: simulated seconds of the damped phase.
+      damping_time: time constant (s) of the damping; 0 disables it.
+      max_extra_time: longest undamped phase (s).
+      rest_speed: speed under which an object counts as resting.
 
     Returns:
       The scene with every object at its settled pose.
     """
     model = build_model(scene)
-    if damping_time > 0:
-        model.dof_damping[:] = model.dof_M0 / damping_time
+    damping = model.dof_M0 / damping_time if damping_time > 0 else np.zeros(model.nv)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    steps = int(round(settle_time / model.opt.timestep))
-    for _ in range(steps):
+    dt = model.opt.timestep
+    model.dof_damping[:] = damping
+    for _ in range(int(round(settle_time / dt))):
         mujoco.mj_step(model, data)
+    model.dof_damping[:] = 0.0
+    quiet, need = 0, int(round(0.1 / dt))
+    for _ in range(int(round(max_extra_time / dt))):
+        mujoco.mj_step(model, data)
+        quiet = quiet + 1 if np.abs(data.qvel).max() < rest_speed else 0
+        if quiet >= need:
+            break
     if not np.all(np.isfinite(data.qpos)):
         raise RuntimeError("simulation became unstable while settling the scene")
     objects = []
@@ -304,34 +355,61 @@ def _drop_above(placed_new: PlacedObject, placed: list[PlacedObject]) -> PlacedO
     top = None
     for p in placed:
         if np.linalg.norm(np.asarray(placed_new.pos[:2]) - p.pos[:2]) < r + _footprint(p) + _GAP:
-            z = _world_points(p)[:, 2].max()
+            z = _z_range(p)[1]
             top = z if top is None else max(top, z)
     if top is None:
         return placed_new
-    low = _world_points(placed_new)[:, 2].min()
+    low = _z_range(placed_new)[0]
     return _moved(placed_new, (0.0, 0.0, top + 0.002 - low))
 
 
-def _touch(scene_objects: list[PlacedObject], new: PlacedObject, anchor: int,
-           table_half) -> PlacedObject:
-    """Slides ``new`` along the table towards object ``anchor`` until it (nearly) touches."""
-    target = np.asarray(scene_objects[anchor].pos[:2])
-    for _ in range(40):
-        scene = SceneSpec(tuple(scene_objects) + (new,), table_half_size=table_half)
-        model = build_model(scene)
+def _closest(model, data, i, others) -> tuple[float, np.ndarray]:
+    """Distance from object i to the nearest of ``others`` and the vector between them."""
+    best, vec = np.inf, np.zeros(3)
+    fromto = np.zeros(6)
+    for j in others:
+        for a in _body_geoms(model, i + 1):
+            for b in _body_geoms(model, j + 1):
+                dist = mujoco.mj_geomDistance(model, data, int(a), int(b), 0.5, fromto)
+                if dist < best:
+                    best, vec = dist, fromto[3:] - fromto[:3]
+    return float(best), vec
+
+
+def _touch(objects: list[PlacedObject], index: int, anchor: int, table_half) -> PlacedObject:
+    """Slides object ``index`` along the table until it (nearly) touches another object.
+
+    Each step moves it horizontally by the current distance less 0.1 mm along the
+    horizontal part of the closest-point vector (towards ``anchor`` where that vector is
+    mostly vertical): a move shorter than the distance cannot cause interpenetration.
+    """
+    objects = list(objects)
+    others = [j for j in range(len(objects)) if j != index]
+    for _ in range(60):
+        model = build_model(SceneSpec(tuple(objects), table_half_size=table_half))
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
-        n = len(scene_objects)
-        dist = min(_min_distance(model, data, n, j, 0.5) for j in range(n))
+        dist, vec = _closest(model, data, index, others)
         if dist < 0.0003:
             break
-        u = target - np.asarray(new.pos[:2])
-        if np.linalg.norm(u) < 1e-6:
+        horizontal = np.array([vec[0], vec[1], 0.0])
+        if np.linalg.norm(horizontal) < 0.3 * np.linalg.norm(vec):
+            horizontal = np.array([*(np.asarray(objects[anchor].pos[:2])
+                                     - objects[index].pos[:2]), 0.0])
+        if np.linalg.norm(horizontal) < 1e-9:
             break
-        u /= np.linalg.norm(u)
-        step = max(dist - 0.0001, 0.0)
-        new = _moved(new, (step * u[0], step * u[1], 0.0))
-    return new
+        step = (dist - 0.0001) * horizontal / np.linalg.norm(horizontal)
+        objects[index] = _moved(objects[index], step)
+    return objects[index]
+
+
+def _touching_gaps(scene: SceneSpec) -> list[float]:
+    """Each object's distance to its nearest other object."""
+    model = build_model(scene)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    n = len(scene.objects)
+    return [_closest(model, data, i, [j for j in range(n) if j != i])[0] for i in range(n)]
 
 
 def sample_scene(
@@ -402,15 +480,24 @@ def sample_scene(
         obj = draw(families, index)
         trial = rest_pose(obj, rng, table_height=table_height)
         if layout == "touching" and placed:
-            anchor = int(rng.integers(len(placed)))
-            a = float(rng.uniform(0, 2 * np.pi))
-            d = _footprint(trial) + _footprint(placed[anchor]) + 0.01
-            xy = np.asarray(placed[anchor].pos[:2]) + d * np.array([math.cos(a), math.sin(a)])
-            new = _moved(trial, (xy[0] - trial.pos[0], xy[1] - trial.pos[1], 0.0))
-            new = _drop_above(new, placed)  # stays on the table unless it overlaps others
-            if new.pos[2] == trial.pos[2]:
-                new = _touch(placed, new, anchor, table_half)
+            new = None
+            for _ in range(48):  # a side of some earlier object that is free
+                anchor = int(rng.integers(len(placed)))
+                ax, ay = placed[anchor].pos[:2]
+                a = float(rng.uniform(0, 2 * np.pi))
+                if math.hypot(ax, ay) > 0.03:  # keep the group near the centre of the view
+                    a = math.atan2(-ay, -ax) + float(rng.uniform(-0.5, 0.5)) * np.pi
+                d = _footprint(trial) + _footprint(placed[anchor]) + 0.01
+                xy = np.asarray(placed[anchor].pos[:2]) + d * np.array([math.cos(a),
+                                                                          math.sin(a)])
+                if all(np.linalg.norm(xy - np.asarray(p.pos[:2])) > _footprint(trial)
+                       + _footprint(p) + _GAP for p in placed):
+                    new = _moved(trial, (xy[0] - trial.pos[0], xy[1] - trial.pos[1], 0.0))
+                    break
+            if new is None:
+                raise RuntimeError("no free side found for a touching object")
             placed.append(new)
+            placed[-1] = _touch(placed, len(placed) - 1, anchor, table_half)
             continue
         xy = _free_spot(rng, placed, _footprint(trial), region)
         if xy is None:  # no free spot: drop it onto the pile
@@ -424,6 +511,18 @@ def sample_scene(
                       camera=camera)
     if settle_time > 0:
         scene = settle(scene, settle_time=settle_time)
+        for _ in range(3 if layout == "touching" else 0):  # settling may part objects again
+            gaps = _touching_gaps(scene)
+            if max(gaps) < 0.0005:
+                break
+            objects = list(scene.objects)
+            for i in np.argsort(gaps)[::-1]:
+                if gaps[i] >= 0.0005:
+                    objects[i] = _touch(objects, int(i), int(np.argsort(
+                        [np.linalg.norm(np.asarray(p.pos) - objects[i].pos) if j != i
+                         else np.inf for j, p in enumerate(objects)])[0]), table_half)
+            scene = settle(dataclasses.replace(scene, objects=tuple(objects)),
+                           settle_time=settle_time / 2)
     return scene
 
 

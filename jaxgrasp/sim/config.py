@@ -28,7 +28,9 @@ class SimConfig:
 
     Attributes:
       timestep: integration step (s); the same for both backends.
-      integrator: ``"euler"`` (default: the servo damping is explicit, so the constraint solver sees it; implicit damping lets a pinched object creep) or ``"implicitfast"``.
+      integrator: ``"euler"`` (default; the servo damping is explicit, so the constraint
+        solver sees it, while implicit damping lets a pinched object creep) or
+        ``"implicitfast"``.
       solver_iterations: constraint solver (Newton) iterations, both backends.
       ls_iterations: line-search iterations, both backends.
       impratio: frictional-to-normal constraint impedance ratio (MuJoCo's impratio);
@@ -62,7 +64,7 @@ class SimConfig:
 
     timestep: float = 0.004
     integrator: str = "euler"
-    solver_iterations: int = 6
+    solver_iterations: int = 10
     ls_iterations: int = 6
     impratio: float = 10.0
     contact_timeconst: float = 0.01

@@ -107,6 +107,7 @@ def add_gripper(spec: mujoco.MjSpec, gripper: GripperSpec, config: SimConfig) ->
     Returns:
       the :class:`GripperLayout` naming the parts.
     """
+    spec.compiler.degree = False  # hinge ranges below are radians (the scene has no angles)
     spec.add_material(name="gripper_material", rgba=[0.2, 0.3, 0.9, 1.0])
     mocap = spec.worldbody.add_body(name="gripper_mocap", mocap=True, pos=[0, 0, _PARK_HEIGHT])
     hand = mocap.add_body(name="gripper_hand", gravcomp=1.0)
@@ -220,24 +221,29 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         body = parent.add_body(name=f"gripper_finger{k + 1}", pos=pos, quat=quat, gravcomp=1.0)
         joint = f"gripper_finger{k + 1}_joint"
         body.add_joint(name=joint, type=_HINGE, axis=[0, 1, 0], range=[0.0, 2.4],
-                       limited=True, damping=config.finger_damping * 0.01, armature=0.001)
+                       limited=True, damping=config.finger_damping * 0.002, armature=0.001)
+        # Inner faces (towards the object) pass through the hinge axis and the fingertip.
         gname = f"gripper_finger{k + 1}_proximal"
         _geom(body, gname, (t / 2, gripper.pad_width / 2, proximal / 2),
-              (t / 2, 0, proximal / 2), gripper, config.finger_mass)
+              (-t / 2, 0, proximal / 2), gripper, config.finger_mass)
         bend = _BARRETT_BEND
         dquat = [math.cos(bend / 2), 0.0, math.sin(bend / 2), 0.0]
-        dpos = [t / 2 + math.sin(bend) * distal / 2, 0.0,
-                proximal + math.cos(bend) * distal / 2]
+        dpos = [-t / 2 * math.cos(bend) + distal / 2 * math.sin(bend), 0.0,
+                proximal + t / 2 * math.sin(bend) + distal / 2 * math.cos(bend)]
         dname = f"gripper_finger{k + 1}_distal"
         _geom(body, dname, (t / 2, gripper.pad_width / 2, distal / 2), dpos, gripper,
               config.finger_mass, dquat)
         geoms += [gname, dname]
         finger_joints.append(joint)
         finger_bodies.append(body.name)
-        _servo(spec, f"gripper_finger{k + 1}_servo", joint, torque / 0.1, -0.1, 2.5, torque)
+        # The thumb opposes two fingers: twice their torque, so the object is not pushed.
+        limit = torque if k < 2 else 2.0 * torque
+        # Soft servo (torque falls as the finger closes): the squeezed object has a stable
+        # equilibrium between the two sides instead of being pushed by the stronger side.
+        _servo(spec, f"gripper_finger{k + 1}_servo", joint, limit / 2.4, -0.1, 2.5, limit)
     # One spread actuator; the second spread hinge follows through a joint equality.
     spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="gripper_spread2_joint",
-                      name2="gripper_spread1_joint", data=[0, 1, 0, 0, 0] + [0.0] * 6)
+                      name2="gripper_spread1_joint", data=[0, 1, 0, 0, 0] + [0.0] * 7)
     _servo(spec, "gripper_spread_servo", "gripper_spread1_joint", 20.0, 0.0,
            max(gripper.max_spread, 1e-3), 5.0)
     finger_joints.append("gripper_spread1_joint")

@@ -141,7 +141,9 @@ def _build(scene: SceneSpec, gripper: GripperSpec, config: SimConfig, *, sensors
     layout = add_gripper(spec, gripper, config)
     for geom in spec.geoms:  # one contact softness everywhere (the mix is then exact)
         geom.solref = [config.contact_timeconst, 1.0]
-        geom.solimp = [config.contact_dmin, 0.99 if config.contact_dmin < 0.99 else 0.999, 0.001, 0.5, 2.0]
+        geom.solimp = [config.contact_dmin, max(config.contact_dmin, 0.99), 0.001, 0.5, 2.0]
+        if geom.friction[0] <= 0:  # frictionless: a pyramid with mu = 0 is degenerate
+            geom.condim = 1
     n = len(scene.objects)
     if sensors:
         _add_contact_sensors(spec, layout, n)

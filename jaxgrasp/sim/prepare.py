@@ -103,7 +103,7 @@ def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, gripper: GripperSpe
     qpos_open, ctrl_open, ctrl_closed, approach_z = finger_controls(gripper, config, width,
                                                                     fingers)
     qpos0 = np.tile(sim.init_qpos, (k, 1))
-    qpos0[:, sim.arm_qadr[2]] = -config.pregrasp_offset
+    qpos0[:, sim.arm_qadr[2]] = approach_z - config.pregrasp_offset
     if sim.finger_qadr.size:
         qpos0[:, sim.finger_qadr] = qpos_open
     plan = Plan(

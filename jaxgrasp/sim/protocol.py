@@ -1,7 +1,9 @@
 """The rollout protocol shared by both backends: phases, per-step targets, classification.
 
 Timeline of one rollout (steps of ``SimConfig.timestep``; control applied at step s):
-  approach  s in [0, A):          hand z slide ramps from -pregrasp_offset to approach_z,
+  approach  s in [0, A):          hand z slide ramps from approach_z - pregrasp_offset to
+                                  approach_z (0 for jaws: the grasp origin lies between the
+                                  fingertip contacts),
                                   fingers held open (A = approach_steps)
   close     s in [A, A+C):        hand still, finger servos at the closed target, attraction
                                   on for vacuum/magnetic (C = close_steps)
@@ -55,8 +57,8 @@ class Plan:
     lift_dir: Float[Array, "3"]
     shake_dir: Float[Array, "3"]
     approach_z: Float[Array, ""]
-    ctrl_open: Float[Array, "A"]
-    ctrl_closed: Float[Array, "A"]
+    ctrl_open: Float[Array, " A"]
+    ctrl_closed: Float[Array, " A"]
 
 
 def step_targets(step: Array, plan: Plan, config: SimConfig) -> tuple[Array, Array]:
@@ -77,7 +79,7 @@ def step_targets(step: Array, plan: Plan, config: SimConfig) -> tuple[Array, Arr
     l0, l1 = ph["lift"]
     s0, _ = ph["shake"]
     u_app = jnp.clip((s + 1.0 - a0) / (a1 - a0), 0.0, 1.0)
-    z_app = -config.pregrasp_offset + (plan.approach_z + config.pregrasp_offset) * u_app
+    z_app = plan.approach_z - config.pregrasp_offset * (1.0 - u_app)
     u_lift = jnp.clip((s + 1.0 - l0) / (l1 - l0), 0.0, 1.0)
     lift = config.lift_height * 0.5 * (1.0 - jnp.cos(jnp.pi * u_lift))
     t_shake = jnp.maximum(s + 1.0 - s0, 0.0) * config.timestep

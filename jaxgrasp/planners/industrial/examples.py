@@ -22,8 +22,9 @@ Labels:
   ``gripper``, ``label`` with one of the five judgements or an intermediate one);
 * (b) the default expert, measured rather than invented (:func:`simulate_labels`): every
   example's grasp is rolled out ``num_perturbations`` times in ``jaxgrasp.sim.evaluate``
-  (MuJoCo C) with the grasp pose perturbed (position noise ``position_noise`` m, rotation
-  noise ``rotation_noise_deg`` about a random axis); the success rate is binned:
+  (MuJoCo C) with the grasp pose perturbed (the first copy unperturbed; lateral position
+  noise ``position_noise`` m orthogonal to the approach, rotation noise
+  ``rotation_noise_deg`` about a random axis); the success rate is binned:
   ``>= 0.9`` optimum, ``>= 0.75`` good, ``>= 0.5`` quite good, ``>= 0.25`` acceptable, else
   bad (``BINS``). Two-jaw grasps use the parallel-jaw model (internal ones, where the jaws
   open inside a hole, the expandable model, the only outward-pushing hand of the simulator),
@@ -55,13 +56,14 @@ import shapely
 from shapely.geometry import Point, Polygon
 
 from jaxgrasp.planners.industrial.features import parameters_of
-from jaxgrasp.planners.industrial.rbf import JUDGEMENTS, LABELS, judgement_level
+from jaxgrasp.planners.industrial.rbf import JUDGEMENTS, judgement_level
 from jaxgrasp.planners.industrial.rules import GRIPPER_CLASSES, PotentialGrasp, potential_grasps
 from jaxgrasp.planners.industrial.surfaces import ObjectDescription, Regularity, Surface
 
 __all__ = [
     "BINS",
     "LABELS_FORMAT_VERSION",
+    "LABEL_GRIPPERS",
     "PAPER_COUNTS",
     "Example",
     "ExampleObject",
@@ -74,6 +76,7 @@ __all__ = [
     "hex_prism_object",
     "hollow_cylinder_object",
     "load_labels_csv",
+    "sim_grasp_centre",
     "simulate_labels",
     "valve_housing_mesh",
     "write_labels_csv",
@@ -461,7 +464,7 @@ def write_labels_csv(path: str | Path, labels: dict[tuple[str, str], int],
 
 
 def _sim_gripper(example: Example):
-    """The simulator's gripper model for an example."""
+    """The simulator's gripper model for an example (``LABEL_GRIPPERS``)."""
     from jaxgrasp.grippers import (
         barrett_hand,
         expandable_gripper,
@@ -473,11 +476,69 @@ def _sim_gripper(example: Example):
     g = example.grasp
     if example.gripper == "two_jaw":
         return pr2_gripper() if g.external else expandable_gripper()
-    return {"three_jaw": barrett_hand, "magnetic": magnetic_plate, "vacuum": vacuum_cup,
-            "expandable": expandable_gripper}[example.gripper]()
+    if example.gripper == "vacuum":
+        return vacuum_cup(**LABEL_GRIPPERS["vacuum"])
+    if example.gripper == "magnetic":
+        return magnetic_plate(**LABEL_GRIPPERS["magnetic"])
+    return {"three_jaw": barrett_hand, "expandable": expandable_gripper}[example.gripper]()
 
 
-def _perturbed_grasps(example: Example, obj: ExampleObject, rng: np.random.Generator,
+# Industrial surface grippers for the labels: a 16 mm vacuum cup holding 20 N and a 16 mm
+# magnetic pole holding 60 N (the foundation's defaults, 40 and 60 mm, overhang most of the
+# small parts of the families).
+LABEL_GRIPPERS = {
+    "vacuum": dict(cup_radius=0.008, max_holding_force=20.0),
+    "magnetic": dict(cup_radius=0.008, max_holding_force=60.0),
+}
+
+
+def _geom_points(geom) -> np.ndarray:
+    """Points bounding one GeomSpec in the object frame (box corners, mesh vertices)."""
+    if geom.kind == "mesh":
+        return np.asarray(geom.vertices, float)
+    size = np.asarray(geom.size, float)
+    half = size if geom.kind == "box" else np.array([size[0], size[0], size[-1]])
+    corners = np.array(list(itertools.product(*[(-h, h) for h in half])))
+    w, x, y, z = geom.quat
+    rot = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return corners @ rot.T + np.asarray(geom.pos)
+
+
+def sim_grasp_centre(example: Example, obj: ExampleObject, gripper) -> np.ndarray:
+    """Where the simulator grasps: the GCP moved so that the hand can reach it.
+
+    The paper checks no collisions; the simulator does. Along the approach axis (which lies
+    in the grasp plane, so the contacts stay on the same surfaces) the centre moves back
+    until the palm, ``finger_depth - pad_height / 2`` behind it, clears the part; for a
+    downward approach the pads stay above the table. A shifted centre of gravity (uniform
+    density in the simulator) is emulated by moving the centre by minus the shift
+    orthogonally to the closing axis.
+    """
+    g = example.grasp
+    centre = g.centre.copy()
+    approach = np.asarray(g.approach)
+    pts = np.concatenate([_geom_points(geom) for geom in obj.geoms])
+    shift = -np.asarray(obj.cog_shift)
+    if example.gripper in ("two_jaw", "three_jaw"):
+        q = np.asarray(g.closing)
+        shift = shift - (shift @ q) * q
+        shift = shift - (shift @ approach) * approach
+    centre = np.clip(centre + shift, pts.min(0), pts.max(0))
+    if gripper.is_surface_gripper:
+        return centre
+    behind = float(np.max((pts - centre) @ -approach))
+    reach = gripper.finger_depth - gripper.pad_height / 2 - 0.003
+    if behind > reach:
+        centre = centre - (behind - reach) * approach
+    if approach[2] < -0.5:  # approaching downwards: keep the pads above the table
+        centre[2] = max(centre[2], gripper.pad_height / 2 + 0.002)
+    return centre
+
+
+def _perturbed_grasps(example: Example, obj: ExampleObject, gripper, rng: np.random.Generator,
                       num: int, position_noise: float, rotation_noise_deg: float):
     """N perturbed world-frame copies of an example's grasp (jaxgrasp.types.Grasps [N])."""
     import jax.numpy as jnp
@@ -486,19 +547,12 @@ def _perturbed_grasps(example: Example, obj: ExampleObject, rng: np.random.Gener
     from jaxgrasp.types import Grasps
 
     g = example.grasp
-    centre = g.centre.copy()
-    q = np.asarray(g.closing)
-    shift = -np.asarray(obj.cog_shift)
-    if example.gripper in ("two_jaw",):
-        shift = shift - (shift @ q) * q  # move along the grasp plane only
-    centre = centre + shift
-    lo, hi = np.min([v for geom in obj.geoms for v in _geom_extent(geom)], 0), np.max(
-        [v for geom in obj.geoms for v in _geom_extent(geom)], 0)
-    centre = np.clip(centre, lo, hi)
+    centre = sim_grasp_centre(example, obj, gripper)
     rot = np.asarray(grasp_frame(jnp.asarray(g.approach), jnp.asarray(g.closing)))
     positions, quats = [], []
     for i in range(num):
         dp = rng.normal(0.0, position_noise, 3) if i else np.zeros(3)
+        dp = dp - (dp @ rot[:, 2]) * rot[:, 2]  # lateral: the approach absorbs depth errors
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
         angle = math.radians(rng.normal(0.0, rotation_noise_deg)) if i else 0.0
@@ -506,24 +560,11 @@ def _perturbed_grasps(example: Example, obj: ExampleObject, rng: np.random.Gener
         dr = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
         positions.append(centre + dp)
         quats.append(np.asarray(matrix_to_quat(jnp.asarray(dr @ rot))))
-    width = g.width if example.gripper in ("two_jaw", "three_jaw", "expandable") else 0.0
-    if example.gripper == "two_jaw" and not g.external:
-        width = g.width
-    n = num
+    width = 0.0 if gripper.is_surface_gripper else g.width
     return Grasps(position=jnp.asarray(np.array(positions), jnp.float32),
                   quaternion=jnp.asarray(np.array(quats), jnp.float32),
-                  width=jnp.full((n,), width, jnp.float32), score=jnp.zeros((n,)),
-                  valid=jnp.ones((n,), bool))
-
-
-def _geom_extent(geom) -> list[np.ndarray]:
-    """Corner points bounding one GeomSpec (approximate for rotated boxes)."""
-    if geom.kind == "mesh":
-        return [np.asarray(v) for v in geom.vertices]
-    size = np.asarray(geom.size)
-    half = size if geom.kind == "box" else np.array([size[0], size[0], size[-1]])
-    rad = float(np.linalg.norm(half))
-    return [np.asarray(geom.pos) - rad, np.asarray(geom.pos) + rad]
+                  width=jnp.full((num,), width, jnp.float32), score=jnp.zeros((num,)),
+                  valid=jnp.ones((num,), bool))
 
 
 def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
@@ -557,10 +598,10 @@ def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
                           mass=float(obj.mass), friction=0.8, ferromagnetic=bool(
                               obj.description.surfaces[0].ferromagnetic))
         scene = SceneSpec(objects=(PlacedObject(spec, (0.0, 0.0, 0.0)),))
-        grasps = _perturbed_grasps(ex, obj, rng, num_perturbations, position_noise,
+        gripper = _sim_gripper(ex)
+        grasps = _perturbed_grasps(ex, obj, gripper, rng, num_perturbations, position_noise,
                                    rotation_noise_deg)
-        outcomes = sim.evaluate(scene, grasps, gripper=_sim_gripper(ex), backend=backend,
-                                target=0)
+        outcomes = sim.evaluate(scene, grasps, gripper=gripper, backend=backend, target=0)
         rate = float(np.mean(np.asarray(outcomes.success)))
         levels[(ex.example_id, ex.gripper)] = judgement_level(bin_success_rate(rate))
         rates[(ex.example_id, ex.gripper)] = rate

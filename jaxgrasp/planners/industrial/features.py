@@ -65,6 +65,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxgrasp.geometry import safe_norm
 from jaxgrasp.planners.industrial.rules import COMBINATIONS, GRIPPER_CLASSES, PotentialGrasp
 from jaxgrasp.planners.industrial.surfaces import DISTRIBUTIONS, ObjectDescription
 
@@ -209,6 +210,12 @@ def pack_grasps(grasps: list[PotentialGrasp], num_grasps: int | None = None) -> 
     )
 
 
+def _safe_sqrt(x: jax.Array) -> jax.Array:
+    """sqrt with a finite gradient at 0 (double where)."""
+    ok = x > 1e-12
+    return jnp.where(ok, jnp.sqrt(jnp.where(ok, x, 1.0)), 0.0)
+
+
 def _safe_div(num: jax.Array, den: jax.Array, fallback: float) -> jax.Array:
     """num / den where den > 0, else ``fallback`` (double where)."""
     ok = den > 1e-12
@@ -222,7 +229,7 @@ def _axis_terms(point, closing, axis_point, axis_dir, area, along_axis):
     v_sq = jnp.dot(radial, radial)
     on_axis = v_sq < 1e-12
     v = jnp.sqrt(jnp.where(on_axis, 1.0, v_sq))
-    threshold = 0.1 * jnp.sqrt(jnp.maximum(area, 0.0))
+    threshold = 0.1 * _safe_sqrt(area)
     distance = jnp.where(on_axis | (v < threshold), 1.0, threshold / v)
     r = radial / v
     q_perp = closing - jnp.dot(closing, axis_dir) * axis_dir
@@ -250,7 +257,7 @@ def _one_grasp(g: GraspArrays, context: ObjectContext, area_max, dist_max) -> ja
     single = jnp.asarray(_SINGLE_SURFACE)[g.gripper]
     centre = 0.5 * (g.contact_1 + g.contact_2)
     u_vec = g.contact_2 - g.contact_1
-    u = jnp.sqrt(jnp.maximum(jnp.dot(u_vec, u_vec), 0.0))
+    u = _safe_sqrt(jnp.dot(u_vec, u_vec))
     p1 = g.combination.astype(jnp.float32) / (len(COMBINATIONS) - 1)
     p2 = _safe_div(g.area, area_max[g.gripper], 1.0)
     p3 = _safe_div(4.0 * jnp.pi * g.area, g.perimeter ** 2, 0.0)
@@ -284,7 +291,7 @@ def grasp_parameters(grasps: GraspArrays, context: ObjectContext) -> jax.Array:
     """
     classes = jnp.arange(len(GRIPPER_CLASSES))
     member = (grasps.gripper[None, :] == classes[:, None]) & grasps.valid[None, :]
-    u = jnp.linalg.norm(grasps.contact_2 - grasps.contact_1, axis=-1)
+    u = safe_norm(grasps.contact_2 - grasps.contact_1)
     area_max = jnp.max(jnp.where(member, grasps.area[None, :], 0.0), axis=1)
     dist_max = jnp.max(jnp.where(member, u[None, :], 0.0), axis=1)
     return jax.vmap(_one_grasp, in_axes=(0, None, None, None))(grasps, context, area_max,

@@ -1,0 +1,25 @@
+# Seed 000: quadtree planar grasp planner on binary images (jaxgrasp.planners.quadtree).
+# The paper gives no numeric values; these defaults (also the QuadtreeConfig / default_params
+# defaults) fit a PR2-like gripper (9 cm stroke, 1 cm fingers, 2.2 cm pads) at 0.5 mm/pixel.
+format_version: 1
+config:
+  threshold: 127            # uint8 object pixels: value > threshold
+  max_levels: 10            # quadtree levels (level l: 2^l x 2^l windows of the bounding box)
+  max_nodes: 1024           # nodes kept per level (padding + mask)
+  num_grasps: 1             # K grasps returned
+  max_cost: 0.5             # the paper's user-specified maximum cost (stop criterion)
+  mu: 0.5                   # friction coefficient: cone half-angle atan(mu)
+  cone_margin: 0.05         # b = (1 + cone_margin) / atan(mu)
+  pixel_size: 0.0005        # metres per pixel
+  max_opening_px: 180       # the paper's maximum grip length (stroke), pixels
+  min_opening_px: 0
+  finger_thickness_px: 20   # finger size along the closing axis, pixels
+  pad_width_px: 44          # pad size across the closing axis, pixels
+  finger_clearance_px: 2    # gap between contact and finger rectangle (skips the shell)
+  collision_candidates: 64  # cheapest feasible candidates per level checked for collision
+  probe_steps: 8            # half-pixel probe steps deciding the inward sense of a normal
+  cc_max_iterations: 256    # bound on connected-component label propagation
+params:
+  a: 0.5                    # the paper's a: weight of the curvature sigma_g
+  c: 0.5                    # the paper's c: weight of d_cm (distance to the centre of area)
+  # b (weight of the parallelism theta_n) defaults to (1 + cone_margin) / atan(mu) = 2.265

@@ -1,0 +1,409 @@
+"""Seed 000 quadtree planner: every stage against the OpenCV/NumPy reference, jit, vmap."""
+
+import math
+
+import cv2
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import reference_quadtree as ref
+from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.planners import quadtree as qt
+from jaxgrasp.types import Camera, DepthBatch, PlanResult, Status
+
+CFG = qt.QuadtreeConfig(max_opening_px=40, finger_thickness_px=4, pad_width_px=8,
+                        collision_candidates=512, max_nodes=256, max_cost=0.2)
+REF_KW = dict(max_opening_px=40, finger_thickness_px=4, pad_width_px=8)
+
+
+def random_image(rng, n=64):
+    """A few random polygons (some overlapping), sometimes with a hole punched in."""
+    img = np.zeros((n, n), np.uint8)
+    for _ in range(rng.integers(1, 4)):
+        k = rng.integers(3, 8)
+        c = rng.uniform(10, n - 10, 2)
+        r = rng.uniform(4, 22)
+        ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+        rad = r * rng.uniform(0.4, 1.0, k)
+        pts = np.stack([c[0] + rad * np.cos(ang), c[1] + rad * np.sin(ang)], 1).astype(np.int32)
+        cv2.fillPoly(img, [pts], int(rng.integers(128, 256)))
+    if rng.random() < 0.5:
+        centre = tuple(int(v) for v in rng.integers(20, 44, 2))
+        cv2.circle(img, centre, int(rng.integers(2, 6)), 0, -1)
+    return img
+
+
+def square(n=64, lo=16, hi=48):
+    img = np.zeros((n, n), np.uint8)
+    img[lo:hi, lo:hi] = 255
+    return img
+
+
+@pytest.fixture(scope="module")
+def images():
+    rng = np.random.default_rng(0)
+    return [random_image(rng) for _ in range(12)]
+
+
+@pytest.fixture(scope="module")
+def params():
+    return qt.default_params(CFG)
+
+
+# ------------------------------------------------------------------ stage 1: the image
+
+
+def test_components_and_holes_match_opencv():
+    rng = np.random.default_rng(1)
+    masks = rng.random((6, 32, 32)) < 0.45  # many components, ties and holes
+    blob, ok = qt.largest_component(jnp.asarray(masks))
+    solid, ok2 = qt.fill_holes(blob)
+    assert bool(jnp.all(ok)) and bool(jnp.all(ok2))
+    for i, m in enumerate(masks):
+        want_blob = ref.largest_component(m)
+        np.testing.assert_array_equal(np.asarray(blob[i]), want_blob)
+        np.testing.assert_array_equal(np.asarray(solid[i]), ref.fill_holes(want_blob))
+
+
+def test_spiral_component_converges():
+    img = np.zeros((48, 48), np.uint8)
+    pts = []  # a square spiral: a long path that defeats plain neighbour propagation
+    x0, y0, x1, y1 = 2, 2, 45, 45
+    while x1 - x0 > 4:
+        pts += [(x0, y0), (x1, y0), (x1, y1), (x0 + 4, y1), (x0 + 4, y0 + 4)]
+        x0, y0, x1, y1 = x0 + 4, y0 + 4, x1 - 4, y1 - 4
+    cv2.polylines(img, [np.array(pts, np.int32)], False, 255, 1)
+    blob, ok = qt.largest_component(jnp.asarray(img > 0))
+    assert bool(ok)
+    np.testing.assert_array_equal(np.asarray(blob), ref.largest_component(img > 0))
+
+
+def test_sobel_matches_opencv(images):
+    for img in images[:4]:
+        solid = ref.fill_holes(ref.largest_component(img > 127))
+        gx, gy = qt.sobel(jnp.asarray(solid))
+        want_x, want_y = ref.sobel(solid)
+        np.testing.assert_array_equal(np.asarray(gx), want_x)  # exact: multiples of 1/16
+        np.testing.assert_array_equal(np.asarray(gy), want_y)
+
+
+def test_final_image_matches_reference(images):
+    """Exterior, interior and shell agree exactly; grey levels agree exactly except +-1 where
+    float32 atan2 of the two libraries lands on different sides of a quantisation boundary."""
+    reps = qt.represent(np.stack(images), config=CFG)
+    mismatched = 0
+    for i, img in enumerate(images):
+        final, solid, _ = ref.represent(img)
+        got = np.asarray(reps.final[i])
+        np.testing.assert_array_equal(np.asarray(reps.solid[i]), solid)
+        np.testing.assert_array_equal(got == 0, final == 0)
+        np.testing.assert_array_equal(got == 255, final == 255)
+        diff = np.abs(got.astype(int) - final.astype(int))
+        assert diff.max() <= 1
+        mismatched += int((diff > 0).sum())
+    assert mismatched <= 2
+    shell = (got >= 1) & (got <= 254)
+    assert shell.any() and set(np.unique(got)) >= {0, 255}
+
+
+def test_shell_is_two_pixels_wide():
+    rep = qt.represent(square(), config=CFG)
+    final = np.asarray(rep.final)
+    column = final[:, 32]
+    shell_rows = np.nonzero((column >= 1) & (column <= 254))[0]
+    np.testing.assert_array_equal(shell_rows, [15, 16, 47, 48])
+    # A horizontal edge has orientation pi/2: grey level 1 + floor(127) = 128.
+    assert set(column[shell_rows].tolist()) == {128}
+    assert set(final[32, [15, 16, 47, 48]].tolist()) == {1}  # vertical edge: orientation 0
+
+
+@pytest.mark.parametrize("batch_shape", [(), (1,), (3, 2)])
+def test_represent_batch_shapes(batch_shape, images):
+    n = int(np.prod(batch_shape)) if batch_shape else 1
+    stack = np.stack(images[:n]).reshape(*batch_shape, 64, 64)
+    rep = qt.represent(stack, config=CFG)
+    assert rep.final.shape == (*batch_shape, 64, 64) and rep.final.dtype == jnp.uint8
+    assert rep.converged.shape == batch_shape
+    flat = np.asarray(rep.final).reshape(n, 64, 64)
+    for i in range(n):
+        single = qt.represent(images[i], config=CFG)
+        np.testing.assert_array_equal(flat[i], np.asarray(single.final))
+
+
+# ------------------------------------------------------------------ stages 2-3
+
+
+def _jax_level(params, final, solid, level_nodes, level):
+    tables = qt._tables(jnp.asarray(final), jnp.asarray(solid))
+    nodes = jnp.zeros((CFG.max_nodes, 2), jnp.int32)
+    valid = jnp.zeros((CFG.max_nodes,), bool)
+    if level_nodes:
+        nodes = nodes.at[: len(level_nodes)].set(jnp.asarray(level_nodes, jnp.int32))
+        valid = valid.at[: len(level_nodes)].set(True)
+    cand = qt._candidates(params, tables, nodes, valid, jnp.int32(level), CFG)
+    return tables, {k: np.asarray(v) for k, v in cand.items()}
+
+
+def test_sampling_features_and_cost_match_reference(images, params):
+    a, b, c = float(params.a), float(params.b), float(params.c)
+    checked = 0
+    for img in images[:6]:
+        final, solid, _ = ref.represent(img)
+        r = ref.Reference(final, solid, **REF_KW)
+        nodes = [(0, 0)]
+        tables = qt._tables(jnp.asarray(final), jnp.asarray(solid))
+        jnodes = jnp.zeros((CFG.max_nodes, 2), jnp.int32)
+        jvalid = jnp.zeros((CFG.max_nodes,), bool).at[0].set(True)
+        for level in range(1, 5):
+            children = [(2 * i + di, 2 * j + dj) for (i, j) in nodes
+                        for di, dj in ((0, 0), (0, 1), (1, 0), (1, 1))
+                        if r.has_shell(*r.window(2 * i + di, 2 * j + dj, level))]
+            jnodes, jvalid, total, _ = qt._expand(tables, jnodes, jvalid, jnp.int32(level),
+                                                  CFG.max_nodes)
+            assert int(total) == len(children)
+            np.testing.assert_array_equal(np.asarray(jnodes)[: len(children)], children)
+            nodes = children
+            want = r.candidates(nodes, level, a, b, c)
+            _, got = _jax_level(params, final, solid, nodes, level)
+            for k, w in enumerate(want):
+                assert bool(got["sampled"][k]) == (w["point"] is not None)
+                assert bool(got["found"][k]) == w["found"]
+                if w["point"] is None:
+                    continue
+                assert (got["row1"][k], got["col1"][k]) == w["point"]
+                assert got["sigma_g"][k] == pytest.approx(w["sigma_g"], abs=1e-5)
+                if not w["found"]:
+                    continue
+                assert (got["row2"][k], got["col2"][k]) == w["contact2"]
+                assert got["theta_n"][k] == pytest.approx(w["theta_n"], abs=1e-5)
+                assert got["d_cm"][k] == pytest.approx(w["d_cm"], abs=1e-5)
+                assert got["opening_px"][k] == pytest.approx(w["opening_px"], abs=1e-4)
+                assert got["cost"][k] == pytest.approx(w["cost"], abs=1e-4)
+                assert bool(got["feasible"][k]) == w["feasible"]
+                checked += 1
+    assert checked > 100
+
+
+def test_collision_matches_reference(images):
+    pairs = []
+    for img in images[:4]:
+        final, solid, _ = ref.represent(img)
+        r = ref.Reference(final, solid, **REF_KW)
+        tables = qt._tables(jnp.asarray(final), jnp.asarray(solid))
+        rows, cols = np.nonzero((final >= 1) & (final <= 254))
+        sel = np.random.default_rng(2).choice(rows.size, size=min(60, rows.size), replace=False)
+        for k in sel:
+            opp = r.opposite(int(rows[k]), int(cols[k]))
+            if opp is not None:
+                pairs.append((tables, r, int(rows[k]), int(cols[k]), opp[0], opp[1]))
+    hits = []
+    for tables, r, r1, c1, r2, c2 in pairs:
+        arr = lambda v: jnp.asarray([v], jnp.int32)
+        got = bool(qt._collides(tables, arr(r1), arr(c1), arr(r2), arr(c2), CFG)[0])
+        assert got == r.collides(r1, c1, r2, c2)
+        hits.append(got)
+    assert 0 < sum(hits) < len(hits)  # both outcomes are exercised
+
+
+def test_plan_matches_reference(images, params):
+    batch = np.stack(images)
+    result = qt.plan(params, batch, config=CFG)
+    stops = []
+    for i, img in enumerate(images):
+        best, stats = ref.plan_reference(img, a=float(params.a), b=float(params.b),
+                                         c=float(params.c), max_cost=CFG.max_cost,
+                                         max_nodes=CFG.max_nodes, **REF_KW)
+        levels = len(stats)
+        stops.append(levels)
+        assert int(result.info["stop_level"][i]) == levels
+        np.testing.assert_array_equal(np.asarray(result.info["nodes"][i, :levels]),
+                                      [s["nodes"] for s in stats])
+        np.testing.assert_allclose(np.asarray(result.info["best_cost"][i, :levels]),
+                                   [s["best_cost"] for s in stats], atol=1e-4)
+        cost = float(result.info["cost"][i, 0])
+        if best is None:
+            assert math.isinf(cost)
+            continue
+        assert cost == pytest.approx(best["cost"], abs=1e-4)
+        contacts = np.asarray(result.info["contacts"][i, 0]).tolist()
+        assert contacts == [list(best["point"]), list(best["contact2"])]
+        assert bool(result.grasps.valid[i, 0]) == (best["cost"] < CFG.max_cost)
+    assert len(set(stops)) > 1  # the early stop is exercised
+
+
+# ------------------------------------------------------------------ the planner
+
+
+@pytest.fixture(scope="module")
+def square_result(params):
+    return qt.plan(params, square(), config=CFG)
+
+
+def test_square_grasp_passes_near_centre(square_result):
+    res = square_result
+    assert int(res.status) == Status.OK
+    assert bool(res.grasps.valid[0])
+    (r1, c1), (r2, c2) = np.asarray(res.info["contacts"][0]).tolist()
+    # Opposite faces, parallel, line within 1/8 of the side of the centre (31.5, 31.5).
+    assert float(res.info["theta_n"][0]) == 0.0
+    assert (r1 == r2) or (c1 == c2)
+    offset = abs(r1 - 31.5) if r1 == r2 else abs(c1 - 31.5)
+    assert offset <= 32 / 8
+    assert float(res.info["opening_px"][0]) == pytest.approx(32, abs=1.01)
+    # Image-plane frame: origin between the contacts, +x from contact 1 to 2, +z into image.
+    pos = np.asarray(res.grasps.position[0])
+    np.testing.assert_allclose(pos[:2], [(c1 + c2) / 2 * CFG.pixel_size,
+                                         (r1 + r2) / 2 * CFG.pixel_size], atol=1e-7)
+    rot = np.asarray(jax.vmap(lambda q: __import__("jaxgrasp").geometry.quat_to_matrix(q))(
+        res.grasps.quaternion))[0]
+    np.testing.assert_allclose(rot[:, 2], [0, 0, 1], atol=1e-6)
+    closing = np.array([c2 - c1, r2 - r1, 0.0])
+    np.testing.assert_allclose(rot[:, 0], closing / np.linalg.norm(closing), atol=1e-6)
+    assert int(res.info["nodes"][0]) == 4
+
+
+def test_empty_image_is_no_grasp_found(params):
+    res = qt.plan(params, np.zeros((64, 64), np.uint8), config=CFG)
+    assert int(res.status) == Status.NO_GRASP_FOUND
+    assert not bool(jnp.any(res.grasps.valid))
+    assert int(res.info["stop_level"]) == 0
+
+
+def test_part_wider_than_stroke_has_no_valid_grasp(params):
+    img = np.zeros((64, 64), np.uint8)
+    img[8:56, 8:56] = 255  # 48 px everywhere > 40 px stroke
+    res = qt.plan(params, img, config=CFG)
+    assert int(res.status) == Status.NO_GRASP_FOUND
+    assert not bool(jnp.any(res.grasps.valid))
+    assert int(np.sum(res.info["feasible"])) == 0
+    assert int(np.sum(res.info["opposite_found"])) > 0
+
+
+def test_jit_and_vmap_over_batches(images, params, square_result):
+    batch = np.stack([square()] + images[:5]).reshape(3, 2, 64, 64)
+    res = qt.plan(params, batch, config=CFG)
+    assert res.grasps.position.shape == (3, 2, 1, 3)
+    assert res.status.shape == (3, 2)
+    assert res.info["nodes"].shape == (3, 2, CFG.max_levels)
+    np.testing.assert_array_equal(np.asarray(res.info["contacts"][0, 0]),
+                                  np.asarray(square_result.info["contacts"]))
+    # Under the caller's own jit and vmap too.
+    fn = jax.jit(jax.vmap(lambda im: qt.plan(params, im, config=CFG)))
+    res2 = fn(jnp.asarray(batch.reshape(6, 64, 64)))
+    np.testing.assert_array_equal(np.asarray(res2.info["contacts"]).reshape(3, 2, 1, 2, 2),
+                                  np.asarray(res.info["contacts"]))
+
+
+def test_deterministic_and_bool_input(params, square_result):
+    res = qt.plan(params, square(), config=CFG, key=jax.random.key(3))
+    np.testing.assert_array_equal(np.asarray(res.info["contacts"]),
+                                  np.asarray(square_result.info["contacts"]))
+    res_bool = qt.plan(params, square() > 0, config=CFG)
+    np.testing.assert_array_equal(np.asarray(res_bool.info["contacts"]),
+                                  np.asarray(square_result.info["contacts"]))
+
+
+def test_top_k_grasps_sorted(params):
+    cfg = qt.QuadtreeConfig(**{**CFG.__dict__, "num_grasps": 4})
+    res = qt.plan(params, square(), config=cfg)
+    cost = np.asarray(res.info["cost"])
+    assert cost.shape == (4,) and np.all(np.diff(cost) >= 0)
+    assert np.all(np.asarray(res.grasps.score) == -cost)
+
+
+def test_params_are_differentiable(images):
+    img = jnp.asarray(images[0])
+
+    def best_cost(p):
+        return qt.plan(p, img, config=CFG).info["cost"][0]
+
+    grads = jax.grad(best_cost)(qt.default_params(CFG))
+    assert all(np.isfinite(float(g)) for g in (grads.a, grads.b, grads.c))
+
+
+def test_friction_cone_weight():
+    cfg = qt.QuadtreeConfig(mu=0.3)
+    p = qt.default_params(cfg)
+    assert float(p.b) * math.atan(0.3) > 1.0  # outside the cone -> cost > 1
+
+
+def test_bad_input_errors(params):
+    with pytest.raises(TypeError, match="images"):
+        qt.plan(params, np.zeros((64, 64), np.float32), config=CFG)
+    with pytest.raises(ValueError, match="images"):
+        qt.plan(params, np.zeros((64,), np.uint8), config=CFG)
+    with pytest.raises(ValueError, match="images"):
+        qt.plan(params, np.zeros((0, 64, 64), np.uint8), config=CFG)
+    with pytest.raises(TypeError, match="images"):
+        qt.plan(params, None, config=CFG)
+    with pytest.raises(TypeError, match="config"):
+        qt.plan(params, square(), config={"max_levels": 3})
+    with pytest.raises(ValueError, match="max_nodes"):
+        qt.QuadtreeConfig(max_nodes=0)
+    with pytest.raises(ValueError, match="mu"):
+        qt.QuadtreeConfig(mu=0.0)
+
+
+def test_load_config_matches_defaults():
+    config, p = qt.load_config()
+    assert config == qt.QuadtreeConfig()
+    want = qt.default_params(config)
+    assert float(p.a) == float(want.a) and float(p.c) == float(want.c)
+    assert float(p.b) == pytest.approx(float(want.b))
+
+
+# ------------------------------------------------------------------ 3D
+
+
+def test_lift_to_3d(square_result):
+    grasps = qt.lift_to_3d(square_result, pixel_size=0.001, origin=(0.1, 0.2), thickness=0.02,
+                           table_height=0.7)
+    (r1, c1), (r2, c2) = np.asarray(square_result.info["contacts"][0]).tolist()
+    pos = np.asarray(grasps.position[0])
+    np.testing.assert_allclose(pos, [0.1 + 0.001 * (c1 + c2) / 2, 0.2 - 0.001 * (r1 + r2) / 2,
+                                     0.71], atol=1e-6)
+    from jaxgrasp.geometry import quat_to_matrix
+
+    rot = np.asarray(quat_to_matrix(grasps.quaternion[0]))
+    np.testing.assert_allclose(rot[:, 2], [0, 0, -1], atol=1e-6)
+    closing = np.array([c2 - c1, -(r2 - r1), 0.0])
+    np.testing.assert_allclose(rot[:, 0], closing / np.linalg.norm(closing), atol=1e-6)
+    assert float(grasps.width[0]) == pytest.approx(0.001 * float(
+        square_result.info["opening_px"][0]), rel=1e-5)
+    assert bool(grasps.valid[0])
+    with pytest.raises(ValueError, match="thickness"):
+        qt.lift_to_3d(square_result, pixel_size=0.001, origin=(0, 0), thickness=0.0)
+
+
+def test_plan_from_depth_top_down_camera():
+    height, width, f = 96, 128, 200.0
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down, image up = world +y
+    pose[:3, 3] = [0.0, 0.0, 0.5]
+    camera = Camera.create(fx=f, fy=f, cx=(width - 1) / 2, cy=(height - 1) / 2, height=height,
+                           width=width, world_from_camera=pose)
+    depth = np.full((height, width), 0.5, np.float32)
+    depth[30:60, 40:80] = 0.48  # a 2 cm thick block on the table (z = 0)
+    depth[0, 0] = 0.0  # a hole in the depth map never becomes object
+    res = qt.plan_from_depth(DepthBatch(depth=jnp.asarray(depth), camera=camera),
+                             gripper=pr2_gripper(), key=jax.random.key(0), num_grasps=2)
+    assert isinstance(res, PlanResult) and int(res.status) == Status.OK
+    assert res.grasps.position.shape == (2, 3)
+    g = res.grasps
+    assert bool(g.valid[0])
+    pos = np.asarray(g.position[0])
+    # The block spans x in [-0.058, 0.038] * 0.48 / 0.5 ... centre near the image centre.
+    ps = 0.48 / f
+    centre_x = ((40 + 79) / 2 - (width - 1) / 2) * 0.49 / f
+    centre_y = -((30 + 59) / 2 - (height - 1) / 2) * 0.49 / f
+    assert abs(pos[0] - centre_x) < 0.02 and abs(pos[1] - centre_y) < 0.02
+    assert pos[2] == pytest.approx(0.01, abs=1e-3)
+    from jaxgrasp.geometry import quat_to_matrix
+
+    rot = np.asarray(quat_to_matrix(g.quaternion[0]))
+    np.testing.assert_allclose(rot[:, 2], [0, 0, -1], atol=1e-5)
+    assert float(res.info["pixel_size"]) == pytest.approx(ps, rel=1e-5)
+    # 40 px is beyond the 9 cm stroke at 2.4 mm/px: the grasp spans the 30 px side.
+    assert float(g.width[0]) == pytest.approx(30 * 0.49 / f, abs=2 * ps)

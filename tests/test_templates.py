@@ -1,0 +1,302 @@
+"""Tests of the seed 004 template planner (jaxgrasp.planners.templates)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import reference_templates as ref
+from jaxgrasp.geometry import depth_to_pointcloud, quat_to_matrix
+from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.planners import segmentation as sg
+from jaxgrasp.planners import template_library as tl
+from jaxgrasp.planners import templates as tp
+from jaxgrasp.planners.templates import Heightmap, TileType
+
+N_TILES, WIDTH, HRANGE = 8, 0.08, (-0.08, 0.04)
+S, V, O, B = (int(t) for t in TileType)
+
+
+def _random_frame(rng, centre):
+    z = rng.normal(size=3)
+    z[2] = abs(z[2]) + 1.0
+    z /= np.linalg.norm(z)
+    f = tp.frame_from_facet(centre, z)
+    angle = rng.uniform(0, 2 * np.pi)
+    c, s = np.cos(angle), np.sin(angle)
+    f[:3, :3] = f[:3, :3] @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    return f
+
+
+@pytest.fixture(scope="module")
+def small_cloud():
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(40, 3)) * [0.015, 0.01, 0.01] + [0.0, 0.0, 0.03]
+    bg = rng.normal(size=(10, 3)) * 0.01 + [0.03, 0.02, 0.02]
+    frames = np.stack([_random_frame(rng, [0.0, 0.0, 0.045]) for _ in range(3)])
+    return pts, bg, frames
+
+
+@pytest.fixture(scope="module")
+def extract_jit():
+    return jax.jit(jax.vmap(
+        lambda p, bg, f: tp.extract_heightmap(
+            p, jnp.ones(p.shape[0], bool), f, jnp.array([0.0, -0.3, 0.4]),
+            jnp.array([0.0, 0.0, 1.0]), jnp.float32(0.0), num_tiles=N_TILES, width=WIDTH,
+            height_range=HRANGE, background_points=bg,
+            background_valid=jnp.ones(bg.shape[0], bool),
+        ),
+        in_axes=(None, None, 0),
+    ))
+
+
+def test_extraction_matches_reference_under_jit_and_vmap(small_cloud, extract_jit):
+    pts, bg, frames = small_cloud
+    hm = extract_jit(jnp.asarray(pts, jnp.float32), jnp.asarray(bg, jnp.float32),
+                     jnp.asarray(frames, jnp.float32))
+    for k in range(frames.shape[0]):
+        h_ref, t_ref = ref.extract_heightmap(
+            pts, frames[k], [0.0, -0.3, 0.4], [0.0, 0.0, 1.0], 0.0, n=N_TILES, width=WIDTH,
+            height_range=HRANGE, background_points=bg,
+        )
+        types = np.asarray(hm.types[k])
+        agree = types == t_ref
+        assert agree.mean() > 0.97, (types.reshape(8, 8), t_ref.reshape(8, 8))
+        np.testing.assert_allclose(np.asarray(hm.heights[k])[agree], h_ref[agree], atol=1e-4)
+        assert {S, V, O, B} & set(types.tolist()) >= {S, B}
+
+
+def test_extraction_single_equals_vmapped(small_cloud, extract_jit):
+    pts, bg, frames = small_cloud
+    one = tp.extract_heightmap(
+        jnp.asarray(pts, jnp.float32), jnp.ones(len(pts), bool), jnp.asarray(frames[1]),
+        jnp.array([0.0, -0.3, 0.4]), jnp.array([0.0, 0.0, 1.0]), jnp.float32(0.0),
+        num_tiles=N_TILES, width=WIDTH, height_range=HRANGE,
+        background_points=jnp.asarray(bg, jnp.float32), background_valid=jnp.ones(len(bg), bool),
+    )
+    many = extract_jit(jnp.asarray(pts, jnp.float32), jnp.asarray(bg, jnp.float32),
+                       jnp.asarray(frames, jnp.float32))
+    np.testing.assert_array_equal(np.asarray(one.types), np.asarray(many.types[1]))
+    np.testing.assert_allclose(np.asarray(one.heights), np.asarray(many.heights[1]), atol=1e-6)
+
+
+def test_tile_types_on_box_seen_from_known_viewpoint():
+    batch, _ = ref.box_scene_depth(height=120, width=160)
+    cloud = depth_to_pointcloud(batch)
+    pts, ok = np.asarray(cloud.points), np.asarray(cloud.valid)
+    obj = pts[ok & (pts[:, 2] > 0.005)]
+    frame = np.eye(4, dtype=np.float32)
+    frame[:3, 3] = [0.0, 0.0, 0.08]  # top face of the 8 cm high box, height axis up
+    vp = np.asarray(batch.camera.world_from_camera[:3, 3])  # camera at -y, above
+    n, width = 30, 0.15
+    hm = tp.extract_heightmap(
+        jnp.asarray(obj), jnp.ones(len(obj), bool), jnp.asarray(frame), jnp.asarray(vp),
+        jnp.array([0.0, 0.0, 1.0]), jnp.float32(0.0), num_tiles=n, width=width,
+        height_range=(-0.05, 0.05),
+    )
+    types = np.asarray(hm.types).reshape(n, n)
+    heights = np.asarray(hm.heights).reshape(n, n)
+    # Centre of the top face: surface at height 0.
+    assert types[15, 15] == S and abs(heights[15, 15]) < 0.003
+    # Camera side (-y, low rows) beyond the box: the table (-0.08) is below the clip: void.
+    assert types[1, 15] == V and heights[1, 15] == pytest.approx(-0.05)
+    # Behind the box (+y, high rows): hidden by the box from the camera: occlusion,
+    # between the top face and the clip.
+    assert types[28, 15] == O and -0.05 <= heights[28, 15] < 0.0
+    # Left/right of the box (|x| > 3 cm): open space down to the clip: void.
+    assert types[15, 1] == V
+    # With a lower clip the table becomes background at -8 cm on the camera side.
+    hm2 = tp.extract_heightmap(
+        jnp.asarray(obj), jnp.ones(len(obj), bool), jnp.asarray(frame), jnp.asarray(vp),
+        jnp.array([0.0, 0.0, 1.0]), jnp.float32(0.0), num_tiles=n, width=width,
+        height_range=(-0.15, 0.05),
+    )
+    assert int(hm2.types.reshape(n, n)[1, 15]) == B
+    assert float(hm2.heights.reshape(n, n)[1, 15]) == pytest.approx(-0.08, abs=1e-4)
+
+
+def test_distances_and_matching_cost_hand_computed():
+    c = Heightmap(jnp.array([0.0, -0.01, -0.02, -0.05]), jnp.array([S, S, O, V]))
+    l = Heightmap(jnp.array([-0.01, -0.01, -0.05, -0.05]), jnp.array([S, O, B, V]))
+    pa, pb = tp.default_params("A"), tp.default_params("B")
+    # A: s = (50 * 0.01 + 12 * 0 + 12 * 0.03 + 12 * 0) / 4 = 0.215; o = max(2, 1) / 1 = 2.
+    assert float(tp.distance_a(c, l, pa)) == pytest.approx(0.43, rel=1e-5)
+    # B: o = (2 (2 - 1) + 1 (1 - 1) + 0 (1 - 0) + 1 (1 - 0)) / 4 = 0.75; s = 0.04 / 4.
+    assert float(tp.distance_b(c, l, pb)) == pytest.approx(500 * 0.01 + 0.75, rel=1e-5)
+    # eq. 6 with k1 = 3, k2 = 10: sigma / (1 - exp(-3 beta^2)) when F_l gives gamma = inf.
+    m = tp.matching_cost(jnp.float32(0.43), jnp.float32(0.5), jnp.float32(jnp.inf), pa)
+    assert float(m) == pytest.approx(0.43 / (1 - np.exp(-0.75)), rel=1e-5)
+    m2 = tp.matching_cost(jnp.float32(1.0), jnp.float32(0.2), jnp.float32(0.1), pb)
+    assert float(m2) == pytest.approx(1 / ((1 - np.exp(-0.04)) * (1 - np.exp(-0.01))), rel=1e-4)
+    assert float(tp.matching_cost(jnp.float32(1.0), jnp.float32(0.0), jnp.inf, pb)) == 1e4
+    # No surface overlap: o_sigma capped at 1000.
+    c0 = Heightmap(jnp.zeros(4), jnp.array([S, V, V, V]))
+    l0 = Heightmap(jnp.zeros(4) + 0.01, jnp.array([V, S, V, V]))
+    assert float(tp.distance_a(c0, l0, pa)) == pytest.approx(1000 * 12 * 0.04 / 4, rel=1e-5)
+    # References agree.
+    assert ref.distance_a([0, -0.01, -0.02, -0.05], [S, S, O, V], [-0.01, -0.01, -0.05, -0.05],
+                          [S, O, B, V]) == pytest.approx(0.43)
+
+
+def _random_heightmaps(rng, count, t):
+    heights = rng.uniform(HRANGE[0], HRANGE[1], size=(count, t)).astype(np.float32)
+    types = rng.integers(0, 4, size=(count, t))
+    heights[types == V] = HRANGE[0]
+    return heights, types
+
+
+def test_hand_envelope_matches_reference():
+    box = tp.hand_box(pr2_gripper())
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        pose = _random_frame(rng, rng.normal(size=3) * 0.02 + [0, 0, 0.03])
+        env = tp.hand_envelope(jnp.asarray(pose, jnp.float32), box, num_tiles=N_TILES,
+                               width=WIDTH, height_range=HRANGE)
+        env_ref = ref.hand_envelope(pose, box, n=N_TILES, width=WIDTH, height_range=HRANGE)
+        np.testing.assert_allclose(np.asarray(env), env_ref, atol=2e-4)
+
+
+def _tiny_library(rng, num_entries=3, failures=((0, 1), (2,))):
+    g = pr2_gripper()
+    lib = tl.new_library(g, num_tiles=N_TILES, template_width=WIDTH, height_range=HRANGE,
+                         failure_capacity=4)
+    heights, types = _random_heightmaps(rng, num_entries, N_TILES ** 2)
+    for k in range(num_entries):
+        pose = np.eye(4)
+        pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+        pose[2, 3] = 0.04 + 0.01 * k
+        lib = tl.add_entry(lib, Heightmap(heights[k], types[k]), pose, [0.08], name=f"e{k}")
+    fh, ft = _random_heightmaps(rng, 3, N_TILES ** 2)
+    owners = [e for group in failures for e in group]
+    for i, e in enumerate(owners[:3]):
+        lib = tl.record_failure(lib, Heightmap(fh[i], ft[i]), e)
+    return lib
+
+
+@pytest.mark.parametrize("distance", ["A", "B"])
+def test_match_costs_match_reference_loops(distance):
+    rng = np.random.default_rng(5)
+    lib = _tiny_library(rng, failures=((0, 0), (2,)))
+    ch, ct = _random_heightmaps(rng, 5, N_TILES ** 2)
+    params = tp.default_params(distance)
+    fn = jax.jit(lambda c, l: tp.match_costs(c, l, params, distance=distance, chunk_size=2))
+    m, sigma, beta, gamma = fn(Heightmap(jnp.asarray(ch), jnp.asarray(ct)), lib)
+    dist = ref.distance_a if distance == "A" else ref.distance_b
+    k1, k2 = (3.0, 10.0) if distance == "A" else (1.0, 1.0)
+    env = np.asarray(lib.envelope)
+    fvalid = np.asarray(lib.failure_valid)
+    owner = np.asarray(lib.failure_entry)
+    for li in range(lib.num_entries):
+        lh, lt = ref.apply_envelope(np.asarray(lib.heights[li]), np.asarray(lib.types[li]),
+                                    env[li])
+        fails = [
+            ref.apply_envelope(np.asarray(lib.failure_heights[p]),
+                               np.asarray(lib.failure_types[p]), env[li])
+            for p in range(len(fvalid)) if fvalid[p] and owner[p] == li
+        ]
+        g_ref = min((dist(lh, lt, fh, ft) for fh, ft in fails), default=np.inf)
+        assert float(gamma[li]) == pytest.approx(g_ref, rel=1e-4)
+        assert float(lib.gamma[li]) == pytest.approx(g_ref, rel=1e-4)
+        for ci in range(len(ch)):
+            cm = ref.apply_envelope(ch[ci], ct[ci], env[li])
+            s_ref = dist(*cm, lh, lt)
+            b_ref = min((dist(*cm, fh, ft) for fh, ft in fails), default=np.inf)
+            assert float(sigma[ci, li]) == pytest.approx(s_ref, rel=1e-4)
+            assert float(beta[ci, li]) == pytest.approx(b_ref, rel=1e-4)
+            m_ref = ref.matching_cost(s_ref, b_ref, g_ref, k1=k1, k2=k2)
+            assert float(m[ci, li]) == pytest.approx(m_ref, rel=1e-3)
+            direct = tp.pair_distance(Heightmap(jnp.asarray(ch[ci]), jnp.asarray(ct[ci])),
+                                      Heightmap(lib.heights[li], lib.types[li]),
+                                      lib.envelope[li], params, distance=distance)
+            assert float(direct) == pytest.approx(s_ref, rel=1e-4)
+
+
+@pytest.fixture(scope="module")
+def box_plan():
+    """A library with one top-down demonstration on a box, and the box's depth image."""
+    batch, _ = ref.box_scene_depth(height=90, width=120)
+    g = pr2_gripper()
+    cloud = depth_to_pointcloud(batch)
+    vp = batch.camera.world_from_camera[:3, 3]
+    seg = sg.segment_scene(jax.random.key(0), cloud.points, cloud.valid, vp)
+    obj = np.asarray(seg.points)[np.asarray(seg.labels) == 0]
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # approach down, close along world x
+    pose[:3, 3] = [0.0, 0.0, 0.065]
+    lib = tl.new_library(g)
+    lib = tl.add_demonstration(lib, obj, np.asarray(vp), pose, [0.08],
+                               table=(np.asarray(seg.table.normal), float(seg.table.offset)))
+    cfg = dict(max_facets=8, num_rotations=4, num_object_points=256, max_objects=1)
+    res = tp.plan_from_depth(batch, gripper=g, key=jax.random.key(1), library=lib,
+                             num_grasps=4, **cfg)
+    return batch, g, lib, cfg, res
+
+
+def test_plan_from_depth_on_box(box_plan):
+    batch, g, lib, cfg, res = box_plan
+    assert int(res.status) == 0
+    assert res.grasps.position.shape == (4, 3)
+    assert bool(res.grasps.valid[0])
+    rot = np.asarray(quat_to_matrix(res.grasps.quaternion[0]))
+    assert rot[2, 2] < -0.9  # approach from above, like the demonstration
+    assert np.all(np.diff(np.asarray(res.grasps.score)[np.asarray(res.grasps.valid)]) <= 1e-6)
+    assert float(res.grasps.width[0]) == pytest.approx(0.08)
+    assert res.info["candidate_heights"].shape == (4, 900)
+    again = tp.plan_from_depth(batch, gripper=g, key=jax.random.key(1), library=lib,
+                               num_grasps=4, **cfg)
+    np.testing.assert_array_equal(np.asarray(res.grasps.position),
+                                  np.asarray(again.grasps.position))
+
+
+def test_feedback_moves_the_failed_grasp_down_the_ranking(box_plan):
+    batch, g, lib, cfg, res = box_plan
+    first = np.asarray(res.grasps.position[0])
+    lib2 = tl.record_failure(lib, Heightmap(res.info["candidate_heights"][0],
+                                            res.info["candidate_types"][0]),
+                             int(res.info["entry"][0]))
+    res2 = tp.plan_from_depth(batch, gripper=g, key=jax.random.key(1), library=lib2,
+                              num_grasps=4, **cfg)
+    assert float(res2.info["beta"][0]) > 0.0
+    assert float(res2.grasps.score[0]) < float(res.grasps.score[0])
+    assert not np.allclose(np.asarray(res2.grasps.position[0]), first) or (
+        float(res2.info["matching_cost"][0]) > float(res.info["matching_cost"][0]))
+
+
+def test_plan_from_depth_rejects_bad_input(box_plan, tmp_path, monkeypatch):
+    batch, g, lib, cfg, _ = box_plan
+    with pytest.raises(TypeError, match="batch"):
+        tp.plan_from_depth(np.zeros((4, 4)), gripper=g, key=jax.random.key(0), library=lib)
+    with pytest.raises(ValueError, match="num_grasps"):
+        tp.plan_from_depth(batch, gripper=g, key=jax.random.key(0), library=lib, num_grasps=0)
+    with pytest.raises(ValueError, match="unknown template planner options"):
+        tp.plan_from_depth(batch, gripper=g, key=jax.random.key(0), library=lib, bogus=1)
+    monkeypatch.setenv("JAXGRASP_TEMPLATE_LIBRARY", str(tmp_path / "none.npz"))
+    with pytest.raises(FileNotFoundError, match="make_demos"):
+        tp.plan_from_depth(batch, gripper=g, key=jax.random.key(0))
+    with pytest.raises(ValueError, match="distance"):
+        tp.TemplateConfig(distance="C")
+    wrong = dataclasses.replace(tp.TemplateConfig(), num_tiles=20)
+    with pytest.raises(ValueError, match="tiles"):
+        tp.plan_from_depth(batch, gripper=g, key=jax.random.key(0), library=lib, config=wrong)
+
+
+def test_rotation_frames_and_candidate_frames():
+    f = jnp.asarray(tp.frame_from_facet(np.array([0.1, 0.0, 0.2]), np.array([0.0, 0.6, 0.8])),
+                    jnp.float32)
+    rs = tp.rotation_frames(f, 4)
+    np.testing.assert_allclose(np.asarray(rs[:, :3, 2]), np.tile([0.0, 0.6, 0.8], (4, 1)),
+                               atol=1e-6)
+    np.testing.assert_allclose(np.asarray(rs[1, :3, 0]), np.asarray(f[:3, 1]), atol=1e-6)
+    for r in np.asarray(rs):
+        np.testing.assert_allclose(r[:3, :3] @ r[:3, :3].T, np.eye(3), atol=1e-5)
+    cube = np.array([[x, y, z] for x in (0, 0.05) for y in (0, 0.05) for z in (0, 0.05)])
+    frames, valid = tp.candidate_frames(cube, np.array([0.025, -1.0, 1.0]), max_facets=8, tile=0.02)
+    assert frames.shape == (8, 4, 4) and valid.shape == (8,)
+    normals = frames[valid][:, :3, 2]
+    # Only the top (+z) and front (-y) faces face the viewpoint; two triangles each merge.
+    assert len(normals) == 2
+    assert {tuple(np.round(n).astype(int)) for n in normals} == {(0, 0, 1), (0, -1, 0)}
