@@ -23,7 +23,7 @@ close_overshoot: 0.01
 surface_press_depth: 0.004
 arm_stiffness: 5000.0
 arm_damping: 60.0
-arm_force_limit: 200.0
+arm_force_limit: 60.0
 finger_mass: 0.2
 finger_damping: 120.0
 min_lift_fraction: 0.5

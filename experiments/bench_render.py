@@ -1,6 +1,7 @@
 """Depth rendering throughput: mjx.ray (jitted, vmapped) against mujoco.Renderer (OpenGL).
 
-For a cluttered scene at 160 x 120 and 640 x 480: compile time, warm frames/s of one scene,
+For a cluttered scene at 160 x 120 and 640 x 480: compile time, warm frames/s of one scene
+(and with ``mesh_method="mjx"``, mjx.ray's per-triangle meshes, for comparison),
 warm frames/s of a batch of scenes of the same topology (object poses perturbed), and the
 time per frame of ``mujoco.Renderer`` depth (EGL) on the same scene, all in one run. Runs on
 whatever backend JAX has (CPU here, GPU unchanged).
@@ -54,6 +55,9 @@ def bench_size(scene, height: int, width: int, batch: int, reps: int) -> dict:
     jax.block_until_ready(render_depth(m, d, camera).depth)
     compile_single = time.perf_counter() - t0
     single = _time(lambda: render_depth(m, d, camera).depth, reps)
+    # mjx.ray's own per-triangle mesh intersection, for the ratio to the convex-plane path
+    triangles = _time(lambda: render_depth(m, d, camera, mesh_method="mjx").depth,
+                      max(1, reps // 2))
 
     rng = np.random.default_rng(0)
     qpos = np.tile(np.asarray(d.qpos), (batch, 1))
@@ -86,6 +90,7 @@ def bench_size(scene, height: int, width: int, batch: int, reps: int) -> dict:
         "height": height, "width": width, "ngeom": int(model.ngeom),
         "compile_s_single": compile_single, "compile_s_batch": compile_batch,
         "mjx_ray_fps_single": 1.0 / single, "mjx_ray_s_per_frame_single": single,
+        "mjx_ray_triangle_meshes_fps_single": 1.0 / triangles,
         "batch": batch, "mjx_ray_fps_batch": batch / batched,
         "mujoco_renderer_fps": 1.0 / gl_time, "mujoco_renderer_s_per_frame": gl_time,
     }
@@ -116,8 +121,10 @@ def main(argv=None) -> int:
     for (h, w), batch in batches.items():
         row = bench_size(scene, h, w, batch, reps)
         results["sizes"].append(row)
-        print(f"{w}x{h} ({row['ngeom']} geoms) on {backend}: mjx.ray {row['mjx_ray_fps_single']:.2f}"
-              f" fps single, {row['mjx_ray_fps_batch']:.2f} fps in batches of {batch} "
+        print(f"{w}x{h} ({row['ngeom']} geoms) on {backend}: mjx.ray "
+              f"{row['mjx_ray_fps_single']:.2f} fps single, "
+              f"{row['mjx_ray_fps_batch']:.2f} fps in batches of {batch} "
+              f"[{row['mjx_ray_triangle_meshes_fps_single']:.2f} fps with triangle meshes] "
               f"(compile {row['compile_s_single']:.1f}s / {row['compile_s_batch']:.1f}s); "
               f"mujoco.Renderer {row['mujoco_renderer_fps']:.1f} fps", flush=True)
     out = pathlib.Path(args.out)

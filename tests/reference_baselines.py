@@ -147,7 +147,7 @@ def gumbel_order(key, mask, k):
 
 
 def pca_plan(points, valid, table_normal, table_height, *, config, gripper,
-             clearance_weight=0.1, theta0=0.0):
+             top_down_weight=0.1, theta0=0.0):
     """Reference PCA planner on one cloud; returns dict of K grasps (rotation matrices)."""
     points = np.asarray(points, np.float64)
     valid = np.asarray(valid, bool) & np.all(np.isfinite(points), -1)
@@ -193,8 +193,7 @@ def pca_plan(points, valid, table_normal, table_height, *, config, gripper,
         corners = gripper_box_corners(gripper, open_width) @ rot.T + pos
         clearance = np.min(corners @ normal) - table_height
         clear = clearance >= 0
-        score = float(clear) + clearance_weight * np.clip(clearance / gripper.finger_depth,
-                                                          -1, 1)
+        score = float(clear) + top_down_weight * np.dot(z, down)
         ok = (open_width <= gripper.max_width) and (width >= gripper.min_width) and \
             count >= config.min_points
         if config.reject_table_collisions:
@@ -214,7 +213,7 @@ def pca_plan(points, valid, table_normal, table_height, *, config, gripper,
 # Antipodal sampler
 
 
-def depth_edges(depth, threshold):
+def depth_edges(depth, threshold, window=2):
     """Near-side edges, outward 2D normals (dv, du) and reading mask of one image."""
     h, w = depth.shape
     ok = np.isfinite(depth) & (depth > 0)
@@ -240,7 +239,15 @@ def depth_edges(depth, threshold):
             if d[qv, qu] - d[v, u] > threshold:
                 edge[v, u] = True
                 normal[v, u] = n
-    return edge, normal, ok
+    smooth = np.zeros_like(normal)
+    for v, u in zip(*np.nonzero(edge)):
+        total = np.zeros(2)
+        for a in range(max(v - window, 0), min(v + window + 1, h)):
+            for b in range(max(u - window, 0), min(u + window + 1, w)):
+                if edge[a, b] and np.dot(normal[a, b], normal[v, u]) > 0:
+                    total += normal[a, b]
+        smooth[v, u] = total / np.linalg.norm(total)
+    return edge, smooth, ok
 
 
 def antipodal_depth(depth, fx, fy, cx, cy, pose, key, *, config, gripper, seg=None,
@@ -248,7 +255,7 @@ def antipodal_depth(depth, fx, fy, cx, cy, pose, key, *, config, gripper, seg=No
     """Reference antipodal sampler on one depth image; grasps in the world frame."""
     depth = np.asarray(depth, np.float64)
     h, w = depth.shape
-    edge, normal, ok = depth_edges(depth, config.depth_jump_threshold)
+    edge, normal, ok = depth_edges(depth, config.depth_jump_threshold, config.normal_window)
     d = np.where(ok, depth, 0.0)
     if seg is not None:
         edge &= np.asarray(seg) >= 1

@@ -10,6 +10,7 @@ and a per-candidate collision check. Used by the tests and by the benchmark (spe
 from __future__ import annotations
 
 import math
+
 import cv2
 import numpy as np
 

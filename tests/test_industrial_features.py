@@ -62,7 +62,7 @@ def test_regularity_table3_reconstruction():
 
 def test_jit_and_vmap(box_case):
     obj, grasps, _ = box_case
-    packed = features.pack_grasps(grasps, 8)
+    packed = features.pack_grasps(grasps, num_grasps=8)
     ctx = features.object_context(obj)
     eager = features.grasp_parameters(packed, ctx)
     jitted = jax.jit(features.grasp_parameters)(packed, ctx)

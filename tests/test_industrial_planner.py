@@ -43,7 +43,7 @@ def test_plan_jit_fixed_shapes_and_status(valve):
     grasps = rules.potential_grasps(valve)
     nets = {"two_jaw": constant_net(0), "magnetic": constant_net(4)}
     params = planner.make_params(nets, task="none")
-    inputs = planner.PlannerInputs(features.pack_grasps(grasps, 64),
+    inputs = planner.PlannerInputs(features.pack_grasps(grasps, num_grasps=64),
                                    features.object_context(valve))
     cfg = planner.PlannerConfig(num_grasps=16)
     result = jax.jit(planner.plan, static_argnames="config")(params, inputs, config=cfg,
@@ -111,7 +111,7 @@ def test_binning():
 
 
 def test_example_families_counts():
-    objs = examples.example_objects(("prism",))
+    objs = examples.example_objects(families=("prism",))
     assert len(objs) == 32
     exs = examples.build_examples(objs)
     two_jaw = [e for e in exs if e.gripper == "two_jaw"]

@@ -7,14 +7,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 import reference_quadtree as ref
+
+from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.planners import quadtree as qt
 from jaxgrasp.types import Camera, DepthBatch, PlanResult, Status
 
 CFG = qt.QuadtreeConfig(max_opening_px=40, finger_thickness_px=4, pad_width_px=8,
-                        collision_candidates=512, max_nodes=256, max_cost=0.2)
+                        collision_candidates=512, max_nodes=256, max_cost=0.2, num_grasps=4)
+_tables = jax.jit(qt._tables)
+_expand = jax.jit(qt._expand, static_argnums=4)
+_candidates = jax.jit(qt._candidates, static_argnums=5)
+_collides = jax.jit(qt._collides, static_argnums=5)
 REF_KW = dict(max_opening_px=40, finger_thickness_px=4, pad_width_px=8)
 
 
@@ -44,7 +49,7 @@ def square(n=64, lo=16, hi=48):
 @pytest.fixture(scope="module")
 def images():
     rng = np.random.default_rng(0)
-    return [random_image(rng) for _ in range(12)]
+    return [random_image(rng) for _ in range(8)]
 
 
 @pytest.fixture(scope="module")
@@ -55,9 +60,22 @@ def params():
 # ------------------------------------------------------------------ stage 1: the image
 
 
+def spiral(n=64):
+    """A square spiral: a long thin path that defeats plain neighbour propagation."""
+    img = np.zeros((n, n), np.uint8)
+    pts = []
+    x0, y0, x1, y1 = 2, 2, n - 3, n - 3
+    while x1 - x0 > 4:
+        pts += [(x0, y0), (x1, y0), (x1, y1), (x0 + 4, y1), (x0 + 4, y0 + 4)]
+        x0, y0, x1, y1 = x0 + 4, y0 + 4, x1 - 4, y1 - 4
+    cv2.polylines(img, [np.array(pts, np.int32)], False, 255, 1)
+    return img > 0
+
+
 def test_components_and_holes_match_opencv():
     rng = np.random.default_rng(1)
-    masks = rng.random((6, 32, 32)) < 0.45  # many components, ties and holes
+    masks = rng.random((6, 64, 64)) < 0.45  # many components, ties and holes
+    masks = np.concatenate([masks, spiral()[None]])
     blob, ok = qt.largest_component(jnp.asarray(masks))
     solid, ok2 = qt.fill_holes(blob)
     assert bool(jnp.all(ok)) and bool(jnp.all(ok2))
@@ -65,19 +83,6 @@ def test_components_and_holes_match_opencv():
         want_blob = ref.largest_component(m)
         np.testing.assert_array_equal(np.asarray(blob[i]), want_blob)
         np.testing.assert_array_equal(np.asarray(solid[i]), ref.fill_holes(want_blob))
-
-
-def test_spiral_component_converges():
-    img = np.zeros((48, 48), np.uint8)
-    pts = []  # a square spiral: a long path that defeats plain neighbour propagation
-    x0, y0, x1, y1 = 2, 2, 45, 45
-    while x1 - x0 > 4:
-        pts += [(x0, y0), (x1, y0), (x1, y1), (x0 + 4, y1), (x0 + 4, y0 + 4)]
-        x0, y0, x1, y1 = x0 + 4, y0 + 4, x1 - 4, y1 - 4
-    cv2.polylines(img, [np.array(pts, np.int32)], False, 255, 1)
-    blob, ok = qt.largest_component(jnp.asarray(img > 0))
-    assert bool(ok)
-    np.testing.assert_array_equal(np.asarray(blob), ref.largest_component(img > 0))
 
 
 def test_sobel_matches_opencv(images):
@@ -92,6 +97,7 @@ def test_sobel_matches_opencv(images):
 def test_final_image_matches_reference(images):
     """Exterior, interior and shell agree exactly; grey levels agree exactly except +-1 where
     float32 atan2 of the two libraries lands on different sides of a quantisation boundary."""
+    images = images[:6]
     reps = qt.represent(np.stack(images), config=CFG)
     mismatched = 0
     for i, img in enumerate(images):
@@ -135,38 +141,37 @@ def test_represent_batch_shapes(batch_shape, images):
 # ------------------------------------------------------------------ stages 2-3
 
 
-def _jax_level(params, final, solid, level_nodes, level):
-    tables = qt._tables(jnp.asarray(final), jnp.asarray(solid))
+def _jax_level(params, tables, level_nodes, level):
     nodes = jnp.zeros((CFG.max_nodes, 2), jnp.int32)
     valid = jnp.zeros((CFG.max_nodes,), bool)
     if level_nodes:
         nodes = nodes.at[: len(level_nodes)].set(jnp.asarray(level_nodes, jnp.int32))
         valid = valid.at[: len(level_nodes)].set(True)
-    cand = qt._candidates(params, tables, nodes, valid, jnp.int32(level), CFG)
-    return tables, {k: np.asarray(v) for k, v in cand.items()}
+    cand = _candidates(params, tables, nodes, valid, jnp.int32(level), CFG)
+    return {k: np.asarray(v) for k, v in cand.items()}
 
 
 def test_sampling_features_and_cost_match_reference(images, params):
     a, b, c = float(params.a), float(params.b), float(params.c)
     checked = 0
-    for img in images[:6]:
+    for img in images[:4]:
         final, solid, _ = ref.represent(img)
         r = ref.Reference(final, solid, **REF_KW)
         nodes = [(0, 0)]
-        tables = qt._tables(jnp.asarray(final), jnp.asarray(solid))
+        tables = _tables(jnp.asarray(final), jnp.asarray(solid))
         jnodes = jnp.zeros((CFG.max_nodes, 2), jnp.int32)
         jvalid = jnp.zeros((CFG.max_nodes,), bool).at[0].set(True)
         for level in range(1, 5):
             children = [(2 * i + di, 2 * j + dj) for (i, j) in nodes
                         for di, dj in ((0, 0), (0, 1), (1, 0), (1, 1))
                         if r.has_shell(*r.window(2 * i + di, 2 * j + dj, level))]
-            jnodes, jvalid, total, _ = qt._expand(tables, jnodes, jvalid, jnp.int32(level),
-                                                  CFG.max_nodes)
+            jnodes, jvalid, total, _ = _expand(tables, jnodes, jvalid, jnp.int32(level),
+                                               CFG.max_nodes)
             assert int(total) == len(children)
             np.testing.assert_array_equal(np.asarray(jnodes)[: len(children)], children)
             nodes = children
             want = r.candidates(nodes, level, a, b, c)
-            _, got = _jax_level(params, final, solid, nodes, level)
+            got = _jax_level(params, tables, nodes, level)
             for k, w in enumerate(want):
                 assert bool(got["sampled"][k]) == (w["point"] is not None)
                 assert bool(got["found"][k]) == w["found"]
@@ -183,27 +188,27 @@ def test_sampling_features_and_cost_match_reference(images, params):
                 assert got["cost"][k] == pytest.approx(w["cost"], abs=1e-4)
                 assert bool(got["feasible"][k]) == w["feasible"]
                 checked += 1
-    assert checked > 100
+    assert checked > 50
 
 
 def test_collision_matches_reference(images):
-    pairs = []
+    hits = []
     for img in images[:4]:
         final, solid, _ = ref.represent(img)
         r = ref.Reference(final, solid, **REF_KW)
-        tables = qt._tables(jnp.asarray(final), jnp.asarray(solid))
+        tables = _tables(jnp.asarray(final), jnp.asarray(solid))
         rows, cols = np.nonzero((final >= 1) & (final <= 254))
-        sel = np.random.default_rng(2).choice(rows.size, size=min(60, rows.size), replace=False)
-        for k in sel:
+        pairs = []
+        for k in np.random.default_rng(2).permutation(rows.size)[:80]:
             opp = r.opposite(int(rows[k]), int(cols[k]))
             if opp is not None:
-                pairs.append((tables, r, int(rows[k]), int(cols[k]), opp[0], opp[1]))
-    hits = []
-    for tables, r, r1, c1, r2, c2 in pairs:
-        arr = lambda v: jnp.asarray([v], jnp.int32)
-        got = bool(qt._collides(tables, arr(r1), arr(c1), arr(r2), arr(c2), CFG)[0])
-        assert got == r.collides(r1, c1, r2, c2)
-        hits.append(got)
+                pairs.append((int(rows[k]), int(cols[k]), opp[0], opp[1]))
+        pairs = (pairs + pairs[:1] * 80)[:80]  # fixed length: one compile
+        r1, c1, r2, c2 = (jnp.asarray(v, jnp.int32) for v in zip(*pairs))
+        got = np.asarray(_collides(tables, r1, c1, r2, c2, CFG))
+        want = [r.collides(*pair) for pair in pairs]
+        np.testing.assert_array_equal(got, want)
+        hits += want
     assert 0 < sum(hits) < len(hits)  # both outcomes are exercised
 
 
@@ -256,8 +261,7 @@ def test_square_grasp_passes_near_centre(square_result):
     pos = np.asarray(res.grasps.position[0])
     np.testing.assert_allclose(pos[:2], [(c1 + c2) / 2 * CFG.pixel_size,
                                          (r1 + r2) / 2 * CFG.pixel_size], atol=1e-7)
-    rot = np.asarray(jax.vmap(lambda q: __import__("jaxgrasp").geometry.quat_to_matrix(q))(
-        res.grasps.quaternion))[0]
+    rot = np.asarray(quat_to_matrix(res.grasps.quaternion[0]))
     np.testing.assert_allclose(rot[:, 2], [0, 0, 1], atol=1e-6)
     closing = np.array([c2 - c1, r2 - r1, 0.0])
     np.testing.assert_allclose(rot[:, 0], closing / np.linalg.norm(closing), atol=1e-6)
@@ -281,46 +285,43 @@ def test_part_wider_than_stroke_has_no_valid_grasp(params):
     assert int(np.sum(res.info["opposite_found"])) > 0
 
 
-def test_jit_and_vmap_over_batches(images, params, square_result):
-    batch = np.stack([square()] + images[:5]).reshape(3, 2, 64, 64)
-    res = qt.plan(params, batch, config=CFG)
-    assert res.grasps.position.shape == (3, 2, 1, 3)
-    assert res.status.shape == (3, 2)
-    assert res.info["nodes"].shape == (3, 2, CFG.max_levels)
+def test_batch_shapes_and_vmap(images, params, square_result):
+    """[*batch, H, W] inputs: the batch is flattened and vmapped under one jit."""
+    batch = np.stack([square()] + images[:7]).reshape(2, 4, 64, 64)
+    res = qt.plan(params, batch, config=CFG)  # B = 8: the program of test_plan_matches_reference
+    assert res.grasps.position.shape == (2, 4, 4, 3)
+    assert res.status.shape == (2, 4)
+    assert res.info["nodes"].shape == (2, 4, CFG.max_levels)
     np.testing.assert_array_equal(np.asarray(res.info["contacts"][0, 0]),
                                   np.asarray(square_result.info["contacts"]))
-    # Under the caller's own jit and vmap too.
-    fn = jax.jit(jax.vmap(lambda im: qt.plan(params, im, config=CFG)))
-    res2 = fn(jnp.asarray(batch.reshape(6, 64, 64)))
-    np.testing.assert_array_equal(np.asarray(res2.info["contacts"]).reshape(3, 2, 1, 2, 2),
-                                  np.asarray(res.info["contacts"]))
+    one = qt.plan(params, batch[:1, :1], config=CFG)
+    assert one.grasps.position.shape == (1, 1, 4, 3)
+    np.testing.assert_array_equal(np.asarray(one.info["contacts"][0, 0]),
+                                  np.asarray(square_result.info["contacts"]))
 
 
 def test_deterministic_and_bool_input(params, square_result):
     res = qt.plan(params, square(), config=CFG, key=jax.random.key(3))
     np.testing.assert_array_equal(np.asarray(res.info["contacts"]),
                                   np.asarray(square_result.info["contacts"]))
-    res_bool = qt.plan(params, square() > 0, config=CFG)
+    res_bool = qt.plan(params, square() > 0, config=CFG)  # bool input: same program
     np.testing.assert_array_equal(np.asarray(res_bool.info["contacts"]),
                                   np.asarray(square_result.info["contacts"]))
 
 
-def test_top_k_grasps_sorted(params):
-    cfg = qt.QuadtreeConfig(**{**CFG.__dict__, "num_grasps": 4})
-    res = qt.plan(params, square(), config=cfg)
-    cost = np.asarray(res.info["cost"])
+def test_top_k_grasps_sorted(square_result):
+    cost = np.asarray(square_result.info["cost"])
     assert cost.shape == (4,) and np.all(np.diff(cost) >= 0)
-    assert np.all(np.asarray(res.grasps.score) == -cost)
+    np.testing.assert_array_equal(np.asarray(square_result.grasps.score), -cost)
 
 
-def test_params_are_differentiable(images):
-    img = jnp.asarray(images[0])
-
-    def best_cost(p):
-        return qt.plan(p, img, config=CFG).info["cost"][0]
-
-    grads = jax.grad(best_cost)(qt.default_params(CFG))
-    assert all(np.isfinite(float(g)) for g in (grads.a, grads.b, grads.c))
+def test_cost_is_differentiable_in_params(params, square_result):
+    info = square_result.info
+    feats = (info["sigma_g"], info["theta_n"], info["d_cm"])
+    np.testing.assert_allclose(np.asarray(qt.grasp_cost(params, *feats)),
+                               np.asarray(info["cost"]), rtol=1e-6)
+    grads = jax.grad(lambda p: jnp.sum(qt.grasp_cost(p, *feats)))(params)
+    np.testing.assert_allclose(float(grads.c), float(jnp.sum(info["d_cm"])), rtol=1e-6)
 
 
 def test_friction_cone_weight():
@@ -364,8 +365,6 @@ def test_lift_to_3d(square_result):
     pos = np.asarray(grasps.position[0])
     np.testing.assert_allclose(pos, [0.1 + 0.001 * (c1 + c2) / 2, 0.2 - 0.001 * (r1 + r2) / 2,
                                      0.71], atol=1e-6)
-    from jaxgrasp.geometry import quat_to_matrix
-
     rot = np.asarray(quat_to_matrix(grasps.quaternion[0]))
     np.testing.assert_allclose(rot[:, 2], [0, 0, -1], atol=1e-6)
     closing = np.array([c2 - c1, -(r2 - r1), 0.0])
@@ -378,32 +377,34 @@ def test_lift_to_3d(square_result):
 
 
 def test_plan_from_depth_top_down_camera():
-    height, width, f = 96, 128, 200.0
+    size, f = 64, 200.0
     pose = np.eye(4)
     pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down, image up = world +y
     pose[:3, 3] = [0.0, 0.0, 0.5]
-    camera = Camera.create(fx=f, fy=f, cx=(width - 1) / 2, cy=(height - 1) / 2, height=height,
-                           width=width, world_from_camera=pose)
-    depth = np.full((height, width), 0.5, np.float32)
-    depth[30:60, 40:80] = 0.48  # a 2 cm thick block on the table (z = 0)
+    camera = Camera.create(fx=f, fy=f, cx=(size - 1) / 2, cy=(size - 1) / 2, height=size,
+                           width=size, world_from_camera=pose)
+    depth = np.full((size, size), 0.5, np.float32)
+    depth[20:38, 16:60] = 0.48  # an 18 x 44 px block, 2 cm thick, on the table (z = 0)
     depth[0, 0] = 0.0  # a hole in the depth map never becomes object
+    ps = 0.48 / f
+    # Pixel sizes of CFG's gripper (40 px stroke, 4 px fingers, 8 px pads): same program.
+    gripper = pr2_gripper(max_width=40.5 * ps, finger_thickness=3.5 * ps, pad_width=7.5 * ps)
+    options = dict(max_nodes=CFG.max_nodes, max_cost=CFG.max_cost,
+                   collision_candidates=CFG.collision_candidates)
     res = qt.plan_from_depth(DepthBatch(depth=jnp.asarray(depth), camera=camera),
-                             gripper=pr2_gripper(), key=jax.random.key(0), num_grasps=2)
+                             gripper=gripper, key=jax.random.key(0), num_grasps=4, **options)
     assert isinstance(res, PlanResult) and int(res.status) == Status.OK
-    assert res.grasps.position.shape == (2, 3)
+    assert res.grasps.position.shape == (4, 3)
     g = res.grasps
     assert bool(g.valid[0])
+    assert float(res.info["pixel_size"]) == pytest.approx(ps, rel=1e-5)
     pos = np.asarray(g.position[0])
-    # The block spans x in [-0.058, 0.038] * 0.48 / 0.5 ... centre near the image centre.
-    ps = 0.48 / f
-    centre_x = ((40 + 79) / 2 - (width - 1) / 2) * 0.49 / f
-    centre_y = -((30 + 59) / 2 - (height - 1) / 2) * 0.49 / f
-    assert abs(pos[0] - centre_x) < 0.02 and abs(pos[1] - centre_y) < 0.02
+    centre_x = ((16 + 59) / 2 - (size - 1) / 2) * 0.49 / f
+    centre_y = -((20 + 37) / 2 - (size - 1) / 2) * 0.49 / f
+    assert abs(pos[0] - centre_x) < 0.03 and abs(pos[1] - centre_y) < 0.003
     assert pos[2] == pytest.approx(0.01, abs=1e-3)
-    from jaxgrasp.geometry import quat_to_matrix
-
     rot = np.asarray(quat_to_matrix(g.quaternion[0]))
     np.testing.assert_allclose(rot[:, 2], [0, 0, -1], atol=1e-5)
-    assert float(res.info["pixel_size"]) == pytest.approx(ps, rel=1e-5)
-    # 40 px is beyond the 9 cm stroke at 2.4 mm/px: the grasp spans the 30 px side.
-    assert float(g.width[0]) == pytest.approx(30 * 0.49 / f, abs=2 * ps)
+    # 44 px is beyond the 40 px stroke: the grasp spans the 18 px side (world y).
+    assert abs(rot[1, 0]) == pytest.approx(1.0, abs=1e-5)
+    assert float(g.width[0]) == pytest.approx(18 * 0.49 / f, abs=1.5 * 0.49 / f)

@@ -1,5 +1,6 @@
 """mjx.ray depth rendering: vs mujoco.Renderer, vs the NumPy ray caster, jit and vmap, noise."""
 
+import dataclasses
 import logging
 
 import jax
@@ -23,6 +24,7 @@ from jaxgrasp.scene import (
     render_depth,
     render_depth_mujoco,
     render_scene,
+    render_scenes,
     scene_model,
 )
 from jaxgrasp.types import DepthBatch
@@ -99,6 +101,17 @@ def small_scene():
     return SceneSpec(objs, camera=tiny)
 
 
+def test_mesh_planes_match_mjx_triangles(scene, rendered):
+    """The convex-plane mesh path agrees with mjx.ray's own per-triangle mesh path."""
+    _, m, d = scene_model(scene)
+    tri = render_depth(m, d, camera_from_spec(SMALL), mesh_method="mjx")
+    seg, seg_tri = np.asarray(rendered.segmentation), np.asarray(tri.segmentation)
+    assert np.mean(seg == seg_tri) >= 0.995
+    same = seg == seg_tri
+    np.testing.assert_allclose(np.asarray(rendered.depth)[same], np.asarray(tri.depth)[same],
+                               atol=1e-4)
+
+
 def test_no_recompile_and_vmap_over_scenes(small_scene):
     model, m, d = scene_model(small_scene)
     tiny = camera_from_spec(small_scene.camera)
@@ -143,6 +156,24 @@ def test_no_recompile_and_vmap_over_scenes(small_scene):
     np.testing.assert_allclose(np.asarray(unbatched.depth), np.asarray(out.depth[2, 1]),
                                atol=2e-5)
     assert len(set(np.asarray(out.depth).reshape(6, -1).sum(1).round(4))) == 6
+    # all six scenes vmapped together (the GPU default) give the same images
+    vm = render_depth(m, batched(qpos), tiny, scene_block=6)
+    np.testing.assert_allclose(np.asarray(vm.depth), np.asarray(out.depth), atol=2e-5)
+    np.testing.assert_array_equal(np.asarray(vm.segmentation), np.asarray(out.segmentation))
+
+
+def test_render_scenes_batches_poses(small_scene):
+    moved = dataclasses.replace(small_scene, objects=(
+        dataclasses.replace(small_scene.objects[0], pos=(0.02, 0.0, 0.04)),
+        small_scene.objects[1]))
+    out = render_scenes([small_scene, moved])
+    assert out.depth.shape == (2, 12, 16)
+    np.testing.assert_allclose(np.asarray(out.depth[1]), np.asarray(render_scene(moved).depth),
+                               atol=2e-5)
+    assert not np.array_equal(np.asarray(out.depth[0]), np.asarray(out.depth[1]))
+    other = dataclasses.replace(small_scene, objects=small_scene.objects[:1])
+    with pytest.raises(ValueError, match="scenes\\[1\\]"):
+        render_scenes([small_scene, other])
 
 
 def test_geom_mask_hides_table(small_scene):
@@ -171,6 +202,8 @@ def test_render_bad_input(scene):
         render_depth(m, d, camera, geom_mask=np.ones(3, bool))
     with pytest.raises(TypeError, match="camera"):
         render_depth(m, d, SMALL)
+    with pytest.raises(ValueError, match="mesh_method"):
+        render_depth(m, d, camera, mesh_method="bvh")
     with pytest.raises(TypeError, match="mjx_model"):
         render_depth(model, d, camera)
     with pytest.raises(ValueError, match="at least one object"):

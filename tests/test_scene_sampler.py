@@ -23,7 +23,6 @@ from jaxgrasp.scene import (
     sample_scene,
     scene_from_config,
     stable_poses,
-    support_points,
 )
 from jaxgrasp.scene.sampler import _quat_to_matrix, _z_range
 

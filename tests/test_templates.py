@@ -200,7 +200,8 @@ def test_match_costs_match_reference_loops(distance):
         ]
         g_ref = min((dist(lh, lt, fh, ft) for fh, ft in fails), default=np.inf)
         assert float(gamma[li]) == pytest.approx(g_ref, rel=1e-4)
-        assert float(lib.gamma[li]) == pytest.approx(g_ref, rel=1e-4)
+        if distance == lib.distance:  # the stored gamma uses the library's distance
+            assert float(lib.gamma[li]) == pytest.approx(g_ref, rel=1e-4)
         for ci in range(len(ch)):
             cm = ref.apply_envelope(ch[ci], ct[ci], env[li])
             s_ref = dist(*cm, lh, lt)

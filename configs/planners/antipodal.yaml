@@ -8,6 +8,7 @@ config:
   depth_jump_threshold: 0.01 # metres; depth step that makes an edge pixel (gqcnn depth_grad_thresh)
   max_march_steps: 64        # pixels marched inwards to the opposite edge
   min_march_pixels: 2
+  normal_window: 2           # pixels; edge normals averaged over a 5x5 window (gqcnn smooths the depth)
   grasp_depth: 0.015         # metres below the deeper contact for the grasp origin
   min_grasp_depth: 0.005
   finger_clearance: 0.003    # metres kept between the fingertips and the surface beside a contact

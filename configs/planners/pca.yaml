@@ -12,4 +12,4 @@ config:
   reject_table_collisions: false   # seed 004 ranks colliding poses lower, it does not drop them
   angle_jitter: false
 params:
-  clearance_weight: 0.1      # tie-breaker: normalised clearance of the gripper box above the table
+  top_down_weight: 0.1       # tie-breaker (reconstruction): prefer approaching from above among clear poses

@@ -25,9 +25,10 @@ ranked higher."). Reconstruction of the details the text leaves open:
     ``width + width_margin > gripper.max_width``.
   - table collision: the gripper's bounding box (fingers opened to ``width + width_margin``,
     fingertips ``pad_height / 2`` beyond the origin, palm behind) against the table plane.
-    score = 1 (box clear of the table) or 0, plus ``params.clearance_weight * clip(clearance /
-    finger_depth, -1, 1)``; colliding poses stay valid but rank lower (the seed's wording),
-    unless ``reject_table_collisions``.
+    score = 1 (box clear of the table) or 0, plus ``params.top_down_weight * (z_i . -n)``, a
+    tie-breaker (< 1) that prefers approaching from above among equally clear poses (the seed
+    does not rank within the two groups); colliding poses stay valid but rank lower (the seed's
+    wording), unless ``reject_table_collisions``.
 
 Antipodal sampler (Dex-Net 2.0 / gqcnn ``AntipodalDepthImageGraspSampler``): depth edges are
 pixels whose depth jumps by more than ``depth_jump_threshold`` one pixel further along the
@@ -69,7 +70,7 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from jaxgrasp.geometry import (
-    depth_to_pointcloud,
+    deproject,
     grasp_frame,
     matrix_to_quat,
     safe_norm,
@@ -141,14 +142,15 @@ class PCAParams:
     """Differentiable weights of the PCA planner.
 
     Attributes:
-      clearance_weight: weight of the normalised table clearance in the score (scalar).
+      top_down_weight: weight of the approach's alignment with "down" (-table normal) in the
+        score, a tie-breaker below the table-collision term (scalar, |weight| < 0.5).
     """
 
-    clearance_weight: Float[Array, ""]
+    top_down_weight: Float[Array, ""]
 
     @classmethod
     def default(cls) -> PCAParams:
-        return cls(clearance_weight=jnp.asarray(0.1, jnp.float32))
+        return cls(top_down_weight=jnp.asarray(0.1, jnp.float32))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,6 +165,8 @@ class AntipodalConfig:
         edge pixel (gqcnn ``depth_grad_thresh``).
       max_march_steps: pixels marched inwards from a sampled edge pixel (static bound).
       min_march_pixels: the opposite edge must be at least this many pixels away.
+      normal_window: radius (pixels) of the window over which edge normals are averaged
+        (the analogue of gqcnn's ``depth_grad_gaussian_sigma`` smoothing).
       grasp_depth: how far (m) below the deeper contact the grasp origin goes.
       min_grasp_depth: the origin must get at least this far below the deeper contact.
       finger_clearance: gap (m) kept between the fingertips and the surface beside a contact.
@@ -177,6 +181,7 @@ class AntipodalConfig:
     depth_jump_threshold: float = 0.01
     max_march_steps: int = 64
     min_march_pixels: int = 2
+    normal_window: int = 2
     grasp_depth: float = 0.015
     min_grasp_depth: float = 0.005
     finger_clearance: float = 0.003
@@ -333,13 +338,19 @@ def _pca_single(params, points, valid, normal, height, padding, key, *, config, 
     closing = jnp.cross(jnp.broadcast_to(axis, approach.shape), approach)  # x = a x z
     rotation = jnp.stack([closing, jnp.broadcast_to(axis, approach.shape), approach], -1)
 
-    # Extents along closing and approach, over the points (and their table shadows).
-    above = jnp.maximum(centred @ normal + (jnp.dot(centroid, normal) - height), 0.0)
-    shadow = centred - above[:, None] * normal[None, :]
-    sets = [centred, shadow] if config.complete_to_table else [centred]
-    proj_x = jnp.concatenate([s @ closing.T for s in sets], 0)  # [N*, R]
-    proj_z = jnp.concatenate([s @ approach.T for s in sets], 0)
-    mask = jnp.concatenate([valid] * len(sets), 0)[:, None]
+    # Extents along closing and approach, over the points (and their table shadows). With
+    # z_i = cos u + sin w and x_i = a x z_i = cos w - sin u, projections only need p.u, p.w.
+    pu, pw = centred @ u, centred @ w
+    if config.complete_to_table:
+        above = jnp.maximum(centred @ normal + (jnp.dot(centroid, normal) - height), 0.0)
+        pu = jnp.concatenate([pu, pu - above * jnp.dot(normal, u)])
+        pw = jnp.concatenate([pw, pw - above * jnp.dot(normal, w)])
+        mask = jnp.concatenate([valid, valid])[:, None]
+    else:
+        mask = valid[:, None]
+    cos, sin = jnp.cos(theta)[None, :], jnp.sin(theta)[None, :]
+    proj_x = cos * pw[:, None] - sin * pu[:, None]  # [N*, R], fused into the reductions
+    proj_z = cos * pu[:, None] + sin * pw[:, None]
     lo_x = jnp.min(jnp.where(mask, proj_x, _BIG), 0)
     hi_x = jnp.max(jnp.where(mask, proj_x, -_BIG), 0)
     lo_z = jnp.min(jnp.where(mask, proj_z, _BIG), 0)
@@ -355,8 +366,7 @@ def _pca_single(params, points, valid, normal, height, padding, key, *, config, 
     world = jnp.einsum("rij,rkj->rki", rotation, corners) + position[:, None, :]
     clearance = jnp.min(world @ normal, -1) - height
     clear = clearance >= 0
-    score = (clear.astype(pts.dtype) + params.clearance_weight
-             * jnp.clip(clearance / gripper.finger_depth, -1.0, 1.0))
+    score = clear.astype(pts.dtype) + params.top_down_weight * (approach @ down)
     ok = ((open_width <= gripper.max_width) & (width >= gripper.min_width)
           & (count >= config.min_points) & ~bad)
     if config.reject_table_collisions:
@@ -414,8 +424,16 @@ def pca_plan(
 # Antipodal sampler: depth image path
 
 
-def depth_edges(depth: Array, threshold: float) -> tuple[Array, Array, Array]:
-    """Near-side depth edges of one image ``[H, W]``.
+def depth_edges(
+    depth: Array, threshold: float, normal_window: int = 2
+) -> tuple[Array, Array, Array]:
+    """Near-side depth edges of one image ``[H, W]`` and their smoothed outward normals.
+
+    An edge pixel has a reading, four neighbours with readings, and a depth jump above
+    ``threshold`` to the pixel one step along its central-difference gradient. Its outward
+    normal is the mean of the unit gradients of the edge pixels within ``normal_window``
+    pixels that point the same way (positive dot product), which removes the staircase
+    quantisation of diagonal boundaries (gqcnn smooths the depth image for the same reason).
 
     Returns:
       (edge ``[H, W]`` bool, outward 2D normal ``[H, W, 2]`` as (dv, du), valid-reading mask).
@@ -438,7 +456,17 @@ def depth_edges(depth: Array, threshold: float) -> tuple[Array, Array, Array]:
     qu_c = jnp.clip(qu, 0, w - 1)
     jump = d[qv_c, qu_c] - d
     edge = neigh & inside & ok[qv_c, qu_c] & (jump > threshold) & (safe_norm(grad) > 0)
-    return edge, jnp.where(edge[..., None], normal, 0.0), ok
+    unit = jnp.where(edge[..., None], normal, 0.0)
+    r = int(normal_window)
+    padded = jnp.pad(unit, ((r, r), (r, r), (0, 0)))
+    total = jnp.zeros_like(unit)
+    for dv in range(-r, r + 1):
+        for du in range(-r, r + 1):
+            other = padded[r + dv:r + dv + h, r + du:r + du + w]
+            same_way = jnp.sum(other * unit, -1, keepdims=True) > 0
+            total = total + jnp.where(same_way, other, 0.0)
+    smooth = safe_normalize(total)
+    return edge, jnp.where(edge[..., None], smooth, 0.0), ok
 
 
 def _antipodal_depth_single(params, depth, seg, fx, fy, cx, cy, pose, key, *, config,
@@ -446,7 +474,7 @@ def _antipodal_depth_single(params, depth, seg, fx, fy, cx, cy, pose, key, *, co
     """Antipodal sampler on one depth image; grasps in the world frame."""
     h, w = depth.shape
     bad = jnp.any(jnp.isinf(depth) | (depth < 0))
-    edge, normal, ok = depth_edges(depth, config.depth_jump_threshold)
+    edge, normal, ok = depth_edges(depth, config.depth_jump_threshold, config.normal_window)
     d = jnp.where(ok, depth, 0.0)
     if seg is not None:
         edge = edge & (seg >= 1)
@@ -765,8 +793,10 @@ def pca_plan_depth(
       PlanResult ``[*batch, K]`` in the world frame; info adds table_normal, table_offset.
     """
     batch_shape = batch.depth.shape[:-2]
-    cloud = depth_to_pointcloud(batch, world=True)
-    n = cloud.valid.shape[-1]
+    h, w = batch.depth.shape[-2:]
+    n = h * w
+    points = deproject(batch.depth, batch.camera, world=True).reshape(*batch_shape, n, 3)
+    cloud = PointCloud(points, jnp.zeros_like(points), batch.valid.reshape(*batch_shape, n))
     seg = None if batch.segmentation is None else batch.segmentation.reshape(*batch_shape, n)
     cam_pos = jnp.broadcast_to(batch.camera.world_from_camera[..., :3, 3], (*batch_shape, 3))
     key_seg, key_plan = jax.random.split(key)

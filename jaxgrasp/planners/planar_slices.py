@@ -397,11 +397,17 @@ def planar_search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarS
     """Banded column search: the best partner j = i + k (1 <= k <= B) of every start pixel.
 
     A ``lax.scan`` over the B offsets; each step scores the pairs (i, i + k) of all canvas
-    pixels at once and keeps the best feasible J_g per start pixel.
+    pixels at once and keeps the best feasible J_g per start pixel. Any number of canvases
+    ``[C, D, D]`` (the scenes x angles of a batch) are searched at once.
 
     Returns:
-      (best J_g ``[A, D, D]`` (-inf where no feasible partner), best offset k ``[A, D, D]``).
+      (best J_g ``[C, D, D]`` (-inf where no feasible partner), best offset k ``[C, D, D]``).
     """
+    return _search(params, canvas, config=config)
+
+
+def _search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarSlicesConfig):
+    """:func:`planar_search` on canvases ``[C, D, D]`` at once."""
     band = config.band
     num_angles, size, _ = canvas.depth.shape
     pad3 = ((0, 0), (0, band), (0, 0), (0, 0))

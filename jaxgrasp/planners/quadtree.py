@@ -68,7 +68,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 from jax import lax
-from jaxtyping import Array, Bool, Float, Int, UInt8
+from jaxtyping import Array, Bool, Float, UInt8
 
 from jaxgrasp.geometry import grasp_frame, matrix_to_quat, safe_norm
 from jaxgrasp.grippers import GripperSpec
@@ -81,6 +81,7 @@ __all__ = [
     "binarize",
     "default_params",
     "fill_holes",
+    "grasp_cost",
     "largest_component",
     "lift_to_3d",
     "load_config",
@@ -301,11 +302,18 @@ def _check_images(images: Any, name: str = "images") -> jax.Array:
     return images
 
 
-def _map_images(fn, *arrays):
-    """Applies a one-image function over the leading batch axes of ``arrays``."""
-    batch = arrays[0].shape[:-2]
-    flat = [a.reshape((-1, *a.shape[len(batch):])) for a in arrays]
-    out = jax.vmap(fn)(*flat)
+def _as_uint8(images) -> jax.Array:
+    """Bool images become uint8 {0, 255} (one compiled program serves both dtypes)."""
+    images = jnp.asarray(images)
+    if images.dtype == jnp.bool_:
+        return images.astype(jnp.uint8) * jnp.uint8(255)
+    return images
+
+
+def _call_flat(fn, images, *args):
+    """Calls a jitted ``fn(images [B, H, W], *args)`` on ``[*batch, H, W]`` (one compile per B)."""
+    batch = images.shape[:-2]
+    out = fn(images.reshape((-1, *images.shape[-2:])), *args)
     return jax.tree_util.tree_map(lambda x: x.reshape((*batch, *x.shape[1:])), out)
 
 
@@ -401,8 +409,13 @@ def largest_component(mask: Bool[Array, "*batch H W"], *, max_iterations: int = 
       (blob ``[*batch, H, W]`` bool, converged ``[*batch]`` bool). Ties between components of
       equal area go to the one whose largest row-major pixel index is smallest.
     """
-    mask = jnp.asarray(mask, bool)
-    return _map_images(lambda m: _largest_component_one(m, max_iterations), mask)
+    mask = _check_images(mask, "mask")
+    return _call_flat(_largest_component_jit, jnp.asarray(mask, bool), max_iterations)
+
+
+@jax.jit(static_argnums=1)
+def _largest_component_jit(mask, max_iterations):
+    return jax.vmap(lambda m: _largest_component_one(m, max_iterations))(mask)
 
 
 def _fill_holes_one(blob, max_iterations):
@@ -419,8 +432,13 @@ def fill_holes(blob: Bool[Array, "*batch H W"], *, max_iterations: int = 256):
     Returns:
       (solid ``[*batch, H, W]`` bool, converged ``[*batch]`` bool).
     """
-    blob = jnp.asarray(blob, bool)
-    return _map_images(lambda b: _fill_holes_one(b, max_iterations), blob)
+    blob = _check_images(blob, "blob")
+    return _call_flat(_fill_holes_jit, jnp.asarray(blob, bool), max_iterations)
+
+
+@jax.jit(static_argnums=1)
+def _fill_holes_jit(blob, max_iterations):
+    return jax.vmap(lambda b: _fill_holes_one(b, max_iterations))(blob)
 
 
 def _reflect101(x):
@@ -454,8 +472,13 @@ def sobel(solid: Bool[Array, "*batch H W"]):
       binomial-smoothed image (OpenCV's ``GaussianBlur(ksize=3)`` then ``Sobel(ksize=3)``,
       border BORDER_REFLECT_101).
     """
-    solid = jnp.asarray(solid, bool)
-    return _map_images(lambda s: _sobel_one(_smooth_one(s)), solid)
+    solid = _check_images(solid, "solid")
+    return _call_flat(_sobel_jit, jnp.asarray(solid, bool))
+
+
+@jax.jit
+def _sobel_jit(solid):
+    return jax.vmap(lambda s: _sobel_one(_smooth_one(s)))(solid)
 
 
 def _orientation(gx, gy):
@@ -498,12 +521,14 @@ def represent(images: Any, *, config: QuadtreeConfig = QuadtreeConfig()) -> Imag
       :class:`ImageRepresentation` with batch shape ``*batch``.
     """
     images = _check_images(images)
-    return _represent_jit(jnp.asarray(images), config)
+    if images.dtype == bool and config.threshold >= 255:
+        raise ValueError("config.threshold must be < 255")
+    return _call_flat(_represent_jit, _as_uint8(images), config)
 
 
-@jax.jit(static_argnames="config")
+@jax.jit(static_argnums=1)
 def _represent_jit(images, config):
-    return _map_images(lambda im: _represent_one(im, config), images)
+    return jax.vmap(lambda im: _represent_one(im, config))(images)
 
 
 # --------------------------------------------------------------------------------------
@@ -743,7 +768,7 @@ def _candidates(params: QuadtreeParams, tables: _Tables, nodes, node_valid, leve
     row1, col1, ok, sigma = _sample_points(tables, nodes, node_valid, level)
     row2, col2, grey1, grey2, found = _opposite(tables, row1, col1, ok, config)
     theta_n, d_cm, opening = _features(tables, row1, col1, row2, col2, grey1, grey2)
-    cost = params.a * sigma + params.b * theta_n + params.c * d_cm
+    cost = grasp_cost(params, sigma, theta_n, d_cm)
     in_cone = theta_n <= jnp.float32(math.atan(config.mu))
     in_stroke = (opening <= config.max_opening_px) & (opening >= config.min_opening_px)
     feasible = found & in_cone & in_stroke
@@ -793,8 +818,25 @@ def _merge(best: dict, new: dict, count: int):
     return picked
 
 
+def grasp_cost(params: QuadtreeParams, sigma_g, theta_n, d_cm):
+    """The paper's cost a * sigma_g + b * theta_n + c * d_cm (differentiable in params).
+
+    Args:
+      params: weights a, b, c.
+      sigma_g, theta_n, d_cm: features, any (equal) shapes, e.g. ``PlanResult.info``'s.
+    Returns:
+      cost, the features' shape.
+    """
+    return params.a * sigma_g + params.b * theta_n + params.c * d_cm
+
+
 def _plan_one(params: QuadtreeParams, image, config: QuadtreeConfig):
-    """The whole planner on one image: (grasp arrays dict, status, info dict)."""
+    """The whole planner on one image: (grasp arrays dict, status, info dict).
+
+    The search (a while loop, not reverse-differentiable) runs on stopped-gradient weights;
+    the returned costs are recomputed from the features so they are differentiable in params.
+    """
+    search_params = jax.tree_util.tree_map(lax.stop_gradient, params)
     rep = _represent_one(image, config)
     tables = _tables(rep.final, rep.solid)
     levels = config.max_levels
@@ -821,7 +863,7 @@ def _plan_one(params: QuadtreeParams, image, config: QuadtreeConfig):
         level = state["level"] + 1
         nodes, valid, total, truncated = _expand(tables, state["nodes"], state["valid"], level,
                                                  config.max_nodes)
-        top, level_stats = _evaluate_level(params, tables, nodes, valid, level, config)
+        top, level_stats = _evaluate_level(search_params, tables, nodes, valid, level, config)
         stats = dict(state["stats"])
         stats["nodes"] = stats["nodes"].at[level - 1].set(jnp.minimum(total, config.max_nodes))
         for key, value in level_stats.items():
@@ -834,7 +876,10 @@ def _plan_one(params: QuadtreeParams, image, config: QuadtreeConfig):
                     truncated=state["truncated"] | truncated)
 
     state = lax.while_loop(lambda s: ~s["done"], body, state0)
-    best = state["best"]
+    best = dict(state["best"])
+    found = jnp.isfinite(best["cost"])
+    best["cost"] = jnp.where(found, grasp_cost(params, best["sigma_g"], best["theta_n"],
+                                               best["d_cm"]), jnp.inf)
     valid = jnp.isfinite(best["cost"]) & (best["cost"] < config.max_cost)
     status = jnp.where(jnp.any(valid), Status.OK, Status.NO_GRASP_FOUND).astype(jnp.int32)
     info = dict(state["stats"])
@@ -875,13 +920,13 @@ def _grasps_from_contacts(p1, p2, approach, cost, valid) -> Grasps:
     return grasps.sanitized()
 
 
-@jax.jit(static_argnames="config")
-def _plan_jit(params, images, config):
+@jax.jit(static_argnums=2)
+def _plan_jit(images, params, config):
     def one(image):
         grasps, status, info = _plan_one(params, image, config)
         return PlanResult(grasps=grasps, status=status, info=info)
 
-    return _map_images(one, images)
+    return jax.vmap(one)(images)
 
 
 def plan(params: QuadtreeParams | None, images: Any, *, config: QuadtreeConfig = QuadtreeConfig(),
@@ -911,7 +956,20 @@ def plan(params: QuadtreeParams | None, images: Any, *, config: QuadtreeConfig =
     if not isinstance(params, QuadtreeParams):
         raise TypeError(f"params must be QuadtreeParams or None, got {type(params).__name__}")
     del key
-    return _plan_jit(params, jnp.asarray(images), config)
+    # The compiled search works in pixels: configs that differ only in pixel_size share it.
+    core = dataclasses.replace(config, pixel_size=1.0)
+    result = _call_flat(_plan_jit, _as_uint8(images), params, core)
+    return _scale_result(result, config.pixel_size)
+
+
+@jax.jit
+def _scale_result(result: PlanResult, pixel_size) -> PlanResult:
+    """Pixel-unit grasps and openings to metres."""
+    grasps = result.grasps.replace(position=result.grasps.position * pixel_size,
+                                   width=result.grasps.width * pixel_size)
+    info = dict(result.info)
+    info["opening_m"] = info["opening_px"] * pixel_size
+    return result.replace(grasps=grasps, info=info)
 
 
 # --------------------------------------------------------------------------------------
@@ -943,20 +1001,45 @@ def lift_to_3d(result: PlanResult, *, pixel_size: float, origin: Any, thickness:
         raise ValueError(f"pixel_size must be > 0, got {pixel_size!r}")
     if not thickness > 0:
         raise ValueError(f"thickness must be > 0, got {thickness!r}")
-    contacts = jnp.asarray(result.info["contacts"]).astype(jnp.float32)  # [*b, K, 2, 2]
     origin = jnp.asarray(origin, jnp.float32)
-    if origin.shape[-1] != 2:
+    if origin.ndim < 1 or origin.shape[-1] != 2:
         raise ValueError(f"origin must have shape [*batch, 2], got {origin.shape}")
     height = thickness / 2 if grasp_height is None else grasp_height
+    return _lift_jit(result.info["contacts"], origin, result.info["cost"], result.grasps.valid,
+                     jnp.float32(pixel_size), jnp.float32(table_height + height))
+
+
+@jax.jit
+def _lift_jit(contacts, origin, cost, valid, pixel_size, z_grasp) -> Grasps:
+    """Contact pixels to top-down world grasps (see :func:`lift_to_3d`)."""
+    contacts = contacts.astype(jnp.float32)  # [*b, K, 2, 2]
     origin = origin[..., None, None, :]
     x = origin[..., 0] + contacts[..., 1] * pixel_size
     y = origin[..., 1] - contacts[..., 0] * pixel_size
-    z = jnp.full(jnp.broadcast_shapes(x.shape, y.shape), table_height + height, jnp.float32)
-    x, y = jnp.broadcast_to(x, z.shape), jnp.broadcast_to(y, z.shape)
+    shape = jnp.broadcast_shapes(x.shape, y.shape)
+    z = jnp.full(shape, z_grasp, jnp.float32)
+    x, y = jnp.broadcast_to(x, shape), jnp.broadcast_to(y, shape)
     points = jnp.stack([x, y, z], -1)  # [*b, K, 2, 3]
     approach = jnp.broadcast_to(jnp.array([0.0, 0.0, -1.0], jnp.float32), points[..., 0, :].shape)
-    return _grasps_from_contacts(points[..., 0, :], points[..., 1, :], approach,
-                                 result.info["cost"], result.grasps.valid)
+    return _grasps_from_contacts(points[..., 0, :], points[..., 1, :], approach, cost, valid)
+
+
+@jax.jit
+def _lift_camera_jit(contacts, cam, cost, valid, mid_depth) -> Grasps:
+    """Contact pixels deprojected at ``mid_depth`` to world grasps, approach world -z."""
+    contacts = contacts.astype(jnp.float32)
+    u = contacts[..., 1]
+    v = contacts[..., 0]
+    shape = contacts.shape[:-3]
+    expand = lambda a: jnp.broadcast_to(jnp.asarray(a, jnp.float32), shape)[..., None, None]
+    xc = (u - expand(cam.cx)) * mid_depth / expand(cam.fx)
+    yc = (v - expand(cam.cy)) * mid_depth / expand(cam.fy)
+    pc = jnp.stack([xc, yc, jnp.full_like(xc, mid_depth)], -1)  # [*b, K, 2, 3]
+    pose = jnp.broadcast_to(jnp.asarray(cam.world_from_camera, jnp.float32), (*shape, 4, 4))
+    rot = pose[..., None, None, :3, :3]
+    pw = jnp.einsum("...ij,...j->...i", rot, pc) + pose[..., None, None, :3, 3]
+    approach = jnp.broadcast_to(jnp.array([0.0, 0.0, -1.0], jnp.float32), pw[..., 0, :].shape)
+    return _grasps_from_contacts(pw[..., 0, :], pw[..., 1, :], approach, cost, valid)
 
 
 def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key: Any = None,
@@ -1015,22 +1098,8 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key: Any = None,
     config = QuadtreeConfig.from_gripper(gripper, pixel_size=pixel_size, num_grasps=num_grasps,
                                          **options)
     result = plan(params, above, config=config)
-    # Lift through the camera: contact pixels at the mid-height depth, deprojected.
-    contacts = jnp.asarray(result.info["contacts"]).astype(jnp.float32)
-    mid_depth = jnp.float32(top_depth + 0.5 * thickness)
-    u = contacts[..., 1]
-    v = contacts[..., 0]
-    shape = depth.shape[:-2]
-    expand = lambda a: jnp.broadcast_to(jnp.asarray(a, jnp.float32), shape)[..., None, None]
-    xc = (u - expand(cam.cx)) * mid_depth / expand(cam.fx)
-    yc = (v - expand(cam.cy)) * mid_depth / expand(cam.fy)
-    pc = jnp.stack([xc, yc, jnp.full_like(xc, mid_depth)], -1)  # [*b, K, 2, 3]
-    pose = jnp.broadcast_to(jnp.asarray(cam.world_from_camera, jnp.float32), (*shape, 4, 4))
-    rot = pose[..., None, None, :3, :3]
-    pw = jnp.einsum("...ij,...j->...i", rot, pc) + pose[..., None, None, :3, 3]
-    approach = jnp.broadcast_to(jnp.array([0.0, 0.0, -1.0], jnp.float32), pw[..., 0, :].shape)
-    grasps = _grasps_from_contacts(pw[..., 0, :], pw[..., 1, :], approach,
-                                   result.info["cost"], result.grasps.valid)
+    grasps = _lift_camera_jit(result.info["contacts"], cam, result.info["cost"],
+                              result.grasps.valid, jnp.float32(top_depth + 0.5 * thickness))
     info = dict(result.info)
     info.update(pixel_size=jnp.float32(pixel_size), thickness=jnp.float32(thickness))
     return PlanResult(grasps=grasps, status=result.status, info=info)

@@ -142,7 +142,7 @@ def fit_plane_ransac(
     plane = Plane(normal=normals[best], offset=offsets[best])
     for _ in range(refine_iterations):
         plane = refine_plane(points, inliers.astype(jnp.float32), up_hint)
-        inliers = valid & (jnp.abs(plane.signed_distance(points[None])[0]) < inlier_threshold)
+        inliers = valid & (jnp.abs(plane.signed_distance(points)) < inlier_threshold)
     plane = refine_plane(points, inliers.astype(jnp.float32), up_hint)
     return plane, inliers
 
@@ -156,7 +156,7 @@ def object_mask(
     max_height: float = 0.6,
 ) -> Bool[Array, " N"]:
     """Points above the table by more than ``min_height`` (and below ``max_height``)."""
-    h = table.signed_distance(points[None])[0]
+    h = table.signed_distance(points)
     return valid & (h > min_height) & (h < max_height)
 
 

@@ -794,12 +794,12 @@ def plan(
     world_from_grasp = jnp.einsum("cij,ljk->clik", frames, lib.template_from_grasp)
     approach = world_from_grasp[..., :3, 2]
     pos = world_from_grasp[..., :3, 3]
-    up = inputs.table_normal
+    up = inputs.table_normal[None, None, :]
     from_below = jnp.sum(approach * up, -1) > config.max_approach_up
     height = jnp.sum(pos * up, -1) - inputs.table_offset
     lo = jnp.asarray(config.workspace_min, jnp.float32)
     hi = jnp.asarray(config.workspace_max, jnp.float32)
-    in_box = jnp.all((pos >= lo) & (pos <= hi), -1)
+    in_box = jnp.all((pos >= lo[None, None, :]) & (pos <= hi[None, None, :]), -1)
     feasible = (
         ~from_below & (height >= config.min_grasp_height) & in_box & cand_valid[:, None]
         & jnp.isfinite(m)

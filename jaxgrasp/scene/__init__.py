@@ -33,6 +33,7 @@ from jaxgrasp.scene.render import (
     render_depth,
     render_depth_mujoco,
     render_scene,
+    render_scenes,
     scene_model,
     segment_ids,
 )
@@ -96,6 +97,7 @@ __all__ = [
     "render_depth",
     "render_depth_mujoco",
     "render_scene",
+    "render_scenes",
     "rest_pose",
     "sample_scene",
     "scene_from_config",

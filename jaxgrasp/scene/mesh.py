@@ -10,8 +10,8 @@ axis-aligned k-d split driven by concavity measured on voxels:
 1. the mesh is voxelised (``pitch = max extent / resolution``), closed cavities are filled
    with ``scipy.ndimage.binary_fill_holes``;
 2. starting from the bounding box, the cell whose convex hull wastes the most volume
-   (empty voxel-grid points inside the hull of its voxel centres) is split at the best of 15 cuts (the
-   15/30/50/70/85th percentiles of its voxels along each axis), until ``max_pieces``
+   (empty voxel-grid points inside the hull of its voxel centres) is split at the best of
+   15 cuts (the 15/30/50/70/85th percentiles of its voxels along each axis), until ``max_pieces``
    cells exist or every cell wastes less than ``tolerance`` of its hull volume;
 3. each cell's piece is the convex hull of the mesh surface points (vertices and 2000
    surface samples) and interior voxel centres inside the cell, reduced to ``max_vertices``.

@@ -2,7 +2,8 @@
 
 For a pixel with true depth z > 0 (metres):
 
-    z_noisy = z + sigma(z) * n,   n ~ N(0, 1),   sigma(z) = depth_sigma + depth_sigma_quadratic * z^2
+    z_noisy = z + sigma(z) * n,  n ~ N(0, 1),
+    sigma(z) = depth_sigma + depth_sigma_quadratic * z^2
 
 (axial noise that grows with the square of the depth, as measured for Kinect-like
 structured-light sensors: Nguyen, Izadi, Lovell 2012 report sigma ~ 0.0012 + 0.0019 (z - 0.4)^2
@@ -54,6 +55,7 @@ class SensorNoise:
                 raise ValueError(f"SensorNoise.{name} must be in [0, 1], got {value!r}")
 
 
+@functools.partial(jax.jit, static_argnames="threshold")
 def edge_mask(depth: Float[Array, "*b H W"], threshold: float) -> Array:
     """Pixels with a 4-neighbour that is a hole or differs by more than ``threshold``."""
     valid = depth > 0

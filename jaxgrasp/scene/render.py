@@ -10,7 +10,12 @@ scenes of one topology (a batched ``mjx.Data``: same model, different ``qpos``).
 ``mjx.ray`` (mujoco-mjx 3.17) intersects planes, spheres, capsules, ellipsoids, boxes and
 meshes, not cylinders; cylinder geoms (which ``jaxgrasp.scene.objects`` never makes, but a
 hand-built scene may hold) are intersected here with :func:`ray_cylinder` and merged, so the
-depth is complete for every geom kind of ``jaxgrasp.scene.spec``. A geom is only hit when its
+depth is complete for every geom kind of ``jaxgrasp.scene.spec``. ``mjx.ray`` tests a mesh
+triangle by triangle; by default (``mesh_method="planes"``) mesh geoms are hidden from it and
+intersected here as convex polytopes, one half-space per hull facet (:func:`ray_convex`):
+a 16-sided prism is 18 planes instead of 60 triangles, and a cluttered 160 x 120 scene with
+three prisms rendered 9x faster on CPU (0.038 s against 0.337 s per frame). Meshes are thus
+drawn as their convex hulls, which is also how MuJoCo collides them. A geom is only hit when its
 material is opaque (``mjx.ray`` skips alpha 0): ``geom_mask`` hides geoms that way.
 
 Segmentation: -1 no hit, 0 a geom of the world body (the table), otherwise the body id of the
@@ -47,12 +52,18 @@ __all__ = [
     "render_depth",
     "render_depth_mujoco",
     "render_scene",
+    "render_scenes",
     "scene_model",
     "segment_ids",
 ]
 
-DEFAULT_PIXEL_CHUNK = 4096
-"""Pixels per vmapped block (``lax.map`` batch size); 4096 was fastest of 4K/32K on CPU."""
+DEFAULT_PIXEL_CHUNK = {"cpu": 4096}
+"""Rays per vmapped block (``lax.map`` batch size) by backend; 4096 was faster than 32768 on
+CPU. Other backends (GPU) use 65536 rays per block."""
+
+
+def _default_chunk() -> int:
+    return DEFAULT_PIXEL_CHUNK.get(jax.default_backend(), 65536)
 
 
 def camera_rays(camera: Camera) -> tuple[Float[Array, "*b 3"], Float[Array, "*b H W 3"]]:
@@ -209,16 +220,27 @@ def _render_single(m, d, camera, geom_mask, seg_table, chunk, kinematics, mesh_m
 
 
 @functools.lru_cache(maxsize=64)
-def _renderer(batch_ndim: int, camera_batched: bool, masked: bool, chunk: int, kinematics: bool,
-              mesh_method: str):
-    """A jitted renderer for one calling pattern (jit itself caches per topology and H, W)."""
+def _renderer(batch_shape: tuple[int, ...], camera_batched: bool, masked: bool, chunk: int,
+              kinematics: bool, mesh_method: str, scene_block: int):
+    """A jitted renderer for one calling pattern (jit itself caches per topology and H, W).
+
+    Scenes are flattened to one axis and mapped in blocks of ``scene_block`` vmapped scenes.
+    """
+    size = int(np.prod(batch_shape))
 
     def run(m, d, camera, geom_mask, seg_table):
         fn = lambda dd, cam: _render_single(m, dd, cam, geom_mask if masked else None,
                                             seg_table, chunk, kinematics, mesh_method)
-        for _ in range(batch_ndim):
-            fn = jax.vmap(fn, in_axes=(0, 0 if camera_batched else None))
-        return fn(d, camera)
+        if not batch_shape:
+            return fn(d, camera)
+        flat = lambda x: x.reshape((size,) + x.shape[len(batch_shape):])
+        d = jax.tree.map(flat, d)
+        if camera_batched:
+            camera = jax.tree.map(flat, camera)
+            out = jax.lax.map(lambda a: fn(*a), (d, camera), batch_size=scene_block)
+        else:
+            out = jax.lax.map(lambda dd: fn(dd, camera), d, batch_size=scene_block)
+        return jax.tree.map(lambda x: x.reshape(batch_shape + x.shape[1:]), out)
 
     return jax.jit(run)
 
@@ -231,8 +253,9 @@ def render_depth(
     geom_mask: Bool[Array, " ngeom"] | np.ndarray | None = None,
     segmentation: np.ndarray | None = None,
     kinematics: bool = True,
-    pixel_chunk: int = DEFAULT_PIXEL_CHUNK,
+    pixel_chunk: int | None = None,
     mesh_method: str = "planes",
+    scene_block: int | None = None,
 ) -> DepthBatch:
     """Renders depth and segmentation of a batch of scenes of one topology (jitted).
 
@@ -244,11 +267,15 @@ def render_depth(
       segmentation: optional int label per geom ``[ngeom]``; default :func:`segment_ids`.
       kinematics: run ``mjx.kinematics`` first (set False when ``geom_xpos``/``geom_xmat``
         of the data are already current, e.g. after ``mjx.step``).
-      pixel_chunk: pixels per vmapped block.
+      pixel_chunk: rays per vmapped block, over the scenes of a scene block (each image is
+        cut into blocks of ``max(256, pixel_chunk // scene_block)`` pixels);
+        None: :data:`DEFAULT_PIXEL_CHUNK` of the backend.
       mesh_method: ``"planes"`` (mesh geoms as the convex polytopes of their hull facets,
         :func:`ray_convex`: one plane test per facet, 3-4x fewer than ``mjx.ray``'s
         per-triangle tests) or ``"mjx"`` (``mjx.ray``'s own triangle intersection). Both
         agree on convex meshes, the only kind ``jaxgrasp.scene`` makes.
+      scene_block: scenes vmapped together (``lax.map`` over blocks of them); None: 1 on
+        CPU (vmapping scenes was slower there), the whole batch on other backends.
 
     Returns:
       ``DepthBatch`` with depth ``[*b, H, W]`` (metres along the optical axis, 0 = no hit),
@@ -264,6 +291,8 @@ def render_depth(
         raise TypeError(f"mjx_data must be an mjx.Data, got {type(mjx_data).__name__}")
     if not isinstance(camera, Camera):
         raise TypeError(f"camera must be a jaxgrasp Camera, got {type(camera).__name__}")
+    if pixel_chunk is None:
+        pixel_chunk = _default_chunk()
     if int(pixel_chunk) <= 0:
         raise ValueError(f"pixel_chunk must be > 0, got {pixel_chunk}")
     if mesh_method not in ("planes", "mjx"):
@@ -282,8 +311,14 @@ def render_depth(
     seg_table = segment_ids(mjx_model) if segmentation is None else np.asarray(segmentation)
     if seg_table.shape != (ngeom,):
         raise ValueError(f"segmentation must have shape ({ngeom},), got {seg_table.shape}")
-    run = _renderer(len(batch), camera.batch_shape != (), geom_mask is not None,
-                    int(pixel_chunk), bool(kinematics), mesh_method)
+    size = int(np.prod(batch)) if batch else 1
+    if scene_block is None:  # CPU: one scene after the other; GPU: all scenes vmapped
+        scene_block = 1 if jax.default_backend() == "cpu" else size
+    scene_block = max(1, min(int(scene_block), size))
+    # vmapping over scenes multiplies the block's working set: keep rays per block fixed
+    chunk = max(256, int(pixel_chunk) // scene_block)
+    run = _renderer(batch, camera.batch_shape != (), geom_mask is not None,
+                    chunk, bool(kinematics), mesh_method, scene_block)
     depth, seg = run(mjx_model, mjx_data, camera, geom_mask, jnp.asarray(seg_table, jnp.int32))
     if camera.batch_shape != batch:
         camera = jax.tree.map(lambda x: jnp.broadcast_to(x, batch + jnp.shape(x)), camera)
@@ -324,7 +359,7 @@ def render_scene(
     *,
     noise: SensorNoise | None = None,
     key: jax.Array | None = None,
-    pixel_chunk: int = DEFAULT_PIXEL_CHUNK,
+    pixel_chunk: int | None = None,
 ) -> DepthBatch:
     """Renders one scene through ``mjx.ray`` from its camera.
 
@@ -348,6 +383,35 @@ def render_scene(
     if noise is not None:
         batch = batch.replace(depth=apply_noise(key, batch.depth, noise=noise))
     return batch
+
+
+def render_scenes(scenes, *, pixel_chunk: int | None = None) -> DepthBatch:
+    """Renders scenes of one topology (the same objects and camera, other poses) in one batch.
+
+    Args:
+      scenes: a non-empty sequence of :class:`SceneSpec` whose objects' specs, table and
+        camera are equal; only the poses differ.
+      pixel_chunk: pixels per vmapped block.
+
+    Returns:
+      ``DepthBatch`` with depth and segmentation ``[S, H, W]``.
+    """
+    scenes = tuple(scenes)
+    if not scenes or not all(isinstance(sc, SceneSpec) for sc in scenes):
+        raise TypeError("scenes must be a non-empty sequence of SceneSpec")
+    first = scenes[0]
+    key = lambda sc: (tuple(p.spec for p in sc.objects), sc.table_height, sc.table_half_size,
+                      sc.camera)
+    for i, sc in enumerate(scenes[1:], 1):
+        if key(sc) != key(first):
+            raise ValueError(f"scenes[{i}] differs from scenes[0] in objects, table or camera;"
+                             " only poses may differ")
+    _, m, d = scene_model(first)
+    qpos = np.stack([np.concatenate([np.r_[p.pos, p.quat] for p in sc.objects])
+                     for sc in scenes]).astype(np.float32)
+    data = jax.tree.map(lambda x: jnp.broadcast_to(x, (len(scenes),) + jnp.shape(x)), d)
+    return render_depth(m, data.replace(qpos=jnp.asarray(qpos)), camera_from_spec(first.camera),
+                        pixel_chunk=pixel_chunk)
 
 
 def render_depth_mujoco(scene: SceneSpec, *, model: mujoco.MjModel | None = None) -> np.ndarray:

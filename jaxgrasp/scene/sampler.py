@@ -66,6 +66,7 @@ STACK_BASE_FAMILIES = ("box", "flat_box", "book", "foam_block", "metal_box", "di
 STACK_TOP_FAMILIES = ("cube", "box", "small_cylinder", "peg", "rock", "capsule", "cup",
                       "hex_prism", "wedge", "foam_block", "l_bracket", "flat_plate", "egg")
 _CLEARANCE = 0.0005
+_DEFAULT_CAMERA = CameraSpec()
 _GAP = 0.004
 
 
@@ -417,7 +418,7 @@ def sample_scene(
     *,
     layout: str = "single",
     families=None,
-    camera: CameraSpec = CameraSpec(),
+    camera: CameraSpec = _DEFAULT_CAMERA,
     num_objects: int | None = None,
     table_height: float = 0.0,
     settle_time: float = 0.8,

@@ -63,7 +63,7 @@ class AttractionParams:
     magnetic: bool
 
 
-def params_for(gripper: GripperSpec) -> AttractionParams | None:
+def params_for(*, gripper: GripperSpec) -> AttractionParams | None:
     """The attraction of a vacuum or magnetic gripper, None for the others."""
     if gripper.kind not in (GripperKind.VACUUM, GripperKind.MAGNETIC):
         return None

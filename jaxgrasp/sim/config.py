@@ -84,7 +84,7 @@ class SimConfig:
     surface_press_depth: float = 0.004
     arm_stiffness: float = 5000.0
     arm_damping: float = 60.0
-    arm_force_limit: float = 200.0
+    arm_force_limit: float = 60.0
     finger_mass: float = 0.2
     finger_damping: float = 120.0
     min_lift_fraction: float = 0.5

@@ -56,16 +56,17 @@ def _summary_to_jnp(summary: Summary) -> Summary:
 
 @functools.partial(jax.jit, static_argnames=("config", "target"))
 def _classify_jit(summary: Summary, config: SimConfig, target: int | None) -> Outcomes:
-    return classify(summary, config, target)
+    return classify(summary, config=config, target=target)
 
 
 def _evaluate_c(scene: SceneSpec, grasps: Grasps, gripper: GripperSpec, config: SimConfig,
                 target: int | None) -> Outcomes:
     from jaxgrasp.sim.mujoco_backend import rollout_summaries
 
-    sim = get_sim_model(scene, gripper, config, sensors=True, mjx=False)
-    prep = prepare(sim, scene, grasps, gripper, config)
-    summary = rollout_summaries(sim, prep, config, attraction.params_for(gripper))
+    sim = get_sim_model(scene, gripper=gripper, config=config, sensors=True, mjx=False)
+    prep = prepare(sim, scene, grasps, gripper=gripper, config=config)
+    summary = rollout_summaries(sim, prep, config=config,
+                                params=attraction.params_for(gripper=gripper))
     return _classify_jit(_summary_to_jnp(summary), config, target)
 
 

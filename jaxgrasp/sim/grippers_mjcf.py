@@ -97,7 +97,8 @@ def _palm(hand, gripper: GripperSpec, face_z: float, mass: float, geoms: list[st
     geoms.append("gripper_palm")
 
 
-def add_gripper(spec: mujoco.MjSpec, gripper: GripperSpec, config: SimConfig) -> GripperLayout:
+def add_gripper(spec: mujoco.MjSpec, *, gripper: GripperSpec,
+                config: SimConfig) -> GripperLayout:
     """Adds the gripper (mocap, hand slides, fingers, servos) to a scene's MjSpec.
 
     Args:
@@ -260,8 +261,8 @@ def _barrett_geometry(gripper: GripperSpec):
     return length, _barrett_base(gripper)
 
 
-def finger_controls(gripper: GripperSpec, config: SimConfig, width: np.ndarray,
-                    fingers: np.ndarray | None):
+def finger_controls(width: np.ndarray, fingers: np.ndarray | None, *, gripper: GripperSpec,
+                    config: SimConfig):
     """Pre-grasp finger state and servo targets for K grasps (NumPy, outside jit).
 
     Args:

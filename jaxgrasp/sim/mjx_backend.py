@@ -154,7 +154,7 @@ def _rollout_one(m: mjx.Model, inp: RolloutInput, *, t: _Tables, config: SimConf
 
     def body(carry, s):
         d, touched, unstable, fingers_close, qpos_close, sealed = carry
-        ctrl, on = step_targets(s, inp.plan, config)
+        ctrl, on = step_targets(s, inp.plan, config=config)
         d = d.replace(ctrl=ctrl)
         if params is not None:
             d = d.replace(xfrc_applied=_attraction_force(t, d, inp, sealed, on, params))
@@ -194,7 +194,7 @@ def _compiled(topology: tuple, gripper: GripperSpec, config: SimConfig, model_ax
               tables_id: int):
     """Jitted ``(model, inputs [B?, K]) -> Summary`` for one topology (cached)."""
     tables, model_axes = _TABLES[tables_id], _AXES[model_axes_key]
-    params = attraction.params_for(gripper)
+    params = attraction.params_for(gripper=gripper)
     one = functools.partial(_rollout_one, t=tables, config=config, params=params)
     over_grasps = jax.vmap(one, in_axes=(None, 0))
     if model_axes is None:
@@ -258,7 +258,8 @@ class Evaluator:
     def __init__(self, scene: SceneSpec, gripper: GripperSpec, config: SimConfig,
                  target: int | None):
         self.scene, self.gripper, self.config, self.target = scene, gripper, config, target
-        self.sim = get_sim_model(scene, gripper, config, sensors=False, mjx=True)
+        self.sim = get_sim_model(scene, gripper=gripper, config=config, sensors=False,
+                                 mjx=True)
         self.model = _put_model(self.sim)
         topo = topology_key(scene)
         tid = _tables_for(topo, gripper, config, self.sim)
@@ -266,14 +267,14 @@ class Evaluator:
 
     def __call__(self, grasps: Grasps) -> Outcomes:
         """Outcomes ``[K]`` of grasps ``[K]`` on the evaluator's scene."""
-        prep = prepare(self.sim, self.scene, grasps, self.gripper, self.config)
+        prep = prepare(self.sim, self.scene, grasps, gripper=self.gripper, config=self.config)
         summary = self.rollout(self.model, _inputs(prep))
         return _classify_jit(summary, self.config, self.target)
 
 
 @functools.partial(jax.jit, static_argnames=("config", "target"))
 def _classify_jit(summary: Summary, config: SimConfig, target: int | None) -> Outcomes:
-    return classify(summary, config, target)
+    return classify(summary, config=config, target=target)
 
 
 def make_evaluator(scene: SceneSpec, *, gripper: GripperSpec, config: SimConfig | None = None,
@@ -306,7 +307,8 @@ def evaluate_mjx(scene: SceneSpec | Sequence[SceneSpec], grasps: Grasps, *,
         if topology_key(s) != topo:
             raise ValueError(f"scene: scene {i} does not have the topology of scene 0 (object "
                              "geoms must match in number, kind and order)")
-    sims = [get_sim_model(s, gripper, config, sensors=False, mjx=True) for s in scenes]
+    sims = [get_sim_model(s, gripper=gripper, config=config, sensors=False, mjx=True)
+            for s in scenes]
     models = [_put_model(sim) for sim in sims]
     batched, axes = _stack_models(models)
     axes_key = ("batched", hash(tuple(jax.tree.leaves(
@@ -314,7 +316,8 @@ def evaluate_mjx(scene: SceneSpec | Sequence[SceneSpec], grasps: Grasps, *,
     _AXES[axes_key] = axes
     tid = _tables_for(topo, gripper, config, sims[0])
     fn = _compiled(topo, gripper, config, axes_key, tid)
-    preps = [prepare(sim, s, jax.tree.map(lambda x, b=b: x[b], grasps), gripper, config)
+    preps = [prepare(sim, s, jax.tree.map(lambda x, b=b: x[b], grasps), gripper=gripper,
+                     config=config)
              for b, (sim, s) in enumerate(zip(sims, scenes))]
     inputs = jax.tree.map(lambda *xs: jnp.stack(xs), *[_inputs(p) for p in preps])
     summary = fn(batched, inputs)

@@ -138,7 +138,7 @@ def _build(scene: SceneSpec, gripper: GripperSpec, config: SimConfig, *, sensors
     spec.option.integrator = _INTEGRATORS[config.integrator]
     if mjx:
         _cylinders_to_prisms(spec)
-    layout = add_gripper(spec, gripper, config)
+    layout = add_gripper(spec, gripper=gripper, config=config)
     for geom in spec.geoms:  # one contact softness everywhere (the mix is then exact)
         geom.solref = [config.contact_timeconst, 1.0]
         geom.solimp = [config.contact_dmin, max(config.contact_dmin, 0.99), 0.001, 0.5, 2.0]
@@ -206,7 +206,7 @@ def _build(scene: SceneSpec, gripper: GripperSpec, config: SimConfig, *, sensors
 
 
 @functools.lru_cache(maxsize=64)
-def get_sim_model(scene: SceneSpec, gripper: GripperSpec, config: SimConfig, *,
+def get_sim_model(scene: SceneSpec, *, gripper: GripperSpec, config: SimConfig,
                   sensors: bool = True, mjx: bool = False) -> SimModel:
     """The (cached) :class:`SimModel` of a scene and gripper.
 

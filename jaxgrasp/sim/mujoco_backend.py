@@ -98,7 +98,7 @@ def _summaries(sim: SimModel, prep: Prepared, config: SimConfig, time, qpos, qve
 
 def _rollout_fingered(sim: SimModel, prep: Prepared, config: SimConfig) -> Summary:
     m = sim.model
-    ctrl, _ = target_table(prep.plan, config)
+    ctrl, _ = target_table(prep.plan, config=config)
     k, t, _ = ctrl.shape
     mocap = np.concatenate([prep.mocap_pos, prep.mocap_quat], -1)
     control = np.concatenate([ctrl, np.broadcast_to(mocap[:, None, :], (k, t, 7))], -1)
@@ -176,7 +176,7 @@ def _step_one(sim: SimModel, prep: Prepared, config: SimConfig, ctrl: np.ndarray
 
 def _rollout_surface(sim: SimModel, prep: Prepared, config: SimConfig,
                      params: attraction.AttractionParams) -> Summary:
-    ctrl, attract = target_table(prep.plan, config)
+    ctrl, attract = target_table(prep.plan, config=config)
     k = ctrl.shape[0]
     run = lambda i: _step_one(sim, prep, config, ctrl, attract, i, params)
     if config.num_threads > 1 and k > 1:
@@ -192,7 +192,7 @@ def _rollout_surface(sim: SimModel, prep: Prepared, config: SimConfig,
     return _summaries(sim, prep, config, time, qpos, qvel, approach_contact, finger_contact)
 
 
-def rollout_summaries(sim: SimModel, prep: Prepared, config: SimConfig,
+def rollout_summaries(sim: SimModel, prep: Prepared, *, config: SimConfig,
                       params: attraction.AttractionParams | None = None) -> Summary:
     """Rolls out K prepared grasps on MuJoCo C (host NumPy in, :class:`Summary` ``[K]`` out).
 

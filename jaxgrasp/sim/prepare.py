@@ -65,7 +65,7 @@ def grasp_arrays(grasps: Grasps) -> tuple[np.ndarray, ...]:
     return pos, quat, width, valid, fingers
 
 
-def feasibility(scene: SceneSpec, pos, quat, width, valid, gripper: GripperSpec,
+def feasibility(scene: SceneSpec, pos, quat, width, valid, *, gripper: GripperSpec,
                 config: SimConfig) -> np.ndarray:
     """``[K]`` bool: valid, finite, non-zero quaternion, width within the gripper's range,
     reachable (origin and pre-grasp above the table, approach not from below)."""
@@ -86,11 +86,11 @@ def feasibility(scene: SceneSpec, pos, quat, width, valid, gripper: GripperSpec,
     return ok
 
 
-def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, gripper: GripperSpec,
+def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, *, gripper: GripperSpec,
             config: SimConfig) -> Prepared:
     """Checks K grasps and builds their pre-grasp states and plans."""
     pos, quat, width, valid, fingers = grasp_arrays(grasps)
-    ok = feasibility(scene, pos, quat, width, valid, gripper, config)
+    ok = feasibility(scene, pos, quat, width, valid, gripper=gripper, config=config)
     k = pos.shape[0]
     dummy_pos = np.array([0.0, 0.0, scene.table_height + 1.0])
     pos = np.where(ok[:, None], pos, dummy_pos)
@@ -100,8 +100,8 @@ def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, gripper: GripperSpe
     if fingers is not None:
         fingers = np.where(ok[:, None] & np.isfinite(fingers), fingers, 0.0)
     rot = quat_to_matrix_np(quat)
-    qpos_open, ctrl_open, ctrl_closed, approach_z = finger_controls(gripper, config, width,
-                                                                    fingers)
+    qpos_open, ctrl_open, ctrl_closed, approach_z = finger_controls(
+        width, fingers, gripper=gripper, config=config)
     qpos0 = np.tile(sim.init_qpos, (k, 1))
     qpos0[:, sim.arm_qadr[2]] = approach_z - config.pregrasp_offset
     if sim.finger_qadr.size:
@@ -120,11 +120,11 @@ def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, gripper: GripperSpe
 @functools.partial(jax.jit, static_argnames=("config",))
 def _table(plan: Plan, config: SimConfig):
     steps = jnp.arange(config.num_steps, dtype=jnp.int32)
-    per_step = jax.vmap(lambda s, p: step_targets(s, p, config), in_axes=(0, None))
+    per_step = jax.vmap(lambda s, p: step_targets(s, p, config=config), in_axes=(0, None))
     return jax.vmap(lambda p: per_step(steps, p))(plan)
 
 
-def target_table(plan: Plan, config: SimConfig) -> tuple[np.ndarray, np.ndarray]:
+def target_table(plan: Plan, *, config: SimConfig) -> tuple[np.ndarray, np.ndarray]:
     """Targets of every step for K plans: (ctrl ``[K, T, 3 + A]``, attraction ``[K, T]``)."""
-    ctrl, attract = _table(plan, config)
+    ctrl, attract = _table(plan, config=config)
     return np.asarray(ctrl, np.float64), np.asarray(attract, bool)

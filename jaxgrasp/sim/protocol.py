@@ -11,9 +11,11 @@ Timeline of one rollout (steps of ``SimConfig.timestep``; control applied at ste
   hold      next hold_steps:      hand still at the top
   shake     next shake_steps:     hand oscillates along world y (optional)
 
-Classification (first match wins): infeasible (checked before simulation), sim_unstable
-(NaN or a joint speed above ``max_speed`` anywhere), premature_contact (any gripper geom
-touched an object or the table during the approach), no_contact (no finger / cup touched the
+Classification (first match wins): infeasible (checked before simulation), premature_contact
+(any gripper geom touched an object or the table during the approach: a failure whatever
+happens next, and what happens next, a gripper crushing an object, is where float32 MJX and
+float64 C most often part), sim_unstable (NaN or a joint speed above ``max_speed`` at any
+step; never a success), no_contact (no finger / cup touched the
 object at the end of the close phase), dropped (the object rose less than
 ``min_lift_fraction * lift_height``), slip (lifted, but it moved more than ``slip_tolerance``
 relative to the hand between the end of closing and the end of the rollout), else success.
@@ -61,7 +63,7 @@ class Plan:
     ctrl_closed: Float[Array, " A"]
 
 
-def step_targets(step: Array, plan: Plan, config: SimConfig) -> tuple[Array, Array]:
+def step_targets(step: Array, plan: Plan, *, config: SimConfig) -> tuple[Array, Array]:
     """Servo targets at one step (pure; works under jit and vmap).
 
     Args:
@@ -140,16 +142,16 @@ def _classify_one(summary: Summary, config: SimConfig, target: int | None) -> Ou
     failure = jnp.select(
         [
             ~summary.feasible,
-            summary.unstable,
             summary.approach_contact,
+            summary.unstable,
             ~touched_main,
             ~lifted[main],
             slip_main > config.slip_tolerance,
         ],
         [
             Failure.INFEASIBLE,
-            Failure.SIM_UNSTABLE,
             Failure.PREMATURE_CONTACT,
+            Failure.SIM_UNSTABLE,
             Failure.NO_CONTACT,
             Failure.DROPPED,
             Failure.SLIP,
@@ -166,7 +168,7 @@ def _classify_one(summary: Summary, config: SimConfig, target: int | None) -> Ou
     )
 
 
-def classify(summary: Summary, config: SimConfig, target: int | None = None) -> Outcomes:
+def classify(summary: Summary, *, config: SimConfig, target: int | None = None) -> Outcomes:
     """Outcome of each rollout (vmapped over any leading axes of ``summary``).
 
     Args:

@@ -24,7 +24,8 @@ Labels:
   example's grasp is rolled out ``num_perturbations`` times in ``jaxgrasp.sim.evaluate``
   (MuJoCo C) with the grasp pose perturbed (the first copy unperturbed; lateral position
   noise ``position_noise`` m orthogonal to the approach, rotation noise
-  ``rotation_noise_deg`` about a random axis); the success rate is binned:
+  ``rotation_noise_deg`` about a random axis, or about the approach axis for vacuum and
+  magnetic grippers whose compliant mounts absorb tilt); the success rate is binned:
   ``>= 0.9`` optimum, ``>= 0.75`` good, ``>= 0.5`` quite good, ``>= 0.25`` acceptable, else
   bad (``BINS``). Two-jaw grasps use the parallel-jaw model (internal ones, where the jaws
   open inside a hole, the expandable model, the only outward-pushing hand of the simulator),
@@ -298,7 +299,7 @@ def hollow_cylinder_object(D, d, h, *, axis="vertical", cog_shift=0.0, assembly_
     return ExampleObject(name, "hollow_cylinder", desc, tuple(geoms), desc.mass, tuple(shift))
 
 
-def example_objects(families: tuple[str, ...] = ("hollow_cylinder", "box", "prism")
+def example_objects(*, families: tuple[str, ...] = ("hollow_cylinder", "box", "prism")
                     ) -> list[ExampleObject]:
     """The objects of the section 6.1 families (factorial designs, see the module docstring)."""
     out: list[ExampleObject] = []
@@ -429,7 +430,7 @@ def load_labels_csv(path: str | Path) -> dict[tuple[str, str], int]:
     return out
 
 
-def write_labels_csv(path: str | Path, labels: dict[tuple[str, str], int],
+def write_labels_csv(path: str | Path, labels: dict[tuple[str, str], int], *,
                      extra: dict[tuple[str, str], float] | None = None) -> Path:
     """Writes labels atomically (with the format version in a comment line).
 
@@ -554,6 +555,8 @@ def _perturbed_grasps(example: Example, obj: ExampleObject, gripper, rng: np.ran
         dp = rng.normal(0.0, position_noise, 3) if i else np.zeros(3)
         dp = dp - (dp @ rot[:, 2]) * rot[:, 2]  # lateral: the approach absorbs depth errors
         axis = rng.normal(size=3)
+        if gripper.is_surface_gripper:  # a cup or plate mount is compliant in tilt: yaw only
+            axis = rot[:, 2].copy()
         axis /= np.linalg.norm(axis)
         angle = math.radians(rng.normal(0.0, rotation_noise_deg)) if i else 0.0
         k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
@@ -629,7 +632,7 @@ def cached_labels(examples: list[Example], objects: list[ExampleObject], *,
         new_levels, new_rates = simulate_labels(missing, objects, **sim_options)
         labels.update(new_levels)
         rates.update(new_rates)
-        write_labels_csv(path, labels, rates)
+        write_labels_csv(path, labels, extra=rates)
     return {k: v for k, v in labels.items()
             if k in {(e.example_id, e.gripper) for e in examples}}
 

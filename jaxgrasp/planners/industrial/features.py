@@ -168,7 +168,8 @@ def object_context(obj: ObjectDescription) -> ObjectContext:
                          f(obj.assembly_direction))
 
 
-def pack_grasps(grasps: list[PotentialGrasp], num_grasps: int | None = None) -> GraspArrays:
+def pack_grasps(grasps: list[PotentialGrasp], *, num_grasps: int | None = None
+                ) -> GraspArrays:
     """Potential grasps as :class:`GraspArrays`, padded to ``num_grasps`` rows.
 
     Args:
@@ -305,7 +306,7 @@ def parameters_of(obj: ObjectDescription, grasps: list[PotentialGrasp]) -> np.nd
     """Un-jitted convenience: ``[len(grasps), 12]`` parameters of an object's grasps."""
     if not grasps:
         return np.zeros((0, NUM_PARAMETERS), np.float32)
-    padded = pack_grasps(grasps, padded_size(len(grasps)))
+    padded = pack_grasps(grasps, num_grasps=padded_size(len(grasps)))
     return np.asarray(_grasp_parameters_jit(padded, object_context(obj)))[: len(grasps)]
 
 

@@ -222,7 +222,7 @@ def rank_grasps(obj: ObjectDescription, networks: dict[str, RBFParams], *, task:
         return []
     size = padded_size(len(candidates))
     params = make_params(networks, task=task)
-    inputs = PlannerInputs(pack_grasps(candidates, size), object_context(obj))
+    inputs = PlannerInputs(pack_grasps(candidates, num_grasps=size), object_context(obj))
     result = _plan_jit(params, inputs, config=PlannerConfig(num_grasps=size))
     valid = np.asarray(result.grasps.valid)
     idx = np.asarray(result.info["index"])

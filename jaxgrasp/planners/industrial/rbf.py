@@ -168,7 +168,7 @@ class TrainReport:
     validation_sizes: tuple[int, ...]
 
 
-def init_params(num_inputs: int, max_neurons: int, spread: float = 0.5) -> RBFParams:
+def init_params(num_inputs: int, max_neurons: int, *, spread: float = 0.5) -> RBFParams:
     """A network with no active neuron (outputs = bias = 0)."""
     return RBFParams(
         centres=jnp.zeros((max_neurons, num_inputs), jnp.float32),
@@ -274,7 +274,7 @@ def label_targets(levels) -> np.ndarray:
     return out
 
 
-def sum_squared_error(params: RBFParams, x: jax.Array, targets: jax.Array,
+def sum_squared_error(params: RBFParams, x: jax.Array, targets: jax.Array, *,
                       mask: jax.Array | None = None) -> jax.Array:
     """Sum over examples (and outputs) of the squared output error."""
     y = jax.vmap(rbf_forward, in_axes=(None, 0))(params, x)
@@ -301,13 +301,13 @@ def _solve_output(params: RBFParams, x, targets, mask, ridge) -> RBFParams:
 @partial(jax.jit, static_argnames=("max_neurons",))
 def _grow(x, targets, mask, spread, error_goal, ridge, *, max_neurons):
     """newrb-style growing under a while loop (fixed shapes; returns params and counts)."""
-    params = init_params(x.shape[1], max_neurons, 1.0)
+    params = init_params(x.shape[1], max_neurons, spread=1.0)
     params = params._replace(log_spread=jnp.full((max_neurons,), jnp.log(spread)))
     params = _solve_output(params, x, targets, mask, ridge)  # bias only
     used = ~mask
 
     def sse_of(p):
-        return sum_squared_error(p, x, targets, mask)
+        return sum_squared_error(p, x, targets, mask=mask)
 
     def cond(state):
         p, _, n, sse = state
@@ -358,7 +358,7 @@ def _refine(params, x, targets, mask, *, steps, learning_rate):
 
     def loss(tr):
         p = params._replace(centres=tr[0], log_spread=tr[1], weights=tr[2], bias=tr[3])
-        return sum_squared_error(p, x, targets, mask)
+        return sum_squared_error(p, x, targets, mask=mask)
 
     def step(carry, _):
         tr, opt_state = carry
@@ -385,7 +385,7 @@ def refine_network(params: RBFParams, x, targets, *, steps: int, learning_rate: 
     x = jnp.asarray(x, jnp.float32)
     targets = jnp.asarray(targets, jnp.float32)
     mask = jnp.ones((x.shape[0],), bool) if mask is None else jnp.asarray(mask, bool)
-    before = float(sum_squared_error(params, x, targets, mask))
+    before = float(sum_squared_error(params, x, targets, mask=mask))
     if steps <= 0:
         return params, before
     refined, after = _refine(params, x, targets, mask, steps=int(steps),

@@ -1,0 +1,367 @@
+"""Tests of the seed 002 planner (planar grasps in rotated depth-map slices)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import yaml
+
+import tests.reference_planar_slices as ref
+from jaxgrasp.geometry import quat_to_matrix
+from jaxgrasp.grippers import pr2_gripper, vacuum_cup
+from jaxgrasp.planners import depth_fill
+from jaxgrasp.planners import planar_slices as ps
+from jaxgrasp.types import Camera, DepthBatch, Status
+
+# ----------------------------------------------------------------------------- scenes
+
+
+def top_camera(height, width, *, cam_height=0.5, fovy=20.0):
+    """A camera looking straight down at the table plane z = 0 from ``cam_height``."""
+    f = 0.5 * height / np.tan(np.deg2rad(fovy) / 2)
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    pose[2, 3] = cam_height
+    return Camera.create(fx=f, fy=f, cx=(width - 1) / 2, cy=(height - 1) / 2, height=height,
+                         width=width, world_from_camera=pose)
+
+
+def box_depth(camera, boxes):
+    """Analytic depth of boxes (cx, cy, hx, hy, hz, yaw) standing on the plane z = 0."""
+    h, w = camera.height, camera.width
+    fx, fy, cx, cy = (float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy))
+    pose = np.asarray(camera.world_from_camera, float)
+    v, u = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+    ray = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones((h, w))], -1) @ pose[:3, :3].T
+    origin = pose[:3, 3]
+    depth = np.where(ray[..., 2] < 0, -origin[2] / ray[..., 2], np.inf)
+    for bx, by, hx, hy, hz, yaw in boxes:
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        o = (origin - np.array([bx, by, hz])) @ rot
+        d = ray @ rot
+        half = np.array([hx, hy, hz])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1, t2 = (-half - o) / d, (half - o) / d
+        tmin = np.nanmax(np.minimum(t1, t2), -1)
+        tmax = np.nanmin(np.maximum(t1, t2), -1)
+        hit = (tmax >= tmin) & (tmin > 0) & (tmin < depth)
+        depth = np.where(hit, tmin, depth)
+    return depth.astype(np.float32)
+
+
+def batch_of(camera, depth):
+    return DepthBatch(depth=jnp.asarray(depth), camera=camera)
+
+
+def small_config(**kw):
+    base = dict(band=24, planar_per_angle=48, num_samples=96, nms_pool=32, num_grasps=8)
+    base.update(kw)
+    return ps.PlanarSlicesConfig(**base)
+
+
+CAM = top_camera(40, 48)
+# A 4 x 10 cm box, 5 cm tall, yawed by 0.3 rad: its short side is along (cos 0.3, sin 0.3).
+BOX = (0.0, 0.0, 0.02, 0.05, 0.025, 0.3)
+CFG = small_config()
+PARAMS = ps.PlanarSlicesParams.create()
+
+
+def canvas_of(depth, cfg=CFG, camera=CAM):
+    dense, points, normals, contact, measured, _ = ps.prepare(jnp.asarray(depth), camera,
+                                                              config=cfg)
+    return ps.rotate_maps(dense, points, normals, contact, measured, config=cfg)
+
+
+def ref_canvas(depth, cfg=CFG, camera=CAM):
+    prepared = ref.prepare(np.asarray(depth, np.float64), float(camera.fx), float(camera.fy),
+                           float(camera.cx), float(camera.cy), cfg)
+    return ref.rotate(*prepared, cfg.angles)
+
+
+@jax.jit
+def _stages(depth, key):
+    """Every stage of the planner on one scene, compiled once for the kernel tests."""
+    canvas = canvas_of(depth)
+    best, best_k = ps.planar_search(PARAMS, canvas, config=CFG)
+    planar = ps.top_planar(PARAMS, canvas, best, best_k, config=CFG)
+    flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), planar)
+    mu, eta, ok = ps.sample_pairs(key, flat, config=CFG)
+    pairs = ps.score_pairs(PARAMS, canvas, flat, mu, eta, ok, config=CFG)
+    return dict(canvas=canvas, best=best, best_k=best_k, planar=planar, flat=flat, mu=mu,
+                eta=eta, ok=ok, pairs=pairs)
+
+
+@pytest.fixture(scope="module")
+def box_scene():
+    depth = box_depth(CAM, [BOX])
+    stages = _stages(jnp.asarray(depth), jax.random.key(3))
+    return depth, stages, ref_canvas(depth)
+
+
+@pytest.fixture(scope="module")
+def plan_jit():
+    return ps.plan
+
+
+# ----------------------------------------------------------------------------- kernels
+
+
+def test_dense_depth_matches_reference():
+    rng = np.random.default_rng(0)
+    depth = box_depth(top_camera(37, 46), [BOX]) + rng.normal(0, 0.002, (37, 46))
+    depth = depth.astype(np.float32)
+    depth[rng.random(depth.shape) < 0.15] = 0.0
+    depth[10:16, 5:12] = np.nan
+    for factor in (1, 2):
+        dense, measured, known = jax.jit(
+            lambda d, f=factor: depth_fill.dense_depth(d, factor=f, iterations=3, sigma=1.0,
+                                                       radius=2))(jnp.asarray(depth))
+        r_dense, r_measured, r_known = ref.dense_depth(depth, factor, 3, 1.0, 2)
+        np.testing.assert_array_equal(np.asarray(measured), r_measured)
+        np.testing.assert_array_equal(np.asarray(known), r_known)
+        np.testing.assert_allclose(np.asarray(dense), r_dense, rtol=0, atol=2e-5)
+    # A fill with enough passes leaves nothing unknown.
+    _, _, known = depth_fill.dense_depth(jnp.asarray(depth), factor=1, iterations=10,
+                                         sigma=1.0, radius=2)
+    assert bool(jnp.all(known))
+
+
+def test_canvas_matches_reference(box_scene):
+    _, stages, r_canvas = box_scene
+    canvas = stages["canvas"]
+    assert canvas.depth.shape == (4, ps.canvas_size(40, 48), ps.canvas_size(40, 48))
+    np.testing.assert_array_equal(np.asarray(canvas.contact), r_canvas["contact"])
+    np.testing.assert_array_equal(np.asarray(canvas.hole), r_canvas["hole"])
+    np.testing.assert_allclose(np.asarray(canvas.depth), r_canvas["depth"], atol=2e-5)
+    np.testing.assert_allclose(np.asarray(canvas.points), r_canvas["points"], atol=2e-5)
+    np.testing.assert_allclose(np.asarray(canvas.normals), r_canvas["normals"], atol=2e-3)
+    # 0 degrees is the image itself (columns searched top to bottom).
+    size = canvas.depth.shape[1]
+    r0, c0 = (size - 40) // 2, (size - 48) // 2
+    dense = ps.prepare(jnp.asarray(box_scene[0]), CAM, config=CFG)[0]
+    np.testing.assert_allclose(np.asarray(canvas.depth[0, r0:r0 + 40, c0:c0 + 48]),
+                               np.asarray(dense), atol=1e-6)
+
+
+def test_planar_search_matches_reference(box_scene):
+    _, stages, r_canvas = box_scene
+    best, best_k = stages["best"], stages["best_k"]
+    r_best, r_k = ref.planar_search(np.ones(3), r_canvas, CFG)
+    best, best_k = np.asarray(best), np.asarray(best_k)
+    found, r_found = np.isfinite(best), np.isfinite(r_best)
+    assert r_found.sum() > 50  # the box gives planar grasps
+    assert (found != r_found).mean() < 2e-3
+    both = found & r_found
+    np.testing.assert_allclose(best[both], r_best[both], atol=2e-3)
+    assert (best_k[both] == r_k[both]).mean() > 0.98
+
+
+def test_evaluate_planar_consistent_with_search_and_reference(box_scene):
+    _, stages, r_canvas = box_scene
+    best, planar = stages["best"], stages["planar"]
+    assert planar.score.shape == (4, CFG.planar_per_angle)
+    feas = np.asarray(planar.feasible)
+    assert feas.sum() > 20
+    a, q, i = np.asarray(planar.angle), np.asarray(planar.column), np.asarray(planar.row_i)
+    np.testing.assert_allclose(np.asarray(planar.score)[feas],
+                               np.asarray(best)[a, i, q][feas], atol=1e-5)
+    # Scores come out best first within each angle.
+    s = np.where(feas, np.asarray(planar.score), -np.inf)
+    assert np.all(np.diff(s, axis=1) <= 1e-6)
+    for idx in zip(*np.nonzero(feas)):
+        idx = idx[:2]
+        if idx[1] > 5:
+            continue
+        r = ref.evaluate_planar(np.ones(3), r_canvas, CFG, int(a[idx]), int(q[idx]),
+                                int(i[idx]), int(np.asarray(planar.row_j)[idx]))
+        assert bool(r["feasible"])
+        np.testing.assert_allclose(np.asarray(planar.features)[idx], r["features"], atol=2e-3)
+        np.testing.assert_allclose(float(planar.grasp_depth[idx]), r["grasp_depth"], atol=1e-4)
+        np.testing.assert_allclose(float(planar.spread[idx]), r["spread"], atol=1e-4)
+
+
+def test_pair_scores_match_reference(box_scene):
+    _, stages, r_canvas = box_scene
+    flat, pairs = stages["flat"], stages["pairs"]
+    mu, eta, ok = stages["mu"], stages["eta"], stages["ok"]
+    ok, mu, eta = np.asarray(ok), np.asarray(mu), np.asarray(eta)
+    assert ok.sum() >= 5
+    fields = {k: np.asarray(v) for k, v in flat._asdict().items()}
+    # Every sampled pair respects the similarity and separation rules.
+    centre = 0.5 * (fields["point_i"] + fields["point_j"])
+    sep = np.linalg.norm(centre[eta[ok]] - centre[mu[ok]], axis=-1)
+    assert np.all(np.abs(sep - (CFG.pad_width + CFG.pad_margin)) <= CFG.separation_tolerance
+                  + 1e-6)
+    assert np.all(fields["angle"][eta[ok]] == fields["angle"][mu[ok]])
+    assert np.all(np.abs(fields["spread"][eta[ok]] - fields["spread"][mu[ok]])
+                  <= CFG.similar_spread + 1e-6)
+    checked = 0
+    for s in np.nonzero(ok)[0][:12]:
+        g_mu = {k: v[mu[s]] for k, v in fields.items()}
+        g_eta = {k: v[eta[s]] for k, v in fields.items()}
+        r = ref.score_pair(np.ones(3), 0.01, r_canvas, CFG, g_mu, g_eta)
+        np.testing.assert_allclose(float(pairs["raw_score"][s]), r["raw"], rtol=2e-3, atol=2e-3)
+        assert np.isfinite(float(pairs["score"][s])) == np.isfinite(r["score"])
+        np.testing.assert_allclose(np.asarray(pairs["position"][s]), r["position"], atol=1e-5)
+        np.testing.assert_allclose(np.asarray(pairs["rotation"][s]), r["rotation"], atol=1e-4)
+        np.testing.assert_allclose(float(pairs["width"][s]), r["width"], atol=1e-5)
+        checked += 1
+    assert checked >= 5
+
+
+# ----------------------------------------------------------------------------- planner
+
+
+def test_box_from_above_grasped_across_short_side(plan_jit):
+    result = plan_jit(PARAMS, batch_of(CAM, box_depth(CAM, [BOX])), config=CFG,
+                      key=jax.random.key(0))
+    assert int(result.status) == Status.OK
+    g = result.grasps
+    assert bool(g.valid[0])
+    rot = np.asarray(quat_to_matrix(g.quaternion[0]))
+    short = np.array([np.cos(0.3), np.sin(0.3), 0.0])
+    # The closing axis is within the angle step (22.5 degrees) of the short side, the approach
+    # points down, the grasp lies on the box and the opening fits it.
+    assert abs(rot[:, 0] @ short) > np.cos(np.deg2rad(25))
+    assert rot[2, 2] < -0.9
+    pos = np.asarray(g.position[0])
+    assert np.hypot(pos[0], pos[1]) < 0.05 and 0.0 <= pos[2] <= 0.05
+    assert 0.035 < float(g.width[0]) <= CFG.max_spread
+    # Every valid grasp closes nearer the short side than the long one (which exceeds s_max).
+    valid = np.asarray(g.valid)
+    rots = np.asarray(quat_to_matrix(g.quaternion))[valid]
+    long = np.array([-np.sin(0.3), np.cos(0.3), 0.0])
+    assert np.all(np.abs(rots[:, :, 0] @ short) > np.abs(rots[:, :, 0] @ long))
+    assert np.all(np.asarray(g.width)[valid] <= CFG.max_spread + 1e-6)
+    assert np.all(np.diff(np.asarray(g.score)[valid]) <= 1e-6)
+
+
+def test_object_wider_than_max_spread_gives_no_grasp(plan_jit):
+    wide = box_depth(CAM, [(0.0, 0.0, 0.07, 0.07, 0.025, 0.2)])
+    result = plan_jit(PARAMS, batch_of(CAM, wide), config=CFG, key=jax.random.key(0))
+    assert int(result.status) == Status.NO_GRASP_FOUND
+    assert not bool(jnp.any(result.grasps.valid))
+    assert np.all(np.asarray(result.grasps.score) == -np.inf)
+
+
+def test_holes_never_give_grasps(plan_jit, box_scene):
+    depth = box_depth(CAM, [BOX])
+    holed = depth.copy()
+    v, u = np.meshgrid(np.arange(40), np.arange(48), indexing="ij")
+    holed[(v - 19.5) ** 2 + (u - 23.5) ** 2 < 14 ** 2] = 0.0  # the whole box is missing
+    result = plan_jit(PARAMS, batch_of(CAM, holed), config=CFG, key=jax.random.key(0))
+    assert int(result.status) == Status.NO_GRASP_FOUND
+    # Scattered dropouts: no planar-grasp contact is ever on a missing pixel.
+    rng = np.random.default_rng(1)
+    dropped = depth.copy()
+    dropped[rng.random(depth.shape) < 0.1] = np.nan
+    stages = _stages(jnp.asarray(dropped), jax.random.key(3))
+    canvas, planar = stages["canvas"], stages["planar"]
+    feas = np.asarray(planar.feasible)
+    assert feas.sum() > 0
+    hole = np.asarray(canvas.hole)
+    a, q = np.asarray(planar.angle)[feas], np.asarray(planar.column)[feas]
+    assert not hole[a, np.asarray(planar.row_i)[feas], q].any()
+    assert not hole[a, np.asarray(planar.row_j)[feas], q].any()
+    result = plan_jit(PARAMS, batch_of(CAM, dropped), config=CFG, key=jax.random.key(0))
+    assert int(result.status) == Status.OK
+
+
+def test_jit_vmap_batch_shapes_and_no_recompile(plan_jit):
+    depth = box_depth(CAM, [BOX])
+    key = jax.random.key(7)
+    single = plan_jit(PARAMS, batch_of(CAM, depth), config=CFG, key=key)
+    assert single.grasps.position.shape == (8, 3) and single.status.shape == ()
+    one = plan_jit(PARAMS, batch_of(CAM, depth[None]), config=CFG, key=key)
+    assert one.grasps.position.shape == (1, 8, 3) and one.status.shape == (1,)
+    # A batch of one is the same scene with the same key.
+    np.testing.assert_allclose(np.asarray(one.grasps.position[0]),
+                               np.asarray(single.grasps.position), atol=1e-6)
+    other = box_depth(CAM, [(0.01, 0.0, 0.025, 0.06, 0.02, 1.2)])
+    stack = np.stack([depth, other, depth, other, depth, other]).reshape(3, 2, 40, 48)
+    many = plan_jit(PARAMS, batch_of(CAM, stack), config=CFG, key=key)
+    assert many.grasps.quaternion.shape == (3, 2, 8, 4)
+    assert many.grasps.valid.shape == (3, 2, 8) and many.status.shape == (3, 2)
+    assert many.info["num_planar"].shape == (3, 2, 4)
+    assert np.all(np.asarray(many.status) == Status.OK)
+    assert np.asarray(many.grasps.valid)[1, 0].any()
+    # No recompilation on a second same-shaped call.
+    size = plan_jit._cache_size()
+    again = plan_jit(PARAMS, batch_of(CAM, stack + 0.001), config=CFG, key=jax.random.key(8))
+    jax.block_until_ready(again)
+    assert plan_jit._cache_size() == size
+
+
+def test_same_key_same_grasps(plan_jit):
+    batch = batch_of(CAM, box_depth(CAM, [BOX]))
+    a = plan_jit(PARAMS, batch, config=CFG, key=jax.random.key(11))
+    b = plan_jit(PARAMS, batch, config=CFG, key=jax.random.key(11))
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_bad_input_status_inside_jit(plan_jit):
+    nothing = np.full((40, 48), np.nan, np.float32)
+    result = plan_jit(PARAMS, batch_of(CAM, nothing), config=CFG, key=jax.random.key(0))
+    assert int(result.status) == Status.BAD_INPUT
+    assert not bool(jnp.any(result.grasps.valid))
+
+
+def test_surrogate_gradient_reaches_params():
+    batch = batch_of(CAM, box_depth(CAM, [BOX]))
+    grad = jax.grad(lambda p: ps.surrogate_score(p, batch, config=CFG, key=jax.random.key(0)))(
+        PARAMS)
+    theta = np.asarray(grad.theta)
+    assert np.all(np.isfinite(theta)) and np.any(np.abs(theta) > 1e-6)
+    assert np.isfinite(float(grad.discount_scale)) and abs(float(grad.discount_scale)) > 0
+
+
+# ----------------------------------------------------------------------------- public API
+
+
+def test_plan_from_depth_and_errors():
+    batch = batch_of(CAM, box_depth(CAM, [BOX]))
+    gripper = pr2_gripper()
+    key = jax.random.key(0)
+    opts = dict(planar_per_angle=48, num_samples=96, nms_pool=32, band=24)
+    result = ps.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=8, **opts)
+    assert result.grasps.valid.shape == (8,) and int(result.status) == Status.OK
+    with pytest.raises(TypeError, match="batch"):
+        ps.plan_from_depth(np.zeros((40, 48)), gripper=gripper, key=key)
+    with pytest.raises(TypeError, match="gripper"):
+        ps.plan_from_depth(batch, gripper="pr2", key=key)
+    with pytest.raises(ValueError, match="gripper"):
+        ps.plan_from_depth(batch, gripper=vacuum_cup(), key=key)
+    with pytest.raises(ValueError, match="num_grasps"):
+        ps.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=0)
+    with pytest.raises(ValueError, match="no valid reading"):
+        ps.plan_from_depth(batch_of(CAM, np.zeros((40, 48), np.float32)), gripper=gripper,
+                           key=key)
+    with pytest.raises(ValueError, match="camera"):
+        ps.plan_from_depth(batch_of(top_camera(30, 48), box_depth(CAM, [BOX])),
+                           gripper=gripper, key=key)
+    with pytest.raises(ValueError, match="bogus"):
+        ps.plan_from_depth(batch, gripper=gripper, key=key, bogus=1)
+    with pytest.raises(ValueError, match="band"):
+        ps.PlanarSlicesConfig(band=0)
+    with pytest.raises(ValueError, match="theta"):
+        ps.PlanarSlicesParams.create(theta=(1.0, 2.0))
+
+
+def test_yaml_defaults_equal_dataclass_defaults():
+    path = Path(__file__).resolve().parent.parent / "configs" / "planners" / "planar_slices.yaml"
+    data = yaml.safe_load(path.read_text())
+    assert data["format_version"] == ps.FORMAT_VERSION
+    config, params = ps.load_config(path)
+    assert config == ps.PlanarSlicesConfig()
+    np.testing.assert_allclose(np.asarray(params.theta), np.asarray(ps.PlanarSlicesParams
+                                                                    .create().theta))
+    assert set(data["config"]) == {f.name for f in dataclasses.fields(ps.PlanarSlicesConfig)}
+    with pytest.raises(ValueError, match="unknown"):
+        ps.load_config(path, not_a_field=3)
