@@ -22,6 +22,7 @@ Writes ``OUT/table5.json``, ``OUT/table6.json``, ``OUT/heldout.json`` and the ne
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -94,6 +95,18 @@ def _renumber(extracted, reference):
                                assembly_point=reference.assembly_point), mapping
 
 
+def _train_eval(key, x, y, pool, test, cfg):
+    """Trains on x[pool]; returns (params, report, exact accuracy, within-one accuracy)."""
+    params, report = rbf.train_network(key, x[pool], y[pool], config=cfg)
+    if len(test) == 0:
+        return params, report, float("nan"), float("nan")
+    _, pred, _ = rbf.predict(params, x[test])
+    pred = np.asarray(pred)
+    exact = float(np.mean(pred == y[test]))
+    within = float(np.mean(np.abs(pred - y[test]) <= 1))
+    return params, report, exact, within
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -106,6 +119,10 @@ def main(argv=None) -> int:
     parser.add_argument("--perturbations", type=int, default=8)
     parser.add_argument("--heldout", type=float, default=0.2, help="test fraction per class")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=min(8, os.cpu_count() or 1),
+                        help="simulator processes for the labels")
+    parser.add_argument("--spread-sweep", action="store_true",
+                        help="also report held-out accuracy for other neuron spreads")
     args = parser.parse_args(argv)
     t0 = time.time()
     print(f"backend {jax.default_backend()}; building example families", flush=True)
@@ -137,7 +154,8 @@ def main(argv=None) -> int:
         labels = examples.cached_labels(chosen, objects, path=args.cache,
                                         num_perturbations=(4 if args.quick
                                                            else args.perturbations),
-                                        seed=args.seed, progress=progress)
+                                        seed=args.seed, workers=args.workers,
+                                        progress=progress)
         source = (f"simulator (MuJoCo C, {4 if args.quick else args.perturbations} "
                   f"perturbations; cache {args.cache})")
     print(f"labels from {source}", flush=True)
@@ -154,13 +172,15 @@ def main(argv=None) -> int:
         paper = PAPER_TABLE5[g]
         cfg = rbf.TrainConfig(max_neurons=paper[2], error_goal=paper[1])
         t1 = time.time()
-        params, report = rbf.train_network(k_train, x[pool], y[pool], config=cfg)
+        params, report, exact, within = _train_eval(k_train, x, y, pool, test, cfg)
         train_s = time.time() - t1
-        _, pred, _ = rbf.predict(params, x[test])
-        pred = np.asarray(pred)
-        exact = float(np.mean((pred // 2 == y[test] // 2) & (pred % 2 == 0))) if n_test else \
-            float("nan")
-        within = float(np.mean(np.abs(pred - y[test]) <= 1)) if n_test else float("nan")
+        sweep = {}
+        if args.spread_sweep:
+            for spread in (0.25, 1.0, 2.0):
+                c = dataclasses.replace(cfg, spread=spread)
+                _, rep, ex_s, wi_s = _train_eval(k_train, x, y, pool, test, c)
+                sweep[str(spread)] = dict(exact=ex_s, within_one_level=wi_s,
+                                          neurons=rep.neurons, sse=rep.sse)
         counts = np.bincount(y, minlength=9)[::2].tolist()[::-1]
         table5[g] = dict(pool=len(pool), training_set_size=report.training_set_size,
                          error_goal=cfg.error_goal, max_neurons=cfg.max_neurons,
@@ -170,7 +190,8 @@ def main(argv=None) -> int:
                          train_seconds=train_s, label_counts_optimum_to_bad=counts,
                          paper=dict(zip(("training_set_size", "error_goal", "max_neurons",
                                          "neurons"), paper)))
-        heldout[g] = dict(test_examples=n_test, exact=exact, within_one_level=within)
+        heldout[g] = dict(test_examples=n_test, exact=exact, within_one_level=within,
+                          spread=cfg.spread, spread_sweep=sweep)
         nets[g] = params
         rbf.save_network(args.networks / f"{g}.npz", params, gripper=g,
                          metadata={"table5": table5[g], "labels": source})
@@ -186,7 +207,10 @@ def main(argv=None) -> int:
     print("\nHeld-out accuracy (examples never seen in training)")
     for g, row in heldout.items():
         print(f"{g:<10} n={row['test_examples']:>4}  exact class {row['exact']:.3f}  "
-              f"within one level {row['within_one_level']:.3f}")
+              f"within one level {row['within_one_level']:.3f}  (spread {row['spread']})")
+        for spread, r in row["spread_sweep"].items():
+            print(f"{'':<10} spread {spread}: exact {r['exact']:.3f}, within one "
+                  f"{r['within_one_level']:.3f}, neurons {r['neurons']}")
     yaml_obj = load_object_yaml("configs/objects/valve_housing.yaml")
     mesh_obj, mapping = _renumber(surfaces_from_mesh(examples.valve_housing_mesh()), yaml_obj)
     lists = {}

@@ -286,7 +286,8 @@ def antipodal_depth(depth, fx, fy, cx, cy, pose, key, *, config, gripper, seg=No
         width = np.linalg.norm((x2 - x1)[:2]) + 0.5 * (d1 + d2) / f
 
         def outside(v, u, n, dd):
-            reach = 1.0 + np.round(gripper.finger_thickness * f / max(dd, 1e-6))
+            reach = 1.0 + np.round((0.5 * config.width_margin + 0.5 * gripper.finger_thickness)
+                                   * f / max(dd, 1e-6))
             ov, ou = int(np.round(v + reach * n[0])), int(np.round(u + reach * n[1]))
             ins = 0 <= ov < h and 0 <= ou < w
             ov, ou = min(max(ov, 0), h - 1), min(max(ou, 0), w - 1)
@@ -300,7 +301,8 @@ def antipodal_depth(depth, fx, fy, cx, cy, pose, key, *, config, gripper, seg=No
         pos_c = np.array([(x1[0] + x2[0]) / 2, (x1[1] + x2[1]) / 2, z_c])
         rot_c = grasp_frame(np.array([0.0, 0.0, 1.0]), x2 - x1)
         valid = bool(drawn[i] and found and b1 <= alpha and b2 <= alpha and ins1 and ins2
-                     and d2 > 0 and gripper.min_width <= width <= gripper.max_width
+                     and d2 > 0 and gripper.min_width <= width
+                     and width + config.width_margin <= gripper.max_width
                      and z_c >= deeper + config.min_grasp_depth)
         score = antipodality_weight * (alpha - max(b1, b2)) / alpha \
             - width_weight * width / gripper.max_width
@@ -350,7 +352,8 @@ def antipodal_cloud(points, normals, valid, key, *, config, gripper, antipodalit
             zdir = np.cross(xdir, [0.0, 1.0, 0.0])
         rot = grasp_frame(zdir, xdir)
         valid = bool(drawn[i] and best is not None and b1 <= alpha and b2 <= alpha
-                     and gripper.min_width <= width <= gripper.max_width)
+                     and gripper.min_width <= width
+                     and width + config.width_margin <= gripper.max_width)
         score = antipodality_weight * (alpha - max(b1, b2)) / alpha \
             - width_weight * width / gripper.max_width
         for key_, val in zip(rows, ((p1 + p2) / 2, rot, width, score, valid, [a, b])):

@@ -172,7 +172,7 @@ def test_evaluate_planar_consistent_with_search_and_reference(box_scene):
     np.testing.assert_allclose(np.asarray(planar.score)[feas],
                                np.asarray(best)[a, i, q][feas], atol=1e-5)
     # Scores come out best first within each angle.
-    s = np.where(feas, np.asarray(planar.score), -np.inf)
+    s = np.where(feas, np.asarray(planar.score), -1e9)
     assert np.all(np.diff(s, axis=1) <= 1e-6)
     for idx in zip(*np.nonzero(feas)):
         idx = idx[:2]

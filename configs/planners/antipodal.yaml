@@ -14,6 +14,7 @@ config:
   finger_clearance: 0.003    # metres kept between the fingertips and the surface beside a contact
   line_radius: 0.004         # point-cloud path: distance of the opposite point from the line
   approach: [0.0, 0.0, -1.0] # point-cloud path: preferred approach (straight down)
+  width_margin: 0.02         # metres of extra opening at the approach: 1 cm each side (sim finger_clearance)
 params:
   antipodality_weight: 1.0
   width_weight: 0.0

@@ -6,7 +6,7 @@ planner: pca
 config:
   num_rotations: 32          # seed 004: "We generate 32 grasps by rotating the grasp pose around the axis"
   num_grasps: 32
-  width_margin: 0.01         # metres of extra opening around the extent (reconstruction)
+  width_margin: 0.02         # metres of extra opening around the extent: 1 cm each side (sim finger_clearance)
   min_points: 10
   complete_to_table: true    # visible points extend down to the table (single-view assumption)
   reject_table_collisions: false   # seed 004 ranks colliding poses lower, it does not drop them

@@ -16,7 +16,7 @@ config:
   max_grasp_depth: 0.045   # delta_max = fingertip to palm (gripper.finger_depth)
   min_grasp_depth: 0.005
   desired_grasp_depth: 0.03  # delta_des
-  min_normal_alignment: 0.0
+  min_normal_alignment: 0.5   # contact normals within 60 degrees of c (our addition)
   max_hole_fraction: 0.25
   planar_per_angle: 128    # n planar grasps kept per angle
   num_samples: 256         # sampled planar-grasp pairs (RANSAC-like iterations)

@@ -110,7 +110,8 @@ class PCAConfig:
     Attributes:
       num_rotations: grasps generated about the principal axis (seed 004: 32).
       num_grasps: K returned, best first (<= num_rotations).
-      width_margin: extra opening (m) needed around the object's extent for the approach.
+      width_margin: extra opening (m) needed around the object's extent for the approach
+        (0.02: 1 cm each side, the simulator's pre-grasp ``finger_clearance``).
       min_points: fewer valid points than this gives NO_GRASP_FOUND.
       complete_to_table: assume each visible point extends down to the table (single view).
       reject_table_collisions: mark table-colliding poses invalid instead of ranking them lower.
@@ -119,7 +120,7 @@ class PCAConfig:
 
     num_rotations: int = 32
     num_grasps: int = 32
-    width_margin: float = 0.01
+    width_margin: float = 0.02
     min_points: int = 10
     complete_to_table: bool = True
     reject_table_collisions: bool = False
@@ -173,6 +174,10 @@ class AntipodalConfig:
       line_radius: point-cloud path: largest distance (m) of the opposite point from the line.
       approach: point-cloud path: preferred approach direction (made perpendicular to the
         closing axis); default straight down.
+      width_margin: extra opening (m) the fingers need around the contacts on the approach;
+        feasible when ``width + width_margin <= max_width``. The fingers' centres land
+        ``width_margin / 2 + finger_thickness / 2`` outside each contact, where the depth is
+        checked.
     """
 
     num_grasps: int = 16
@@ -187,6 +192,7 @@ class AntipodalConfig:
     finger_clearance: float = 0.003
     line_radius: float = 0.004
     approach: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    width_margin: float = 0.02
 
     def __post_init__(self):
         object.__setattr__(self, "approach", tuple(float(v) for v in self.approach))
@@ -204,6 +210,8 @@ class AntipodalConfig:
                              f"{self.approach}")
         if self.line_radius <= 0:
             raise ValueError("AntipodalConfig.line_radius must be > 0")
+        if self.width_margin < 0:
+            raise ValueError("AntipodalConfig.width_margin must be >= 0")
 
     @property
     def num_candidates(self) -> int:
@@ -529,7 +537,8 @@ def _antipodal_depth_single(params, depth, seg, fx, fy, cx, cy, pose, key, *, co
 
     # Depth of the grasp origin: below the deeper contact, fingertips above the surroundings.
     def outside(v, u, n, dd):
-        reach = 1.0 + jnp.round(gripper.finger_thickness * f / jnp.maximum(dd, 1e-6))
+        reach = 1.0 + jnp.round((0.5 * config.width_margin + 0.5 * gripper.finger_thickness)
+                                * f / jnp.maximum(dd, 1e-6))
         ov = jnp.round(v.astype(dd.dtype) + reach * n[:, 0]).astype(jnp.int32)
         ou = jnp.round(u.astype(dd.dtype) + reach * n[:, 1]).astype(jnp.int32)
         ins = (ov >= 0) & (ov < h) & (ou >= 0) & (ou < w)
@@ -549,7 +558,8 @@ def _antipodal_depth_single(params, depth, seg, fx, fy, cx, cy, pose, key, *, co
     rotation_c = grasp_frame(approach_c, closing)
 
     valid = (drawn & found & in_cone & ins1 & ins2 & (d2 > 0)
-             & (width <= gripper.max_width) & (width >= gripper.min_width)
+             & (width + config.width_margin <= gripper.max_width)
+             & (width >= gripper.min_width)
              & (z_c >= deeper + config.min_grasp_depth) & ~bad)
     score = (params.antipodality_weight * margin
              - params.width_weight * width / gripper.max_width)
@@ -611,7 +621,7 @@ def _antipodal_cloud_single(params, points, normals, valid, key, *, config, grip
                          grasp_frame(jnp.cross(xdir, jnp.broadcast_to(
                              jnp.array([0.0, 1.0, 0.0], pts.dtype), xdir.shape)), xdir))
     position = 0.5 * (p1 + p2)
-    ok = (drawn & found & in_cone & (width <= gripper.max_width)
+    ok = (drawn & found & in_cone & (width + config.width_margin <= gripper.max_width)
           & (width >= gripper.min_width) & ~bad)
     score = (params.antipodality_weight * margin
              - params.width_weight * width / gripper.max_width)

@@ -164,7 +164,8 @@ def t_flange(length: float = 0.08, flange: float = 0.02, web: float = 0.02,
     return _from_polygon("t_flange", "t_flange", poly)
 
 
-def crescent(radius: float = 0.035, offset: float = 0.025, inner: float | None = None) -> PlanarPart:
+def crescent(radius: float = 0.035, offset: float = 0.025,
+             inner: float | None = None) -> PlanarPart:
     """A crescent: a disc minus a disc of radius ``inner`` (default ``radius``) shifted in x."""
     inner = radius if inner is None else inner
     _positive(radius=radius, offset=offset, inner=inner)

@@ -37,8 +37,9 @@ Reconstructions (the paper gives the quantities in words and figures only):
 * spread s = |p_j - p_i| (3D, camera frame); s >= ``min_spread`` as well as s <= s_max.
 * normals are oriented towards the camera (outwards from the visible surface); the smoothing
   turns depth discontinuities at silhouettes into slopes whose normals face outwards, which
-  is what the first feature rewards. ``min_normal_alignment`` (default 0) drops pairs whose
-  first feature is negative.
+  is what the first feature rewards. ``min_normal_alignment`` (default 0.5, our addition)
+  drops pairs whose contact normals are more than 60 degrees off the closing axis (chords
+  that cut the corner of a wide object otherwise pass the paper's constraints).
 * S_int: planar grasps on the line between g^mu and g^eta, S_ext: on the line extending
   ``exterior_length`` metres past each end. Both are sampled at ``num_interior`` (t in [0, 1],
   the pair itself included) and 2 x ``num_exterior`` positions of the pair model: at
@@ -161,7 +162,7 @@ class PlanarSlicesConfig:
     max_grasp_depth: float = 0.045
     min_grasp_depth: float = 0.005
     desired_grasp_depth: float = 0.03
-    min_normal_alignment: float = 0.0
+    min_normal_alignment: float = 0.5
     max_hole_fraction: float = 0.25
     planar_per_angle: int = 128
     num_samples: int = 256

@@ -62,8 +62,9 @@ class TemplateLibrary:
     Attributes:
       heights, types: templates l, ``[L, T]`` (T = n*n).
       template_from_grasp: hand pose g_l in the template frame, ``[L, 4, 4]``.
-      fingers: finger configuration ``[L, F]`` (index 0: opening width in metres; index 1:
-        spread angle of a 3-finger hand).
+      fingers: finger configuration ``[L, F]``: index 0 the opening width in metres
+        (``Grasps.width``), the rest ``Grasps.fingers`` (for the 3-finger hand the spread
+        angle, as the simulator reads it).
       envelope: lower envelope of the hand box over each tile, ``[L, T]``.
       failure_heights, failure_types: failed candidates, ``[P, T]``.
       failure_entry: owning entry of each failure ``[P]``; failure_valid ``[P]``.
@@ -389,6 +390,8 @@ def load_library(path: str | os.PathLike) -> TemplateLibrary:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"library: no such file {str(path)!r}")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"library: {str(path)!r} is corrupt or truncated (not an .npz archive)")
     try:
         with np.load(path, allow_pickle=False) as data:
             if "header" not in data.files:

@@ -818,7 +818,7 @@ def plan(
         width=lib.fingers[entry, 0],
         score=jnp.where(valid, neg, -jnp.inf),
         valid=valid,
-        fingers=lib.fingers[entry],
+        fingers=lib.fingers[entry, 1:],
     )
     if k < num_grasps:
         pad = num_grasps - k

@@ -268,7 +268,8 @@ class Evaluator:
     def __call__(self, grasps: Grasps) -> Outcomes:
         """Outcomes ``[K]`` of grasps ``[K]`` on the evaluator's scene."""
         prep = prepare(self.sim, self.scene, grasps, gripper=self.gripper, config=self.config)
-        summary = self.rollout(self.model, _inputs(prep))
+        with jax.numpy_rank_promotion("allow"):  # MJX's internals broadcast implicitly
+            summary = self.rollout(self.model, _inputs(prep))
         return _classify_jit(summary, self.config, self.target)
 
 
@@ -320,5 +321,6 @@ def evaluate_mjx(scene: SceneSpec | Sequence[SceneSpec], grasps: Grasps, *,
                      config=config)
              for b, (sim, s) in enumerate(zip(sims, scenes))]
     inputs = jax.tree.map(lambda *xs: jnp.stack(xs), *[_inputs(p) for p in preps])
-    summary = fn(batched, inputs)
+    with jax.numpy_rank_promotion("allow"):  # MJX's internals broadcast implicitly
+        summary = fn(batched, inputs)
     return _classify_jit(summary, config, target)

@@ -50,6 +50,7 @@ import itertools
 import math
 import os
 import tempfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -570,30 +571,62 @@ def _perturbed_grasps(example: Example, obj: ExampleObject, gripper, rng: np.ran
                   valid=jnp.ones((num,), bool))
 
 
+def _example_rng(seed: int, example_id: str) -> np.random.Generator:
+    """A generator per example: labels do not depend on order or on the worker count."""
+    return np.random.default_rng([seed, zlib.crc32(example_id.encode())])
+
+
+def _simulate_chunk(examples, objects, options) -> tuple[dict, dict]:
+    """simulate_labels for one worker process (no progress callback)."""
+    return simulate_labels(examples, objects, workers=1, **options)
+
+
 def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
                     num_perturbations: int = 8, position_noise: float = 0.003,
                     rotation_noise_deg: float = 5.0, seed: int = 0, backend: str = "mujoco",
-                    progress=None) -> tuple[dict[tuple[str, str], int],
-                                            dict[tuple[str, str], float]]:
+                    workers: int = 1, progress=None) -> tuple[dict[tuple[str, str], int],
+                                                              dict[tuple[str, str], float]]:
     """The default expert: success rates under pose perturbations, binned (``BINS``).
 
     Args:
       examples: the examples to label.
       objects: their objects (looked up by name).
       num_perturbations: N rollouts per example (the first unperturbed).
-      position_noise: standard deviation of the position noise (m).
+      position_noise: standard deviation of the lateral position noise (m).
       rotation_noise_deg: standard deviation of the rotation noise (degrees).
-      seed: ``np.random.default_rng`` seed of the perturbations.
+      seed: perturbation seed (one ``np.random.default_rng([seed, crc32(id)])`` per example,
+        so the labels do not depend on the order or on ``workers``).
       backend: ``jaxgrasp.sim.evaluate`` backend (``"mujoco"``: MuJoCo C on CPU).
+      workers: processes to spread the examples over (spawned; 1 = this process).
       progress: optional callable ``(done, total)``.
     Returns:
       ``(levels, success_rates)``, both keyed by ``(example_id, gripper)``.
     """
+    if workers > 1 and len(examples) > 1:
+        import concurrent.futures
+        import multiprocessing
+
+        options = dict(num_perturbations=num_perturbations, position_noise=position_noise,
+                       rotation_noise_deg=rotation_noise_deg, seed=seed, backend=backend)
+        chunks = [examples[i::workers] for i in range(workers) if examples[i::workers]]
+        names = {e.object_name for e in examples}
+        objs = [o for o in objects if o.name in names]
+        levels, rates, done = {}, {}, 0
+        ctx = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(len(chunks), mp_context=ctx) as pool:
+            futures = [pool.submit(_simulate_chunk, c, objs, options) for c in chunks]
+            for fut in concurrent.futures.as_completed(futures):
+                lv, rt = fut.result()
+                levels.update(lv)
+                rates.update(rt)
+                done += len(lv)
+                if progress is not None:
+                    progress(done, len(examples))
+        return levels, rates
     import jaxgrasp.sim as sim
     from jaxgrasp.scene.spec import ObjectSpec, PlacedObject, SceneSpec
 
     by_name = {o.name: o for o in objects}
-    rng = np.random.default_rng(seed)
     levels, rates = {}, {}
     for i, ex in enumerate(examples):
         obj = by_name[ex.object_name]
@@ -602,8 +635,8 @@ def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
                               obj.description.surfaces[0].ferromagnetic))
         scene = SceneSpec(objects=(PlacedObject(spec, (0.0, 0.0, 0.0)),))
         gripper = _sim_gripper(ex)
-        grasps = _perturbed_grasps(ex, obj, gripper, rng, num_perturbations, position_noise,
-                                   rotation_noise_deg)
+        grasps = _perturbed_grasps(ex, obj, gripper, _example_rng(seed, ex.example_id),
+                                   num_perturbations, position_noise, rotation_noise_deg)
         outcomes = sim.evaluate(scene, grasps, gripper=gripper, backend=backend, target=0)
         rate = float(np.mean(np.asarray(outcomes.success)))
         levels[(ex.example_id, ex.gripper)] = judgement_level(bin_success_rate(rate))
