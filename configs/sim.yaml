@@ -6,7 +6,7 @@ integrator: euler
 solver_iterations: 10
 ls_iterations: 6
 impratio: 10.0
-contact_timeconst: 0.01
+contact_timeconst: 0.02
 contact_dmin: 0.95
 settle_steps: 150
 pregrasp_offset: 0.05

@@ -188,7 +188,13 @@ def pca_plan(points, valid, table_normal, table_height, *, config, gripper,
             lo_x, hi_x, lo_z, hi_z = 1e9, -1e9, 1e9, -1e9
         width = max(hi_x - lo_x, 0.0)
         along = min(0.5 * (lo_z + hi_z), lo_z + gripper.finger_depth - gripper.pad_height / 2)
-        pos = centroid + 0.5 * (lo_x + hi_x) * x + along * z
+        base = centroid + 0.5 * (lo_x + hi_x) * x
+        descent = np.dot(z, down)
+        if descent > 0.1:
+            lift = (np.dot(base, normal) - table_height - config.table_clearance) / descent \
+                - gripper.pad_height / 2
+            along = min(along, lift)
+        pos = base + along * z
         open_width = width + config.width_margin
         corners = gripper_box_corners(gripper, open_width) @ rot.T + pos
         clearance = np.min(corners @ normal) - table_height

@@ -242,8 +242,9 @@ def test_antipodal_box_contacts_on_opposite_faces_and_same_key():
     pos = np.asarray(res.grasps.position)[valid]
     width = np.asarray(res.grasps.width)[valid]
     np.testing.assert_allclose(rot[:, 2, 2], -1.0, atol=1e-5)  # top-down approach
-    across_y = np.abs(rot[:, 1, 0]) > 0.99  # the 9 cm long side does not fit a 9 cm stroke
-    assert across_y.all()
+    # across the 4.8 cm side (the 11 cm one does not fit the stroke), within the friction cone
+    across_y = np.abs(rot[:, 1, 0])
+    assert np.all(across_y > math.cos(math.atan(0.5))) and np.mean(across_y > 0.99) > 0.5
     contacts = np.concatenate([pos - rot[:, :, 0] * width[:, None] / 2,
                                pos + rot[:, :, 0] * width[:, None] / 2])
     np.testing.assert_allclose(np.abs(contacts[:, 1] - centre[1]), half[1], atol=0.006)

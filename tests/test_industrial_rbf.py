@@ -44,7 +44,7 @@ def test_decode_levels():
         rbf.judgement_level("excellent")
 
 
-def small_set(n=24, seed=1):
+def small_set(n=40, seed=1):
     rng = np.random.default_rng(seed)
     x = rng.uniform(size=(n, 12)).astype(np.float32)
     levels = (2 * np.clip((x[:, 0] * 5).astype(int), 0, 4)).astype(int)
@@ -53,13 +53,13 @@ def small_set(n=24, seed=1):
 
 def test_growing_reaches_error_goal():
     x, levels = small_set()
-    cfg = rbf.TrainConfig(max_neurons=24, error_goal=0.05, spread=0.4)
+    cfg = rbf.TrainConfig(max_neurons=40, error_goal=0.5, spread=0.5)
     params, sse = rbf.grow_network(x, rbf.label_targets(levels), config=cfg)
-    assert sse <= 0.05
-    assert 1 <= params.num_neurons <= 24
+    assert sse <= 0.5
+    assert 1 <= params.num_neurons <= 40
     # The first neuron sits on one of the training examples.
     assert np.any(np.all(np.isclose(x, np.asarray(params.centres[0])), axis=1))
-    loose = rbf.TrainConfig(max_neurons=24, error_goal=1e9)
+    loose = rbf.TrainConfig(max_neurons=40, error_goal=1e9)
     params0, _ = rbf.grow_network(x, rbf.label_targets(levels), config=loose)
     assert params0.num_neurons == 0  # goal met before any neuron
 

@@ -81,7 +81,7 @@ def test_sample_part_is_deterministic():
     b = [pp.sample_part(np.random.default_rng(5)) for _ in range(3)]
     assert a == b
     parts = [pp.sample_part(np.random.default_rng(s)) for s in range(40)]
-    assert len({p.family for p in parts}) >= 8
+    assert len({p.family for p in parts}) >= 9
     assert pp.sample_part(np.random.default_rng(1), "washer").family == "washer"
 
 

@@ -144,9 +144,10 @@ def test_canvas_matches_reference(box_scene):
     # 0 degrees is the image itself (columns searched top to bottom).
     size = canvas.depth.shape[1]
     r0, c0 = (size - 40) // 2, (size - 48) // 2
-    dense = ps.prepare(jnp.asarray(box_scene[0]), CAM, config=CFG)[0]
-    np.testing.assert_allclose(np.asarray(canvas.depth[0, r0:r0 + 40, c0:c0 + 48]),
-                               np.asarray(dense), atol=1e-6)
+    dense = ref.dense_depth(box_scene[0], 1, CFG.fill_iterations, CFG.smooth_sigma,
+                            CFG.smooth_radius)[0]
+    np.testing.assert_allclose(np.asarray(canvas.depth[0, r0:r0 + 40, c0:c0 + 48]), dense,
+                               atol=2e-5)
 
 
 def test_planar_search_matches_reference(box_scene):

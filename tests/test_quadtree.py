@@ -15,12 +15,13 @@ from jaxgrasp.planners import quadtree as qt
 from jaxgrasp.types import Camera, DepthBatch, PlanResult, Status
 
 CFG = qt.QuadtreeConfig(max_opening_px=40, finger_thickness_px=4, pad_width_px=8,
+                        finger_clearance_px=2,
                         collision_candidates=512, max_nodes=256, max_cost=0.2, num_grasps=4)
 _tables = jax.jit(qt._tables)
 _expand = jax.jit(qt._expand, static_argnums=4)
 _candidates = jax.jit(qt._candidates, static_argnums=5)
 _collides = jax.jit(qt._collides, static_argnums=5)
-REF_KW = dict(max_opening_px=40, finger_thickness_px=4, pad_width_px=8)
+REF_KW = dict(max_opening_px=40, finger_thickness_px=4, pad_width_px=8, finger_clearance_px=2)
 
 
 def random_image(rng, n=64):
@@ -390,7 +391,7 @@ def test_plan_from_depth_top_down_camera():
     # Pixel sizes of CFG's gripper (40 px stroke, 4 px fingers, 8 px pads): same program.
     gripper = pr2_gripper(max_width=40.5 * ps, finger_thickness=3.5 * ps, pad_width=7.5 * ps)
     options = dict(max_nodes=CFG.max_nodes, max_cost=CFG.max_cost,
-                   collision_candidates=CFG.collision_candidates)
+                   collision_candidates=CFG.collision_candidates, finger_clearance_px=2)
     res = qt.plan_from_depth(DepthBatch(depth=jnp.asarray(depth), camera=camera),
                              gripper=gripper, key=jax.random.key(0), num_grasps=4, **options)
     assert isinstance(res, PlanResult) and int(res.status) == Status.OK

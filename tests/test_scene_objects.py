@@ -137,6 +137,12 @@ def test_object_from_trimesh_hull_and_decompose():
     vol = sum(geom_volume(g) for g in pieces.geoms)
     assert vol < 0.7 * geom_volume(hull.geoms[0])
     assert abs(vol - 8e-5) < 0.2 * 8e-5
+    # a ring splits into pieces around its hole (26-connected components after a cut)
+    ring_pieces = object_from_trimesh(ring, name="ring", mass=0.2, method="decompose")
+    ring_hull = object_from_trimesh(ring, name="ring", mass=0.2, method="hull")
+    assert len(ring_pieces.geoms) >= 3
+    assert (sum(geom_volume(g) for g in ring_pieces.geoms)
+            < 0.9 * geom_volume(ring_hull.geoms[0]))
     model = build_model(_scene(pieces))
     assert model.ngeom == 1 + len(pieces.geoms)
     mjx.put_model(model)

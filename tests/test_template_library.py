@@ -13,8 +13,8 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 import reference_templates as ref
+
 from jaxgrasp.grippers import barrett_hand, pr2_gripper
 from jaxgrasp.planners import template_library as tl
 from jaxgrasp.planners import templates as tp

@@ -8,8 +8,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-
 import reference_templates as ref
+
 from jaxgrasp.geometry import depth_to_pointcloud, quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.planners import segmentation as sg
@@ -72,7 +72,7 @@ def test_extraction_matches_reference_under_jit_and_vmap(small_cloud, extract_ji
 
 def test_extraction_single_equals_vmapped(small_cloud, extract_jit):
     pts, bg, frames = small_cloud
-    one = tp.extract_heightmap(
+    one = tp.extract_heightmap_jit(
         jnp.asarray(pts, jnp.float32), jnp.ones(len(pts), bool), jnp.asarray(frames[1]),
         jnp.array([0.0, -0.3, 0.4]), jnp.array([0.0, 0.0, 1.0]), jnp.float32(0.0),
         num_tiles=N_TILES, width=WIDTH, height_range=HRANGE,
@@ -85,38 +85,33 @@ def test_extraction_single_equals_vmapped(small_cloud, extract_jit):
 
 
 def test_tile_types_on_box_seen_from_known_viewpoint():
-    batch, _ = ref.box_scene_depth(height=120, width=160)
+    batch, _ = ref.box_scene_depth(height=90, width=120)
     cloud = depth_to_pointcloud(batch)
     pts, ok = np.asarray(cloud.points), np.asarray(cloud.valid)
-    obj = pts[ok & (pts[:, 2] > 0.005)]
-    frame = np.eye(4, dtype=np.float32)
-    frame[:3, 3] = [0.0, 0.0, 0.08]  # top face of the 8 cm high box, height axis up
-    vp = np.asarray(batch.camera.world_from_camera[:3, 3])  # camera at -y, above
-    n, width = 30, 0.15
-    hm = tp.extract_heightmap(
-        jnp.asarray(obj), jnp.ones(len(obj), bool), jnp.asarray(frame), jnp.asarray(vp),
-        jnp.array([0.0, 0.0, 1.0]), jnp.float32(0.0), num_tiles=n, width=width,
-        height_range=(-0.05, 0.05),
-    )
-    types = np.asarray(hm.types).reshape(n, n)
-    heights = np.asarray(hm.heights).reshape(n, n)
-    # Centre of the top face: surface at height 0.
-    assert types[15, 15] == S and abs(heights[15, 15]) < 0.003
-    # Camera side (-y, low rows) beyond the box: the table (-0.08) is below the clip: void.
-    assert types[1, 15] == V and heights[1, 15] == pytest.approx(-0.05)
-    # Behind the box (+y, high rows): hidden by the box from the camera: occlusion,
-    # between the top face and the clip.
-    assert types[28, 15] == O and -0.05 <= heights[28, 15] < 0.0
-    # Left/right of the box (|x| > 3 cm): open space down to the clip: void.
-    assert types[15, 1] == V
-    # With a lower clip the table becomes background at -8 cm on the camera side.
-    hm2 = tp.extract_heightmap(
-        jnp.asarray(obj), jnp.ones(len(obj), bool), jnp.asarray(frame), jnp.asarray(vp),
-        jnp.array([0.0, 0.0, 1.0]), jnp.float32(0.0), num_tiles=n, width=width,
-        height_range=(-0.15, 0.05),
-    )
-    assert int(hm2.types.reshape(n, n)[1, 15]) == B
-    assert float(hm2.heights.reshape(n, n)[1, 15]) == pytest.approx(-0.08, abs=1e-4)
+    obj = jnp.asarray(pts[ok & (pts[:, 2] > 0.005)])
+    vp = batch.camera.world_from_camera[:3, 3]  # camera at -y, above
+    n = 20
+
+    def extract(top_height):
+        frame = jnp.eye(4).at[2, 3].set(top_height)  # height axis up
+        hm = tp.extract_heightmap_jit(
+            obj, jnp.ones(obj.shape[0], bool), frame, vp, jnp.array([0.0, 0.0, 1.0]),
+            jnp.float32(0.0), num_tiles=n, width=0.15, height_range=(-0.15, 0.05))
+        return np.asarray(hm.types).reshape(n, n), np.asarray(hm.heights).reshape(n, n)
+
+    # Frame on the top face of the 8 cm high box.
+    types, heights = extract(0.08)
+    assert types[10, 10] == S and abs(heights[10, 10]) < 0.003  # centre of the top face
+    # Camera side (-y, low rows) beyond the box: the table, 8 cm down.
+    assert types[1, 10] == B and heights[1, 10] == pytest.approx(-0.08, abs=1e-4)
+    # Behind the box (+y, high rows): hidden from the camera by the box: occlusion, between
+    # the top face and the table.
+    assert types[18, 10] == O and -0.08 < heights[18, 10] < 0.0
+    # Frame 10 cm above the top face: the table (-18 cm) is below the clip (-15 cm): void.
+    types, heights = extract(0.18)
+    assert types[10, 10] == S and heights[10, 10] == pytest.approx(-0.1, abs=0.003)
+    assert types[1, 10] == V and heights[1, 10] == pytest.approx(-0.15)
+    assert types[10, 1] == V
 
 
 def test_distances_and_matching_cost_hand_computed():
@@ -210,16 +205,17 @@ def test_match_costs_match_reference_loops(distance):
             assert float(beta[ci, li]) == pytest.approx(b_ref, rel=1e-4)
             m_ref = ref.matching_cost(s_ref, b_ref, g_ref, k1=k1, k2=k2)
             assert float(m[ci, li]) == pytest.approx(m_ref, rel=1e-3)
-            direct = tp.pair_distance(Heightmap(jnp.asarray(ch[ci]), jnp.asarray(ct[ci])),
-                                      Heightmap(lib.heights[li], lib.types[li]),
-                                      lib.envelope[li], params, distance=distance)
-            assert float(direct) == pytest.approx(s_ref, rel=1e-4)
+    # The plain (un-packed) distance agrees with the fast path.
+    direct = jax.jit(lambda c, l, e: tp.pair_distance(c, l, e, params, distance=distance))(
+        Heightmap(jnp.asarray(ch)[:, None], jnp.asarray(ct)[:, None]),
+        Heightmap(lib.heights[None], lib.types[None]), lib.envelope[None])
+    np.testing.assert_allclose(np.asarray(direct), np.asarray(sigma), rtol=1e-4)
 
 
 @pytest.fixture(scope="module")
 def box_plan():
     """A library with one top-down demonstration on a box, and the box's depth image."""
-    batch, _ = ref.box_scene_depth(height=90, width=120)
+    batch, _ = ref.box_scene_depth(height=60, width=80)
     g = pr2_gripper()
     cloud = depth_to_pointcloud(batch)
     vp = batch.camera.world_from_camera[:3, 3]
@@ -231,7 +227,7 @@ def box_plan():
     lib = tl.new_library(g)
     lib = tl.add_demonstration(lib, obj, np.asarray(vp), pose, [0.08],
                                table=(np.asarray(seg.table.normal), float(seg.table.offset)))
-    cfg = dict(max_facets=8, num_rotations=4, num_object_points=256, max_objects=1)
+    cfg = dict(max_facets=6, num_rotations=4, num_object_points=128, max_objects=1)
     res = tp.plan_from_depth(batch, gripper=g, key=jax.random.key(1), library=lib,
                              num_grasps=4, **cfg)
     return batch, g, lib, cfg, res

@@ -9,6 +9,7 @@ config:
   width_margin: 0.02         # metres of extra opening around the extent: 1 cm each side (sim finger_clearance)
   min_points: 10
   complete_to_table: true    # visible points extend down to the table (single-view assumption)
+  table_clearance: 0.005     # metres between fingertips and table for approaches from above
   reject_table_collisions: false   # seed 004 ranks colliding poses lower, it does not drop them
   angle_jitter: false
 params:

@@ -33,6 +33,7 @@ config:
   nms_pool: 64
   nms_distance: 0.02
   nms_angle: 30.0
+  pad_standoff: 0.015      # origin this far behind the contacts (PR2 pad_height / 2)
   surrogate_temperature: 0.1
 params:
   theta: [1.0, 1.0, 1.0]   # the paper's theta (weights of f); not given in the paper

@@ -15,7 +15,7 @@ config:
   min_opening_px: 0
   finger_thickness_px: 20   # finger size along the closing axis, pixels
   pad_width_px: 44          # pad size across the closing axis, pixels
-  finger_clearance_px: 2    # gap between contact and finger rectangle (skips the shell)
+  finger_clearance_px: 6    # gap between contact and finger rectangle (shell, pad tilt)
   collision_candidates: 64  # cheapest feasible candidates per level checked for collision
   probe_steps: 8            # half-pixel probe steps deciding the inward sense of a normal
   cc_max_iterations: 256    # bound on connected-component label propagation

@@ -18,9 +18,10 @@ ranked higher."). Reconstruction of the details the text leaves open:
     rotation i turns it by ``2 pi i / R`` about ``a``.
   - "at its center": the origin is the middle of the points' extent along ``x_i`` and along
     ``z_i``, moved towards the palm if needed so that the palm (``finger_depth`` behind the
-    fingertips) does not enter the object. With ``complete_to_table`` each visible point is
-    assumed to extend down to the table (its projection on the table is added for the extents),
-    the usual single-view assumption.
+    fingertips) does not enter the object, and for approaches from above (``z_i . -n > 0.1``)
+    so that the fingertips stay ``table_clearance`` above the table. With
+    ``complete_to_table`` each visible point is assumed to extend down to the table (its
+    projection on the table is added for the extents), the usual single-view assumption.
   - width = extent along ``x_i`` (the opening at contact); infeasible when
     ``width + width_margin > gripper.max_width``.
   - table collision: the gripper's bounding box (fingers opened to ``width + width_margin``,
@@ -114,6 +115,8 @@ class PCAConfig:
         (0.02: 1 cm each side, the simulator's pre-grasp ``finger_clearance``).
       min_points: fewer valid points than this gives NO_GRASP_FOUND.
       complete_to_table: assume each visible point extends down to the table (single view).
+      table_clearance: gap (m) kept between the fingertips and the table for approaches
+        from above (the origin is raised if needed).
       reject_table_collisions: mark table-colliding poses invalid instead of ranking them lower.
       angle_jitter: start the rotations at a random angle in [0, 2 pi / R) drawn from the key.
     """
@@ -123,6 +126,7 @@ class PCAConfig:
     width_margin: float = 0.02
     min_points: int = 10
     complete_to_table: bool = True
+    table_clearance: float = 0.005
     reject_table_collisions: bool = False
     angle_jitter: bool = False
 
@@ -364,10 +368,14 @@ def _pca_single(params, points, valid, normal, height, padding, key, *, config, 
     lo_z = jnp.min(jnp.where(mask, proj_z, _BIG), 0)
     hi_z = jnp.max(jnp.where(mask, proj_z, -_BIG), 0)
     width = jnp.maximum(hi_x - lo_x, 0.0) + padding
-    along = jnp.minimum(0.5 * (lo_z + hi_z),
-                        lo_z + gripper.finger_depth - gripper.pad_height / 2)
-    position = (centroid[None, :] + (0.5 * (lo_x + hi_x))[:, None] * closing
-                + along[:, None] * approach)
+    base = centroid[None, :] + (0.5 * (lo_x + hi_x))[:, None] * closing  # [R, 3]
+    descent = approach @ down  # > 0 when approaching from above
+    z_tip = gripper.pad_height / 2
+    lift = ((base @ normal - height - config.table_clearance) / jnp.where(descent > 0.1,
+                                                                           descent, 1.0) - z_tip)
+    along = jnp.minimum(0.5 * (lo_z + hi_z), lo_z + gripper.finger_depth - z_tip)
+    along = jnp.where(descent > 0.1, jnp.minimum(along, lift), along)
+    position = base + along[:, None] * approach
 
     open_width = width + config.width_margin
     corners = gripper_box_corners(gripper, open_width)  # [R, 8, 3]

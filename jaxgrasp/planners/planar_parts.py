@@ -3,7 +3,7 @@
 A :class:`PlanarPart` is a polygon (with holes) in its own frame, metres, with its centre of
 area at the origin. Families follow the paper's three classes and more: convex polygons
 (square block, rectangle, hexagon), straight concave polygons (L and U brackets, a T flange),
-curved concave shapes (crescent, C-shape) and parts with holes (plate with holes, washer).
+curved concave shapes (crescent, C-shape, peanut) and parts with holes (plate with holes, washer).
 
 - :func:`rasterize` draws a part into a binary image (``cv2.fillPoly`` with sub-pixel
   coordinates). Pixel (row, col) has its centre at part coordinates
@@ -44,6 +44,7 @@ __all__ = [
     "image_origin",
     "l_bracket",
     "make_part",
+    "peanut",
     "plate_with_holes",
     "prism_mesh",
     "rasterize",
@@ -187,6 +188,17 @@ def c_shape(outer: float = 0.035, inner: float = 0.02, gap: float = 1.2) -> Plan
     return _from_polygon("c_shape", "c_shape", Polygon(np.concatenate([outer_pts, inner_pts])))
 
 
+def peanut(radius: float = 0.018, spacing: float = 0.032, fillet: float = 0.004) -> PlanarPart:
+    """Two discs of ``radius`` whose centres are ``spacing`` apart, joined by a filleted waist
+    (curved concave)."""
+    _positive(radius=radius, spacing=spacing, fillet=fillet)
+    if spacing >= 2 * radius + fillet or spacing <= 0.2 * radius:
+        raise ValueError("peanut needs 0.2 radius < spacing < 2 radius + fillet")
+    lobes = _circle(radius, (-spacing / 2, 0.0)).union(_circle(radius, (spacing / 2, 0.0)))
+    poly = lobes.buffer(fillet, quad_segs=4).buffer(-fillet, quad_segs=4).simplify(2e-4)
+    return _from_polygon("peanut", "peanut", poly)
+
+
 def plate_with_holes(length: float = 0.08, width: float = 0.05, hole: float = 0.006,
                      holes: int = 2) -> PlanarPart:
     """A rectangular plate with ``holes`` round holes of radius ``hole`` along its length."""
@@ -223,6 +235,7 @@ FAMILIES: dict[str, tuple[Callable[..., PlanarPart], dict[str, Callable]]] = {
                               "arm": _uniform(0.015, 0.025)}),
     "t_flange": (t_flange, {"length": _uniform(0.05, 0.09), "flange": _uniform(0.015, 0.03),
                             "web": _uniform(0.015, 0.03), "depth": _uniform(0.03, 0.05)}),
+    "peanut": (peanut, {"radius": _uniform(0.014, 0.026), "spacing": _uniform(0.02, 0.036)}),
     "crescent": (crescent, {"radius": _uniform(0.025, 0.04), "offset": _uniform(0.018, 0.028)}),
     "c_shape": (c_shape, {"outer": _uniform(0.025, 0.04), "inner": _uniform(0.012, 0.02),
                           "gap": _uniform(0.8, 1.6)}),

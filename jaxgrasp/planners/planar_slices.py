@@ -53,7 +53,8 @@ Reconstructions (the paper gives the quantities in words and figures only):
   ``Delta = (|z_i - z^_i| + |z_j - z^_j| + |delta - delta^| + |s - s^|) / discount_scale``.
   discount = 0 when g does not exist, 1/(1 + Delta) otherwise; an S_int member that breaks the
   constraints makes J_G = -inf (the pair is invalid) instead of multiplying by -inf.
-* Pose: p = mean of the two planar-grasp centres (midway between the four contacts). The
+* Pose: p = mean of the two planar-grasp centres (midway between the four contacts), moved
+  back along the approach by ``pad_standoff`` (the fingertips then end at the contacts). The
   paper's c (contact i to contact j) is the grasp frame's +x (closing axis, the mean of the
   two pairs' c); its u (normal of the plane of the four contacts, cross(c, v)) is +z (the
   approach), oriented away from the camera; its v (p^eta - p^mu, along the pads) is +y up to
@@ -147,6 +148,10 @@ class PlanarSlicesConfig:
       nms_pool: best pairs that enter the non-maximum suppression.
       nms_distance: grasps closer than this (and within nms_angle) are duplicates.
       nms_angle: degrees between closing axes (and approach axes) of duplicates.
+      pad_standoff: the grasp origin is this far back (along -z) from the mean contact point,
+        so that the fingertips, which reach pad_height / 2 past the origin (the simulator's
+        convention), end at the measured contacts; ``plan_from_depth`` uses
+        ``gripper.pad_height / 2``.
       surrogate_temperature: softmax temperature of :func:`surrogate_score`.
     """
 
@@ -179,6 +184,7 @@ class PlanarSlicesConfig:
     nms_pool: int = 64
     nms_distance: float = 0.02
     nms_angle: float = 30.0
+    pad_standoff: float = 0.015
     surrogate_temperature: float = 0.1
 
     def __post_init__(self):
@@ -205,7 +211,8 @@ class PlanarSlicesConfig:
                     "similar_spread", "nms_distance", "surrogate_temperature"]
         floats = positive + ["smooth_sigma", "min_spread", "min_grasp_depth",
                              "min_normal_alignment", "max_hole_fraction", "pad_margin",
-                             "max_pair_cosine", "exterior_length", "nms_angle"]
+                             "max_pair_cosine", "exterior_length", "nms_angle",
+                             "pad_standoff"]
         for name in floats:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
@@ -218,7 +225,7 @@ class PlanarSlicesConfig:
                 raise ValueError(f"PlanarSlicesConfig.{name} must be > 0, "
                                  f"got {getattr(self, name)!r}")
         for name in ["smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
-                     "exterior_length", "max_hole_fraction"]:
+                     "exterior_length", "max_hole_fraction", "pad_standoff"]:
             if getattr(self, name) < 0:
                 raise ValueError(f"PlanarSlicesConfig.{name} must be >= 0, "
                                  f"got {getattr(self, name)!r}")
@@ -607,7 +614,8 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
     approach = jnp.where(away, normal, -normal)
     rotation = grasp_frame(approach, closing)
     width = 0.5 * (g_mu.spread + g_eta.spread)
-    return dict(score=score, valid=valid, position=centre, rotation=rotation, width=width,
+    position = centre - config.pad_standoff * rotation[..., :, 2]
+    return dict(score=score, valid=valid, position=position, rotation=rotation, width=width,
                 raw_score=total)
 
 
@@ -904,6 +912,7 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
     opts.setdefault("min_spread", max(gripper.min_width, 0.005))
     opts.setdefault("max_grasp_depth", gripper.finger_depth)
     opts.setdefault("pad_width", gripper.pad_width)
+    opts.setdefault("pad_standoff", gripper.pad_height / 2)
     opts["num_grasps"] = int(num_grasps)
     opts.setdefault("nms_pool", max(64, 4 * int(num_grasps)))
     opts.setdefault("num_samples", max(256, opts["nms_pool"]))

@@ -87,6 +87,7 @@ __all__ = [
     "load_config",
     "plan",
     "plan_from_depth",
+    "plan_on_representation",
     "represent",
     "sobel",
 ]
@@ -123,7 +124,9 @@ class QuadtreeConfig:
       min_opening_px: smallest opening, pixels.
       finger_thickness_px: finger size along the closing axis, pixels.
       pad_width_px: pad size across the closing axis, pixels.
-      finger_clearance_px: gap between a contact and its finger rectangle (skips the shell).
+      finger_clearance_px: gap between a contact and its finger rectangle: skips the shell and
+        tolerates a misalignment of atan(clearance / (pad_width / 2)) between the pad and
+        the edge (the pad closes onto the edge; only the approach must be free).
       collision_candidates: cheapest feasible candidates per level checked for collision.
       probe_steps: half-pixel steps of the probe that decides the inward sense of a normal.
       cc_max_iterations: bound on the label-propagation iterations of connected components.
@@ -141,7 +144,7 @@ class QuadtreeConfig:
     min_opening_px: int = 0
     finger_thickness_px: int = 20
     pad_width_px: int = 44
-    finger_clearance_px: int = 2
+    finger_clearance_px: int = 6
     collision_candidates: int = 64
     probe_steps: int = 8
     cc_max_iterations: int = 256
@@ -836,9 +839,16 @@ def _plan_one(params: QuadtreeParams, image, config: QuadtreeConfig):
     The search (a while loop, not reverse-differentiable) runs on stopped-gradient weights;
     the returned costs are recomputed from the features so they are differentiable in params.
     """
-    search_params = jax.tree_util.tree_map(lax.stop_gradient, params)
     rep = _represent_one(image, config)
-    tables = _tables(rep.final, rep.solid)
+    grasps, status, info = _search(params, rep.final, rep.solid, config)
+    info["cc_converged"] = rep.converged
+    return grasps, status, info
+
+
+def _search(params: QuadtreeParams, final, solid, config: QuadtreeConfig):
+    """Stages 2-4 on one final image: the quadtree search (the paper's planning time)."""
+    search_params = jax.tree_util.tree_map(lax.stop_gradient, params)
+    tables = _tables(final, solid)
     levels = config.max_levels
     k = config.num_grasps
     pixel_level = jnp.maximum(tables.bbox[2], tables.bbox[3])
@@ -884,7 +894,7 @@ def _plan_one(params: QuadtreeParams, image, config: QuadtreeConfig):
     status = jnp.where(jnp.any(valid), Status.OK, Status.NO_GRASP_FOUND).astype(jnp.int32)
     info = dict(state["stats"])
     info.update(
-        stop_level=state["level"], truncated=state["truncated"], cc_converged=rep.converged,
+        stop_level=state["level"], truncated=state["truncated"],
         bbox=tables.bbox, centre=tables.centre, area=tables.area,
         contacts=jnp.stack([jnp.stack([best["row1"], best["col1"]], -1),
                             jnp.stack([best["row2"], best["col2"]], -1)], -2),
@@ -970,6 +980,37 @@ def _scale_result(result: PlanResult, pixel_size) -> PlanResult:
     info = dict(result.info)
     info["opening_m"] = info["opening_px"] * pixel_size
     return result.replace(grasps=grasps, info=info)
+
+
+def plan_on_representation(params: QuadtreeParams | None, rep: ImageRepresentation, *,
+                           config: QuadtreeConfig = QuadtreeConfig()) -> PlanResult:
+    """Stages 2-4 only (the paper's planning time): :func:`plan` on a :func:`represent` output.
+
+    Args:
+      params: cost weights (``None``: defaults).
+      rep: :class:`ImageRepresentation` with batch shape ``*batch``.
+      config: static settings.
+    Returns:
+      PlanResult as :func:`plan` (without ``info["cc_converged"]``).
+    """
+    if not isinstance(rep, ImageRepresentation):
+        raise TypeError(f"rep must be an ImageRepresentation, got {type(rep).__name__}")
+    params = default_params(config) if params is None else params
+    core = dataclasses.replace(config, pixel_size=1.0)
+    batch = rep.final.shape[:-2]
+    flat = lambda x: x.reshape((-1, *x.shape[-2:]))
+    out = _search_jit(flat(rep.final), flat(rep.solid), params, core)
+    out = jax.tree_util.tree_map(lambda x: x.reshape((*batch, *x.shape[1:])), out)
+    return _scale_result(out, config.pixel_size)
+
+
+@jax.jit(static_argnums=3)
+def _search_jit(final, solid, params, config):
+    def one(f, s):
+        grasps, status, info = _search(params, f, s, config)
+        return PlanResult(grasps=grasps, status=status, info=info)
+
+    return jax.vmap(one)(final, solid)
 
 
 # --------------------------------------------------------------------------------------

@@ -257,7 +257,7 @@ def add_demonstration(
     dist = np.where(valid, np.linalg.norm(centres - palm[None], axis=1), np.inf)
     best = int(np.argmin(dist))
     frame = tp.frame_from_facet(centres[best], normals[best])
-    hm = tp.extract_heightmap(
+    hm = tp.extract_heightmap_jit(
         jnp.asarray(pts, jnp.float32), jnp.ones(len(pts), bool), jnp.asarray(frame, jnp.float32),
         jnp.asarray(vp, jnp.float32), jnp.asarray(normal, jnp.float32),
         jnp.asarray(offset, jnp.float32), num_tiles=library.num_tiles,

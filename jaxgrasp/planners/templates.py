@@ -81,6 +81,7 @@ __all__ = [
     "distance_a",
     "distance_b",
     "extract_heightmap",
+    "extract_heightmap_jit",
     "extract_heightmaps",
     "facet_frames",
     "frame_from_facet",
@@ -453,6 +454,12 @@ def extract_heightmap(
     heights = jnp.where(over, background, heights)
     types = jnp.where(over, TileType.BACKGROUND, types).astype(jnp.int32)
     return Heightmap(heights=jnp.clip(heights, low, high), types=types)
+
+
+extract_heightmap_jit = jax.jit(
+    extract_heightmap, static_argnames=("num_tiles", "width", "height_range",
+                                        "occlusion_threshold")
+)
 
 
 def extract_heightmaps(

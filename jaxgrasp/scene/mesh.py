@@ -9,16 +9,17 @@ axis-aligned k-d split driven by concavity measured on voxels:
 
 1. the mesh is voxelised (``pitch = max extent / resolution``), closed cavities are filled
    with ``scipy.ndimage.binary_fill_holes``;
-2. starting from the bounding box, the cell whose convex hull wastes the most volume
-   (empty voxel-grid points inside the hull of its voxel centres) is split at the best of
-   15 cuts (the 15/30/50/70/85th percentiles of its voxels along each axis), until ``max_pieces``
+2. starting from all voxels as one cell, the cell whose convex hull wastes the most volume
+   (voxel-grid points inside the hull of its voxels that are not filled) is split: into its
+   26-connected components if it has several, else at the best of 15 axis-aligned cuts
+   (the 15/30/50/70/85th percentiles of its voxels along each axis), until ``max_pieces``
    cells exist or every cell wastes less than ``tolerance`` of its hull volume;
-3. each cell's piece is the convex hull of the mesh surface points (vertices and 2000
-   surface samples) and interior voxel centres inside the cell, reduced to ``max_vertices``.
+3. each cell's piece is the convex hull of its interior voxel centres and the mesh surface
+   points (vertices and 2000 surface samples) whose nearest voxel is in the cell, reduced
+   to ``max_vertices``.
 
-It is coarse (a cell's piece fills concavities smaller than the cell, and a cell holding
-several disconnected bits, like the middle of a ring, becomes one piece that fills the gap
-between them) but deterministic and MJX-friendly: few pieces, each convex, <= 64 vertices.
+It is coarse (a piece fills the concavities inside its cell) but deterministic and
+MJX-friendly: few pieces, each convex, <= 64 vertices.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def _hull_volume(points: np.ndarray) -> float:
 
 def convex_pieces(
     mesh, *, max_pieces: int = 8, max_vertices: int = MAX_MESH_VERTICES,
-    resolution: int = 24, tolerance: float = 0.05,
+    resolution: int = 24, tolerance: float = 0.12,
 ) -> list[np.ndarray]:
     """Vertices of convex pieces approximating ``mesh`` (the voxel k-d split above).
 
@@ -80,68 +81,83 @@ def convex_pieces(
     Returns:
       A list of ``[V_i, 3]`` arrays (V_i <= max_vertices), one per piece.
     """
-    from scipy.ndimage import binary_erosion, binary_fill_holes
+    from scipy.ndimage import binary_erosion, binary_fill_holes, label
+    from scipy.spatial import ConvexHull, QhullError, cKDTree
 
     pitch = float(np.max(mesh.extents)) / resolution
     grid = mesh.voxelized(pitch)
     filled = binary_fill_holes(grid.matrix)
-    voxels = grid.indices_to_points(np.argwhere(filled))
-    surface = np.concatenate([
-        np.asarray(mesh.vertices),
-        np.asarray(mesh.sample(2000, seed=0)) if hasattr(mesh, "sample") else mesh.vertices,
-    ])
-    vox_vol = pitch ** 3
+    index = np.argwhere(filled)  # [N, 3] voxel indices
+    voxels = grid.indices_to_points(index)
+    interior = binary_erosion(filled)[tuple(index.T)]  # per voxel: not on the surface
+    surface = np.concatenate([np.asarray(mesh.vertices), np.asarray(mesh.sample(2000, seed=0))])
+    owner = cKDTree(voxels).query(surface)[1]  # each surface point belongs to its voxel
+    corners = 0.45 * pitch * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1)
+                                       for z in (-1, 1)])
 
-    def inside(points, lo, hi):
-        return np.all((points >= lo - 1e-9) & (points <= hi + 1e-9), axis=1)
-
-    lattice = grid.indices_to_points(np.argwhere(np.ones(filled.shape, bool)))
-
-    def waste(lo, hi):
-        """(empty lattice points inside the hull of the cell's voxels, hull size) x voxel."""
-        from scipy.spatial import ConvexHull, QhullError
-
-        v = voxels[inside(voxels, lo, hi)]
-        if len(v) < 4:
-            return 0.0, 0.0
+    def waste(cell):
+        """(empty lattice points inside the hull of the cell's voxels, hull size) in voxels."""
+        v = voxels[cell]
+        if len(cell) < 2000:  # voxel corners: a one-voxel-thick cell is not flat
+            v = (v[:, None, :] + corners[None]).reshape(-1, 3)
         try:
             eq = ConvexHull(v).equations
-        except QhullError:  # flat cell: it is its own hull
-            return 0.0, len(v) * vox_vol
-        cand = lattice[inside(lattice, lo, hi)]
-        in_hull = np.all(cand @ eq[:, :3].T + eq[:, 3] <= 1e-9, axis=1).sum()
-        return (in_hull - len(v)) * vox_vol, in_hull * vox_vol
+        except QhullError:
+            return 0.0, float(len(cell))
+        lo, hi = index[cell].min(0), index[cell].max(0)
+        box = np.stack(np.meshgrid(*[np.arange(a, b + 1) for a, b in zip(lo, hi)],
+                                   indexing="ij"), -1).reshape(-1, 3)
+        pts = grid.indices_to_points(box)
+        in_hull = int(np.all(pts @ eq[:, :3].T + eq[:, 3] <= 1e-9, axis=1).sum())
+        return float(in_hull - len(cell)), float(in_hull)
 
-    lo0, hi0 = np.asarray(mesh.bounds[0], float), np.asarray(mesh.bounds[1], float)
-    cells = [(lo0, hi0)]
+    def components(cell):
+        """The cell's voxels split into 26-connected components."""
+        lo = index[cell].min(0)
+        sub = np.zeros(index[cell].max(0) - lo + 1, bool)
+        sub[tuple((index[cell] - lo).T)] = True
+        labels, count = label(sub, structure=np.ones((3, 3, 3)))
+        ids = labels[tuple((index[cell] - lo).T)]
+        return [cell[ids == k] for k in range(1, count + 1)]
+
+    cells = [np.arange(len(voxels))]
     while len(cells) < max_pieces:
-        scores = [waste(lo, hi) for lo, hi in cells]
+        scores = [waste(c) for c in cells]
         worst = int(np.argmax([w for w, _ in scores]))
         w, hull = scores[worst]
         if hull <= 0 or w < tolerance * hull:
             break
-        lo, hi = cells[worst]
-        v = voxels[inside(voxels, lo, hi)]
+        cell = cells[worst]
+        parts = components(cell)
+        if len(parts) > 1:  # disconnected bits: split them apart first (no cut needed)
+            parts.sort(key=len, reverse=True)
+            keep = max_pieces - len(cells)
+            cells[worst:worst + 1] = parts[:keep] + (
+                [np.concatenate(parts[keep:])] if len(parts) > keep + 1 else parts[keep:])
+            cells = cells[:max_pieces]
+            continue
+        v = voxels[cell]
         best = None
         for axis in range(3):
             for q in (15, 30, 50, 70, 85):
                 cut = float(np.percentile(v[:, axis], q))
-                if not lo[axis] + pitch < cut < hi[axis] - pitch:
+                left = cell[v[:, axis] <= cut]
+                right = cell[v[:, axis] > cut]
+                if len(left) < 4 or len(right) < 4:
                     continue
-                hi_a, lo_b = hi.copy(), lo.copy()
-                hi_a[axis], lo_b[axis] = cut, cut
-                total = waste(lo, hi_a)[0] + waste(lo_b, hi)[0]
+                total = waste(left)[0] + waste(right)[0]
                 if best is None or total < best[0]:
-                    best = (total, (lo, hi_a), (lo_b, hi))
+                    best = (total, left, right)
         if best is None:
             break
         cells[worst:worst + 1] = [best[1], best[2]]
-    interior = grid.indices_to_points(np.argwhere(binary_erosion(filled)))
+    cell_of = np.empty(len(voxels), int)
+    for k, cell in enumerate(cells):
+        cell_of[cell] = k
     pieces = []
-    for lo, hi in cells:
-        pts = np.concatenate([surface[inside(surface, lo, hi)],
-                              interior[inside(interior, lo, hi)]])
-        if _hull_volume(pts) > 1e-12:
+    for k, cell in enumerate(cells):
+        pts = np.concatenate([surface[cell_of[owner] == k], voxels[cell[interior[cell]]]])
+        if len(pts) >= 4 and _hull_volume(pts) > 1e-12:
             pieces.append(reduce_vertices(pts, max_vertices))
     return pieces
 

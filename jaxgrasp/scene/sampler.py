@@ -20,7 +20,8 @@ Layouts (:func:`sample_scene`):
     others around them.
 Then the scene is simulated in MuJoCo C (:func:`settle`: ``settle_time`` seconds with
 velocity damping of time constant 0.1 s on every DoF, then undamped until every speed stays
-below 2 mm/s for 0.1 s, at most 2 s more) so that the objects truly rest, and the settled
+below 2 mm/s for 0.1 s, at most 2 s more, repeated until a restart from the settled poses
+moves nothing by more than 2 mm in 0.3 s) so that the objects truly rest, and the settled
 poses are returned. Placement leaves a gap, so nothing interpenetrates at the start.
 """
 
@@ -278,37 +279,16 @@ def interpenetration(scene: SceneSpec) -> float:
     return worst
 
 
-def settle(
-    scene: SceneSpec,
-    *,
-    settle_time: float = 0.8,
-    damping_time: float = 0.1,
-    max_extra_time: float = 2.0,
-    rest_speed: float = 2e-3,
-) -> SceneSpec:
-    """Simulates the scene in MuJoCo C until the objects rest and returns the settled poses.
-
-    Two phases: ``settle_time`` seconds with velocity damping on every DoF
-    (``dof_damping = dof_M0 / damping_time``), then undamped until every DoF speed stays
-    below ``rest_speed`` (m/s or rad/s) for 0.1 s, at most ``max_extra_time`` seconds.
-
-    Args:
-      scene: the scene (initial poses, no interpenetration).
-      settle_time: simulated seconds of the damped phase.
-      damping_time: time constant (s) of the damping; 0 disables it.
-      max_extra_time: longest undamped phase (s).
-      rest_speed: speed under which an object counts as resting.
-
-    Returns:
-      The scene with every object at its settled pose.
-    """
+def _simulate(scene: SceneSpec, damped_time: float, damping_time: float,
+              max_extra_time: float, rest_speed: float) -> SceneSpec:
+    """One settling run from rest at the scene's poses (see :func:`settle`)."""
     model = build_model(scene)
     damping = model.dof_M0 / damping_time if damping_time > 0 else np.zeros(model.nv)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     dt = model.opt.timestep
     model.dof_damping[:] = damping
-    for _ in range(int(round(settle_time / dt))):
+    for _ in range(int(round(damped_time / dt))):
         mujoco.mj_step(model, data)
     model.dof_damping[:] = 0.0
     quiet, need = 0, int(round(0.1 / dt))
@@ -325,6 +305,55 @@ def settle(
         objects.append(PlacedObject(placed.spec, tuple(map(float, data.xpos[i + 1])),
                                     tuple(map(float, q))))
     return dataclasses.replace(scene, objects=tuple(objects))
+
+
+def _max_drift(scene: SceneSpec, seconds: float) -> float:
+    """Largest displacement of an object when the scene is simulated from rest."""
+    model = build_model(scene)
+    data = mujoco.MjData(model)
+    for _ in range(int(round(seconds / model.opt.timestep))):
+        mujoco.mj_step(model, data)
+    start = np.array([p.pos for p in scene.objects])
+    return float(np.linalg.norm(data.xpos[1:] - start, axis=1).max())
+
+
+def settle(
+    scene: SceneSpec,
+    *,
+    settle_time: float = 0.8,
+    damping_time: float = 0.1,
+    max_extra_time: float = 2.0,
+    rest_speed: float = 2e-3,
+    max_rounds: int = 4,
+    tolerance: float = 0.002,
+) -> SceneSpec:
+    """Simulates the scene in MuJoCo C until the objects rest and returns the settled poses.
+
+    A round starts from rest at the current poses: ``settle_time`` seconds with velocity
+    damping on every DoF (``dof_damping = dof_M0 / damping_time``), then undamped until
+    every DoF speed stays below ``rest_speed`` (m/s or rad/s) for 0.1 s, at most
+    ``max_extra_time`` seconds. Rounds repeat (at most ``max_rounds``) until a restart from
+    the settled poses moves no object by more than ``tolerance`` metres in 0.3 s: a restart
+    loses the solver's warm start and the velocities, which is what a later user of the
+    scene does, and rocking or quasi-static piles show up then.
+
+    Args:
+      scene: the scene (initial poses, no interpenetration).
+      settle_time: simulated seconds of the damped phase of a round.
+      damping_time: time constant (s) of the damping; 0 disables it.
+      max_extra_time: longest undamped phase (s).
+      rest_speed: speed under which an object counts as resting.
+      max_rounds: most rounds.
+      tolerance: largest displacement (m) of the restart check.
+
+    Returns:
+      The scene with every object at its settled pose.
+    """
+    for _ in range(max(1, int(max_rounds))):
+        scene = _simulate(scene, settle_time, damping_time, max_extra_time, rest_speed)
+        if _max_drift(scene, 0.3) < tolerance:
+            break
+    return scene
 
 
 def _check_families(families) -> tuple[str, ...]:

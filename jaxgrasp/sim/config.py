@@ -67,7 +67,7 @@ class SimConfig:
     solver_iterations: int = 10
     ls_iterations: int = 6
     impratio: float = 10.0
-    contact_timeconst: float = 0.01
+    contact_timeconst: float = 0.02
     contact_dmin: float = 0.95
     settle_steps: int = 150
     pregrasp_offset: float = 0.05

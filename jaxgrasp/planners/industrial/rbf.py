@@ -107,7 +107,9 @@ class TrainConfig:
       error_goal: the paper's "maximum sum-squared error" (Table 5: 4.0 two-jaw, 1.0
         magnetic and vacuum).
       spread: initial spread of the Gaussian neurons (not given by the paper).
-      ridge: Tikhonov term of the least-squares output layer (numerical safety).
+      ridge: Tikhonov term on the hidden-to-output weights, relative to the mean diagonal of
+        the Gram matrix (not in the paper; keeps the least squares well posed when neurons
+        are nearly collinear and the error goal is out of reach with noisy labels).
       initial_train_fraction: size of TS1 as a fraction of the training pool (Fig. 7).
       validation_fraction: size of each validation set VS_i as a fraction of the pool.
       max_rounds: bound on Fig. 7's iterations.
@@ -121,7 +123,7 @@ class TrainConfig:
     max_neurons: int = 250
     error_goal: float = 4.0
     spread: float = 0.5
-    ridge: float = 1e-6
+    ridge: float = 1e-3
     initial_train_fraction: float = 0.4
     validation_fraction: float = 0.15
     max_rounds: int = 8
@@ -292,7 +294,11 @@ def _solve_output(params: RBFParams, x, targets, mask, ridge) -> RBFParams:
     col_on = jnp.concatenate([params.active, jnp.ones((1,), bool)])
     gram = phi.T @ phi
     scale = jnp.maximum(jnp.mean(jnp.diag(gram)), 1e-6)
-    gram = gram + jnp.diag(jnp.where(col_on, ridge * scale, 1.0))
+    # Ridge on the hidden weights only: far from every centre the output tends to the bias,
+    # which the least squares then sets near the mean target (the prior), not to a large
+    # value that cancels near-collinear neurons.
+    penalty = jnp.where(params.active, ridge * scale, 1.0)
+    gram = gram + jnp.diag(jnp.concatenate([penalty, jnp.full((1,), 1e-9 * scale)]))
     sol = jnp.linalg.solve(gram, phi.T @ jnp.where(mask[:, None], targets, 0.0))
     sol = jnp.where(col_on[:, None], sol, 0.0)
     return params._replace(weights=sol[:-1], bias=sol[-1])

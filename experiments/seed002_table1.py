@@ -1,0 +1,207 @@
+"""Seed 002, Table I: grasping novel objects (Klingbeil et al. 2011) in simulation.
+
+Six object kinds like the paper's Table I (mug, helmet-like dome, robot-arm-like link, foam
+block, cup, bowl), ``--trials`` single-object scenes each at random poses, rendered with
+sensor noise; the top grasp of each planner (planar_slices, the PCA planner and the antipodal
+sampler, on the same scenes) is executed in the simulator (MuJoCo C). Also cluttered scenes
+(3-6 objects): success of the top grasp and how often more than one object is lifted.
+
+Writes ``OUT/table1.json`` (format_version 1) and ``OUT/table1.md``.
+
+    python experiments/seed002_table1.py --out out/seed002            # 20 trials per object
+    python experiments/seed002_table1.py --quick --out out/seed002     # 4 trials, 4 clutter
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.planners import baselines, planar_slices
+from jaxgrasp.scene.noise import SensorNoise
+from jaxgrasp.scene.render import render_scene
+from jaxgrasp.scene.sampler import sample_scene
+from jaxgrasp.sim import evaluate
+from jaxgrasp.types import Failure, Grasps
+
+FORMAT_VERSION = 1
+OBJECTS = ("mug", "dome", "link", "foam_block", "cup", "bowl")
+PAPER_NAMES = {"mug": "Mug", "dome": "Helmet", "link": "Robot arm", "foam_block": "Foam",
+               "cup": "Cup", "bowl": "Bowl"}
+PAPER = {"mug": 90, "dome": 95, "link": 85, "foam_block": 95, "cup": 90, "bowl": 95}
+PLANNERS = ("planar_slices", "pca", "antipodal")
+
+
+def plan_top(name: str, batch, gripper, key) -> Grasps:
+    """The top grasp of one planner ([1]); an invalid grasp when the planner found none."""
+    if name == "planar_slices":
+        result = planar_slices.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=16)
+    else:
+        result = baselines.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=16,
+                                           planner=name)
+    return jax.tree.map(lambda x: x[:1], result.grasps), int(result.status)
+
+
+def concat(grasps: list[Grasps]) -> Grasps:
+    g = [x.replace(fingers=None) for x in grasps]
+    return jax.tree.map(lambda *xs: jnp.concatenate(xs, 0), *g)
+
+
+def run_scene(scene, key, gripper, noise):
+    """Renders a scene, plans with every planner, executes each top grasp; per planner dict."""
+    k_render, k_plan = jax.random.split(key)
+    batch = render_scene(scene, noise=noise, key=k_render)
+    tops, statuses, times = [], [], []
+    for name in PLANNERS:
+        t0 = time.perf_counter()
+        g, status = plan_top(name, batch, gripper, k_plan)
+        jax.block_until_ready(g)
+        times.append(time.perf_counter() - t0)
+        tops.append(g)
+        statuses.append(status)
+    outcomes = evaluate(scene, concat(tops), gripper=gripper, backend="mujoco")
+    rows = {}
+    for i, name in enumerate(PLANNERS):
+        rows[name] = dict(
+            success=bool(outcomes.success[i]),
+            failure=Failure(int(outcomes.failure[i])).name.lower(),
+            num_lifted=int(outcomes.num_lifted[i]),
+            found=bool(tops[i].valid[0]),
+            status=statuses[i],
+            plan_seconds=times[i],
+        )
+    return rows
+
+
+def write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def summarise(rows: list[dict]) -> dict:
+    out = {}
+    for name in PLANNERS:
+        s = np.array([r[name]["success"] for r in rows], float)
+        lifted = np.array([r[name]["num_lifted"] for r in rows])
+        fails: dict[str, int] = {}
+        for r in rows:
+            if not r[name]["success"]:
+                fails[r[name]["failure"]] = fails.get(r[name]["failure"], 0) + 1
+        out[name] = dict(success_rate=float(s.mean()) if len(s) else float("nan"),
+                         successes=int(s.sum()), trials=len(s),
+                         double_picks=int((lifted > 1).sum()), failures=fails)
+    return out
+
+
+def markdown(result: dict) -> str:
+    lines = ["# Seed 002 Table I in simulation (top grasp executed, MuJoCo C)", "",
+             f"{result['trials']} trials per object, PR2-like gripper, sensor noise on.", "",
+             "| object | paper (Klingbeil 2011) | planar_slices | PCA | antipodal |",
+             "|---|---|---|---|---|"]
+    means = {p: [] for p in PLANNERS}
+    for obj in OBJECTS:
+        if obj not in result["objects"]:
+            continue
+        s = result["objects"][obj]
+        cells = []
+        for p in PLANNERS:
+            rate = 100 * s[p]["success_rate"]
+            means[p].append(rate)
+            cells.append(f"{rate:.0f}% ({s[p]['successes']}/{s[p]['trials']})")
+        lines.append(f"| {obj} ({PAPER_NAMES[obj]}) | {PAPER[obj]}% | " + " | ".join(cells)
+                     + " |")
+    paper = np.array([PAPER[o] for o in OBJECTS if o in result["objects"]], float)
+    cells = [f"{np.mean(means[p]):.1f} +- {np.std(means[p]):.1f}" for p in PLANNERS]
+    lines.append(f"| mean +- std | {paper.mean():.1f} +- {paper.std():.1f} | "
+                 + " | ".join(cells) + " |")
+    if result.get("clutter"):
+        c = result["clutter"]
+        lines += ["", f"Cluttered scenes (3-6 objects of the six kinds), {c['trials']} scenes:",
+                  "", "| planner | top-grasp success | two or more objects lifted |",
+                  "|---|---|---|"]
+        for p in PLANNERS:
+            lines.append(f"| {p} | {100 * c['summary'][p]['success_rate']:.0f}% "
+                         f"({c['summary'][p]['successes']}/{c['trials']}) | "
+                         f"{c['summary'][p]['double_picks']} |")
+    lines += ["", "Failure kinds per planner (single-object trials):", ""]
+    for p in PLANNERS:
+        total: dict[str, int] = {}
+        for obj in result["objects"].values():
+            for k, v in obj[p]["failures"].items():
+                total[k] = total.get(k, 0) + v
+        lines.append(f"- {p}: {total or 'none'}")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="out/seed002", help="output folder")
+    parser.add_argument("--trials", type=int, default=20, help="trials per object kind")
+    parser.add_argument("--clutter-trials", type=int, default=20, help="cluttered scenes")
+    parser.add_argument("--seed", type=int, default=2011)
+    parser.add_argument("--objects", nargs="*", default=list(OBJECTS))
+    parser.add_argument("--quick", action="store_true", help="4 trials and 4 cluttered scenes")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.trials, args.clutter_trials = 4, 4
+    unknown = sorted(set(args.objects) - set(OBJECTS))
+    if unknown:
+        parser.error(f"--objects: unknown {unknown}; known: {list(OBJECTS)}")
+    out = Path(args.out)
+    gripper = pr2_gripper()
+    noise = SensorNoise()
+    root = jax.random.key(args.seed)
+    result = dict(format_version=FORMAT_VERSION, experiment="seed002_table1",
+                  trials=args.trials, seed=args.seed, backend="mujoco",
+                  gripper=gripper.name, objects={}, per_trial={}, paper=PAPER)
+    t_start = time.time()
+    for oi, obj in enumerate(args.objects):
+        rows = []
+        for t in range(args.trials):
+            key = jax.random.fold_in(jax.random.fold_in(root, oi), t)
+            k_scene, k_run = jax.random.split(key)
+            scene = sample_scene(k_scene, layout="single", families=[obj])
+            rows.append(run_scene(scene, k_run, gripper, noise))
+            print(f"[{time.time() - t_start:7.1f}s] {obj} trial {t}: "
+                  + ", ".join(f"{p}={'ok' if rows[-1][p]['success'] else rows[-1][p]['failure']}"
+                              for p in PLANNERS), flush=True)
+        result["objects"][obj] = summarise(rows)
+        result["per_trial"][obj] = rows
+        write_atomic(out / "table1.json", json.dumps(result, indent=1))
+    if args.clutter_trials:
+        rows = []
+        for t in range(args.clutter_trials):
+            key = jax.random.fold_in(jax.random.fold_in(root, 1000), t)
+            k_scene, k_run = jax.random.split(key)
+            scene = sample_scene(k_scene, layout="cluttered", families=list(OBJECTS))
+            rows.append(run_scene(scene, k_run, gripper, noise))
+            print(f"[{time.time() - t_start:7.1f}s] clutter {t} ({len(scene.objects)} objects): "
+                  + ", ".join(f"{p}={'ok' if rows[-1][p]['success'] else rows[-1][p]['failure']}"
+                              f"/lifted {rows[-1][p]['num_lifted']}" for p in PLANNERS),
+                  flush=True)
+        result["clutter"] = dict(trials=len(rows), summary=summarise(rows), per_trial=rows)
+    result["wall_seconds"] = time.time() - t_start
+    write_atomic(out / "table1.json", json.dumps(result, indent=1))
+    md = markdown(result)
+    write_atomic(out / "table1.md", md)
+    print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
