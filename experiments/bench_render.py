@@ -1,10 +1,11 @@
 """Depth rendering throughput: mjx.ray (jitted, vmapped) against mujoco.Renderer (OpenGL).
 
-For a cluttered scene at 160 x 120 and 640 x 480: compile time, warm frames/s of one scene
-(and with ``mesh_method="mjx"``, mjx.ray's per-triangle meshes, for comparison),
-warm frames/s of a batch of scenes of the same topology (object poses perturbed), and the
-time per frame of ``mujoco.Renderer`` depth (EGL) on the same scene, all in one run. Runs on
-whatever backend JAX has (CPU here, GPU unchanged).
+For a cluttered scene of 6 objects (drawn from mugs, bowls, bottles, rocks, boxes, bananas,
+cylinders: boxes, capsules and convex meshes) at 160 x 120 and 640 x 480: compile time, warm
+frames/s of one scene (and with ``mesh_method="mjx"``, mjx.ray's per-triangle meshes, for
+comparison), warm frames/s of a batch of scenes of the same topology (object poses
+perturbed), and the time per frame of ``mujoco.Renderer`` depth (EGL) on the same scene, all
+in one run. Runs on whatever backend JAX has (CPU here, GPU unchanged).
 
     python experiments/bench_render.py --out results/bench_render.json [--quick]
 """
@@ -33,6 +34,8 @@ from jaxgrasp.scene import (  # noqa: E402
     sample_scene,
     scene_model,
 )
+
+BENCH_FAMILIES = ("mug", "bowl", "bottle", "rock", "box", "banana", "cylinder")
 
 
 def _time(fn, reps: int) -> float:
@@ -108,7 +111,8 @@ def main(argv=None) -> int:
     reps = 3 if args.quick else (20 if gpu else 5)
     batches = {(120, 160): 64 if gpu else (4 if args.quick else 8),
                (480, 640): 16 if gpu else 2}
-    scene = sample_scene(jax.random.key(args.seed), layout="cluttered", num_objects=5)
+    scene = sample_scene(jax.random.key(args.seed), layout="cluttered", num_objects=6,
+                         families=BENCH_FAMILIES)
     results = {
         "format_version": 1,
         "backend": backend,

@@ -166,7 +166,7 @@ def make_library(gripper: GripperSpec, training: dict[str, int], *, seed: int,
     library = tl.new_library(gripper)
     for f_index, (family, count) in enumerate(training.items()):
         made, attempt = 0, 0
-        while made < count and attempt < 6 * count:
+        while made < count and attempt < 12 * count:
             key = jax.random.key(seed * 1000 + f_index * 50 + attempt)
             attempt += 1
             scene = sample_scene(key, layout="single", families=[family])

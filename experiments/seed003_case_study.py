@@ -34,7 +34,7 @@ import jax
 import numpy as np
 
 from jaxgrasp.planners.industrial import examples, rbf
-from jaxgrasp.planners.industrial.planner import rank_grasps
+from jaxgrasp.planners.industrial.planner import load_planner_config, rank_grasps
 from jaxgrasp.planners.industrial.surfaces import (
     load_object_yaml,
     match_surfaces,
@@ -119,6 +119,8 @@ def main(argv=None) -> int:
     parser.add_argument("--perturbations", type=int, default=8)
     parser.add_argument("--heldout", type=float, default=0.2, help="test fraction per class")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--config", type=Path, default=Path("configs/planners/industrial.yaml"),
+                        help="rules, training (Table 5) and task weights")
     parser.add_argument("--workers", type=int, default=min(8, os.cpu_count() or 1),
                         help="simulator processes for the labels")
     parser.add_argument("--spread-sweep", action="store_true",
@@ -159,6 +161,7 @@ def main(argv=None) -> int:
         source = (f"simulator (MuJoCo C, {4 if args.quick else args.perturbations} "
                   f"perturbations; cache {args.cache})")
     print(f"labels from {source}", flush=True)
+    training = load_planner_config(args.config)["training"]
     key = jax.random.key(args.seed)
     table5, heldout, nets = {}, {}, {}
     for g in GRIPPERS:
@@ -170,7 +173,7 @@ def main(argv=None) -> int:
         n_test = int(round(args.heldout * len(exs)))
         test, pool = order[:n_test], order[n_test:]
         paper = PAPER_TABLE5[g]
-        cfg = rbf.TrainConfig(max_neurons=paper[2], error_goal=paper[1])
+        cfg = rbf.TrainConfig(**{**training.get("common", {}), **training[g]})
         t1 = time.time()
         params, report, exact, within = _train_eval(k_train, x, y, pool, test, cfg)
         train_s = time.time() - t1
@@ -190,7 +193,10 @@ def main(argv=None) -> int:
                          train_seconds=train_s, label_counts_optimum_to_bad=counts,
                          paper=dict(zip(("training_set_size", "error_goal", "max_neurons",
                                          "neurons"), paper)))
+        majority = int(np.bincount(y[pool], minlength=9).argmax())
+        baseline = float(np.mean(y[test] == majority)) if n_test else float("nan")
         heldout[g] = dict(test_examples=n_test, exact=exact, within_one_level=within,
+                          majority_baseline=baseline, majority_label=rbf.JUDGEMENTS[majority],
                           spread=cfg.spread, spread_sweep=sweep)
         nets[g] = params
         rbf.save_network(args.networks / f"{g}.npz", params, gripper=g,
@@ -207,7 +213,8 @@ def main(argv=None) -> int:
     print("\nHeld-out accuracy (examples never seen in training)")
     for g, row in heldout.items():
         print(f"{g:<10} n={row['test_examples']:>4}  exact class {row['exact']:.3f}  "
-              f"within one level {row['within_one_level']:.3f}  (spread {row['spread']})")
+              f"within one level {row['within_one_level']:.3f}  (spread {row['spread']}; "
+              f"always '{row['majority_label']}': {row['majority_baseline']:.3f})")
         for spread, r in row["spread_sweep"].items():
             print(f"{'':<10} spread {spread}: exact {r['exact']:.3f}, within one "
                   f"{r['within_one_level']:.3f}, neurons {r['neurons']}")
@@ -234,6 +241,15 @@ def main(argv=None) -> int:
         print(f"{rank:>5} {surf:<8} {g:<9} {judge:<22} {str(a and a['rank']):>9} "
               f"{str(a and a['judgement']):<22} {str(b and b['rank']):>9} "
               f"{str(b and b['judgement']):<22}")
+    from scipy.stats import kendalltau
+
+    agreement = {}
+    for name in ("yaml", "mesh"):
+        pairs = [(r["paper_rank"], r[f"{name}_rank"]) for r in rows6 if r[f"{name}_rank"]]
+        tau = kendalltau(*zip(*pairs)).statistic if len(pairs) > 1 else float("nan")
+        agreement[name] = dict(kendall_tau=float(tau), matched=len(pairs))
+        print(f"rank agreement with the paper ({name}): Kendall tau {tau:.3f} over "
+              f"{len(pairs)} grasps")
     top = lists["yaml"][0] if lists["yaml"] else None
     print(f"\ntop grasp (YAML): {top and (top['surfaces'], top['gripper'], top['judgement'])}; "
           f"paper: ('1-1', 'two_jaw', 'optimum')")
@@ -244,7 +260,8 @@ def main(argv=None) -> int:
                   seconds=time.time() - t0)
     _write_json(args.out / "table5.json", dict(table5=table5, **common))
     _write_json(args.out / "heldout.json", dict(heldout=heldout, **common))
-    _write_json(args.out / "table6.json", dict(paper_vs_ours=rows6, ranked_yaml=lists["yaml"],
+    _write_json(args.out / "table6.json", dict(paper_vs_ours=rows6, agreement=agreement,
+                                               ranked_yaml=lists["yaml"],
                                                ranked_mesh=lists["mesh"],
                                                mesh_to_yaml={str(k): v for k, v in
                                                              mapping.items()}, **common))

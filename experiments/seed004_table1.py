@@ -75,6 +75,7 @@ def attempt(scene, batch, planner, gripper, key):
         return "infeasible", res
     best = jax.tree.map(lambda x: x[:1] if x is not None else None, res.grasps)
     out = evaluate(scene, best, gripper=gripper, backend="mujoco", target=0)
+    res.info = {**(res.info or {}), "sim_failure": Failure(int(out.failure[0])).name}
     if bool(out.success[0]):
         return "success", res
     if int(out.failure[0]) == Failure.INFEASIBLE:
@@ -82,10 +83,21 @@ def attempt(scene, batch, planner, gripper, key):
     return "fail", res
 
 
+def _describe(res, library=None) -> dict:
+    """Log fields of an attempt: simulator failure kind and the library entry used."""
+    info = res.info or {}
+    entry = info.get("entry")
+    name = None
+    if library is not None and entry is not None:
+        name = library.names[int(entry[0])]
+    return {"sim_failure": info.get("sim_failure"), "entry": name}
+
+
 def template_planner(library, distance):
     def plan(batch, *, gripper, key):
         return tp.plan_from_depth(batch, gripper=gripper, key=key, library=library,
                                   distance=distance)
+    plan.library = library
     return plan
 
 
@@ -104,9 +116,10 @@ def run_open_loop(planner, gripper, families, attempts, seed, log):
         family = families[i % len(families)]
         scene = sample_scene(jax.random.key(seed + i), layout="single", families=[family])
         batch = render_depth(scene)
-        outcome, _ = attempt(scene, batch, planner, gripper, jax.random.key(i))
+        outcome, res = attempt(scene, batch, planner, gripper, jax.random.key(i))
         counts[outcome] += 1
-        log.append({"family": family, "outcome": outcome})
+        log.append({"family": family, "outcome": outcome,
+                    **_describe(res, getattr(planner, "library", None))})
     return counts
 
 
@@ -125,7 +138,8 @@ def run_feedback(library, distance, gripper, families, trials, seed, log):
             planner = template_planner(library, distance)
             outcome, res = attempt(scene, batch, planner, gripper, jax.random.key(trial))
             counts[outcome] += 1
-            log.append({"family": family, "trial": trial, "outcome": outcome})
+            log.append({"family": family, "trial": trial, "outcome": outcome,
+                        **_describe(res, library)})
             if outcome == "fail":
                 library = tl.record_failure(
                     library, tp.Heightmap(res.info["candidate_heights"][0],

@@ -32,14 +32,14 @@ __all__ = [
 _EPS = 1e-12
 
 
-def safe_norm(x: Float[Array, "*b n"], axis: int = -1, keepdims: bool = False) -> Array:
+def safe_norm(x: Float[Array, "*b n"], *, axis: int = -1, keepdims: bool = False) -> Array:
     """Euclidean norm with a finite gradient at 0 (double where)."""
     sq = jnp.sum(x * x, axis=axis, keepdims=keepdims)
     nonzero = sq > _EPS
     return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
 
 
-def safe_normalize(x: Float[Array, "*b n"], axis: int = -1) -> Float[Array, "*b n"]:
+def safe_normalize(x: Float[Array, "*b n"], *, axis: int = -1) -> Float[Array, "*b n"]:
     """x / |x|, returning 0 for a zero vector, with finite gradients."""
     sq = jnp.sum(x * x, axis=axis, keepdims=True)
     nonzero = sq > _EPS

@@ -250,9 +250,10 @@ def depth_edges(depth, threshold, window=2):
         total = np.zeros(2)
         for a in range(max(v - window, 0), min(v + window + 1, h)):
             for b in range(max(u - window, 0), min(u + window + 1, w)):
-                if edge[a, b] and np.dot(normal[a, b], normal[v, u]) > 0:
-                    total += normal[a, b]
-        smooth[v, u] = total / np.linalg.norm(total)
+                total += normal[a, b]  # zero off the edges
+        norm = np.linalg.norm(total)
+        mean = total / norm if norm > 1e-6 else np.zeros(2)
+        smooth[v, u] = mean if np.dot(mean, normal[v, u]) >= 0.5 else normal[v, u]
     return edge, smooth, ok
 
 

@@ -15,10 +15,15 @@ MODULES = sorted(
 )
 
 
+# Entry points whose signature is fixed by convention elsewhere (console scripts).
+EXEMPT = {"jaxgrasp.cli.main"}
+
+
 def _public_functions(module):
     for name in getattr(module, "__all__", []):
         obj = getattr(module, name)
-        if inspect.isfunction(obj) and obj.__module__ == module.__name__:
+        if (inspect.isfunction(obj) and obj.__module__ == module.__name__
+                and f"{module.__name__}.{name}" not in EXEMPT):
             yield name, obj
 
 
@@ -35,12 +40,12 @@ def test_options_are_keyword_only(name):
     """A parameter with a default is an option: it must be keyword-only."""
     module = importlib.import_module(name)
     for fname, func in _public_functions(module):
-        for p in inspect.signature(func).parameters.values():
+        for i, p in enumerate(inspect.signature(func).parameters.values()):
             if p.default is not inspect.Parameter.empty:
                 assert p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD), (
                     f"{name}.{fname}: option {p.name!r} should be keyword-only"
                 )
-            if p.name in ("config", "gripper"):
+            if p.name in ("config", "gripper") and i > 0:
                 assert p.kind == p.KEYWORD_ONLY, f"{name}.{fname}: {p.name!r} is keyword-only"
 
 

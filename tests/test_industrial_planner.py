@@ -122,3 +122,15 @@ def test_example_families_counts():
     labels = {(g.gripper, g.label) for g in rules.potential_grasps(hc.description)}
     assert {("two_jaw", "1-1"), ("two_jaw", "2-2"), ("two_jaw", "1-2"), ("two_jaw", "3-4"),
             ("three_jaw", "1"), ("expandable", "2")} <= labels
+
+
+def test_yaml_defaults_match_dataclasses():
+    cfg = planner.load_planner_config("configs/planners/industrial.yaml")
+    assert cfg["rules"] == rules.RuleConfig()
+    for task, weights in cfg["task_weights"].items():
+        assert tuple(weights[c] for c in rules.GRIPPER_CLASSES) == planner.TASK_WEIGHTS[task]
+    common = cfg["training"]["common"]
+    defaults = rbf.TrainConfig()
+    assert all(getattr(defaults, k) == v for k, v in common.items())
+    assert cfg["training"]["two_jaw"] == {"error_goal": 4.0, "max_neurons": 250}
+    assert (defaults.error_goal, defaults.max_neurons) == (4.0, 250)

@@ -86,7 +86,7 @@ def test_batched_scenes_match_c(config):
         for s in sizes]
     pos = np.array([[[0, 0, 0.05], [0, 0, 0.3], [0.0, 0.0, 0.05]],
                     [[0, 0, 0.06], [0, 0, 0.3], [0.0, 0.0, 0.06]]], np.float32)
-    width = np.array([[0.05, 0.05, 0.03], [0.06, 0.06, 0.03]], np.float32)
+    width = np.array([[0.05, 0.05, 0.02], [0.06, 0.06, 0.02]], np.float32)
     g = Grasps(position=jnp.asarray(pos), quaternion=jnp.tile(jnp.array([0.0, 1, 0, 0]),
                                                             (2, 3, 1)),
                width=jnp.asarray(width), score=jnp.zeros((2, 3)), valid=jnp.ones((2, 3), bool))

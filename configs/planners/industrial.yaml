@@ -18,7 +18,8 @@ training:
   vacuum:     {error_goal: 1.0, max_neurons: 150}
   three_jaw:  {error_goal: 1.0, max_neurons: 150}
   expandable: {error_goal: 1.0, max_neurons: 150}
-  common: {spread: 0.5, refine_steps: 200, learning_rate: 0.003, initial_train_fraction: 0.4,
+  common: {spread: 0.5, ridge: 1.0e-3, refine_steps: 200, learning_rate: 0.003,
+           initial_train_fraction: 0.4,
            validation_fraction: 0.15, max_rounds: 8}
 # section 3 (d): post-processing weights (two_jaw, three_jaw, magnetic, vacuum, expandable)
 task_weights:

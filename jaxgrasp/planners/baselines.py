@@ -448,8 +448,10 @@ def depth_edges(
     An edge pixel has a reading, four neighbours with readings, and a depth jump above
     ``threshold`` to the pixel one step along its central-difference gradient. Its outward
     normal is the mean of the unit gradients of the edge pixels within ``normal_window``
-    pixels that point the same way (positive dot product), which removes the staircase
-    quantisation of diagonal boundaries (gqcnn smooths the depth image for the same reason).
+    pixels (a box filter), which removes the staircase quantisation of diagonal boundaries
+    (gqcnn smooths the depth image for the same reason); where that mean disagrees with the
+    pixel's own gradient by more than 60 degrees (opposite edges of a thin part inside the
+    window) the pixel keeps its own gradient direction.
 
     Returns:
       (edge ``[H, W]`` bool, outward 2D normal ``[H, W, 2]`` as (dv, du), valid-reading mask).
@@ -474,14 +476,12 @@ def depth_edges(
     edge = neigh & inside & ok[qv_c, qu_c] & (jump > threshold) & (safe_norm(grad) > 0)
     unit = jnp.where(edge[..., None], normal, 0.0)
     r = int(normal_window)
-    padded = jnp.pad(unit, ((r, r), (r, r), (0, 0)))
-    total = jnp.zeros_like(unit)
-    for dv in range(-r, r + 1):
-        for du in range(-r, r + 1):
-            other = padded[r + dv:r + dv + h, r + du:r + du + w]
-            same_way = jnp.sum(other * unit, -1, keepdims=True) > 0
-            total = total + jnp.where(same_way, other, 0.0)
+    total = jax.lax.reduce_window(unit, 0.0, jax.lax.add, (2 * r + 1, 2 * r + 1, 1),
+                                  (1, 1, 1), "SAME")
     smooth = safe_normalize(total)
+    # opposite edges closer than the window cancel: keep the raw normal there
+    agree = jnp.sum(smooth * unit, -1, keepdims=True) >= 0.5
+    smooth = jnp.where(agree, smooth, unit)
     return edge, jnp.where(edge[..., None], smooth, 0.0), ok
 
 

@@ -637,10 +637,13 @@ def _nms(score, valid, position, rotation, *, config: PlanarSlicesConfig):
     duplicate = (dist < config.nms_distance) & same_x & same_z
     earlier = jnp.arange(pool)[None, :] < jnp.arange(pool)[:, None]
 
+    slots = jnp.arange(pool)
+
     def step(keep, m):
-        suppressed = jnp.any(keep & duplicate[m] & earlier[m])
-        keep = keep.at[m].set(ok[m] & ~suppressed)
-        return keep, None
+        row = slots == m
+        suppressed = jnp.any(keep & jnp.any(row[:, None] & duplicate & earlier, 0))
+        keep_m = jnp.any(row & ok) & ~suppressed
+        return jnp.where(row, keep_m, keep), None
 
     keep, _ = jax.lax.scan(step, jnp.zeros(pool, bool), jnp.arange(pool))
     kept_score = jnp.where(keep, s, -jnp.inf)

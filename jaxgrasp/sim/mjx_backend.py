@@ -215,7 +215,19 @@ def _tables_for(topology: tuple, gripper: GripperSpec, config: SimConfig, sim: S
 
 @functools.lru_cache(maxsize=64)
 def _put_model(sim: SimModel) -> mjx.Model:
-    return mjx.put_model(sim.model)
+    """``mjx.put_model`` with the one size-dependent static field made size-independent.
+
+    ``_impl.geom_rbound_hfield`` (static NumPy, used only for heightfield collisions, which
+    these scenes do not have) holds geom bounding radii; zeroing it lets scenes of one
+    topology but different sizes share the compiled rollout.
+    """
+    mx = mjx.put_model(sim.model)
+    impl = mx._impl
+    if hasattr(impl, "geom_rbound_hfield") and not np.any(
+            np.asarray(sim.model.geom_type) == 1):  # mjGEOM_HFIELD
+        impl = impl.replace(geom_rbound_hfield=np.zeros_like(impl.geom_rbound_hfield))
+        mx = mx.replace(_impl=impl)
+    return mx
 
 
 def _inputs(prep: Prepared) -> RolloutInput:
