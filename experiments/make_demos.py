@@ -12,11 +12,12 @@ successful one it prefers most. Proposals, in order of preference:
 3. a side grasp from the camera's side at mid height, closing horizontally;
 4. a side grasp along the major axis, closing across the narrow dimension;
 5. top-down across the narrow dimension, deeper (the fingers reach further down);
-6. top-down at the rim point nearest the camera, closing radially with a 4.5 cm opening (how
-   a person picks up a bowl or a wide mug).
+6. top-down at the rim point nearest the camera, closing radially (how a person picks up a
+   bowl or a wide mug).
 
-The opening is the object's extent across the closing axis plus 2 cm (at most the
-gripper's stroke); for the 3-finger hand the spread is 0 and, as a further proposal, 0.5 rad.
+The opening is the gripper's maximum aperture for the parallel jaw (as in the paper's PR2
+demonstrations); for the 3-finger hand the object's extent across the closing axis plus 2 cm
+(6 cm for rim grasps), with spread 0 and, as a further proposal, 0.5 rad.
 The demonstration is then extracted with :func:`~jaxgrasp.planners.template_library.
 add_demonstration` from the object's points (the renderer's segmentation, as a person knows
 which object they grasp), the camera centre and the table plane.
@@ -137,8 +138,11 @@ def propose(points: np.ndarray, camera_pos: np.ndarray, gripper: GripperSpec,
         pose = np.eye(4)
         pose[:3, :3] = _frame(approach, closing)
         pose[:3, 3] = pos
-        width = min(ext(pose[:3, 0]) if kind != "top_rim" else 0.045,
-                    0.999 * gripper.max_width)  # float32-safe
+        if gripper.kind == GripperKind.PARALLEL_JAW:  # paper: maximum aperture on the PR2
+            width = 0.999 * gripper.max_width  # (float32-safe below the stroke)
+        else:
+            width = min(ext(pose[:3, 0]) if kind != "top_rim" else 0.06,
+                        0.999 * gripper.max_width)
         proposals.append((kind, pose, width, 0.0))
         if gripper.kind == GripperKind.THREE_FINGER:
             proposals.append((kind + "_spread", pose, width, 0.5))
@@ -189,11 +193,15 @@ def make_library(gripper: GripperSpec, training: dict[str, int], *, seed: int,
             order = [i for i in np.flatnonzero(success) if props[i][0] not in used]
             best = order[0] if order else int(np.flatnonzero(success)[0])
             kind, pose, width, spread = props[best]
-            library = tl.add_demonstration(
-                library, pts, cam, pose, [width, spread],
-                table=(np.array([0.0, 0.0, 1.0]), scene.table_height),
-                name=f"{family}:{kind}:{attempt}",
-            )
+            try:
+                library = tl.add_demonstration(
+                    library, pts, cam, pose, [width, spread],
+                    table=(np.array([0.0, 0.0, 1.0]), scene.table_height),
+                    name=f"{family}:{kind}:{attempt}",
+                )
+            except ValueError as e:  # no usable template at this grasp
+                log.append({**record, "kept": None, "error": str(e)})
+                continue
             log.append({**record, "kept": kind, "width": width, "spread": spread})
             made += 1
     return library

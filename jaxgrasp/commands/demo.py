@@ -17,7 +17,7 @@ def register(subparsers) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--out", default="out/demo", help="output folder")
-    p.add_argument("--seed", type=int, default=0, help="PRNG seed of scene, noise and planner")
+    p.add_argument("--seed", type=int, default=0, help="PRNG seed of the sensor noise and planner")
     p.add_argument(
         "--planner",
         default=None,
@@ -26,25 +26,6 @@ def register(subparsers) -> None:
     )
     p.add_argument("--no-sim", action="store_true", help="skip the physics check")
     p.set_defaults(func=run)
-
-
-def default_scene(seed: int = 0):
-    """The embedded demo scene: a few household objects on a table, seen by a depth camera."""
-    import jax
-
-    from jaxgrasp.scene.sampler import sample_scene
-    from jaxgrasp.scene.spec import CameraSpec
-
-    camera = CameraSpec(
-        height=120, width=160, fovy=45.0, pos=(0.0, -0.30, 0.55), lookat=(0.0, 0.0, 0.0)
-    )
-    return sample_scene(
-        jax.random.key(seed),
-        layout="cluttered",
-        num_objects=3,
-        families=("box", "cylinder", "mug", "foam_block", "bottle"),
-        camera=camera,
-    )
 
 
 def _pick_planner(requested):
@@ -73,15 +54,16 @@ def run(args) -> int:
     from jaxgrasp.planners import get_depth_planner
     from jaxgrasp.scene.noise import SensorNoise
     from jaxgrasp.scene.render import render_scene
+    from jaxgrasp.scene.sampler import default_scene
     from jaxgrasp.types import Failure, Status
 
     timings = {}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    key_scene, key_noise, key_plan = jax.random.split(jax.random.key(args.seed), 3)
+    key_noise, key_plan = jax.random.split(jax.random.key(args.seed))
 
     t = time.perf_counter()
-    scene = default_scene(args.seed)
+    scene = default_scene()
     timings["scene"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -235,8 +235,11 @@ def add_demonstration(
         lowest point.
       name: a label for the entry.
     Returns:
-      The library with one more entry (frame rotation 0 about the facet normal; the palm is
-      ``finger_depth`` behind the grasp origin along -z).
+      The library with one more entry: the template frame is the centre of the visible hull
+      facet closest to the palm (``finger_depth`` behind the grasp origin along -z) among
+      those with the palm on their outer side, rotation 0 about the facet normal.
+    Raises:
+      ValueError: bad points or pose, or a template without surface tiles.
     """
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     pts = pts[np.all(np.isfinite(pts), 1)]
@@ -254,7 +257,11 @@ def add_demonstration(
     if not valid.any():
         raise ValueError("points: no hull facet faces the viewpoint")
     palm = pose[:3, 3] - library.palm_depth * pose[:3, 2]
-    dist = np.where(valid, np.linalg.norm(centres - palm[None], axis=1), np.inf)
+    # Facets whose outer side holds the palm (the hand comes from outside the hull).
+    outside = np.sum(normals * (palm[None] - centres), 1) > 0
+    dist = np.where(valid & outside, np.linalg.norm(centres - palm[None], axis=1), np.inf)
+    if not np.isfinite(dist).any():
+        raise ValueError("hand_pose: the palm is inside the object's convex hull")
     best = int(np.argmin(dist))
     frame = tp.frame_from_facet(centres[best], normals[best])
     hm = tp.extract_heightmap_jit(
@@ -264,6 +271,9 @@ def add_demonstration(
         width=library.template_width, height_range=library.height_range,
         occlusion_threshold=library.occlusion_threshold,
     )
+    if not bool(jnp.any(hm.types == tp.TileType.SURFACE)):
+        raise ValueError("points: the template at the facet closest to the palm has no "
+                         "surface tiles")
     template_from_grasp = np.linalg.inv(frame) @ pose
     return add_entry(library, hm, template_from_grasp, fingers, name=name)
 

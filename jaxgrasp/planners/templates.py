@@ -40,6 +40,9 @@ Reconstructions (the extracted text lost or left open these; see also the module
   floor of the overlap ratio); when neither map has a surface tile, too.
 - eq. (6): each factor ``1 - exp(-k x^2)`` is floored at 1e-4 (as in the code) so that m
   stays finite; an empty failure set gives the factor 1 (``beta = gamma = inf``).
+- A candidate (or template) with no surface tile left inside the hand envelope gets
+  sigma = inf (not in the paper: with distance A, s_sigma = 0 between two all-void maps
+  would otherwise beat every real match despite the o_sigma cap).
 - Heights in metres. The hand box and the envelope follow ``DismatchMeasure::computeMask``:
   outside the hand's footprint every tile is void (nothing there can touch the hand).
 - A library hand pose is the world-from-grasp pose of the demonstrated grasp in the jaxgrasp
@@ -624,8 +627,10 @@ def _fast_distance(
 ) -> Array:
     """Distance of candidate terms c against masked templates ``lib`` (broadcasting).
 
-    Equal to ``pair_distance`` but written as five fused reductions over the tiles:
-    masked-candidate type counts and overlaps are packed three 10-bit counts per int32.
+    Equal to ``pair_distance`` where both masked maps have a surface tile (inf otherwise:
+    a hand region without object surface cannot hold a grasp), written as a few fused
+    reductions over the tiles: masked type counts and overlaps are packed three 10-bit counts
+    per int32.
     """
     ch, ct, code = c
     t = ch.shape[-1]
@@ -636,12 +641,14 @@ def _fast_distance(
     n_cl = _unpack(jnp.sum(jnp.where(same, code, 0), -1))
     n_l = [lib_counts[..., int(j)] for j in (TileType.SURFACE, TileType.OCCLUSION,
                                              TileType.BACKGROUND)]
+    # A hand region without object surface (in either map) is no grasp: distance inf.
+    has_surface = (n_c[0] > 0) & (n_l[0] > 0)
     if distance == "A":
         both = jnp.sum(jnp.where(same & (ct == TileType.SURFACE), diff, 0.0), -1)
         s_sigma = (params.w2 * jnp.sum(diff, -1) + (params.w1 - params.w2) * both) / t
         most = jnp.maximum(n_c[0], n_l[0])
         ratio = jnp.where(most > 0, n_cl[0] / jnp.where(most > 0, most, 1.0), 0.0)
-        return s_sigma / jnp.clip(ratio, 1e-3, 1.0)
+        return jnp.where(has_surface, s_sigma / jnp.clip(ratio, 1e-3, 1.0), jnp.inf)
     void_cl = jnp.sum(((~keep) & (lib.types == TileType.VOID)).astype(jnp.int32), -1)
     n_c_void = t - (n_c[0] + n_c[1] + n_c[2])
     o_kappa = (
@@ -651,7 +658,7 @@ def _fast_distance(
         + params.k_void * (jnp.maximum(n_c_void, lib_counts[..., int(TileType.VOID)])
                            - void_cl.astype(jnp.float32))
     )
-    return params.k0 * jnp.sum(diff, -1) / t + o_kappa / t
+    return jnp.where(has_surface, params.k0 * jnp.sum(diff, -1) / t + o_kappa / t, jnp.inf)
 
 
 def match_costs(
