@@ -1,6 +1,6 @@
 # Grasp rollout protocol (jaxgrasp.sim.SimConfig). Lengths m, forces N, times s.
-# Steps per phase at timestep 0.004 s: approach 25 (0.10 s), close 40 (0.16 s),
-# lift 80 (0.32 s), hold 40 (0.16 s), shake 0 (off): 185 steps = 0.74 s per grasp.
+# Steps per phase at timestep 0.004 s: approach 25 (0.10 s), close 30 (0.12 s),
+# lift 60 (0.24 s), hold 30 (0.12 s), shake 0 (off): 145 steps = 0.58 s per grasp.
 timestep: 0.004
 integrator: euler
 solver_iterations: 10
@@ -11,9 +11,9 @@ contact_dmin: 0.95
 settle_steps: 150
 pregrasp_offset: 0.05
 approach_steps: 25
-close_steps: 40
-lift_steps: 80
-hold_steps: 40
+close_steps: 30
+lift_steps: 60
+hold_steps: 30
 shake_steps: 0
 shake_amplitude: 0.02
 shake_frequency: 4.0

@@ -52,8 +52,8 @@ from jaxgrasp.scene.sampler import sample_scene
 from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.types import DepthBatch, Grasps
 
-PR2_TRAINING = {"box": 3, "cylinder": 2, "mug": 2, "bottle": 2, "foam_block": 2, "link": 2,
-                "bowl": 2}
+PR2_TRAINING = {"box": 3, "cylinder": 2, "cup": 2, "bottle": 2, "foam_block": 2, "link": 2,
+                "tall_box": 2}
 BARRETT_TRAINING = {"box": 2, "bowl": 2, "bottle": 1, "dome": 1}
 
 

@@ -206,10 +206,10 @@ def main(argv=None) -> int:
               f" fail {r['fail']:3d} infeasible {r['infeasible']:3d} | paper {paper[0]} "
               f"({100 * r['paper']['success_rate']:.0f}%) {paper[1]} {paper[2]} "
               f"[{r['seconds']} s]", flush=True)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"rows": rows, "logs": logs, "quick": args.quick,
-                               "machine": "2-core CPU shared with other helpers"}, indent=1))
+        out = Path(args.out)  # written after every row
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({"rows": rows, "logs": logs, "quick": args.quick,
+                                   "backend": jax.default_backend()}, indent=1))
     return 0
 
 

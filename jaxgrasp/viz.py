@@ -31,7 +31,8 @@ from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.io import atomic_write_bytes
 from jaxgrasp.types import Camera, Grasps
 
-__all__ = ["colorize_depth", "draw_grasps_png", "project_points", "write_scene_glb"]
+__all__ = ["colorize_depth", "draw_grasps_png", "gripper_marker", "project_points",
+           "write_scene_glb"]
 
 _TABLE_THICKNESS = 0.04  # same as jaxgrasp.scene.build.TABLE_THICKNESS
 
@@ -225,7 +226,7 @@ def _coloured(mesh, rgba):
     return mesh
 
 
-def gripper_marker(gripper: GripperSpec, width: float, rgba) -> list:
+def gripper_marker(gripper: GripperSpec, width: float, *, rgba) -> list:
     """Finger, palm and approach-stick boxes of a parallel-jaw marker in the grasp frame."""
     import trimesh
 
@@ -307,7 +308,7 @@ def write_scene_glb(
         pose = np.eye(4)
         pose[:3, :3] = g["rotation"][i]
         pose[:3, 3] = g["position"][i]
-        parts = gripper_marker(gripper, float(g["width"][i]), (1.0 - t, t, 0.1, 1.0))
+        parts = gripper_marker(gripper, float(g["width"][i]), rgba=(1.0 - t, t, 0.1, 1.0))
         marker = trimesh.util.concatenate(parts)
         marker.apply_transform(pose)
         out.add_geometry(marker, node_name=f"grasp{rank}", geom_name=f"grasp{rank}")

@@ -29,8 +29,8 @@ def _fixed(x: float, scale: int) -> int:
 THETA = np.array([0.0] + [_grey_theta(g) for g in range(1, 255)] + [0.0])
 COS2 = np.array([0] + [_fixed(math.cos(2 * _grey_theta(g)), FIX) for g in range(1, 255)] + [0])
 SIN2 = np.array([0] + [_fixed(math.sin(2 * _grey_theta(g)), FIX) for g in range(1, 255)] + [0])
-NX = np.array([_fixed(math.cos(THETA[g]), HALF) for g in range(256)])
-NY = np.array([_fixed(math.sin(THETA[g]), HALF) for g in range(256)])
+NX = np.array([_fixed(math.cos(THETA[g]), FIX) for g in range(256)])
+NY = np.array([_fixed(math.sin(THETA[g]), FIX) for g in range(256)])
 
 
 # ---------------------------------------------------------------------------- stage 1
@@ -105,7 +105,7 @@ class Reference:
 
     def __init__(self, final: np.ndarray, solid: np.ndarray, *, max_opening_px=180,
                  min_opening_px=0, finger_thickness_px=20, pad_width_px=44,
-                 finger_clearance_px=2, probe_steps=8, mu=0.5):
+                 finger_clearance_px=6, probe_steps=6, mu=0.5):
         self.final = final
         self.h, self.w = final.shape
         self.max_opening_px = max_opening_px
@@ -114,7 +114,7 @@ class Reference:
         self.pad_width_px = pad_width_px
         self.finger_clearance_px = finger_clearance_px
         self.probe_steps = probe_steps
-        self.march_steps = 2 * (max_opening_px + probe_steps) + 8
+        self.march_steps = max_opening_px + probe_steps + 4
         self.mu = mu
         rows, cols = np.nonzero(solid)
         if rows.size:

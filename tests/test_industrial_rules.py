@@ -113,6 +113,8 @@ def test_valve_housing_yaml_has_paper_grasps():
              ("vacuum", "2")}
     assert paper <= labels
     assert not any("6" in g.split("-") for _, g in labels)
+    # The port end 17 hides the body behind it from a jaw: no body-to-port-end pinch.
+    assert ("two_jaw", "1-17") not in labels and ("two_jaw", "17-18") in labels
 
 
 @pytest.mark.parametrize("bad, message", [

@@ -29,9 +29,9 @@ def _camera(**kw):
 
 def _random_grasps(shape, seed=0, fingers=False):
     rng = np.random.default_rng(seed)
-    approach = rng.normal(size=(*shape, 3))
-    closing = rng.normal(size=(*shape, 3))
-    quat = matrix_to_quat(grasp_frame(jnp.asarray(approach), jnp.asarray(closing)))
+    quat = rng.normal(size=(*shape, 4))  # NumPy: no eager JAX compilation per shape
+    quat /= np.linalg.norm(quat, axis=-1, keepdims=True)
+    quat *= np.where(quat[..., :1] < 0, -1.0, 1.0)
     return Grasps(
         position=jnp.asarray(rng.normal(size=(*shape, 3)) * 0.1, jnp.float32),
         quaternion=jnp.asarray(quat, jnp.float32),

@@ -243,3 +243,28 @@ def test_bad_arguments_raise(box, config):
     bad = dataclasses.replace(g, width=jnp.zeros(3))
     with pytest.raises(ValueError, match="width"):
         evaluate(box, bad, gripper=pr2_gripper(), config=config)
+
+
+def test_cli_evaluate_prints_a_table(tmp_path, capsys):
+    import json
+
+    from jaxgrasp.cli import main
+
+    scene_yaml = str(default_config_path().parent / "scenes" / "single.yaml")
+    records = [{"position": [0.3, 0.3, 0.3], "quaternion": list(DOWN), "width": 0.05},
+               {"position": [0.0, 0.0, 0.05], "quaternion": list(DOWN), "width": 0.5}]
+    path = tmp_path / "grasps.json"
+    path.write_text(json.dumps(records))
+    rc = main(["evaluate", "--scene", scene_yaml, "--grasps", str(path)])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "no_contact" in out and "infeasible" in out and "0/2 succeeded" in out
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps([{"position": [0, 0]}]))
+    assert main(["evaluate", "--scene", scene_yaml, "--grasps", str(bad)]) == 2
+    from jaxgrasp.io import write_grasps_json
+
+    io_path = tmp_path / "io.json"
+    write_grasps_json(io_path, _grasps([[0.3, 0.3, 0.3]], 0.05))
+    assert main(["evaluate", "--scene", scene_yaml, "--grasps", str(io_path)]) == 0
+    assert "no_contact" in capsys.readouterr().out

@@ -30,7 +30,7 @@ def _library(num_entries=2, capacity=3):
         pose = np.eye(4)
         pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
         pose[2, 3] = 0.03 + 0.01 * k
-        hm = Heightmap(rng.uniform(-0.05, 0.0, N * N), rng.integers(0, 4, N * N))
+        hm = Heightmap(rng.uniform(-0.02, 0.0, N * N), rng.integers(0, 4, N * N))
         lib = tl.add_entry(lib, hm, pose, [0.07 + 0.01 * k], name=f"entry{k}")
     return lib
 
@@ -122,20 +122,22 @@ def test_corrupt_truncated_and_foreign_files_raise_clear_errors(tmp_path):
 def test_record_failure_updates_gamma_and_wraps_around():
     lib = _library(capacity=2)
     rng = np.random.default_rng(2)
-    fails = [Heightmap(rng.uniform(-0.05, 0.0, N * N), rng.integers(0, 4, N * N))
+    fails = [Heightmap(rng.uniform(-0.02, 0.0, N * N), rng.integers(0, 4, N * N))
              for _ in range(3)]
     assert np.all(np.isinf(np.asarray(lib.gamma)))
     lib1 = tl.record_failure(lib, fails[0], 0)
     env = np.asarray(lib.envelope[0])
     lh, lt = ref.apply_envelope(np.asarray(lib.heights[0]), np.asarray(lib.types[0]), env)
     fh, ft = ref.apply_envelope(np.asarray(fails[0].heights), np.asarray(fails[0].types), env)
-    assert float(lib1.gamma[0]) == pytest.approx(ref.distance_b(lh, lt, fh, ft), rel=1e-4)
+    surface = int(tp.TileType.SURFACE)
+    expected = ref.distance_b(lh, lt, fh, ft) if surface in lt and surface in ft else np.inf
+    assert float(lib1.gamma[0]) == pytest.approx(expected, rel=1e-4)
     assert np.isinf(float(lib1.gamma[1]))
     lib3 = tl.record_failure(tl.record_failure(lib1, fails[1], 1), fails[2], 1)
     # Capacity 2: the third failure overwrote the first (entry 0 has none left).
     assert int(lib3.failure_count) == 3
     np.testing.assert_array_equal(np.asarray(lib3.failure_entry), [1, 1])
-    assert np.isinf(float(lib3.gamma[0])) and np.isfinite(float(lib3.gamma[1]))
+    assert np.isinf(float(lib3.gamma[0]))
     compact = tl.compact_failures(lib1)
     assert compact.failure_valid.shape == (1,) and bool(compact.failure_valid[0])
     with pytest.raises(ValueError, match="entry"):
@@ -173,3 +175,13 @@ def test_add_demonstration_uses_the_facet_closest_to_the_palm():
         tl.add_demonstration(lib, pts, vp, np.eye(3), [0.1])
     with pytest.raises(ValueError, match="points"):
         tl.add_demonstration(lib, pts[:2], vp, top, [0.1])
+
+
+def test_cli_templates_info(tmp_path, capsys):
+    from jaxgrasp.cli import main
+
+    path = tl.save_library(_library(), tmp_path / "lib.npz")
+    assert main(["templates", "info", str(path)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["format"] == tl.FORMAT_NAME and info["num_entries"] == 2
+    assert main(["templates", "info", str(tmp_path / "missing.npz")]) == 2

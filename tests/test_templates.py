@@ -180,11 +180,18 @@ def test_match_costs_match_reference_loops(distance):
     params = tp.default_params(distance)
     fn = jax.jit(lambda c, l: tp.match_costs(c, l, params, distance=distance, chunk_size=2))
     m, sigma, beta, gamma = fn(Heightmap(jnp.asarray(ch), jnp.asarray(ct)), lib)
-    dist = ref.distance_a if distance == "A" else ref.distance_b
+    base = ref.distance_a if distance == "A" else ref.distance_b
+
+    def dist(ch_, ct_, lh_, lt_):  # no surface in the hand region of either map: no grasp
+        if S not in list(ct_) or S not in list(lt_):
+            return np.inf
+        return base(ch_, ct_, lh_, lt_)
+
     k1, k2 = (3.0, 10.0) if distance == "A" else (1.0, 1.0)
     env = np.asarray(lib.envelope)
     fvalid = np.asarray(lib.failure_valid)
     owner = np.asarray(lib.failure_entry)
+    finite = 0
     for li in range(lib.num_entries):
         lh, lt = ref.apply_envelope(np.asarray(lib.heights[li]), np.asarray(lib.types[li]),
                                     env[li])
@@ -205,11 +212,14 @@ def test_match_costs_match_reference_loops(distance):
             assert float(beta[ci, li]) == pytest.approx(b_ref, rel=1e-4)
             m_ref = ref.matching_cost(s_ref, b_ref, g_ref, k1=k1, k2=k2)
             assert float(m[ci, li]) == pytest.approx(m_ref, rel=1e-3)
+            finite += np.isfinite(s_ref)
     # The plain (un-packed) distance agrees with the fast path.
     direct = jax.jit(lambda c, l, e: tp.pair_distance(c, l, e, params, distance=distance))(
         Heightmap(jnp.asarray(ch)[:, None], jnp.asarray(ct)[:, None]),
         Heightmap(lib.heights[None], lib.types[None]), lib.envelope[None])
-    np.testing.assert_allclose(np.asarray(direct), np.asarray(sigma), rtol=1e-4)
+    ok = np.isfinite(np.asarray(sigma))
+    np.testing.assert_allclose(np.asarray(direct)[ok], np.asarray(sigma)[ok], rtol=1e-4)
+    assert finite >= 5  # most pairs are real matches
 
 
 @pytest.fixture(scope="module")

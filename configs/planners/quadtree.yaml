@@ -7,7 +7,7 @@ config:
   max_levels: 10            # quadtree levels (level l: 2^l x 2^l windows of the bounding box)
   max_nodes: 1024           # nodes kept per level (padding + mask)
   num_grasps: 1             # K grasps returned
-  max_cost: 0.5             # the paper's user-specified maximum cost (stop criterion)
+  max_cost: 0.3             # the paper's user-specified maximum cost (stop criterion)
   mu: 0.5                   # friction coefficient: cone half-angle atan(mu)
   cone_margin: 0.05         # b = (1 + cone_margin) / atan(mu)
   pixel_size: 0.0005        # metres per pixel
@@ -17,7 +17,7 @@ config:
   pad_width_px: 44          # pad size across the closing axis, pixels
   finger_clearance_px: 6    # gap between contact and finger rectangle (shell, pad tilt)
   collision_candidates: 64  # cheapest feasible candidates per level checked for collision
-  probe_steps: 8            # half-pixel probe steps deciding the inward sense of a normal
+  probe_steps: 6            # one-pixel probe steps deciding the inward sense of a normal
   cc_max_iterations: 256    # bound on connected-component label propagation
 params:
   a: 0.5                    # the paper's a: weight of the curvature sigma_g

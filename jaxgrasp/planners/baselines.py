@@ -51,8 +51,9 @@ takes the point with normal facing back that is nearest to the line; the approac
 Table plane (for :func:`plan_from_depth`): without a segmentation the table is the dominant
 plane found by a fixed-iteration RANSAC (explicit key) refined by least squares on its inliers;
 object points are those more than ``above_table`` above it. With a segmentation the table
-points (id 0) are fitted by least squares and the object is the given id (default: the id
-with the most pixels). A fuller segmentation lives in ``planners/templates.py``.
+points (id 0) are fitted by least squares (without table pixels: the plane facing the camera
+through the farthest point) and the object is the given id (default: the id with the most
+pixels). A fuller segmentation lives in ``planners/templates.py``.
 
 Gripper convention used for the collision checks: pads centred on the grasp origin along z,
 fingertips ``pad_height / 2`` beyond it, palm face ``finger_depth`` behind the fingertips.
@@ -87,6 +88,7 @@ __all__ = [
     "PCAConfig",
     "PCAParams",
     "antipodal_plan",
+    "depth_edges",
     "fit_table_plane",
     "gripper_box_corners",
     "pca_plan",
@@ -357,16 +359,20 @@ def _pca_single(params, points, valid, normal, height, padding, key, *, config, 
         above = jnp.maximum(centred @ normal + (jnp.dot(centroid, normal) - height), 0.0)
         pu = jnp.concatenate([pu, pu - above * jnp.dot(normal, u)])
         pw = jnp.concatenate([pw, pw - above * jnp.dot(normal, w)])
-        mask = jnp.concatenate([valid, valid])[:, None]
+        mask = jnp.concatenate([valid, valid])
     else:
-        mask = valid[:, None]
-    cos, sin = jnp.cos(theta)[None, :], jnp.sin(theta)[None, :]
-    proj_x = cos * pw[:, None] - sin * pu[:, None]  # [N*, R], fused into the reductions
-    proj_z = cos * pu[:, None] + sin * pw[:, None]
-    lo_x = jnp.min(jnp.where(mask, proj_x, _BIG), 0)
-    hi_x = jnp.max(jnp.where(mask, proj_x, -_BIG), 0)
-    lo_z = jnp.min(jnp.where(mask, proj_z, _BIG), 0)
-    hi_z = jnp.max(jnp.where(mask, proj_z, -_BIG), 0)
+        mask = valid
+
+    def extents(angle):
+        """Min and max of the projections on x_i and z_i for one rotation angle."""
+        proj_x = jnp.cos(angle) * pw - jnp.sin(angle) * pu
+        proj_z = jnp.cos(angle) * pu + jnp.sin(angle) * pw
+        return (jnp.min(jnp.where(mask, proj_x, _BIG)), jnp.max(jnp.where(mask, proj_x, -_BIG)),
+                jnp.min(jnp.where(mask, proj_z, _BIG)), jnp.max(jnp.where(mask, proj_z, -_BIG)))
+
+    # lax.map over the R angles: one fused pass over the points each (a [N, R] broadcast is
+    # ~10x slower under vmap on CPU, measured).
+    lo_x, hi_x, lo_z, hi_z = jax.lax.map(extents, theta)
     width = jnp.maximum(hi_x - lo_x, 0.0) + padding
     base = centroid[None, :] + (0.5 * (lo_x + hi_x))[:, None] * closing  # [R, 3]
     descent = approach @ down  # > 0 when approaching from above
@@ -441,7 +447,7 @@ def pca_plan(
 
 
 def depth_edges(
-    depth: Array, threshold: float, normal_window: int = 2
+    depth: Array, *, threshold: float, normal_window: int = 2
 ) -> tuple[Array, Array, Array]:
     """Near-side depth edges of one image ``[H, W]`` and their smoothed outward normals.
 
@@ -490,7 +496,8 @@ def _antipodal_depth_single(params, depth, seg, fx, fy, cx, cy, pose, key, *, co
     """Antipodal sampler on one depth image; grasps in the world frame."""
     h, w = depth.shape
     bad = jnp.any(jnp.isinf(depth) | (depth < 0))
-    edge, normal, ok = depth_edges(depth, config.depth_jump_threshold, config.normal_window)
+    edge, normal, ok = depth_edges(depth, threshold=config.depth_jump_threshold,
+                                   normal_window=config.normal_window)
     d = jnp.where(ok, depth, 0.0)
     if seg is not None:
         edge = edge & (seg >= 1)
@@ -707,7 +714,7 @@ def _plane_from_points(points, weight):
     return normal, jnp.dot(normal, centroid)
 
 
-def ransac_samples(key: Array, valid: Array, iterations: int) -> Array:
+def ransac_samples(key: Array, valid: Array, *, iterations: int) -> Array:
     """Indices ``[iterations, 3]`` of the RANSAC point triples (uniform among valid points).
 
     Draws u ~ U[0, 1) and takes the floor(u * count)-th valid point (cumulative-sum search),
@@ -738,15 +745,20 @@ def fit_table_plane(
       (unit normal ``[3]``, offset ``h`` with ``n . p = h`` on the plane, inlier mask ``[N]``).
     """
     pts = jnp.where(valid[:, None], points, 0.0)
-    triples = ransac_samples(key, valid, iterations)
+    triples = ransac_samples(key, valid, iterations=iterations)
     a, b, c = pts[triples[:, 0]], pts[triples[:, 1]], pts[triples[:, 2]]
     normals = safe_normalize(jnp.cross(b - a, c - a))
     offsets = jnp.sum(normals * a, -1)
-    dist = jnp.abs(pts @ normals.T - offsets[None, :])  # [N, T]
-    inliers = (dist < inlier_threshold) & valid[:, None]
-    counts = jnp.sum(inliers, 0) * (jnp.sum(normals * normals, -1) > 0.5)
+
+    def count(plane):
+        """Inliers of one hypothesis (lax.map: one fused pass over the points each)."""
+        n, o = plane
+        return jnp.sum((jnp.abs(pts @ n - o) < inlier_threshold) & valid)
+
+    counts = jax.lax.map(count, (normals, offsets)) * (jnp.sum(normals * normals, -1) > 0.5)
     best = jnp.argmax(counts)
-    normal, offset = _plane_from_points(pts, inliers[:, best].astype(pts.dtype))
+    first = valid & (jnp.abs(pts @ normals[best] - offsets[best]) < inlier_threshold)
+    normal, offset = _plane_from_points(pts, first.astype(pts.dtype))
     inl = valid & (jnp.abs(pts @ normal - offset) < inlier_threshold)
     normal, offset = _plane_from_points(pts, inl.astype(pts.dtype))
     hint = jnp.array([0.0, 0.0, 1.0], pts.dtype) if up_hint is None else up_hint
@@ -756,26 +768,30 @@ def fit_table_plane(
     return normal, offset, inl
 
 
-def _segment_single(points, valid, seg, cam_pos, key, *, object_id, above_table, iterations,
+def _segment_single(points, valid, seg, cam_pose, key, *, object_id, above_table, iterations,
                     inlier_threshold, has_seg):
     """Object mask and table plane of one deprojected depth image (world frame)."""
     centroid = jnp.sum(jnp.where(valid[:, None], points, 0.0), 0) / jnp.maximum(
         jnp.sum(valid), 1)
-    hint = cam_pos - centroid
-    normal_r, offset_r, _ = fit_table_plane(points, valid, key=key, iterations=iterations,
-                                            inlier_threshold=inlier_threshold, up_hint=hint)
+    hint = cam_pose[:3, 3] - centroid
     if not has_seg:
-        height_above = points @ normal_r - offset_r
-        return valid & (height_above > above_table), normal_r, offset_r
+        normal, offset, _ = fit_table_plane(points, valid, key=key, iterations=iterations,
+                                            inlier_threshold=inlier_threshold, up_hint=hint)
+        height_above = points @ normal - offset
+        return valid & (height_above > above_table), normal, offset
     table = valid & (seg == 0)
     normal_s, offset_s = _plane_from_points(jnp.where(table[:, None], points, 0.0),
                                             table.astype(points.dtype))
     flip = jnp.dot(normal_s, hint) < 0
     normal_s = jnp.where(flip, -normal_s, normal_s)
     offset_s = jnp.where(flip, -offset_s, offset_s)
+    # no table pixels: the plane facing the camera through the farthest point
+    normal_f = -cam_pose[:3, 2]
+    offset_f = jnp.min(jnp.where(valid, points @ normal_f, _BIG))
+    offset_f = jnp.where(jnp.any(valid), offset_f, 0.0)
     use_seg_plane = jnp.sum(table) >= 3
-    normal = jnp.where(use_seg_plane, normal_s, normal_r)
-    offset = jnp.where(use_seg_plane, offset_s, offset_r)
+    normal = jnp.where(use_seg_plane, normal_s, normal_f)
+    offset = jnp.where(use_seg_plane, offset_s, offset_f)
     if object_id is None:
         counts = jnp.bincount(jnp.where(valid & (seg >= 1), seg, 0), length=256)
         target = jnp.argmax(counts.at[0].set(0))
@@ -816,7 +832,7 @@ def pca_plan_depth(
     points = deproject(batch.depth, batch.camera, world=True).reshape(*batch_shape, n, 3)
     cloud = PointCloud(points, jnp.zeros_like(points), batch.valid.reshape(*batch_shape, n))
     seg = None if batch.segmentation is None else batch.segmentation.reshape(*batch_shape, n)
-    cam_pos = jnp.broadcast_to(batch.camera.world_from_camera[..., :3, 3], (*batch_shape, 3))
+    cam_pose = jnp.broadcast_to(batch.camera.world_from_camera, (*batch_shape, 4, 4))
     key_seg, key_plan = jax.random.split(key)
     opts = dict(object_id=object_id, above_table=above_table, iterations=iterations,
                 inlier_threshold=inlier_threshold, has_seg=seg is not None)
@@ -824,11 +840,11 @@ def pca_plan_depth(
         def seg_single(p, v, c, k):
             return _segment_single(p, v, None, c, k, **opts)
         obj, normal, offset = _batched(seg_single, batch_shape, (cloud.points, cloud.valid,
-                                                                 cam_pos), key=key_seg)
+                                                                 cam_pose), key=key_seg)
     else:
         seg_single = functools.partial(_segment_single, **opts)
         obj, normal, offset = _batched(seg_single, batch_shape, (cloud.points, cloud.valid, seg,
-                                                                 cam_pos), key=key_seg)
+                                                                 cam_pose), key=key_seg)
     # one pixel footprint at the object's mean depth pads the extent of the pixel centres
     depth_flat = batch.depth.reshape(*batch_shape, n)
     obj_depth = jnp.sum(jnp.where(obj, depth_flat, 0.0), -1) / jnp.maximum(jnp.sum(obj, -1), 1)

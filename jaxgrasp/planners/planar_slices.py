@@ -632,8 +632,8 @@ def _nms(score, valid, position, rotation, *, config: PlanarSlicesConfig):
     z_axis = rotation[idx][..., :, 2]
     dist = safe_norm(pos[:, None, :] - pos[None, :, :])
     cos_lim = math.cos(math.radians(config.nms_angle))
-    same_x = jnp.abs(jnp.sum(x_axis[:, None, :] * x_axis[None, :, :], -1)) >= cos_lim
-    same_z = jnp.sum(z_axis[:, None, :] * z_axis[None, :, :], -1) >= cos_lim
+    same_x = jnp.abs(jnp.einsum("id,jd->ij", x_axis, x_axis)) >= cos_lim
+    same_z = jnp.einsum("id,jd->ij", z_axis, z_axis) >= cos_lim
     duplicate = (dist < config.nms_distance) & same_x & same_z
     earlier = jnp.arange(pool)[None, :] < jnp.arange(pool)[:, None]
 
@@ -651,6 +651,22 @@ def _nms(score, valid, position, rotation, *, config: PlanarSlicesConfig):
     return idx[order], keep[order]
 
 
+def _vmap(fn):
+    """``jax.vmap(fn)`` over the leading axis, or a plain call when that axis has size 1.
+
+    Works around wrong results seen with jax 0.10.2 on CPU for a batch of one (a gathered
+    [P, 3, 3] array whose pairwise products under vmap came out broadcast from row 0).
+    """
+
+    def run(*args):
+        if jax.tree.leaves(args)[0].shape[0] == 1:
+            out = fn(*jax.tree.map(lambda x: x[0], args))
+            return jax.tree.map(lambda x: x[None], out)
+        return jax.vmap(fn)(*args)
+
+    return run
+
+
 def _pairs_batch(params, depth, camera, keys, config: PlanarSlicesConfig):
     """Planar grasps and scored pairs of n scenes: depth ``[n, H, W]``, camera/keys ``[n]``.
 
@@ -663,7 +679,7 @@ def _pairs_batch(params, depth, camera, keys, config: PlanarSlicesConfig):
         dense, points, normals, contact, measured, _ = prepare(d, c, config=config)
         return rotate_maps(dense, points, normals, contact, measured, config=config)
 
-    canvas = jax.vmap(canvases)(depth, camera)
+    canvas = _vmap(canvases)(depth, camera)
     n, num_angles = canvas.depth.shape[:2]
     flat_canvas = jax.tree.map(lambda x: x.reshape(n * num_angles, *x.shape[2:]), canvas)
     best, best_k = planar_search(jax.lax.stop_gradient(params), flat_canvas, config=config)
@@ -676,7 +692,7 @@ def _pairs_batch(params, depth, camera, keys, config: PlanarSlicesConfig):
         mu, eta, ok = sample_pairs(key, flat, config=config)
         return planar, score_pairs(params, cv, flat, mu, eta, ok, config=config)
 
-    planar, pairs = jax.vmap(rest)(canvas, best, best_k, keys)
+    planar, pairs = _vmap(rest)(canvas, best, best_k, keys)
     return canvas, planar, pairs
 
 
@@ -754,7 +770,7 @@ def plan(params: PlanarSlicesParams, inputs: DepthBatch, *, config: PlanarSlices
     depth, camera, batch_shape = _flatten_batch(inputs)
     keys = jax.random.split(key, depth.shape[0])
     _, planar, pairs = _pairs_batch(params, depth, camera, keys, config)
-    result = jax.vmap(lambda p, q, d, c: _finish_one(p, q, d, c, config))(
+    result = _vmap(lambda p, q, d, c: _finish_one(p, q, d, c, config))(
         planar, pairs, depth, camera)
     return jax.tree.map(lambda x: x.reshape(*batch_shape, *x.shape[1:]), result)
 
@@ -791,7 +807,7 @@ def surrogate_score(params: PlanarSlicesParams, batch: DepthBatch, *,
         weight = jax.nn.softmax(logits)
         return jnp.where(any_valid, jnp.sum(weight * raw), 0.0)
 
-    return jnp.mean(jax.vmap(one)(pairs))
+    return jnp.mean(_vmap(one)(pairs))
 
 
 # ----------------------------------------------------------------------------- public helpers

@@ -25,10 +25,11 @@ The paper's pipeline, as pure functions of one image, vmapped over any leading b
 3. Features of each sampled point p with grey level g (normal line at angle o(g), the bin
    centre): the inward sense of the normal is the one along which a short probe reaches the
    interior (255) before the exterior (0); the opposite contact is the first non-interior
-   pixel after the ray has entered the interior (a vectorised march in half-pixel steps in
+   pixel after the ray has entered the interior (a vectorised march in one-pixel steps in
    fixed-point arithmetic, the same answer as the paper's binary search on this two-valued
-   line; where the march steps diagonally from the interior into the exterior, the shell
-   pixel beside the step gives the normal).
+   line; consecutive samples are 8-neighbours, so the march never jumps over a shell pixel,
+   and where it steps diagonally from the interior into the exterior, the shell pixel beside
+   the step gives the normal).
    - sigma_g (curvature): circular standard deviation of the shell orientations in the
      window, on the doubled angle because orientations have period pi:
      ``sigma_g = sqrt(2 (1 - R)) / 2`` with ``R = |mean(exp(2 i o))|`` (radians, in
@@ -128,7 +129,7 @@ class QuadtreeConfig:
         tolerates a misalignment of atan(clearance / (pad_width / 2)) between the pad and
         the edge (the pad closes onto the edge; only the approach must be free).
       collision_candidates: cheapest feasible candidates per level checked for collision.
-      probe_steps: half-pixel steps of the probe that decides the inward sense of a normal.
+      probe_steps: one-pixel steps of the probe that decides the inward sense of a normal.
       cc_max_iterations: bound on the label-propagation iterations of connected components.
     """
 
@@ -136,7 +137,7 @@ class QuadtreeConfig:
     max_levels: int = 10
     max_nodes: int = 1024
     num_grasps: int = 1
-    max_cost: float = 0.5
+    max_cost: float = 0.3
     mu: float = 0.5
     cone_margin: float = 0.05
     pixel_size: float = 0.0005
@@ -146,7 +147,7 @@ class QuadtreeConfig:
     pad_width_px: int = 44
     finger_clearance_px: int = 6
     collision_candidates: int = 64
-    probe_steps: int = 8
+    probe_steps: int = 6
     cc_max_iterations: int = 256
 
     def __post_init__(self):
@@ -173,8 +174,8 @@ class QuadtreeConfig:
 
     @property
     def march_steps(self) -> int:
-        """Half-pixel steps of the opposite-point march (covers the stroke)."""
-        return 2 * (self.max_opening_px + self.probe_steps) + 8
+        """One-pixel steps of the opposite-point march (covers the stroke)."""
+        return self.max_opening_px + self.probe_steps + 4
 
     @classmethod
     def from_gripper(cls, gripper: GripperSpec, *, pixel_size: float, **overrides: Any):
@@ -260,8 +261,8 @@ _THETA_LUT = _orientation_of_grey()
 _SHELL_LUT = (np.arange(256) >= 1) & (np.arange(256) <= 254)
 _COS2_LUT = np.where(_SHELL_LUT, np.floor(np.cos(2 * _THETA_LUT) * _FIX + 0.5), 0).astype(np.int32)
 _SIN2_LUT = np.where(_SHELL_LUT, np.floor(np.sin(2 * _THETA_LUT) * _FIX + 0.5), 0).astype(np.int32)
-_NX_LUT = np.floor(np.cos(_THETA_LUT) * _HALF + 0.5).astype(np.int32)
-_NY_LUT = np.floor(np.sin(_THETA_LUT) * _HALF + 0.5).astype(np.int32)
+_NX_LUT = np.floor(np.cos(_THETA_LUT) * _FIX + 0.5).astype(np.int32)
+_NY_LUT = np.floor(np.sin(_THETA_LUT) * _FIX + 0.5).astype(np.int32)
 
 
 # --------------------------------------------------------------------------------------
@@ -676,7 +677,7 @@ def _sample_points(tables: _Tables, nodes, node_valid, level):
 
 
 def _march(tables: _Tables, row, col, nx, ny, steps: int):
-    """Pixels along row/col + k * (ny, nx) / 2048 / 2 for k in [0, steps): (rows, cols, grey)."""
+    """Pixels at (row, col) + k * (ny, nx) / 4096 for k in [0, steps): (rows, cols, grey)."""
     k = jnp.arange(steps, dtype=jnp.int32)
     y = row[:, None] * _FIX + k[None, :] * ny[:, None]
     x = col[:, None] * _FIX + k[None, :] * nx[:, None]

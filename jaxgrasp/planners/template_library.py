@@ -164,16 +164,10 @@ def new_library(
 
 def _gamma(library: TemplateLibrary, params: tp.TemplateParams | None) -> Array:
     """gamma(l, F_l) for every entry with the library's distance."""
-    params = params or tp.default_params(library.distance)
-    fn = tp.distance_a if library.distance == "A" else tp.distance_b
     if library.num_entries == 0:
         return jnp.zeros((0,), jnp.float32)
-    owner = jnp.clip(library.failure_entry, 0, library.num_entries - 1)
-    env = library.envelope[owner]
-    lib = tp.apply_envelope(tp.Heightmap(library.heights[owner], library.types[owner]), env)
-    fails = tp.apply_envelope(tp.Heightmap(library.failure_heights, library.failure_types), env)
-    d = jnp.where(library.failure_valid, fn(lib, fails, params), jnp.inf)
-    return jnp.full((library.num_entries,), jnp.inf).at[owner].min(d)
+    params = params or tp.default_params(library.distance)
+    return tp.failure_gamma(library, params, distance=library.distance)
 
 
 def add_entry(

@@ -87,6 +87,7 @@ __all__ = [
     "extract_heightmap_jit",
     "extract_heightmaps",
     "facet_frames",
+    "failure_gamma",
     "frame_from_facet",
     "hand_box",
     "hand_envelope",
@@ -718,13 +719,24 @@ def match_costs(
     sigma, beta = jax.lax.map(per_chunk, chunks)
     sigma = sigma.reshape(-1, num_entries)[:num]
     beta = beta.reshape(-1, num_entries)[:num]
-    lib_of_fail = Heightmap(lib.heights[owner], lib.types[owner])
-    gamma_f = _fast_distance(_candidate_terms(lib_of_fail), fail_env, fails, fail_counts,
-                             params, distance)
-    gamma_f = jnp.where(fvalid, gamma_f, jnp.inf)
-    gamma = jnp.full((num_entries,), jnp.inf).at[owner].min(gamma_f)
+    gamma = failure_gamma(library, params, distance=distance)
     m = matching_cost(sigma, beta, gamma[None, :], params)
     return m, sigma, beta, gamma
+
+
+def failure_gamma(library: TemplateLibrary, params: TemplateParams, *, distance: str) -> Array:
+    """gamma(l, F_l) = min over the failures of entry l of the distance to l, ``[L]``."""
+    env = library.envelope
+    num_entries = env.shape[0]
+    owner = jnp.clip(library.failure_entry, 0, max(num_entries - 1, 0))
+    fail_env = env[owner]
+    fails = apply_envelope(Heightmap(library.failure_heights, library.failure_types), fail_env)
+    lib_of_fail = apply_envelope(Heightmap(library.heights[owner], library.types[owner]),
+                                 fail_env)
+    gamma_f = _fast_distance(_candidate_terms(lib_of_fail), fail_env, fails,
+                             _type_counts(fails.types), params, distance)
+    gamma_f = jnp.where(library.failure_valid, gamma_f, jnp.inf)
+    return jnp.full((num_entries,), jnp.inf).at[owner].min(gamma_f)
 
 
 # ----------------------------------------------------------------------------- planner

@@ -72,9 +72,9 @@ class SimConfig:
     settle_steps: int = 150
     pregrasp_offset: float = 0.05
     approach_steps: int = 25
-    close_steps: int = 40
-    lift_steps: int = 80
-    hold_steps: int = 40
+    close_steps: int = 30
+    lift_steps: int = 60
+    hold_steps: int = 30
     shake_steps: int = 0
     shake_amplitude: float = 0.02
     shake_frequency: float = 4.0

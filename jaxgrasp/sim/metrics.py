@@ -110,7 +110,9 @@ def friction_cone_edges(
     t1, t2 = tangent_basis(n)
     a = jnp.arange(num_edges, dtype=n.dtype) * (2 * jnp.pi / num_edges)
     mu = jnp.broadcast_to(jnp.asarray(mu, n.dtype), n.shape[:-1])[..., None, None]
-    tang = (jnp.cos(a)[:, None] * t1[..., None, :] + jnp.sin(a)[:, None] * t2[..., None, :])
+    shape = n.shape[:-1] + (num_edges, 1)
+    cos, sin = (jnp.broadcast_to(f(a)[:, None], shape) for f in (jnp.cos, jnp.sin))
+    tang = cos * t1[..., None, :] + sin * t2[..., None, :]
     return n[..., None, :] + mu * tang
 
 

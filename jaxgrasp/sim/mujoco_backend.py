@@ -120,18 +120,22 @@ def _rollout_fingered(sim: SimModel, prep: Prepared, config: SimConfig) -> Summa
 
 
 def _contacts(sim: SimModel, data: mujoco.MjData):
-    """(gripper touches object/table, finger/cup touches object ``[F, n]``) right now."""
-    n = sim.num_objects
-    touch_any = False
-    fingers = np.zeros((sim.num_fingers, n), bool)
-    for c in data.contact[:data.ncon] if data.ncon else []:
-        g1, g2 = int(c.geom[0]), int(c.geom[1])
-        for a, b in ((g1, g2), (g2, g1)):
-            if sim.geom_gripper[a] and (sim.geom_object[b] >= 0 or sim.geom_table[b]):
-                touch_any = True
-                if sim.geom_finger[a] >= 0 and sim.geom_object[b] >= 0:
-                    fingers[sim.geom_finger[a], sim.geom_object[b]] = True
-    return touch_any, fingers
+    """(gripper touches object/table, finger/cup touches object ``[F, n]``) in data.contact."""
+    fingers = np.zeros((sim.num_fingers, sim.num_objects), bool)
+    if data.ncon == 0:
+        return False, fingers
+    geom = data.contact.geom[:data.ncon]
+    dist = data.contact.dist[:data.ncon]
+    g1, g2 = geom[:, 0], geom[:, 1]
+    active = dist < 0
+    other1 = (sim.geom_object[g1] >= 0) | sim.geom_table[g1]
+    other2 = (sim.geom_object[g2] >= 0) | sim.geom_table[g2]
+    touch = bool(np.any(active & ((sim.geom_gripper[g1] & other2)
+                                  | (sim.geom_gripper[g2] & other1))))
+    for a, b in ((g1, g2), (g2, g1)):
+        hit = active & (sim.geom_finger[a] >= 0) & (sim.geom_object[b] >= 0)
+        fingers[sim.geom_finger[a][hit], sim.geom_object[b][hit]] = True
+    return touch, fingers
 
 
 def _step_one(sim: SimModel, prep: Prepared, config: SimConfig, ctrl: np.ndarray,
@@ -165,7 +169,8 @@ def _step_one(sim: SimModel, prep: Prepared, config: SimConfig, ctrl: np.ndarray
         mujoco.mj_step(m, data)
         times[s], qpos[s], qvel[s] = data.time, data.qpos, data.qvel
         if s < a1 or s == close_end:
-            mujoco.mj_forward(m, data)  # contacts of the state just reached
+            # data.contact now holds the contacts of this step's start state, as the sensors
+            # of the rollout path and MJX's Data after mjx.step do
             touch, fingers = _contacts(sim, data)
             if s < a1:
                 approach_contact |= touch

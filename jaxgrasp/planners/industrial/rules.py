@@ -6,10 +6,12 @@ the minimum geometric requirements of one gripper class:
 * two-jaw (4.1): mutual orientation ``|180 - theta| <= phi / k_s`` (theta the angle between
   the contact normals, phi the friction angle, k_s a safety factor) and mutual visibility
   (the projections S1*, S2* of the two surfaces on the bisector plane overlap:
-  ``S12 = S1* n S2*`` is not empty; computed with shapely). For a curved or cylindrical
-  surface the contact normal is the one through the centre of curvature that brings theta
-  closest to 180 degrees (at least ``d_min`` from the arc's edges). A single cylindrical
-  surface satisfies both conditions by itself.
+  ``S12 = S1* n S2*`` is not empty; computed with shapely). Our reading of "visibility":
+  the part of S_i hidden from its jaw by another surface of the part that faces the same
+  way further out (a port in front of the body) is removed from S_i* first. For a curved
+  or cylindrical surface the contact normal is the one through the centre of curvature
+  that brings theta closest to 180 degrees (at least ``d_min`` from the arc's edges). A
+  single cylindrical surface satisfies both conditions by itself.
 * three-jaw (4.2): a single cylindrical surface; a single curved surface whose arc satisfies
   ``l - 2 d_min >= pi R``; two or more co-axial curved surfaces with the same radius and
   category (homogeneity), a common axial segment (visibility) and three points 120 degrees
@@ -322,14 +324,49 @@ def _lift_to_surface(s: Surface, normal: np.ndarray, point: np.ndarray,
     return _round_point(s, normal, axial)
 
 
+def _visible_shape(s: Surface, normal: np.ndarray, reference: np.ndarray, others,
+                   origin, e1, e2, config: RuleConfig):
+    """S* minus the projections of the part's surfaces in front of s (facing the same way).
+
+    A jaw reaches s from outside along ``normal``; another surface whose outward normal
+    points the same way (cosine > 0.5) and that lies further out hides the part of s behind
+    it. Surfaces facing back (like the far wall of a bore for a jaw inside it) do not. A
+    concave surface is reached from inside (along its axis) and keeps its whole projection.
+    """
+    shape = _projected_shape(s, normal, origin, e1, e2, config)
+    if s.kind != "flat" and not s.convex:
+        return shape
+    for other in others:
+        if other.kind == "flat":
+            facing = float(np.dot(other.normal, normal))
+            ahead = float((np.asarray(other.centroid) - reference) @ normal)
+        elif other.convex:
+            other_normal = _round_normal(other, normal, config)
+            if other_normal is None:
+                continue
+            facing = float(other_normal @ normal)
+            ahead = float((_round_point(other, other_normal) - reference) @ normal)
+        else:
+            continue
+        if facing > 0.5 and ahead > 1e-6:
+            hidden = _projected_shape(other, normal if other.kind == "flat" else other_normal,
+                                      origin, e1, e2, config)
+            shape = shapely.difference(shape, hidden)
+    return shape
+
+
 def two_jaw_pair(s1: Surface, s2: Surface, *, gravity=(0.0, 0.0, -1.0),
-                 config: RuleConfig = RuleConfig()) -> PotentialGrasp | None:
+                 config: RuleConfig = RuleConfig(), others: tuple[Surface, ...] = ()
+                 ) -> PotentialGrasp | None:
     """Section 4.1 for one pair of surfaces (or one cylinder, passed twice).
 
     Args:
       s1, s2: the surfaces (the same cylindrical surface twice for a single-surface grasp).
       gravity: unit gravity direction; the approach comes from above where possible.
       config: the rule thresholds.
+      others: the part's other surfaces; those in front of S1 or S2 (facing the same way,
+        further out) hide what is behind them from the jaw (our reading of "mutual
+        visibility": S1*, S2* are the visible projections).
     Returns:
       The potential grasp, or None when mutual orientation or mutual visibility fails.
     """
@@ -352,8 +389,9 @@ def two_jaw_pair(s1: Surface, s2: Surface, *, gravity=(0.0, 0.0, -1.0),
     p1 = np.asarray(s1.centroid) if s1.kind == "flat" else _round_point(s1, n1)
     p2 = np.asarray(s2.centroid) if s2.kind == "flat" else _round_point(s2, n2)
     origin = 0.5 * (p1 + p2)
-    shape1 = _projected_shape(s1, n1, origin, e1, e2, config)
-    shape2 = _projected_shape(s2, n2, origin, e1, e2, config)
+    rest = [o for o in others if o.id not in (s1.id, s2.id)]
+    shape1 = _visible_shape(s1, n1, p1, rest, origin, e1, e2, config)
+    shape2 = _visible_shape(s2, n2, p2, rest, origin, e1, e2, config)
     common = shapely.intersection(shape1, shape2)
     if common.is_empty or common.area < config.min_visible_area:
         return None
@@ -543,11 +581,11 @@ def potential_grasps(obj: ObjectDescription, *, config: RuleConfig = RuleConfig(
     if "two_jaw" in grippers:
         for s in usable:
             if s.kind == "cylindrical":
-                grasp = two_jaw_pair(s, s, gravity=g, config=config)
+                grasp = two_jaw_pair(s, s, gravity=g, config=config, others=obj.surfaces)
                 if grasp is not None:
                     out.append(grasp)
         for s1, s2 in itertools.combinations(usable, 2):
-            grasp = two_jaw_pair(s1, s2, gravity=g, config=config)
+            grasp = two_jaw_pair(s1, s2, gravity=g, config=config, others=obj.surfaces)
             if grasp is not None:
                 out.append(grasp)
     if "three_jaw" in grippers:
