@@ -1,6 +1,6 @@
 """Grasp rollouts/s and steps/s for the parallel jaw on a box scene (issue 3).
 
-MuJoCo C through ``mujoco.rollout`` (1 and ``--threads`` threads), MJX on the default JAX
+MuJoCo C through ``mujoco.rollout`` (1, ``--threads`` and all cores), MJX on the default JAX
 device: a small batch on CPU, batches 1024 and 4096 on a GPU. Every timing is taken after a
 warm-up call (compilation excluded, reported separately) and ends with
 ``block_until_ready``. Targets: >= 150 grasps/s with MuJoCo C on 2 cores, >= 15 with MJX on
@@ -38,15 +38,15 @@ def _write_json(path: str, payload: dict) -> None:
     os.replace(tmp, path)
 
 
-def _bench(fn, repeats: int) -> float:
-    """Best wall time of ``repeats`` calls (after the caller's warm-up)."""
-    best = np.inf
+def _bench(fn, repeats: int):
+    """(best wall time of ``repeats`` calls after the caller's warm-up, last outcomes)."""
+    best, out = np.inf, None
     for _ in range(repeats):
         t0 = time.perf_counter()
         out = fn()
         jax.block_until_ready(out.failure)
         best = min(best, time.perf_counter() - t0)
-    return best
+    return best, out
 
 
 def main() -> int:
@@ -56,7 +56,7 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=2, help="mujoco.rollout threads")
     parser.add_argument("--c-grasps", type=int, default=None)
     parser.add_argument("--mjx-batches", type=int, nargs="*", default=None)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=2)
     args = parser.parse_args()
 
     backend = jax.default_backend()
@@ -65,7 +65,7 @@ def main() -> int:
     gripper = pr2_gripper()
     scene, _ = agreement_scene("box")
     steps = config.num_steps
-    c_grasps = args.c_grasps or (256 if args.quick else 1024)
+    c_grasps = args.c_grasps or (256 if args.quick else 512)
     if args.mjx_batches is not None:
         mjx_batches = args.mjx_batches
     elif gpu:
@@ -92,14 +92,15 @@ def main() -> int:
               + (f", first call {compile_s:.1f} s" if compile_s is not None else "") + ")")
 
     grasps = perturbed_grasps("box", c_grasps, seed=0)
-    for threads in sorted({1, args.threads}):
+    warm = perturbed_grasps("box", 4, seed=1)
+    for threads in sorted({1, args.threads, os.cpu_count() or 1}):
         cfg = dataclasses.replace(config, num_threads=threads)
+        evaluate(scene, warm, gripper=gripper, config=cfg, backend="mujoco")  # model, jit
         fn = lambda cfg=cfg: evaluate(scene, grasps, gripper=gripper, config=cfg,
                                       backend="mujoco")
-        fn()
-        outcome = np.bincount(np.asarray(fn().failure), minlength=7).tolist()
-        record(f"mujoco_c_{threads}thread", c_grasps, _bench(fn, args.repeats),
-               outcomes=outcome)
+        seconds, out = _bench(fn, args.repeats)
+        outcome = np.bincount(np.asarray(out.failure), minlength=7).tolist()
+        record(f"mujoco_c_{threads}thread", c_grasps, seconds, outcomes=outcome)
 
     evaluator = make_evaluator(scene, gripper=gripper, config=config)
     for k in mjx_batches:
@@ -107,7 +108,9 @@ def main() -> int:
         t0 = time.perf_counter()
         jax.block_until_ready(evaluator(g).failure)
         first = time.perf_counter() - t0
-        record(f"mjx_{backend}", k, _bench(lambda g=g: evaluator(g), args.repeats), first)
+        seconds, out = _bench(lambda g=g: evaluator(g), args.repeats)
+        record(f"mjx_{backend}", k, seconds, first,
+               outcomes=np.bincount(np.asarray(out.failure), minlength=7).tolist())
 
     if args.out:
         _write_json(args.out, results)

@@ -75,7 +75,7 @@ def attempt(scene, batch, planner, gripper, key):
         return "infeasible", res
     best = jax.tree.map(lambda x: x[:1] if x is not None else None, res.grasps)
     out = evaluate(scene, best, gripper=gripper, backend="mujoco", target=0)
-    res.info = {**(res.info or {}), "sim_failure": Failure(int(out.failure[0])).name}
+    res = res.replace(info={**(res.info or {}), "sim_failure": Failure(int(out.failure[0])).name})
     if bool(out.success[0]):
         return "success", res
     if int(out.failure[0]) == Failure.INFEASIBLE:

@@ -141,6 +141,13 @@ def test_pca_box_on_table_closes_across_short_side():
     res_seg = bl.plan_from_depth(DepthBatch(jnp.asarray(depth), _camera(), jnp.asarray(seg)),
                                  gripper=GRIPPER, key=jax.random.key(0), num_grasps=32)
     np.testing.assert_allclose(np.asarray(res_seg.grasps.position[0]), pos, atol=2e-3)
+    # a segmentation without table pixels: the plane facing the camera through the far point
+    no_table = np.where(seg == 0, -1, seg).astype(np.int32)
+    res_nt = bl.plan_from_depth(DepthBatch(jnp.asarray(depth), _camera(), jnp.asarray(no_table)),
+                                gripper=GRIPPER, key=jax.random.key(0), num_grasps=32)
+    np.testing.assert_allclose(np.asarray(res_nt.info["table_normal"]), [0, 0, 1], atol=1e-6)
+    assert abs(float(res_nt.info["table_offset"])) < 1e-4
+    np.testing.assert_allclose(np.asarray(res_nt.grasps.position[0]), pos, atol=2e-3)
 
 
 def test_pca_table_collisions_rank_lower():

@@ -61,18 +61,18 @@ def test_regularity_table3_reconstruction():
 
 
 def test_jit_and_vmap(box_case):
-    obj, grasps, _ = box_case
+    obj, grasps, by_label = box_case
     packed = features.pack_grasps(grasps, num_grasps=8)
     ctx = features.object_context(obj)
-    eager = features.grasp_parameters(packed, ctx)
     jitted = jax.jit(features.grasp_parameters)(packed, ctx)
-    np.testing.assert_allclose(eager, jitted, atol=1e-6)
-    assert not np.any(np.asarray(eager[len(grasps):]))  # padding rows are zero
+    for g, row in zip(grasps, np.asarray(jitted)):
+        np.testing.assert_allclose(row, by_label[(g.gripper, g.label)], atol=1e-6)
+    assert not np.any(np.asarray(jitted[len(grasps):]))  # padding rows are zero
     stacked = jax.tree.map(lambda a: jnp.stack([a, a]), packed)
     ctx2 = jax.tree.map(lambda a: jnp.stack([a, a]), ctx)
-    batched = jax.vmap(features.grasp_parameters)(stacked, ctx2)
+    batched = jax.jit(jax.vmap(features.grasp_parameters))(stacked, ctx2)
     assert batched.shape == (2, 8, 12)
-    np.testing.assert_allclose(batched[1], eager, atol=1e-6)
-    grads = jax.grad(lambda area: jnp.sum(features.grasp_parameters(
-        packed._replace(area=area), ctx)))(packed.area)
+    np.testing.assert_allclose(batched[1], jitted, atol=1e-6)
+    grads = jax.jit(jax.grad(lambda area: jnp.sum(features.grasp_parameters(
+        packed._replace(area=area), ctx))))(packed.area)
     assert np.all(np.isfinite(grads))

@@ -46,16 +46,16 @@ def test_plan_jit_fixed_shapes_and_status(valve):
     inputs = planner.PlannerInputs(features.pack_grasps(grasps, num_grasps=64),
                                    features.object_context(valve))
     cfg = planner.PlannerConfig(num_grasps=16)
-    result = jax.jit(planner.plan, static_argnames="config")(params, inputs, config=cfg,
-                                                            key=jax.random.key(0))
+    plan = jax.jit(planner.plan, static_argnames="config")
+    result = plan(params, inputs, config=cfg, key=jax.random.key(0))
     assert result.grasps.score.shape == (16,) and int(result.status) == Status.OK
     scores = np.asarray(result.grasps.score)[np.asarray(result.grasps.valid)]
     assert np.all(np.diff(scores) <= 1e-7)
     kinds = np.asarray(result.info["gripper"])[np.asarray(result.grasps.valid)]
     assert set(kinds.tolist()) <= {0, 2}  # only classes with a network
     assert int(np.asarray(result.info["level"])[0]) == 8
-    empty = planner.make_params({}, task="none")
-    none = planner.plan(empty, inputs, config=cfg)
+    empty = params._replace(has_network=jnp.zeros(5, bool))  # same shapes: no recompile
+    none = plan(empty, inputs, config=cfg, key=jax.random.key(0))
     assert int(none.status) == Status.NO_GRASP_FOUND and not np.any(none.grasps.valid)
     with pytest.raises(ValueError, match="task"):
         planner.make_params(nets, task="fast")

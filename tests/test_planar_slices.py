@@ -59,6 +59,20 @@ def batch_of(camera, depth):
     return DepthBatch(depth=jnp.asarray(depth), camera=camera)
 
 
+def assert_distinct(grasps):
+    """Non-maximum suppression: no two valid grasps are duplicates in position and angle."""
+    valid = np.asarray(grasps.valid)
+    pos = np.asarray(grasps.position)[valid]
+    rots = np.asarray(quat_to_matrix(grasps.quaternion))[valid]
+    cos = np.cos(np.deg2rad(CFG.nms_angle))
+    for a in range(len(pos)):
+        for b in range(a):
+            same = (np.linalg.norm(pos[a] - pos[b]) < CFG.nms_distance
+                    and abs(rots[a, :, 0] @ rots[b, :, 0]) >= cos
+                    and rots[a, :, 2] @ rots[b, :, 2] >= cos)
+            assert not same, (a, b)
+
+
 def small_config(**kw):
     base = dict(band=24, planar_per_angle=48, num_samples=96, nms_pool=32, num_grasps=8)
     base.update(kw)
@@ -241,6 +255,7 @@ def test_box_from_above_grasped_across_short_side(plan_jit):
     assert np.all(np.abs(rots[:, :, 0] @ short) > np.abs(rots[:, :, 0] @ long))
     assert np.all(np.asarray(g.width)[valid] <= CFG.max_spread + 1e-6)
     assert np.all(np.diff(np.asarray(g.score)[valid]) <= 1e-6)
+    assert_distinct(g)
 
 
 def test_object_wider_than_max_spread_gives_no_grasp(plan_jit):
@@ -291,6 +306,14 @@ def test_jit_vmap_batch_shapes_and_no_recompile(plan_jit):
     assert many.grasps.valid.shape == (3, 2, 8) and many.status.shape == (3, 2)
     assert many.info["num_planar"].shape == (3, 2, 4)
     assert np.all(np.asarray(many.status) == Status.OK)
+    # The vmapped path gives the same kind of answer: distinct grasps, the box's best grasp
+    # across its short side.
+    short = np.array([np.cos(0.3), np.sin(0.3), 0.0])
+    for index in [(0, 0), (1, 0), (2, 0)]:
+        g = jax.tree.map(lambda x, index=index: x[index], many.grasps)
+        assert_distinct(g)
+        rot = np.asarray(quat_to_matrix(g.quaternion[0]))
+        assert abs(rot[:, 0] @ short) > np.cos(np.deg2rad(25))
     assert np.asarray(many.grasps.valid)[1, 0].any()
     # No recompilation on a second same-shaped call.
     size = plan_jit._cache_size()

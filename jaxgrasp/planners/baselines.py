@@ -472,18 +472,24 @@ def depth_edges(
     neigh = ok & pok[1:-1, 2:] & pok[1:-1, :-2] & pok[2:, 1:-1] & pok[:-2, 1:-1]
     grad = jnp.stack([gv, gu], -1)
     normal = safe_normalize(grad)
-    rows, cols = jnp.meshgrid(jnp.arange(h), jnp.arange(w), indexing="ij")
-    qv = rows + jnp.round(normal[..., 0]).astype(jnp.int32)
-    qu = cols + jnp.round(normal[..., 1]).astype(jnp.int32)
-    inside = (qv >= 0) & (qv < h) & (qu >= 0) & (qu < w)
-    qv_c = jnp.clip(qv, 0, h - 1)
-    qu_c = jnp.clip(qu, 0, w - 1)
-    jump = d[qv_c, qu_c] - d
-    edge = neigh & inside & ok[qv_c, qu_c] & (jump > threshold) & (safe_norm(grad) > 0)
+    # The pixel one step along the gradient, by selecting among the 8 shifted images (no
+    # gather: gathers are slow under vmap on CPU); outside the image counts as no reading.
+    sv = jnp.round(normal[..., 0]).astype(jnp.int32)
+    su = jnp.round(normal[..., 1]).astype(jnp.int32)
+    d_next = jnp.zeros_like(d)
+    ok_next = jnp.zeros_like(ok)
+    for a in (-1, 0, 1):
+        for b in (-1, 0, 1):
+            pick = (sv == a) & (su == b)
+            d_next = jnp.where(pick, pd[1 + a:1 + a + h, 1 + b:1 + b + w], d_next)
+            ok_next = jnp.where(pick, pok[1 + a:1 + a + h, 1 + b:1 + b + w], ok_next)
+    jump = d_next - d
+    edge = neigh & ok_next & (jump > threshold) & (safe_norm(grad) > 0)
     unit = jnp.where(edge[..., None], normal, 0.0)
     r = int(normal_window)
-    total = jax.lax.reduce_window(unit, 0.0, jax.lax.add, (2 * r + 1, 2 * r + 1, 1),
-                                  (1, 1, 1), "SAME")
+    total = jax.lax.reduce_window(unit, 0.0, jax.lax.add, (2 * r + 1, 1, 1), (1, 1, 1), "SAME")
+    total = jax.lax.reduce_window(total, 0.0, jax.lax.add, (1, 2 * r + 1, 1), (1, 1, 1),
+                                  "SAME")  # separable box sum
     smooth = safe_normalize(total)
     # opposite edges closer than the window cancel: keep the raw normal there
     agree = jnp.sum(smooth * unit, -1, keepdims=True) >= 0.5
