@@ -43,6 +43,7 @@ def atomic_write(path: Path, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -110,7 +111,7 @@ def draw(rep_final: np.ndarray, info: dict, config: qt.QuadtreeConfig, title: st
         cv2.circle(img, (c[1], c[0]), 5, (0, 0, 255), -1)
     cy, cx = np.asarray(info["centre"]).tolist()
     cv2.drawMarker(img, (int(round(cx)), int(round(cy))), (0, 200, 255), cv2.MARKER_CROSS, 16, 2)
-    cv2.putText(img, title, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 2)
+    cv2.putText(img, title, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 2)
     return img
 
 

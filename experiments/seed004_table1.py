@@ -93,10 +93,15 @@ def _describe(res, library=None) -> dict:
     return {"sim_failure": info.get("sim_failure"), "entry": name}
 
 
+# Fewer hull facets and points than the planner's defaults (32, 384) to keep CPU runs short;
+# n = 30 tiles and r = 16 rotations stay the paper's.
+PLANNER_OPTIONS = {"max_facets": 16, "num_object_points": 256}
+
+
 def template_planner(library, distance):
     def plan(batch, *, gripper, key):
         return tp.plan_from_depth(batch, gripper=gripper, key=key, library=library,
-                                  distance=distance)
+                                  distance=distance, **PLANNER_OPTIONS)
     plan.library = library
     return plan
 
@@ -163,7 +168,7 @@ def main(argv=None) -> int:
     lib_pr2 = tl.load_library(lib_dir / "pr2.npz") if set(args.rows) & set("abc") else None
     lib_bar = tl.load_library(lib_dir / "barrett.npz") if set(args.rows) & set("ef") else None
     fams = test_families()
-    n_a, n_b = (12, 8) if args.quick else (95, 63)
+    n_a, n_b = (24, 8) if args.quick else (95, 63)
     n_e_obj, n_e, n_f_obj, n_f = (3, 3, 2, 3) if args.quick else (10, 5, 6, 4)
     rows, logs = {}, {}
     for row in args.rows:

@@ -85,7 +85,7 @@ def test_batched_scenes_match_c(config):
         name="box", family="box", geoms=(GeomSpec("box", s),), mass=0.2), (0.0, 0.0, s[2])),))
         for s in sizes]
     pos = np.array([[[0, 0, 0.05], [0, 0, 0.3], [0.0, 0.0, 0.05]],
-                    [[0, 0, 0.06], [0, 0, 0.3], [0.0, 0.0, 0.06]]], np.float32)
+                    [[0, 0, 0.075], [0, 0, 0.3], [0.0, 0.0, 0.075]]], np.float32)
     width = np.array([[0.05, 0.05, 0.02], [0.06, 0.06, 0.02]], np.float32)
     g = Grasps(position=jnp.asarray(pos), quaternion=jnp.tile(jnp.array([0.0, 1, 0, 0]),
                                                             (2, 3, 1)),

@@ -122,7 +122,7 @@ def test_bad_grasps_are_infeasible_without_crashing(box, config):
 
 
 def test_unstable_simulation_is_reported_never_success(box):
-    wild = SimConfig(arm_stiffness=1e7)
+    wild = SimConfig(arm_stiffness=1e7, arm_force_limit=1e6)  # a servo far too stiff for dt
     out = evaluate(box, _grasps([0, 0, 0.05], 0.05), gripper=pr2_gripper(), config=wild)
     assert int(out.failure[0]) == Failure.SIM_UNSTABLE
     assert not bool(out.success[0])

@@ -100,9 +100,10 @@ def run(args) -> int:
                 "`python experiments/seed003_case_study.py` first or pass --labels CSV")
         nets = _load_networks(args.networks)
     ranked = rank_grasps(obj, nets, task=args.task)
+    total = len(ranked)
     if args.top > 0:
         ranked = ranked[: args.top]
-    print(f"object {obj.name}: {len(ranked)} grasps, task {args.task}, networks "
+    print(f"object {obj.name}: {total} grasps, task {args.task}, networks "
           f"{', '.join(sorted(nets))}")
     print(f"{'rank':>4}  {'surfaces':<10} {'gripper':<11} {'judgement':<22} {'score':>6} "
           f"{'weighted':>8}")

@@ -807,7 +807,7 @@ def _segment_single(points, valid, seg, cam_pose, key, *, object_id, above_table
 
 
 @functools.partial(jax.jit, static_argnames=("config", "gripper", "object_id", "above_table",
-                                              "iterations", "inlier_threshold"))
+                                              "iterations", "inlier_threshold", "max_points"))
 def pca_plan_depth(
     params: PCAParams,
     batch: DepthBatch,
@@ -819,6 +819,7 @@ def pca_plan_depth(
     above_table: float = 0.005,
     iterations: int = 64,
     inlier_threshold: float = 0.005,
+    max_points: int = 8192,
 ) -> PlanResult:
     """The PCA planner on depth maps (jitted): deproject, segment, fit the table, plan.
 
@@ -829,6 +830,10 @@ def pca_plan_depth(
         without a segmentation.
       above_table: without a segmentation, object points lie this far (m) above the table.
       iterations, inlier_threshold: RANSAC settings of :func:`fit_table_plane`.
+      max_points: for images of more than ``4 * max_points`` pixels, the object's pixels are
+        gathered into a cloud of at most this many points (static) before the PCA planner
+        runs (an object with more pixels keeps every ceil(count / max_points)-th one in raster
+        order); smaller images go to the planner whole (masked).
     Returns:
       PlanResult ``[*batch, K]`` in the world frame; info adds table_normal, table_offset.
     """
@@ -856,7 +861,28 @@ def pca_plan_depth(
     obj_depth = jnp.sum(jnp.where(obj, depth_flat, 0.0), -1) / jnp.maximum(jnp.sum(obj, -1), 1)
     focal = 0.5 * (batch.camera.fx + batch.camera.fy)
     padding = obj_depth / jnp.broadcast_to(focal, batch_shape)
-    result = pca_plan(params, cloud.replace(valid=obj), config=config, gripper=gripper,
+    if n <= 4 * int(max_points):
+        result = pca_plan(params, cloud.replace(valid=obj), config=config, gripper=gripper,
+                          key=key_plan, table_height=offset, table_normal=normal,
+                          extent_padding=padding)
+        info = dict(result.info)
+        info["table_normal"] = normal
+        info["table_offset"] = offset
+        return result.replace(info=info)
+    m = int(max_points)
+
+    def gather(p, o):
+        """At most m object points (every stride-th in raster order), padded."""
+        stride = jnp.maximum((jnp.sum(o) + m - 1) // m, 1)
+        keep = o & ((jnp.cumsum(o) - 1) % stride == 0)
+        (idx,) = jnp.nonzero(keep, size=m, fill_value=0)
+        return p[idx], jnp.arange(m) < jnp.sum(keep)
+
+    obj_points, obj_valid = jax.vmap(gather)(points.reshape(-1, n, 3), obj.reshape(-1, n))
+    obj_points = obj_points.reshape(*batch_shape, m, 3)
+    obj_cloud = PointCloud(obj_points, jnp.zeros_like(obj_points),
+                           obj_valid.reshape(*batch_shape, m))
+    result = pca_plan(params, obj_cloud, config=config, gripper=gripper,
                       key=key_plan, table_height=offset, table_normal=normal,
                       extent_padding=padding)
     info = dict(result.info)

@@ -121,6 +121,11 @@ class PlanarSlicesConfig:
 
     Attributes:
       angles: search angles in degrees (the paper: 0, 45, 90, 135).
+      view: ``"top"`` (default) searches a virtual top-down orthographic depth map of the
+        scene (the world points binned on a ``grid_size``^2 grid of ``grid_resolution`` metres
+        per cell around their centroid, height = highest point per cell; world +z must be the
+        table normal), ``"camera"`` searches the camera's own depth map.
+      grid_size, grid_resolution: the top view's grid (cells, metres per cell).
       band: B, the largest pixel separation k = j - i along a canvas column (static); choose
         it so that B pixels at the nearest depth span s_max (:func:`auto_band`).
       downsample: integer block size applied to the depth map before searching.
@@ -156,7 +161,10 @@ class PlanarSlicesConfig:
     """
 
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
-    band: int = 32
+    view: str = "top"
+    grid_size: int = 128
+    grid_resolution: float = 0.006
+    band: int = 16
     downsample: int = 1
     fill_iterations: int = 16
     smooth_sigma: float = 1.0
@@ -192,8 +200,11 @@ class PlanarSlicesConfig:
         if not angles or not all(math.isfinite(a) for a in angles):
             raise ValueError(f"PlanarSlicesConfig.angles must be finite numbers, got {angles}")
         object.__setattr__(self, "angles", angles)
-        ints = ["band", "downsample", "planar_per_angle", "num_samples", "num_interior",
-                "num_grasps", "nms_pool"]
+        if self.view not in ("top", "camera"):
+            raise ValueError(f"PlanarSlicesConfig.view must be 'top' or 'camera', got "
+                             f"{self.view!r}")
+        ints = ["grid_size", "band", "downsample", "planar_per_angle", "num_samples",
+                "num_interior", "num_grasps", "nms_pool"]
         for name in ints:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
@@ -206,8 +217,8 @@ class PlanarSlicesConfig:
                 raise ValueError(f"PlanarSlicesConfig.{name} must be an integer >= 0, "
                                  f"got {value!r}")
             object.__setattr__(self, name, int(value))
-        positive = ["max_spread", "desired_spread", "max_grasp_depth", "desired_grasp_depth",
-                    "pad_width", "separation_tolerance", "similar_grasp_depth",
+        positive = ["grid_resolution", "max_spread", "desired_spread", "max_grasp_depth",
+                    "desired_grasp_depth", "pad_width", "separation_tolerance", "similar_grasp_depth",
                     "similar_spread", "nms_distance", "surrogate_temperature"]
         floats = positive + ["smooth_sigma", "min_spread", "min_grasp_depth",
                              "min_normal_alignment", "max_hole_fraction", "pad_margin",
@@ -329,6 +340,57 @@ def prepare(depth: Float[Array, "H W"], camera: Camera, *, config: PlanarSlicesC
     normals, normal_ok = normals_from_depth(dense, cam)
     contact = measured & normal_ok
     return dense, points, normals, contact, measured, cam
+
+
+def prepare_top(depth: Float[Array, "H W"], camera: Camera, *, config: PlanarSlicesConfig):
+    """:func:`prepare` for the top view: a virtual orthographic camera looking down.
+
+    The world points are binned on the grid (highest point per cell; cells without a point
+    are holes), then filled and smoothed like a depth map. The virtual camera frame has
+    x_v = world x, y_v = -world y, z_v = depth below a plane above the highest point, so the
+    planner's "depth" is height measured downwards.
+
+    Returns:
+      (dense ``[G, G]``, points ``[G, G, 3]`` and normals (virtual frame, normals up),
+      contact mask, measured mask, world-from-virtual pose ``[4, 4]``).
+    """
+    size, res = config.grid_size, config.grid_resolution
+    valid = jnp.isfinite(depth) & (depth > 0)
+    pts = deproject(jnp.where(valid, depth, 0.0), camera, world=True)
+    weight = valid.astype(pts.dtype)
+    count = jnp.maximum(jnp.sum(weight), 1.0)
+    centre_x = jnp.sum(weight * pts[..., 0]) / count
+    centre_y = jnp.sum(weight * pts[..., 1]) / count
+    x0 = centre_x - 0.5 * size * res
+    y_top = centre_y + 0.5 * size * res
+    col = jnp.floor((pts[..., 0] - x0) / res).astype(jnp.int32)
+    row = jnp.floor((y_top - pts[..., 1]) / res).astype(jnp.int32)
+    inside = valid & (row >= 0) & (row < size) & (col >= 0) & (col < size)
+    flat = jnp.where(inside, row * size + col, size * size)
+    height = jnp.full(size * size + 1, -jnp.inf).at[flat.reshape(-1)].max(
+        jnp.where(inside, pts[..., 2], -jnp.inf).reshape(-1))[:-1].reshape(size, size)
+    measured = jnp.isfinite(height)
+    top = jnp.max(jnp.where(measured, height, -1e3)) + 0.1
+    raw = jnp.where(measured, top - height, 0.0)
+    dense, _, known = dense_depth(raw, factor=1, iterations=config.fill_iterations,
+                                  sigma=config.smooth_sigma, radius=config.smooth_radius)
+    dense = jnp.where(known, dense, jnp.max(dense))
+    rows, cols = jnp.meshgrid(jnp.arange(size), jnp.arange(size), indexing="ij")
+    xv = x0 + (cols.astype(jnp.float32) + 0.5) * res
+    yv = -(y_top - (rows.astype(jnp.float32) + 0.5) * res)
+    points = jnp.stack([xv, yv, dense], -1)
+    pad = jnp.pad(points, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    du = pad[1:-1, 2:] - pad[1:-1, :-2]
+    dv = pad[2:, 1:-1] - pad[:-2, 1:-1]
+    normal = jnp.cross(du, dv)
+    normal = jnp.where(normal[..., 2:] > 0, -normal, normal)  # towards the virtual camera
+    normal = safe_normalize(normal)
+    border = (rows > 0) & (rows < size - 1) & (cols > 0) & (cols < size - 1)
+    normal_ok = border & known & (jnp.sum(normal * normal, -1) > 0.5)
+    normal = jnp.where(normal_ok[..., None], normal, 0.0)
+    pose = jnp.array([[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0],
+                      [0.0, 0.0, 0.0, 1.0]], jnp.float32).at[2, 3].set(top)
+    return dense, points, normal, measured & normal_ok, measured, pose
 
 
 def _rotation_indices(height: int, width: int, angle_deg: float, size: int):
@@ -610,7 +672,10 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
     closing = safe_normalize(g_mu.closing + g_eta.closing)
     along = c_eta - c_mu
     normal = safe_normalize(jnp.cross(closing, along))
-    away = jnp.sum(normal * centre, -1, keepdims=True) >= 0
+    if config.view == "top":  # orthographic: away from the virtual camera is +z
+        away = normal[..., 2:] >= 0
+    else:
+        away = jnp.sum(normal * centre, -1, keepdims=True) >= 0
     approach = jnp.where(away, normal, -normal)
     rotation = grasp_frame(approach, closing)
     width = 0.5 * (g_mu.spread + g_eta.spread)
@@ -676,10 +741,14 @@ def _pairs_batch(params, depth, camera, keys, config: PlanarSlicesConfig):
     """
 
     def canvases(d, c):
-        dense, points, normals, contact, measured, _ = prepare(d, c, config=config)
-        return rotate_maps(dense, points, normals, contact, measured, config=config)
+        if config.view == "top":
+            dense, points, normals, contact, measured, pose = prepare_top(d, c, config=config)
+        else:
+            dense, points, normals, contact, measured, _ = prepare(d, c, config=config)
+            pose = c.world_from_camera
+        return rotate_maps(dense, points, normals, contact, measured, config=config), pose
 
-    canvas = _vmap(canvases)(depth, camera)
+    canvas, frames = _vmap(canvases)(depth, camera)
     n, num_angles = canvas.depth.shape[:2]
     flat_canvas = jax.tree.map(lambda x: x.reshape(n * num_angles, *x.shape[2:]), canvas)
     best, best_k = planar_search(jax.lax.stop_gradient(params), flat_canvas, config=config)
@@ -693,7 +762,7 @@ def _pairs_batch(params, depth, camera, keys, config: PlanarSlicesConfig):
         return planar, score_pairs(params, cv, flat, mu, eta, ok, config=config)
 
     planar, pairs = _vmap(rest)(canvas, best, best_k, keys)
-    return canvas, planar, pairs
+    return canvas, planar, pairs, frames
 
 
 def _bad_camera(camera: Camera):
@@ -703,12 +772,12 @@ def _bad_camera(camera: Camera):
     return ~(finite & (camera.fx > 0) & (camera.fy > 0))
 
 
-def _finish_one(planar: PlanarGrasp, pairs, depth, camera, config: PlanarSlicesConfig
+def _finish_one(planar: PlanarGrasp, pairs, depth, camera, frame, config: PlanarSlicesConfig
                 ) -> PlanResult:
     """NMS, world frame and status of one scene's scored pairs."""
     index, keep = _nms(pairs["score"], pairs["valid"], pairs["position"], pairs["rotation"],
                        config=config)
-    pose = camera.world_from_camera
+    pose = frame  # world from the searched view (the camera, or the virtual top view)
     rot_cam = pairs["rotation"][index]
     rot_world = jnp.einsum("ij,kjl->kil", pose[:3, :3], rot_cam)
     pos_world = jnp.einsum("ij,kj->ki", pose[:3, :3], pairs["position"][index]) + pose[None, :3, 3]
@@ -769,9 +838,9 @@ def plan(params: PlanarSlicesParams, inputs: DepthBatch, *, config: PlanarSlices
     """
     depth, camera, batch_shape = _flatten_batch(inputs)
     keys = jax.random.split(key, depth.shape[0])
-    _, planar, pairs = _pairs_batch(params, depth, camera, keys, config)
-    result = _vmap(lambda p, q, d, c: _finish_one(p, q, d, c, config))(
-        planar, pairs, depth, camera)
+    _, planar, pairs, frames = _pairs_batch(params, depth, camera, keys, config)
+    result = _vmap(lambda p, q, d, c, f: _finish_one(p, q, d, c, f, config))(
+        planar, pairs, depth, camera, frames)
     return jax.tree.map(lambda x: x.reshape(*batch_shape, *x.shape[1:]), result)
 
 
@@ -796,7 +865,7 @@ def surrogate_score(params: PlanarSlicesParams, batch: DepthBatch, *,
     depth, camera, _ = _flatten_batch(batch)
     keys = jax.random.split(key, depth.shape[0])
 
-    _, _, pairs = _pairs_batch(params, depth, camera, keys, config)
+    _, _, pairs, _ = _pairs_batch(params, depth, camera, keys, config)
 
     def one(pairs):
         valid = pairs["valid"]
@@ -872,9 +941,10 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
 
     Defaults come from ``configs/planners/planar_slices.yaml`` and the gripper (s_max =
     ``gripper.max_width``, delta_max = ``gripper.finger_depth``, pad width =
-    ``gripper.pad_width``). Unless given in ``options``: ``downsample`` brings the working
-    image to at most about 160 pixels wide, and ``band`` is :func:`auto_band` at the nearest
-    valid depth (2nd percentile) of the batch.
+    ``gripper.pad_width``). Unless given in ``options``: in the top view ``grid_resolution``
+    is 1.3 pixel footprints at the median depth (at least 5 mm) and ``band`` covers s_max; in
+    the camera view ``downsample`` brings the working image to at most about 160 pixels wide
+    and ``band`` is :func:`auto_band` at the nearest valid depth (2nd percentile).
 
     Args:
       batch: :class:`DepthBatch` with depth ``[*b, H, W]``.
@@ -935,12 +1005,21 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
     opts["num_grasps"] = int(num_grasps)
     opts.setdefault("nms_pool", max(64, 4 * int(num_grasps)))
     opts.setdefault("num_samples", max(256, opts["nms_pool"]))
-    if "downsample" not in opts:
+    view = opts.get("view", PlanarSlicesConfig.view)
+    if view == "top" and "grid_resolution" not in opts:
+        # 1.3 pixel footprints at the median depth (so that most cells get a point), >= 5 mm.
+        footprint = float(np.median(depth[valid])) / float(np.max(np.asarray(cam.fy, float)))
+        opts["grid_resolution"] = max(0.005, round(1.3 * footprint / 0.0005) * 0.0005)
+    if view == "camera" and "downsample" not in opts:
         opts["downsample"] = max(1, int(round(width / 160)))
     if "band" not in opts:
-        near = float(np.percentile(depth[valid], 2))
-        focal = float(np.max(np.asarray(cam.fy, float))) / opts["downsample"]
-        opts["band"] = auto_band(opts["max_spread"], focal, max(near, 0.05))
+        if view == "camera":
+            near = float(np.percentile(depth[valid], 2))
+            focal = float(np.max(np.asarray(cam.fy, float))) / opts["downsample"]
+            opts["band"] = auto_band(opts["max_spread"], focal, max(near, 0.05))
+        else:
+            resolution = opts.get("grid_resolution", PlanarSlicesConfig.grid_resolution)
+            opts["band"] = auto_band(opts["max_spread"], 1.0 / resolution, 1.0)
     config, params = load_config(**opts)
     batch = DepthBatch(depth=jnp.asarray(depth, jnp.float32), camera=cam,
                        segmentation=batch.segmentation)
