@@ -40,13 +40,14 @@ def _write_json(path: str, payload: dict) -> None:
 
 def _bench(fn, repeats: int):
     """(best wall time of ``repeats`` calls after the caller's warm-up, last outcomes)."""
-    best, out = np.inf, None
+    best, out, cpu = np.inf, None, np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         jax.block_until_ready(out.failure)
         best = min(best, time.perf_counter() - t0)
-    return best, out
+        cpu = min(cpu, time.process_time() - c0)
+    return best, out, cpu
 
 
 def main() -> int:
@@ -89,7 +90,9 @@ def main() -> int:
         results["runs"].append(row)
         print(f"{name:28s} K={k:5d}  {k / seconds:9.1f} grasps/s  "
               f"{k * steps / seconds:11.0f} steps/s  ({seconds:.3f} s"
-              + (f", first call {compile_s:.1f} s" if compile_s is not None else "") + ")")
+              + (f", first call {compile_s:.1f} s" if compile_s is not None else "")
+              + (f", {extra['process_cpu_seconds']:.2f} s CPU" if "process_cpu_seconds" in extra
+                 else "") + ")")
 
     grasps = perturbed_grasps("box", c_grasps, seed=0)
     warm = perturbed_grasps("box", 4, seed=1)
@@ -98,9 +101,10 @@ def main() -> int:
         evaluate(scene, warm, gripper=gripper, config=cfg, backend="mujoco")  # model, jit
         fn = lambda cfg=cfg: evaluate(scene, grasps, gripper=gripper, config=cfg,
                                       backend="mujoco")
-        seconds, out = _bench(fn, args.repeats)
+        seconds, out, cpu = _bench(fn, args.repeats)
         outcome = np.bincount(np.asarray(out.failure), minlength=7).tolist()
-        record(f"mujoco_c_{threads}thread", c_grasps, seconds, outcomes=outcome)
+        record(f"mujoco_c_{threads}thread", c_grasps, seconds, outcomes=outcome,
+               process_cpu_seconds=cpu)
 
     evaluator = make_evaluator(scene, gripper=gripper, config=config)
     for k in mjx_batches:
@@ -108,8 +112,8 @@ def main() -> int:
         t0 = time.perf_counter()
         jax.block_until_ready(evaluator(g).failure)
         first = time.perf_counter() - t0
-        seconds, out = _bench(lambda g=g: evaluator(g), args.repeats)
-        record(f"mjx_{backend}", k, seconds, first,
+        seconds, out, cpu = _bench(lambda g=g: evaluator(g), args.repeats)
+        record(f"mjx_{backend}", k, seconds, first, process_cpu_seconds=cpu,
                outcomes=np.bincount(np.asarray(out.failure), minlength=7).tolist())
 
     if args.out:

@@ -42,10 +42,14 @@ PAPER = {"mug": 90, "dome": 95, "link": 85, "foam_block": 95, "cup": 90, "bowl":
 PLANNERS = ("planar_slices", "pca", "antipodal")
 
 
+PLANAR_OPTIONS: dict = {}
+
+
 def plan_top(name: str, batch, gripper, key) -> Grasps:
     """The top grasp of one planner ([1]); an invalid grasp when the planner found none."""
     if name == "planar_slices":
-        result = planar_slices.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=16)
+        result = planar_slices.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=16,
+                                               **PLANAR_OPTIONS)
     else:
         result = baselines.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=16,
                                            planner=name)
@@ -90,6 +94,7 @@ def write_atomic(path: Path, text: str) -> None:
         f.write(text)
         f.flush()
         os.fsync(f.fileno())
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 
@@ -156,7 +161,10 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=2011)
     parser.add_argument("--objects", nargs="*", default=list(OBJECTS))
     parser.add_argument("--quick", action="store_true", help="4 trials and 4 cluttered scenes")
+    parser.add_argument("--planar-options", default="{}",
+                        help='JSON options for planar_slices, e.g. \'{"approach": "vertical"}\'')
     args = parser.parse_args(argv)
+    PLANAR_OPTIONS.update(json.loads(args.planar_options))
     if args.quick:
         args.trials, args.clutter_trials = 4, 4
     unknown = sorted(set(args.objects) - set(OBJECTS))
@@ -168,7 +176,8 @@ def main(argv=None) -> int:
     root = jax.random.key(args.seed)
     result = dict(format_version=FORMAT_VERSION, experiment="seed002_table1",
                   trials=args.trials, seed=args.seed, backend="mujoco",
-                  gripper=gripper.name, objects={}, per_trial={}, paper=PAPER)
+                  gripper=gripper.name, planar_options=PLANAR_OPTIONS, objects={},
+                  per_trial={}, paper=PAPER)
     t_start = time.time()
     for oi, obj in enumerate(args.objects):
         rows = []

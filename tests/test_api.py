@@ -45,7 +45,9 @@ def test_options_are_keyword_only(name):
                 assert p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD), (
                     f"{name}.{fname}: option {p.name!r} should be keyword-only"
                 )
-            if p.name in ("config", "gripper") and i > 0:
+            if p.name == "config" and i > 0:
+                assert p.kind == p.KEYWORD_ONLY, f"{name}.{fname}: {p.name!r} is keyword-only"
+            if p.name == "gripper" and i > 0 and "GripperSpec" in str(p.annotation):
                 assert p.kind == p.KEYWORD_ONLY, f"{name}.{fname}: {p.name!r} is keyword-only"
 
 

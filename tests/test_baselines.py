@@ -160,6 +160,12 @@ def test_pca_table_collisions_rank_lower():
     assert clear[valid].any() and (~clear[valid]).any()
     first_colliding = np.argmax(~clear & valid)
     assert clear[valid][:first_colliding].all() and not clear[valid][first_colliding:].any()
+    # images above 4 * max_points pixels gather the object first: same grasps (stride 1 here)
+    gathered = bl.plan_from_depth(batch, gripper=GRIPPER, key=jax.random.key(0), planner="pca",
+                                  num_grasps=32, max_points=H * W // 4 - 1)
+    assert int(res.info["num_points"]) < H * W // 4 - 1
+    np.testing.assert_allclose(np.asarray(gathered.grasps.position),
+                               np.asarray(res.grasps.position), atol=1e-6)
     rej = bl.plan_from_depth(batch, gripper=GRIPPER, key=jax.random.key(0), planner="pca",
                              num_grasps=32, reject_table_collisions=True)
     assert np.all(np.asarray(rej.info["table_clearance"])[np.asarray(rej.grasps.valid)] >= 0)

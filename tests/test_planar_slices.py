@@ -389,3 +389,22 @@ def test_yaml_defaults_equal_dataclass_defaults():
     assert set(data["config"]) == {f.name for f in dataclasses.fields(ps.PlanarSlicesConfig)}
     with pytest.raises(ValueError, match="unknown"):
         ps.load_config(path, not_a_field=3)
+
+
+def test_top_view_and_vertical_approach(plan_jit):
+    """The top view (virtual orthographic map) with the vertical approach on the box."""
+    cfg = small_config(view="top", approach="vertical", grid_size=32, grid_resolution=0.005,
+                       band=18)
+    result = plan_jit(PARAMS, batch_of(CAM, box_depth(CAM, [BOX])), config=cfg,
+                      key=jax.random.key(0))
+    assert int(result.status) == Status.OK
+    g = result.grasps
+    valid = np.asarray(g.valid)
+    rots = np.asarray(quat_to_matrix(g.quaternion))[valid]
+    np.testing.assert_allclose(rots[:, :, 2], np.tile([0.0, 0.0, -1.0], (len(rots), 1)),
+                               atol=1e-5)
+    short = np.array([np.cos(0.3), np.sin(0.3), 0.0])
+    assert abs(rots[0, :, 0] @ short) > np.cos(np.deg2rad(25))
+    assert 0.03 < float(g.width[0]) <= cfg.max_spread
+    pos = np.asarray(g.position)[valid]
+    assert np.all(np.hypot(pos[:, 0], pos[:, 1]) < 0.06)

@@ -301,6 +301,21 @@ def test_batch_shapes_and_vmap(images, params, square_result):
                                   np.asarray(square_result.info["contacts"]))
 
 
+def test_under_callers_jit_and_vmap(images, params):
+    """On CPU a batch runs as a sequential lax.map; the caller's vmap batches the kernels."""
+    batch = jnp.asarray(np.stack(images[:2]))
+    res = jax.jit(jax.vmap(lambda im: qt.plan(params, im, config=CFG)))(batch)
+    want = qt.plan(params, np.stack(images[:2]), config=CFG)
+    np.testing.assert_array_equal(np.asarray(res.info["contacts"]),
+                                  np.asarray(want.info["contacts"]))
+    np.testing.assert_array_equal(np.asarray(res.info["nodes"]), np.asarray(want.info["nodes"]))
+    np.testing.assert_allclose(np.asarray(res.info["cost"]), np.asarray(want.info["cost"]),
+                               rtol=1e-6)
+    reps = jax.vmap(lambda im: qt.represent(im, config=CFG).final)(batch)
+    np.testing.assert_array_equal(np.asarray(reps), np.asarray(
+        qt.represent(np.stack(images[:2]), config=CFG).final))
+
+
 def test_deterministic_and_bool_input(params, square_result):
     res = qt.plan(params, square(), config=CFG, key=jax.random.key(3))
     np.testing.assert_array_equal(np.asarray(res.info["contacts"]),

@@ -5,10 +5,11 @@
 format_version: 1
 config:
   angles: [0.0, 45.0, 90.0, 135.0]   # search angles (paper: 0, 45, 90, 135)
-  view: top                # search a virtual top-down depth map ("camera": the camera's own)
+  view: camera             # search the camera's depth map ("top": a virtual top-down one)
+  approach: contacts       # +z = normal of the contacts' plane (paper); "vertical": world down
   grid_size: 128           # top view: cells per side
   grid_resolution: 0.006   # top view: metres per cell (plan_from_depth derives it)
-  band: 16                 # B: largest pixel separation along a column (plan_from_depth derives it)
+  band: 32                 # B: largest pixel separation along a column (plan_from_depth derives it)
   downsample: 1            # block size before searching (plan_from_depth: ~160 px wide)
   fill_iterations: 16      # hole filling by neighbour averaging
   smooth_sigma: 1.0        # Gaussian smoothing (pixels)

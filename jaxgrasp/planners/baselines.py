@@ -861,27 +861,21 @@ def pca_plan_depth(
     obj_depth = jnp.sum(jnp.where(obj, depth_flat, 0.0), -1) / jnp.maximum(jnp.sum(obj, -1), 1)
     focal = 0.5 * (batch.camera.fx + batch.camera.fy)
     padding = obj_depth / jnp.broadcast_to(focal, batch_shape)
-    if n <= 4 * int(max_points):
-        result = pca_plan(params, cloud.replace(valid=obj), config=config, gripper=gripper,
-                          key=key_plan, table_height=offset, table_normal=normal,
-                          extent_padding=padding)
-        info = dict(result.info)
-        info["table_normal"] = normal
-        info["table_offset"] = offset
-        return result.replace(info=info)
-    m = int(max_points)
+    obj_cloud = cloud.replace(valid=obj)
+    if n > 4 * int(max_points):  # large images: gather the object's pixels first
+        m = int(max_points)
 
-    def gather(p, o):
-        """At most m object points (every stride-th in raster order), padded."""
-        stride = jnp.maximum((jnp.sum(o) + m - 1) // m, 1)
-        keep = o & ((jnp.cumsum(o) - 1) % stride == 0)
-        (idx,) = jnp.nonzero(keep, size=m, fill_value=0)
-        return p[idx], jnp.arange(m) < jnp.sum(keep)
+        def gather(p, o):
+            """At most m object points (every stride-th in raster order), padded."""
+            stride = jnp.maximum((jnp.sum(o) + m - 1) // m, 1)
+            keep = o & ((jnp.cumsum(o) - 1) % stride == 0)
+            (idx,) = jnp.nonzero(keep, size=m, fill_value=0)
+            return p[idx], jnp.arange(m) < jnp.sum(keep)
 
-    obj_points, obj_valid = jax.vmap(gather)(points.reshape(-1, n, 3), obj.reshape(-1, n))
-    obj_points = obj_points.reshape(*batch_shape, m, 3)
-    obj_cloud = PointCloud(obj_points, jnp.zeros_like(obj_points),
-                           obj_valid.reshape(*batch_shape, m))
+        obj_points, obj_valid = jax.vmap(gather)(points.reshape(-1, n, 3), obj.reshape(-1, n))
+        obj_points = obj_points.reshape(*batch_shape, m, 3)
+        obj_cloud = PointCloud(obj_points, jnp.zeros_like(obj_points),
+                               obj_valid.reshape(*batch_shape, m))
     result = pca_plan(params, obj_cloud, config=config, gripper=gripper,
                       key=key_plan, table_height=offset, table_normal=normal,
                       extent_padding=padding)
@@ -957,7 +951,8 @@ def plan_from_depth(
         (:class:`PCAParams` / :class:`AntipodalParams`), and for ``pca``: ``object_id``
         (segmentation id to grasp; default the largest object), ``above_table`` (m, object
         points must be this far above the fitted table, default 0.005), ``plane_iterations``
-        (RANSAC hypotheses, default 64), ``plane_inlier_threshold`` (m, default 0.005).
+        (RANSAC hypotheses, default 64), ``plane_inlier_threshold`` (m, default 0.005),
+        ``max_points`` (see :func:`pca_plan_depth`, default 8192).
     Returns:
       PlanResult with K grasps per image in the world frame, best first.
     Raises:
@@ -975,7 +970,7 @@ def plan_from_depth(
         raise ValueError(f"num_grasps must be a positive int, got {num_grasps!r}")
     if planner == "pca":
         extra = {"object_id": None, "above_table": 0.005, "plane_iterations": 64,
-                 "plane_inlier_threshold": 0.005}
+                 "plane_inlier_threshold": 0.005, "max_points": 8192}
         config_kw, params_kw, extra_kw = _split_options(options, PCAConfig, PCAParams, extra)
         config_kw.setdefault("num_rotations", max(32, num_grasps))
         config = PCAConfig(num_grasps=num_grasps, **config_kw)
@@ -989,7 +984,8 @@ def plan_from_depth(
             params, batch, key=key, config=config, gripper=gripper, object_id=object_id,
             above_table=float(extra_kw["above_table"]),
             iterations=int(extra_kw["plane_iterations"]),
-            inlier_threshold=float(extra_kw["plane_inlier_threshold"]))
+            inlier_threshold=float(extra_kw["plane_inlier_threshold"]),
+            max_points=int(extra_kw["max_points"]))
     config_kw, params_kw, _ = _split_options(options, AntipodalConfig, AntipodalParams, {})
     config = AntipodalConfig(num_grasps=num_grasps, **config_kw)
     params = AntipodalParams.default().replace(

@@ -60,6 +60,11 @@ Reconstructions (the paper gives the quantities in words and figures only):
   approach), oriented away from the camera; its v (p^eta - p^mu, along the pads) is +y up to
   orthogonalisation. s = mean spread. Poses are returned in the world frame.
 
+Options beyond the paper: ``view="top"`` searches a virtual top-down orthographic depth map
+built from the world points instead of the camera image, and ``approach="vertical"`` turns
+each pair's pose into a top-down grasp (closing axis = horizontal part of c). Defaults are
+the paper's (camera view, approach from the contacts' plane).
+
 Deviations: planar grasps are kept per start pixel (its best partner) before the top-n
 selection, so the n grasps of an angle are n different start pixels; grasp pairs are taken
 within one search angle.
@@ -105,6 +110,7 @@ __all__ = [
     "plan_from_depth",
     "planar_search",
     "prepare",
+    "prepare_top",
     "rotate_maps",
     "sample_pairs",
     "score_pairs",
@@ -126,6 +132,9 @@ class PlanarSlicesConfig:
         per cell around their centroid, height = highest point per cell; world +z must be the
         table normal), ``"camera"`` searches the camera's own depth map.
       grid_size, grid_resolution: the top view's grid (cells, metres per cell).
+      approach: ``"contacts"`` (the paper: +z is u, the normal of the plane of the four
+        contacts) or ``"vertical"`` (our option for tabletop scenes: +z is world down, +x the
+        horizontal part of c, width the horizontal contact distance).
       band: B, the largest pixel separation k = j - i along a canvas column (static); choose
         it so that B pixels at the nearest depth span s_max (:func:`auto_band`).
       downsample: integer block size applied to the depth map before searching.
@@ -161,10 +170,11 @@ class PlanarSlicesConfig:
     """
 
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
-    view: str = "top"
+    view: str = "camera"
+    approach: str = "contacts"
     grid_size: int = 128
     grid_resolution: float = 0.006
-    band: int = 16
+    band: int = 32
     downsample: int = 1
     fill_iterations: int = 16
     smooth_sigma: float = 1.0
@@ -203,6 +213,9 @@ class PlanarSlicesConfig:
         if self.view not in ("top", "camera"):
             raise ValueError(f"PlanarSlicesConfig.view must be 'top' or 'camera', got "
                              f"{self.view!r}")
+        if self.approach not in ("contacts", "vertical"):
+            raise ValueError(f"PlanarSlicesConfig.approach must be 'contacts' or 'vertical', "
+                             f"got {self.approach!r}")
         ints = ["grid_size", "band", "downsample", "planar_per_angle", "num_samples",
                 "num_interior", "num_grasps", "nms_pool"]
         for name in ints:
@@ -218,7 +231,8 @@ class PlanarSlicesConfig:
                                  f"got {value!r}")
             object.__setattr__(self, name, int(value))
         positive = ["grid_resolution", "max_spread", "desired_spread", "max_grasp_depth",
-                    "desired_grasp_depth", "pad_width", "separation_tolerance", "similar_grasp_depth",
+                    "desired_grasp_depth", "pad_width", "separation_tolerance",
+                    "similar_grasp_depth",
                     "similar_spread", "nms_distance", "surrogate_temperature"]
         floats = positive + ["smooth_sigma", "min_spread", "min_grasp_depth",
                              "min_normal_alignment", "max_hole_fraction", "pad_margin",
@@ -626,11 +640,12 @@ def _pair_model_t(sep, config: PlanarSlicesConfig):
 
 
 def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp, mu, eta, ok,
-                *, config: PlanarSlicesConfig):
+                *, config: PlanarSlicesConfig, up=None):
     """J_G of each sampled pair and its pose (camera frame).
 
     Args:
       planar: planar grasps with flat index shape ``[N]``; mu, eta, ok: ``[S]``.
+      up: world +z in the searched view's frame ``[3]`` (needed for ``approach="vertical"``).
     Returns:
       dict with ``score`` J_G ``[S]`` (-inf where invalid), ``valid`` ``[S]``,
       ``position`` ``[S, 3]``, ``rotation`` ``[S, 3, 3]`` (camera-from-grasp), ``width`` ``[S]``.
@@ -677,8 +692,15 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
     else:
         away = jnp.sum(normal * centre, -1, keepdims=True) >= 0
     approach = jnp.where(away, normal, -normal)
-    rotation = grasp_frame(approach, closing)
     width = 0.5 * (g_mu.spread + g_eta.spread)
+    if config.approach == "vertical":
+        down = jnp.broadcast_to(-up, approach.shape)
+        approach = down
+        flat = safe_normalize(closing - jnp.sum(closing * down, -1, keepdims=True) * down)
+        closing = flat
+        width = 0.5 * (jnp.abs(jnp.sum((g_mu.point_j - g_mu.point_i) * flat, -1))
+                       + jnp.abs(jnp.sum((g_eta.point_j - g_eta.point_i) * flat, -1)))
+    rotation = grasp_frame(approach, closing)
     position = centre - config.pad_standoff * rotation[..., :, 2]
     return dict(score=score, valid=valid, position=position, rotation=rotation, width=width,
                 raw_score=total)
@@ -755,13 +777,14 @@ def _pairs_batch(params, depth, camera, keys, config: PlanarSlicesConfig):
     best = best.reshape(n, num_angles, *best.shape[1:])
     best_k = best_k.reshape(n, num_angles, *best_k.shape[1:])
 
-    def rest(cv, b, bk, key):
+    def rest(cv, b, bk, key, frame):
         planar = top_planar(params, cv, b, bk, config=config)
         flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), planar)
         mu, eta, ok = sample_pairs(key, flat, config=config)
-        return planar, score_pairs(params, cv, flat, mu, eta, ok, config=config)
+        up = frame[2, :3]  # world z in the view frame (rows of the world-from-view rotation)
+        return planar, score_pairs(params, cv, flat, mu, eta, ok, config=config, up=up)
 
-    planar, pairs = _vmap(rest)(canvas, best, best_k, keys)
+    planar, pairs = _vmap(rest)(canvas, best, best_k, keys, frames)
     return canvas, planar, pairs, frames
 
 

@@ -532,7 +532,7 @@ def represent(images: Any, *, config: QuadtreeConfig = QuadtreeConfig()) -> Imag
 
 @jax.jit(static_argnums=1)
 def _represent_jit(images, config):
-    return jax.vmap(lambda im: _represent_one(im, config))(images)
+    return _over_batch(lambda im: _represent_one(im, config), images)
 
 
 # --------------------------------------------------------------------------------------
@@ -931,13 +931,21 @@ def _grasps_from_contacts(p1, p2, approach, cost, valid) -> Grasps:
     return grasps.sanitized()
 
 
+def _over_batch(fn, *arrays):
+    """vmap on accelerators; a sequential ``lax.map`` on CPU, where XLA's batched gathers and
+    while loops cost several times the per-image work (measured: 4x at a batch of 8)."""
+    if jax.default_backend() == "cpu" and arrays[0].shape[0] > 1:
+        return lax.map(lambda xs: fn(*xs), arrays)
+    return jax.vmap(fn)(*arrays)
+
+
 @jax.jit(static_argnums=2)
 def _plan_jit(images, params, config):
     def one(image):
         grasps, status, info = _plan_one(params, image, config)
         return PlanResult(grasps=grasps, status=status, info=info)
 
-    return jax.vmap(one)(images)
+    return _over_batch(one, images)
 
 
 def plan(params: QuadtreeParams | None, images: Any, *, config: QuadtreeConfig = QuadtreeConfig(),
@@ -1011,7 +1019,7 @@ def _search_jit(final, solid, params, config):
         grasps, status, info = _search(params, f, s, config)
         return PlanResult(grasps=grasps, status=status, info=info)
 
-    return jax.vmap(one)(final, solid)
+    return _over_batch(one, final, solid)
 
 
 # --------------------------------------------------------------------------------------

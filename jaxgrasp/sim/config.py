@@ -33,8 +33,8 @@ class SimConfig:
         ``"implicitfast"``.
       solver_iterations: constraint solver (Newton) iterations, both backends.
       ls_iterations: line-search iterations, both backends.
-      impratio: frictional-to-normal constraint impedance ratio (MuJoCo's impratio);
-        above 1 friction creeps less, which a pinch grasp needs.
+      impratio: MuJoCo's frictional-to-normal constraint impedance ratio (documented for
+        elliptic cones; kept for a switch to them, the default pyramidal cone is what runs).
       contact_timeconst: solref time constant of every contact (s), >= 2 timesteps.
       contact_dmin: solimp d0 of every contact (impedance at zero penetration); closer
         to 1 means harder contacts and less frictional creep.

@@ -509,7 +509,7 @@ def _geom_points(geom) -> np.ndarray:
     return corners @ rot.T + np.asarray(geom.pos)
 
 
-def sim_grasp_centre(example: Example, obj: ExampleObject, gripper) -> np.ndarray:
+def sim_grasp_centre(example: Example, obj: ExampleObject, *, gripper) -> np.ndarray:
     """Where the simulator grasps: the GCP moved so that the hand can reach it.
 
     The paper checks no collisions; the simulator does. Along the approach axis (which lies
@@ -549,7 +549,7 @@ def _perturbed_grasps(example: Example, obj: ExampleObject, gripper, rng: np.ran
     from jaxgrasp.types import Grasps
 
     g = example.grasp
-    centre = sim_grasp_centre(example, obj, gripper)
+    centre = sim_grasp_centre(example, obj, gripper=gripper)
     rot = np.asarray(grasp_frame(jnp.asarray(g.approach), jnp.asarray(g.closing)))
     positions, quats = [], []
     for i in range(num):
