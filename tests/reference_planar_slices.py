@@ -280,8 +280,8 @@ def score_pair(theta, discount_scale, canvas, cfg, mu, eta):
     x /= np.linalg.norm(x)
     rotation = np.stack([x, np.cross(normal, x), normal], -1)
     score = -np.inf if broken else total
-    return dict(score=score, raw=total, position=centre - cfg.pad_standoff * normal, rotation=rotation,
-                width=0.5 * (float(mu["spread"]) + float(eta["spread"])))
+    return dict(score=score, raw=total, position=centre - cfg.pad_standoff * normal,
+                rotation=rotation, width=0.5 * (float(mu["spread"]) + float(eta["spread"])))
 
 
 def rotate_fast(dense, points, nrm, contact, measured, angles):

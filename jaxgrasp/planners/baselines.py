@@ -292,13 +292,21 @@ def _blank_on_bad(grasps, bad):
 
 
 def _batched(single, batch_shape, args, *, key):
-    """vmaps ``single(*args, key)`` over flattened leading axes and restores them."""
+    """Maps ``single(*args, key)`` over flattened leading axes and restores them.
+
+    ``jax.vmap`` on accelerators; on the CPU backend a ``lax.map`` (one scene at a time),
+    which measured 2-5x faster there (the vmapped reductions over [B, N] blocks fall out of
+    cache on 2 cores). Both give the same results; an outer ``jax.vmap`` works either way.
+    """
     n = int(np.prod(batch_shape, dtype=np.int64)) if batch_shape else 1
     if not batch_shape:
         return single(*args, key)
     flat = jax.tree.map(lambda a: a.reshape(n, *a.shape[len(batch_shape):]), args)
     keys = jax.random.split(key, n)
-    out = jax.vmap(single)(*flat, keys)
+    if jax.default_backend() == "cpu":
+        out = jax.lax.map(lambda xs: single(*xs), (*flat, keys))
+    else:
+        out = jax.vmap(single)(*flat, keys)
     return jax.tree.map(lambda a: a.reshape(*batch_shape, *a.shape[1:]), out)
 
 
