@@ -131,8 +131,8 @@ def markdown(result: dict) -> str:
         lines.append(f"| {obj} ({PAPER_NAMES[obj]}) | {PAPER[obj]}% | " + " | ".join(cells)
                      + " |")
     paper = np.array([PAPER[o] for o in OBJECTS if o in result["objects"]], float)
-    cells = [f"{np.mean(means[p]):.1f} +- {np.std(means[p]):.1f}" for p in PLANNERS]
-    lines.append(f"| mean +- std | {paper.mean():.1f} +- {paper.std():.1f} | "
+    cells = [f"{np.mean(means[p]):.1f} +- {np.std(means[p], ddof=1):.1f}" for p in PLANNERS]
+    lines.append(f"| mean +- std | {paper.mean():.1f} +- {paper.std(ddof=1):.1f} | "
                  + " | ".join(cells) + " |")
     if result.get("clutter"):
         c = result["clutter"]

@@ -12,7 +12,6 @@ import reference_templates as ref
 
 from jaxgrasp.geometry import depth_to_pointcloud, quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper
-from jaxgrasp.planners import segmentation as sg
 from jaxgrasp.planners import template_library as tl
 from jaxgrasp.planners import templates as tp
 from jaxgrasp.planners.templates import Heightmap, TileType
@@ -229,14 +228,14 @@ def box_plan():
     g = pr2_gripper()
     cloud = depth_to_pointcloud(batch)
     vp = batch.camera.world_from_camera[:3, 3]
-    seg = sg.segment_scene(jax.random.key(0), cloud.points, cloud.valid, vp)
-    obj = np.asarray(seg.points)[np.asarray(seg.labels) == 0]
+    pts, ok = np.asarray(cloud.points), np.asarray(cloud.valid)
+    obj = pts[ok & (pts[:, 2] > 0.005)]  # the demonstrator knows the object
     pose = np.eye(4)
     pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # approach down, close along world x
     pose[:3, 3] = [0.0, 0.0, 0.065]
     lib = tl.new_library(g)
     lib = tl.add_demonstration(lib, obj, np.asarray(vp), pose, [0.08],
-                               table=(np.asarray(seg.table.normal), float(seg.table.offset)))
+                               table=(np.array([0.0, 0.0, 1.0]), 0.0))
     cfg = dict(max_facets=6, num_rotations=4, num_object_points=128, max_objects=1)
     res = tp.plan_from_depth(batch, gripper=g, key=jax.random.key(1), library=lib,
                              num_grasps=4, **cfg)

@@ -176,7 +176,7 @@ def crescent(radius: float = 0.035, offset: float = 0.025,
     return _from_polygon("crescent", "crescent", poly.simplify(1e-6))
 
 
-def c_shape(outer: float = 0.035, inner: float = 0.02, gap: float = 1.2) -> PlanarPart:
+def c_shape(*, outer: float = 0.035, inner: float = 0.02, gap: float = 1.2) -> PlanarPart:
     """A C-shape: an annulus (radii ``outer`` > ``inner``) with a gap of ``gap`` radians."""
     _positive(outer=outer, inner=inner, gap=gap)
     if inner >= outer or gap >= 2 * np.pi:

@@ -208,7 +208,7 @@ class QuadtreeParams:
     c: Float[Array, ""]
 
 
-def default_params(config: QuadtreeConfig = QuadtreeConfig(), *, a: float = 0.5,
+def default_params(config: QuadtreeConfig, *, a: float = 0.5,
                    c: float = 0.5) -> QuadtreeParams:
     """Default weights; b = (1 + cone_margin) / atan(mu) so pairs outside the cone cost > 1."""
     b = (1.0 + config.cone_margin) / math.atan(config.mu)
