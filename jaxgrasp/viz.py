@@ -29,12 +29,11 @@ import numpy as np
 
 from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.io import atomic_write_bytes
+from jaxgrasp.scene.build import TABLE_THICKNESS
 from jaxgrasp.types import Camera, Grasps
 
 __all__ = ["colorize_depth", "draw_grasps_png", "gripper_marker", "project_points",
            "write_scene_glb"]
-
-_TABLE_THICKNESS = 0.04  # same as jaxgrasp.scene.build.TABLE_THICKNESS
 
 
 def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -282,8 +281,8 @@ def write_scene_glb(
     out = trimesh.Scene()
     if scene is not None:
         hx, hy = scene.table_half_size
-        table = trimesh.creation.box(extents=[2 * hx, 2 * hy, _TABLE_THICKNESS])
-        table.apply_translation([0.0, 0.0, scene.table_height - _TABLE_THICKNESS / 2])
+        table = trimesh.creation.box(extents=[2 * hx, 2 * hy, TABLE_THICKNESS])
+        table.apply_translation([0.0, 0.0, scene.table_height - TABLE_THICKNESS / 2])
         out.add_geometry(_coloured(table, (0.6, 0.6, 0.6, 1.0)), node_name="table",
                          geom_name="table")
         for i, placed in enumerate(scene.objects):
