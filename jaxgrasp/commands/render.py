@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
 import pathlib
-import tempfile
 
 __all__ = ["register", "run"]
 
@@ -25,21 +23,6 @@ def register(subparsers) -> None:
     p.add_argument("--noise", action="store_true", help="apply the default SensorNoise")
     p.add_argument("--seed", type=int, default=0, help="noise seed")
     p.set_defaults(func=run)
-
-
-def _write_atomic(path: pathlib.Path, write) -> None:
-    """Writes through ``write(file_object)`` to a temp file, fsyncs, then renames."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def run(args) -> int:
@@ -74,6 +57,8 @@ def run(args) -> int:
         "objects": [p.spec.family for p in scene.objects],
         "scene": str(scene_path),
     }
+    from jaxgrasp.io import atomic_write
+
     depth_mm = np.clip(np.round(depth * 1000.0), 0, 65535).astype(np.uint16)
     seg_png = np.where(seg < 0, 255, seg).astype(np.uint8)
 
@@ -83,11 +68,11 @@ def run(args) -> int:
             raise RuntimeError("PNG encoding failed")
         return lambda f: f.write(buf.tobytes())
 
-    _write_atomic(out / "depth.png", png(depth_mm))
-    _write_atomic(out / "segmentation.png", png(seg_png))
-    _write_atomic(out / "depth.npy", lambda f: np.save(f, depth))
-    _write_atomic(out / "segmentation.npy", lambda f: np.save(f, seg))
-    _write_atomic(out / "intrinsics.json",
+    atomic_write(out / "depth.png", png(depth_mm))
+    atomic_write(out / "segmentation.png", png(seg_png))
+    atomic_write(out / "depth.npy", lambda f: np.save(f, depth))
+    atomic_write(out / "segmentation.npy", lambda f: np.save(f, seg))
+    atomic_write(out / "intrinsics.json",
                   lambda f: f.write(json.dumps(intrinsics, indent=2).encode()))
     hit = float(np.mean(depth > 0))
     print(f"rendered {scene_path.name}: {len(scene.objects)} objects, {cam.width}x{cam.height},"

@@ -48,8 +48,6 @@ import dataclasses
 import io
 import itertools
 import math
-import os
-import tempfile
 import zlib
 from pathlib import Path
 
@@ -57,6 +55,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
+from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners.industrial.features import parameters_of
 from jaxgrasp.planners.industrial.rbf import JUDGEMENTS, judgement_level
 from jaxgrasp.planners.industrial.rules import GRIPPER_CLASSES, PotentialGrasp, potential_grasps
@@ -451,18 +450,7 @@ def write_labels_csv(path: str | Path, labels: dict[tuple[str, str], int], *,
         if extra:
             row.append(f"{extra.get(key, float('nan')):.4f}")
         writer.writerow(row)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(buf.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write_text(path, buf.getvalue())
 
 
 def _sim_gripper(example: Example):

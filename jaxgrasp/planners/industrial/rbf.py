@@ -32,8 +32,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import tempfile
 from functools import partial
 from pathlib import Path
 from typing import NamedTuple
@@ -42,6 +40,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+
+from jaxgrasp.io import atomic_write
 
 __all__ = [
     "FORMAT_VERSION",
@@ -483,18 +483,8 @@ def save_network(path: str | Path, params: RBFParams, *, gripper: str,
     header = {"format_version": FORMAT_VERSION, "gripper": gripper,
               "metadata": metadata or {}}
     arrays = {name: np.asarray(value) for name, value in params._asdict().items()}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, header=np.frombuffer(json.dumps(header).encode(), np.uint8), **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    header_bytes = np.frombuffer(json.dumps(header).encode(), np.uint8)
+    return atomic_write(path, lambda f: np.savez(f, header=header_bytes, **arrays))
 
 
 def load_network(path: str | Path) -> tuple[RBFParams, str, dict]:
