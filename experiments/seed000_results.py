@@ -160,7 +160,7 @@ def table1(params, *, num_parts: int, repeats: int) -> list[dict]:
     res = 0.00025
     rng = np.random.default_rng(1)
     families = ["square", "hexagon", "l_bracket", "u_bracket", "peanut", "c_shape"]
-    parts = [pp.sample_part(rng, families[i % len(families)]) for i in range(num_parts)]
+    parts = [pp.sample_part(rng, family=families[i % len(families)]) for i in range(num_parts)]
     images = np.stack([pp.rasterize(p, resolution=res, shape=(480, 640),
                                     yaw=float(rng.uniform(0, np.pi))) for p in parts])
     base = planner_config(res)

@@ -39,16 +39,17 @@ def test_module_declares_all_and_every_name_exists(name):
 def test_options_are_keyword_only(name):
     """A parameter with a default is an option: it must be keyword-only."""
     module = importlib.import_module(name)
+    problems = []
     for fname, func in _public_functions(module):
         for i, p in enumerate(inspect.signature(func).parameters.values()):
-            if p.default is not inspect.Parameter.empty:
-                assert p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD), (
-                    f"{name}.{fname}: option {p.name!r} should be keyword-only"
-                )
-            if p.name == "config" and i > 0:
-                assert p.kind == p.KEYWORD_ONLY, f"{name}.{fname}: {p.name!r} is keyword-only"
-            if p.name == "gripper" and i > 0 and "GripperSpec" in str(p.annotation):
-                assert p.kind == p.KEYWORD_ONLY, f"{name}.{fname}: {p.name!r} is keyword-only"
+            keyword_only = p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD)
+            if p.default is not inspect.Parameter.empty and not keyword_only:
+                problems.append(f"{fname}: option {p.name!r} should be keyword-only")
+            is_config = p.name == "config" or (
+                p.name == "gripper" and "GripperSpec" in str(p.annotation))
+            if is_config and i > 0 and not keyword_only:
+                problems.append(f"{fname}: {p.name!r} should be keyword-only")
+    assert not problems, f"{name}: " + "; ".join(problems)
 
 
 @pytest.mark.parametrize("name", MODULES)

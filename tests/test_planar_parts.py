@@ -39,7 +39,7 @@ def test_family_shape_pieces_and_prism(family):
 
 
 def test_square_is_one_exact_box_and_simulates():
-    obj = pp.extrude(pp.square(0.05), thickness=0.02)
+    obj = pp.extrude(pp.square(side=0.05), thickness=0.02)
     assert len(obj.geoms) == 1 and obj.geoms[0].kind == "box"
     np.testing.assert_allclose(obj.geoms[0].size, [0.025, 0.025, 0.01])
     scene = SceneSpec(objects=(PlacedObject(pp.extrude(pp.u_bracket(), thickness=0.02),
@@ -82,12 +82,12 @@ def test_sample_part_is_deterministic():
     assert a == b
     parts = [pp.sample_part(np.random.default_rng(s)) for s in range(40)]
     assert len({p.family for p in parts}) >= 9
-    assert pp.sample_part(np.random.default_rng(1), "washer").family == "washer"
+    assert pp.sample_part(np.random.default_rng(1), family="washer").family == "washer"
 
 
 def test_bad_arguments():
     with pytest.raises(ValueError, match="side"):
-        pp.square(-1.0)
+        pp.square(side=-1.0)
     with pytest.raises(ValueError, match="family"):
         pp.make_part("teapot")
     with pytest.raises(TypeError, match="rng"):

@@ -116,25 +116,25 @@ def _circle(radius: float, centre=(0.0, 0.0), segments: int = _CIRCLE_SEGMENTS) 
     return Polygon(np.stack([centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t)], 1))
 
 
-def square(side: float = 0.05) -> PlanarPart:
+def square(*, side: float = 0.05) -> PlanarPart:
     """A square block of the given side (straight convex)."""
     _positive(side=side)
     return _from_polygon("square", "square", box(0, 0, side, side))
 
 
-def rectangle(length: float = 0.07, width: float = 0.04) -> PlanarPart:
+def rectangle(*, length: float = 0.07, width: float = 0.04) -> PlanarPart:
     """A rectangle ``length`` along x by ``width`` along y (straight convex)."""
     _positive(length=length, width=width)
     return _from_polygon("rectangle", "rectangle", box(0, 0, length, width))
 
 
-def hexagon(radius: float = 0.03) -> PlanarPart:
+def hexagon(*, radius: float = 0.03) -> PlanarPart:
     """A regular hexagon of circumradius ``radius`` (straight convex)."""
     _positive(radius=radius)
     return _from_polygon("hexagon", "hexagon", _circle(radius, segments=6))
 
 
-def l_bracket(length: float = 0.08, height: float = 0.06, arm: float = 0.02) -> PlanarPart:
+def l_bracket(*, length: float = 0.08, height: float = 0.06, arm: float = 0.02) -> PlanarPart:
     """An L bracket: legs of ``length`` (x) and ``height`` (y), both ``arm`` wide."""
     _positive(length=length, height=height, arm=arm)
     if arm >= min(length, height):
@@ -143,7 +143,7 @@ def l_bracket(length: float = 0.08, height: float = 0.06, arm: float = 0.02) -> 
     return _from_polygon("l_bracket", "l_bracket", poly)
 
 
-def u_bracket(width: float = 0.07, height: float = 0.06, arm: float = 0.018) -> PlanarPart:
+def u_bracket(*, width: float = 0.07, height: float = 0.06, arm: float = 0.018) -> PlanarPart:
     """A U bracket: base ``width`` long, two uprights ``height`` tall, all ``arm`` wide."""
     _positive(width=width, height=height, arm=arm)
     if 2 * arm >= width or arm >= height:
@@ -153,7 +153,7 @@ def u_bracket(width: float = 0.07, height: float = 0.06, arm: float = 0.018) -> 
     return _from_polygon("u_bracket", "u_bracket", poly)
 
 
-def t_flange(length: float = 0.08, flange: float = 0.02, web: float = 0.02,
+def t_flange(*, length: float = 0.08, flange: float = 0.02, web: float = 0.02,
              depth: float = 0.05) -> PlanarPart:
     """A T-profile flange: a bar ``length`` x ``flange`` on a web ``web`` wide, ``depth`` long."""
     _positive(length=length, flange=flange, web=web, depth=depth)
@@ -165,7 +165,7 @@ def t_flange(length: float = 0.08, flange: float = 0.02, web: float = 0.02,
     return _from_polygon("t_flange", "t_flange", poly)
 
 
-def crescent(radius: float = 0.035, offset: float = 0.025,
+def crescent(*, radius: float = 0.035, offset: float = 0.025,
              inner: float | None = None) -> PlanarPart:
     """A crescent: a disc minus a disc of radius ``inner`` (default ``radius``) shifted in x."""
     inner = radius if inner is None else inner
@@ -188,7 +188,7 @@ def c_shape(*, outer: float = 0.035, inner: float = 0.02, gap: float = 1.2) -> P
     return _from_polygon("c_shape", "c_shape", Polygon(np.concatenate([outer_pts, inner_pts])))
 
 
-def peanut(radius: float = 0.018, spacing: float = 0.032, fillet: float = 0.004) -> PlanarPart:
+def peanut(*, radius: float = 0.018, spacing: float = 0.032, fillet: float = 0.004) -> PlanarPart:
     """Two discs of ``radius`` whose centres are ``spacing`` apart, joined by a filleted waist
     (curved concave)."""
     _positive(radius=radius, spacing=spacing, fillet=fillet)
@@ -199,7 +199,7 @@ def peanut(radius: float = 0.018, spacing: float = 0.032, fillet: float = 0.004)
     return _from_polygon("peanut", "peanut", poly)
 
 
-def plate_with_holes(length: float = 0.08, width: float = 0.05, hole: float = 0.006,
+def plate_with_holes(*, length: float = 0.08, width: float = 0.05, hole: float = 0.006,
                      holes: int = 2) -> PlanarPart:
     """A rectangular plate with ``holes`` round holes of radius ``hole`` along its length."""
     _positive(length=length, width=width, hole=hole)
@@ -212,7 +212,7 @@ def plate_with_holes(length: float = 0.08, width: float = 0.05, hole: float = 0.
     return _from_polygon("plate_with_holes", "plate_with_holes", poly)
 
 
-def washer(outer: float = 0.03, inner: float = 0.012) -> PlanarPart:
+def washer(*, outer: float = 0.03, inner: float = 0.012) -> PlanarPart:
     """A washer: a disc of radius ``outer`` with a central hole of radius ``inner``."""
     _positive(outer=outer, inner=inner)
     if inner >= outer:
@@ -254,7 +254,7 @@ def make_part(family: str, **sizes: float) -> PlanarPart:
     return FAMILIES[family][0](**sizes)
 
 
-def sample_part(rng: np.random.Generator, family: str | None = None) -> PlanarPart:
+def sample_part(rng: np.random.Generator, *, family: str | None = None) -> PlanarPart:
     """A random part (of ``family``, or of a uniformly drawn family) from ``rng``."""
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy Generator, got {type(rng).__name__}")
@@ -276,7 +276,7 @@ def sample_part(rng: np.random.Generator, family: str | None = None) -> PlanarPa
 
 
 def image_origin(shape: tuple[int, int], resolution: float,
-                 centre: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:
+                 *, centre: tuple[float, float] = (0.0, 0.0)) -> tuple[float, float]:
     """(x, y) of the centre of pixel (0, 0) when the image centre sits at ``centre``."""
     height, width = shape
     return (centre[0] - (width - 1) / 2 * resolution, centre[1] + (height - 1) / 2 * resolution)

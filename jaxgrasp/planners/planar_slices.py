@@ -203,6 +203,11 @@ class PlanarSlicesConfig:
     nms_distance: float = 0.02
     nms_angle: float = 30.0
     pad_standoff: float = 0.015
+    placement: str = "enclose"
+    width_margin: float = 0.005
+    finger_reach: float = 0.02
+    finger_pixels: int = 8
+    floor_margin: float = 0.005
     surrogate_temperature: float = 0.1
 
     def __post_init__(self):
@@ -216,8 +221,11 @@ class PlanarSlicesConfig:
         if self.approach not in ("contacts", "vertical"):
             raise ValueError(f"PlanarSlicesConfig.approach must be 'contacts' or 'vertical', "
                              f"got {self.approach!r}")
+        if self.placement not in ("enclose", "contacts"):
+            raise ValueError(f"PlanarSlicesConfig.placement must be 'enclose' or 'contacts', "
+                             f"got {self.placement!r}")
         ints = ["grid_size", "band", "downsample", "planar_per_angle", "num_samples",
-                "num_interior", "num_grasps", "nms_pool"]
+                "num_interior", "num_grasps", "nms_pool", "finger_pixels"]
         for name in ints:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
@@ -237,7 +245,7 @@ class PlanarSlicesConfig:
         floats = positive + ["smooth_sigma", "min_spread", "min_grasp_depth",
                              "min_normal_alignment", "max_hole_fraction", "pad_margin",
                              "max_pair_cosine", "exterior_length", "nms_angle",
-                             "pad_standoff"]
+                             "pad_standoff", "width_margin", "finger_reach", "floor_margin"]
         for name in floats:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
@@ -250,7 +258,8 @@ class PlanarSlicesConfig:
                 raise ValueError(f"PlanarSlicesConfig.{name} must be > 0, "
                                  f"got {getattr(self, name)!r}")
         for name in ["smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
-                     "exterior_length", "max_hole_fraction", "pad_standoff"]:
+                     "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
+                     "finger_reach", "floor_margin"]:
             if getattr(self, name) < 0:
                 raise ValueError(f"PlanarSlicesConfig.{name} must be >= 0, "
                                  f"got {getattr(self, name)!r}")
@@ -701,9 +710,51 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
         width = 0.5 * (jnp.abs(jnp.sum((g_mu.point_j - g_mu.point_i) * flat, -1))
                        + jnp.abs(jnp.sum((g_eta.point_j - g_eta.point_i) * flat, -1)))
     rotation = grasp_frame(approach, closing)
-    position = centre - config.pad_standoff * rotation[..., :, 2]
+    if config.placement == "enclose":
+        tip, enclosed = _enclose_depth(canvas, g_mu, g_eta, config=config)
+        # the fingertips' target: the pair centre moved along the view axis to depth ``tip``
+        target = centre + (tip - centre[..., 2])[..., None] * jnp.array([0.0, 0.0, 1.0])
+        position = target - config.pad_standoff * rotation[..., :, 2]
+        width = jnp.minimum(width + 2.0 * config.width_margin, config.max_spread)
+        valid = valid & (enclosed >= config.min_grasp_depth)
+        score = jnp.where(valid, score, -jnp.inf)
+    else:
+        position = centre - config.pad_standoff * rotation[..., :, 2]
     return dict(score=score, valid=valid, position=position, rotation=rotation, width=width,
                 raw_score=total)
+
+
+def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
+                   config: PlanarSlicesConfig):
+    """Fingertip depth ``[S]`` (view axis) and the object length enclosed above it ``[S]``.
+
+    top = min over the pair of (min(z_i, z_j) - delta), the highest point between the
+    contacts; floor = the nearest surface under the fingers (canvas pixels up to
+    ``finger_reach`` metres outside each contact of both planar grasps, along their column);
+    tip = min(top + delta_des, floor - floor_margin); enclosed = tip - top.
+    """
+    size = canvas.depth.shape[1]
+
+    def floor_of(g: PlanarGrasp):
+        offset = jnp.maximum(g.row_j - g.row_i, 1).astype(jnp.float32)
+        pixel = g.spread / offset  # metres per canvas pixel along this column
+        m = jnp.arange(1, config.finger_pixels + 1)
+        reach = (m[None, :] - 1).astype(jnp.float32) * pixel[:, None] <= config.finger_reach
+        rows = jnp.concatenate([g.row_i[:, None] - m[None, :], g.row_j[:, None] + m[None, :]],
+                               -1)
+        use = jnp.concatenate([reach, reach], -1) & (rows >= 0) & (rows < size)
+        a = jnp.broadcast_to(g.angle[:, None], rows.shape)
+        q = jnp.broadcast_to(g.column[:, None], rows.shape)
+        d = canvas.depth[a, jnp.clip(rows, 0, size - 1), q]
+        return jnp.min(jnp.where(use & (d > 0), d, jnp.inf), -1)
+
+    def top_of(g: PlanarGrasp):
+        return jnp.minimum(g.point_i[:, 2], g.point_j[:, 2]) - g.grasp_depth
+
+    top = jnp.minimum(top_of(g_mu), top_of(g_eta))
+    floor = jnp.minimum(floor_of(g_mu), floor_of(g_eta))
+    tip = jnp.minimum(top + config.desired_grasp_depth, floor - config.floor_margin)
+    return tip, tip - top
 
 
 # ----------------------------------------------------------------------------- stage 5
@@ -1025,6 +1076,7 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
     opts.setdefault("max_grasp_depth", gripper.finger_depth)
     opts.setdefault("pad_width", gripper.pad_width)
     opts.setdefault("pad_standoff", gripper.pad_height / 2)
+    opts.setdefault("finger_reach", 0.01 + gripper.finger_thickness)
     opts["num_grasps"] = int(num_grasps)
     opts.setdefault("nms_pool", max(64, 4 * int(num_grasps)))
     opts.setdefault("num_samples", max(256, opts["nms_pool"]))

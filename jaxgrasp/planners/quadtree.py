@@ -216,7 +216,7 @@ def default_params(config: QuadtreeConfig, *, a: float = 0.5,
     return QuadtreeParams(a=f32(a), b=f32(b), c=f32(c))
 
 
-def load_config(path: str | Path | None = None, **overrides: Any):
+def load_config(*, path: str | Path | None = None, **overrides: Any):
     """Reads ``configs/planners/quadtree.yaml`` (or ``path``): returns (config, params).
 
     The YAML holds a ``config`` mapping of :class:`QuadtreeConfig` fields and a ``params``

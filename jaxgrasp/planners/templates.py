@@ -215,7 +215,7 @@ class TemplateParams:
     k2: Float[Array, ""]
 
 
-def default_params(distance: str = "B") -> TemplateParams:
+def default_params(distance: str) -> TemplateParams:
     """The paper's weights (section 3.1.3) for distance "A" or "B"."""
     if distance not in ("A", "B"):
         raise ValueError(f"distance must be 'A' or 'B', got {distance!r}")
