@@ -280,8 +280,35 @@ def score_pair(theta, discount_scale, canvas, cfg, mu, eta):
     x /= np.linalg.norm(x)
     rotation = np.stack([x, np.cross(normal, x), normal], -1)
     score = -np.inf if broken else total
-    return dict(score=score, raw=total, position=centre - cfg.pad_standoff * normal,
-                rotation=rotation, width=0.5 * (float(mu["spread"]) + float(eta["spread"])))
+    width = 0.5 * (float(mu["spread"]) + float(eta["spread"]))
+    if cfg.placement != "enclose":
+        return dict(score=score, raw=total, position=centre - cfg.pad_standoff * normal,
+                    rotation=rotation, width=width)
+    top = min(min(g["point_i"][2], g["point_j"][2]) - g["grasp_depth"] for g in (mu, eta))
+    floor = min(finger_floor(canvas, cfg, g) for g in (mu, eta))
+    tip = min(top + cfg.desired_grasp_depth, floor - cfg.floor_margin)
+    if tip - top < cfg.min_enclosed:
+        score = -np.inf
+    target = centre.copy()
+    target[2] = tip
+    return dict(score=score, raw=total, position=target - cfg.pad_standoff * normal,
+                rotation=rotation, width=min(width + 2 * cfg.width_margin, cfg.max_spread - 1e-4))
+
+
+def finger_floor(canvas, cfg, g):
+    """Nearest depth under a finger: column pixels finger_gap..finger_reach outside i and j."""
+    size = canvas["depth"].shape[1]
+    ri, rj, q, a = int(g["row_i"]), int(g["row_j"]), int(g["column"]), int(g["angle"])
+    pixel = float(g["spread"]) / max(rj - ri, 1)
+    floor = np.inf
+    for m in range(1, cfg.finger_pixels + 1):
+        dist = m * pixel
+        if dist < cfg.finger_gap or dist - pixel > cfg.finger_reach:
+            continue
+        for r in (ri - m, rj + m):
+            if 0 <= r < size and canvas["depth"][a, r, q] > 0:
+                floor = min(floor, float(canvas["depth"][a, r, q]))
+    return floor
 
 
 def rotate_fast(dense, points, nrm, contact, measured, angles):
@@ -352,3 +379,22 @@ def search_reference_fast(depth, fx, fy, cx, cy, cfg, theta):
     nrm, nvalid = normals_fast(dense, fx, fy, cx, cy)
     canvas = rotate_fast(dense, pts, nrm, measured & nvalid, measured, cfg.angles)
     return planar_search(np.asarray(theta, np.float64), canvas, cfg)
+
+
+def fill_lowest(depth, known, iterations):
+    """Top-view hole filling: unknown cells take their deepest known 3x3 neighbour (loops)."""
+    d = np.asarray(depth, np.float64).copy()
+    k = np.asarray(known, bool).copy()
+    h, w = d.shape
+    for _ in range(max(iterations, 1)):
+        new_d, new_k = d.copy(), k.copy()
+        for r in range(h):
+            for c in range(w):
+                if k[r, c]:
+                    continue
+                vals = [d[rr, cc] for rr in range(r - 1, r + 2) for cc in range(c - 1, c + 2)
+                        if 0 <= rr < h and 0 <= cc < w and k[rr, cc]]
+                if vals:
+                    new_d[r, c], new_k[r, c] = max(vals), True
+        d, k = new_d, new_k
+    return d, k

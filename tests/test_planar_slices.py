@@ -74,7 +74,10 @@ def assert_distinct(grasps):
 
 
 def small_config(**kw):
-    base = dict(band=24, planar_per_angle=48, num_samples=96, nms_pool=32, num_grasps=8)
+    # the kernel tests search the camera view with the paper's approach u (the reference
+    # works in the camera frame); the top view and vertical approach are tested below
+    base = dict(band=24, planar_per_angle=48, num_samples=96, nms_pool=32, num_grasps=8,
+                view="camera", approach="contacts")
     base.update(kw)
     return ps.PlanarSlicesConfig(**base)
 
@@ -408,3 +411,38 @@ def test_top_view_and_vertical_approach(plan_jit):
     assert 0.03 < float(g.width[0]) <= cfg.max_spread
     pos = np.asarray(g.position)[valid]
     assert np.all(np.hypot(pos[:, 0], pos[:, 1]) < 0.06)
+
+
+def test_fill_lowest_matches_reference_jit_vmap():
+    rng = np.random.default_rng(5)
+    depth = rng.uniform(0.1, 0.3, (3, 9, 11)).astype(np.float32)
+    known = rng.uniform(size=(3, 9, 11)) < 0.3
+    fill = jax.jit(ps._fill_lowest, static_argnums=2)
+    batched = jax.vmap(lambda d, k: ps._fill_lowest(d, k, 2))(jnp.asarray(depth),
+                                                              jnp.asarray(known))
+    for b in range(3):
+        r_d, r_k = ref.fill_lowest(depth[b], known[b], 2)
+        d, k = fill(jnp.asarray(depth[b]), jnp.asarray(known[b]), 2)
+        np.testing.assert_array_equal(np.asarray(k), r_k)
+        np.testing.assert_allclose(np.asarray(d)[r_k], r_d[r_k], atol=1e-6)
+        np.testing.assert_array_equal(np.asarray(batched[1][b]), r_k)
+        np.testing.assert_allclose(np.asarray(batched[0][b])[r_k], r_d[r_k], atol=1e-6)
+
+
+def test_enclose_placement_fingers_reach_below_the_top(plan_jit):
+    """The fingertips go delta_des past the box top (5 cm) and stay above the table."""
+    cfg = small_config(view="top", approach="vertical", grid_size=32, grid_resolution=0.005,
+                       band=18)
+    result = plan_jit(PARAMS, batch_of(CAM, box_depth(CAM, [BOX])), config=cfg,
+                      key=jax.random.key(0))
+    g = result.grasps
+    assert bool(g.valid[0])
+    tips = np.asarray(g.position)[np.asarray(g.valid), 2] - cfg.pad_standoff
+    assert np.all(tips <= 0.05 - 0.015) and np.all(tips >= cfg.floor_margin - 1e-3)
+    np.testing.assert_allclose(tips[0], 0.05 - cfg.desired_grasp_depth, atol=0.01)
+    # the pads (pad_height tall, centred on the origin) then cover the top delta_des of the box
+    assert np.all(tips + 2 * cfg.pad_standoff >= 0.05 - 1e-3)
+    with pytest.raises(ValueError, match="placement"):
+        small_config(placement="deep")
+    with pytest.raises(ValueError, match="top_fill"):
+        small_config(top_fill="median")

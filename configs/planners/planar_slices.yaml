@@ -5,8 +5,8 @@
 format_version: 1
 config:
   angles: [0.0, 45.0, 90.0, 135.0]   # search angles (paper: 0, 45, 90, 135)
-  view: camera             # search the camera's depth map ("top": a virtual top-down one)
-  approach: contacts       # +z = normal of the contacts' plane (paper); "vertical": world down
+  view: top                # virtual top-down depth map of the scene ("camera": the camera's own)
+  approach: vertical       # +z = world down; "contacts": normal of the contacts' plane (u)
   grid_size: 128           # top view: cells per side
   grid_resolution: 0.006   # top view: metres per cell (plan_from_depth derives it)
   band: 32                 # B: largest pixel separation along a column (plan_from_depth derives it)
@@ -37,7 +37,16 @@ config:
   nms_pool: 64
   nms_distance: 0.02
   nms_angle: 30.0
-  pad_standoff: 0.015      # origin this far behind the contacts (PR2 pad_height / 2)
+  pad_standoff: 0.015      # origin this far behind the fingertips (PR2 pad_height / 2)
+  placement: enclose       # fingertips delta_des past the top, above the floor ("contacts": at the contacts)
+  top_fill: lowest         # top view: unseen cells take their lowest seen neighbour ("average")
+  width_margin: 0.005      # width = spread + 2 x this (measured contacts lie inside the edge)
+  finger_gap: 0.0075       # floor under a finger: canvas pixels finger_gap..finger_reach
+  finger_reach: 0.02       #   outside each contact (sim clearance + finger thickness)
+  palm_reach: 0.04         # palm: pixels up to this far outside each contact stay finger_depth below it
+  finger_pixels: 12        # static number of pixels scanned outside each contact
+  floor_margin: 0.005      # fingertips stay this far above the floor
+  min_enclosed: 0.005      # a grasp must enclose at least this much of the object (tip - top)
   surrogate_temperature: 0.1
 params:
   theta: [1.0, 1.0, 1.0]   # the paper's theta (weights of f); not given in the paper

@@ -53,17 +53,42 @@ Reconstructions (the paper gives the quantities in words and figures only):
   ``Delta = (|z_i - z^_i| + |z_j - z^_j| + |delta - delta^| + |s - s^|) / discount_scale``.
   discount = 0 when g does not exist, 1/(1 + Delta) otherwise; an S_int member that breaks the
   constraints makes J_G = -inf (the pair is invalid) instead of multiplying by -inf.
-* Pose: p = mean of the two planar-grasp centres (midway between the four contacts), moved
-  back along the approach by ``pad_standoff`` (the fingertips then end at the contacts). The
-  paper's c (contact i to contact j) is the grasp frame's +x (closing axis, the mean of the
-  two pairs' c); its u (normal of the plane of the four contacts, cross(c, v)) is +z (the
-  approach), oriented away from the camera; its v (p^eta - p^mu, along the pads) is +y up to
-  orthogonalisation. s = mean spread. Poses are returned in the world frame.
+* Orientation: the paper's c (contact i to contact j) is the grasp frame's +x (closing axis,
+  the mean of the two pairs' c); its u (normal of the plane of the four contacts,
+  cross(c, v)) is +z (the approach), oriented away from the camera; its v (p^eta - p^mu,
+  along the pads) is +y up to orthogonalisation. s = mean spread.
+* Position (``placement="enclose"``, the default): the paper's grasp-depth is "the length of
+  the portion of the object that the gripper would grab along the grasp orientation", so the
+  fingers must enclose about delta_des of the object below its top, not end at the measured
+  contacts (which, on a smoothed silhouette, lie wherever the slope's normal turns outwards,
+  often just under the rim). Along the view axis (depth z):
+  ``top = min over {mu, eta} of (min(z_i, z_j) - delta)`` (the highest point between the
+  contacts); ``floor_f`` = the nearest surface under the fingers (column pixels
+  ``finger_gap .. finger_reach`` outside each contact of both planar grasps: where the
+  opened fingers descend); ``floor_p`` = the nearest surface within ``palm_reach`` outside the
+  contacts (the palm is delta_max = finger_depth behind the fingertips);
+  ``tip = min(top + delta_des, floor_f - floor_margin, floor_p + delta_max - floor_margin)``.
+  The pair is invalid when ``tip - top < min_enclosed``. The fingertips go to the pair centre
+  moved along the view axis to depth ``tip``; the origin (pad centre) is ``pad_standoff`` =
+  pad_height / 2 back along the approach. ``width = spread + 2 width_margin`` (the measured
+  contacts lie inside the true edge after smoothing; the simulator adds its own clearance
+  when opening). ``placement="contacts"`` is the previous rule: origin = pair centre moved
+  back by ``pad_standoff`` (fingertips at the contacts).
+* Top view (``view="top"``, the default): the camera's world points binned on a grid, height
+  = highest point per cell. Unseen cells (inside cavities, behind silhouettes, between sparse
+  points) take the lowest height among their seen 3x3 neighbours, repeated
+  ``fill_iterations`` times (``top_fill="lowest"``), instead of the average that bridged a
+  mug's wall top and the table into a smooth ghost slope (``top_fill="average"``).
 
-Options beyond the paper: ``view="top"`` searches a virtual top-down orthographic depth map
-built from the world points instead of the camera image, and ``approach="vertical"`` turns
-each pair's pose into a top-down grasp (closing axis = horizontal part of c). Defaults are
-the paper's (camera view, approach from the contacts' plane).
+Defaults (why they differ from the paper's camera-view search): the PR2 searched its own
+camera image and approached along u; here the camera looks 32 degrees off vertical, so u
+(ill-conditioned when the four contacts are nearly coplanar with the ray) tilted the grasps
+along the line of sight and the fingers met the table or the object's flank. The defaults
+search a virtual top-down map (``view="top"``), whose view axis is the approach
+(``approach="vertical"``: +z = world down, +x the horizontal part of c, width the horizontal
+contact distance), so delta, the fingertip depth and the approach are measured along the
+same axis, as in the paper's planar grasp. ``view="camera", approach="contacts"`` is the
+paper's literal setting.
 
 Deviations: planar grasps are kept per start pixel (its best partner) before the top-n
 selection, so the n grasps of an angle are n different start pixels; grasp pairs are taken
@@ -132,9 +157,9 @@ class PlanarSlicesConfig:
         per cell around their centroid, height = highest point per cell; world +z must be the
         table normal), ``"camera"`` searches the camera's own depth map.
       grid_size, grid_resolution: the top view's grid (cells, metres per cell).
-      approach: ``"contacts"`` (the paper: +z is u, the normal of the plane of the four
-        contacts) or ``"vertical"`` (our option for tabletop scenes: +z is world down, +x the
-        horizontal part of c, width the horizontal contact distance).
+      approach: ``"vertical"`` (default, for tabletop scenes: +z is world down, +x the
+        horizontal part of c, width the horizontal contact distance) or ``"contacts"`` (the
+        paper: +z is u, the normal of the plane of the four contacts).
       band: B, the largest pixel separation k = j - i along a canvas column (static); choose
         it so that B pixels at the nearest depth span s_max (:func:`auto_band`).
       downsample: integer block size applied to the depth map before searching.
@@ -166,12 +191,23 @@ class PlanarSlicesConfig:
         so that the fingertips, which reach pad_height / 2 past the origin (the simulator's
         convention), end at the measured contacts; ``plan_from_depth`` uses
         ``gripper.pad_height / 2``.
+      placement: ``"enclose"`` (default: fingertips delta_des below the top, above the
+        floor, see the module docstring) or ``"contacts"`` (fingertips at the contacts).
+      top_fill: top view hole filling, ``"lowest"`` (default: lowest seen 3x3 neighbour) or
+        ``"average"`` (neighbour averaging of :func:`dense_depth`).
+      width_margin: width = spread + 2 x width_margin (capped below s_max).
+      finger_gap, finger_reach: canvas pixels this far outside each contact are under the
+        descending finger (``plan_from_depth``: reach = 1 cm clearance + finger thickness).
+      palm_reach: pixels up to this far outside each contact are under the palm.
+      finger_pixels: static number of pixels scanned outside each contact.
+      floor_margin: fingertips (and palm) stay this far above the surfaces below them.
+      min_enclosed: smallest enclosed length ``tip - top`` of a valid grasp.
       surrogate_temperature: softmax temperature of :func:`surrogate_score`.
     """
 
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
-    view: str = "camera"
-    approach: str = "contacts"
+    view: str = "top"
+    approach: str = "vertical"
     grid_size: int = 128
     grid_resolution: float = 0.006
     band: int = 32
@@ -204,10 +240,14 @@ class PlanarSlicesConfig:
     nms_angle: float = 30.0
     pad_standoff: float = 0.015
     placement: str = "enclose"
+    top_fill: str = "lowest"
     width_margin: float = 0.005
+    finger_gap: float = 0.0075
     finger_reach: float = 0.02
-    finger_pixels: int = 8
+    palm_reach: float = 0.04
+    finger_pixels: int = 12
     floor_margin: float = 0.005
+    min_enclosed: float = 0.005
     surrogate_temperature: float = 0.1
 
     def __post_init__(self):
@@ -221,6 +261,9 @@ class PlanarSlicesConfig:
         if self.approach not in ("contacts", "vertical"):
             raise ValueError(f"PlanarSlicesConfig.approach must be 'contacts' or 'vertical', "
                              f"got {self.approach!r}")
+        if self.top_fill not in ("lowest", "average"):
+            raise ValueError(f"PlanarSlicesConfig.top_fill must be 'lowest' or 'average', "
+                             f"got {self.top_fill!r}")
         if self.placement not in ("enclose", "contacts"):
             raise ValueError(f"PlanarSlicesConfig.placement must be 'enclose' or 'contacts', "
                              f"got {self.placement!r}")
@@ -245,7 +288,8 @@ class PlanarSlicesConfig:
         floats = positive + ["smooth_sigma", "min_spread", "min_grasp_depth",
                              "min_normal_alignment", "max_hole_fraction", "pad_margin",
                              "max_pair_cosine", "exterior_length", "nms_angle",
-                             "pad_standoff", "width_margin", "finger_reach", "floor_margin"]
+                             "pad_standoff", "width_margin", "finger_gap", "finger_reach",
+                             "palm_reach", "floor_margin", "min_enclosed"]
         for name in floats:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
@@ -259,7 +303,7 @@ class PlanarSlicesConfig:
                                  f"got {getattr(self, name)!r}")
         for name in ["smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                      "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
-                     "finger_reach", "floor_margin"]:
+                     "finger_gap", "finger_reach", "palm_reach", "floor_margin", "min_enclosed"]:
             if getattr(self, name) < 0:
                 raise ValueError(f"PlanarSlicesConfig.{name} must be >= 0, "
                                  f"got {getattr(self, name)!r}")
@@ -395,6 +439,9 @@ def prepare_top(depth: Float[Array, "H W"], camera: Camera, *, config: PlanarSli
     measured = jnp.isfinite(height)
     top = jnp.max(jnp.where(measured, height, -1e3)) + 0.1
     raw = jnp.where(measured, top - height, 0.0)
+    if config.top_fill == "lowest":
+        raw, filled = _fill_lowest(raw, measured, config.fill_iterations)
+        raw = jnp.where(filled, raw, 0.0)
     dense, _, known = dense_depth(raw, factor=1, iterations=config.fill_iterations,
                                   sigma=config.smooth_sigma, radius=config.smooth_radius)
     dense = jnp.where(known, dense, jnp.max(dense))
@@ -414,6 +461,26 @@ def prepare_top(depth: Float[Array, "H W"], camera: Camera, *, config: PlanarSli
     pose = jnp.array([[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0],
                       [0.0, 0.0, 0.0, 1.0]], jnp.float32).at[2, 3].set(top)
     return dense, points, normal, measured & normal_ok, measured, pose
+
+
+def _fill_lowest(depth, known, iterations: int):
+    """Fills unknown cells with the deepest (lowest) known 3x3 neighbour, ``iterations`` times.
+
+    Unseen cells of the top view (inside cavities, behind silhouettes) are taken to be as low
+    as their lowest seen neighbour instead of an average that bridges walls and floor.
+    """
+
+    def step(carry, _):
+        d, k = carry
+        pad_d = jnp.pad(jnp.where(k, d, -jnp.inf), 1, constant_values=-jnp.inf)
+        h, w = d.shape
+        nb = jnp.stack([pad_d[r:r + h, c:c + w] for r in range(3) for c in range(3)], 0)
+        deepest = jnp.max(nb, 0)
+        fill = ~k & jnp.isfinite(deepest)
+        return (jnp.where(fill, deepest, d), k | fill), None
+
+    (d, k), _ = jax.lax.scan(step, (depth, known), None, length=max(iterations, 1))
+    return d, k
 
 
 def _rotation_indices(height: int, width: int, angle_deg: float, size: int):
@@ -713,10 +780,10 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
     if config.placement == "enclose":
         tip, enclosed = _enclose_depth(canvas, g_mu, g_eta, config=config)
         # the fingertips' target: the pair centre moved along the view axis to depth ``tip``
-        target = centre + (tip - centre[..., 2])[..., None] * jnp.array([0.0, 0.0, 1.0])
+        target = centre.at[..., 2].set(tip)
         position = target - config.pad_standoff * rotation[..., :, 2]
-        width = jnp.minimum(width + 2.0 * config.width_margin, config.max_spread)
-        valid = valid & (enclosed >= config.min_grasp_depth)
+        width = jnp.minimum(width + 2.0 * config.width_margin, config.max_spread - 1e-4)
+        valid = valid & (enclosed >= config.min_enclosed)
         score = jnp.where(valid, score, -jnp.inf)
     else:
         position = centre - config.pad_standoff * rotation[..., :, 2]
@@ -738,15 +805,21 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
     def floor_of(g: PlanarGrasp):
         offset = jnp.maximum(g.row_j - g.row_i, 1).astype(jnp.float32)
         pixel = g.spread / offset  # metres per canvas pixel along this column
-        m = jnp.arange(1, config.finger_pixels + 1)
-        reach = (m[None, :] - 1).astype(jnp.float32) * pixel[:, None] <= config.finger_reach
+        m = jnp.arange(1, config.finger_pixels + 1)  # pixels outside the contact
+        dist = m[None, :].astype(jnp.float32) * pixel[:, None]
+        finger = (dist >= config.finger_gap) & (dist - pixel[:, None] <= config.finger_reach)
+        palm = dist - pixel[:, None] <= config.palm_reach
         rows = jnp.concatenate([g.row_i[:, None] - m[None, :], g.row_j[:, None] + m[None, :]],
                                -1)
-        use = jnp.concatenate([reach, reach], -1) & (rows >= 0) & (rows < size)
+        inside = (rows >= 0) & (rows < size)
         a = jnp.broadcast_to(g.angle[:, None], rows.shape)
         q = jnp.broadcast_to(g.column[:, None], rows.shape)
         d = canvas.depth[a, jnp.clip(rows, 0, size - 1), q]
-        return jnp.min(jnp.where(use & (d > 0), d, jnp.inf), -1)
+        d = jnp.where(inside & (d > 0), d, jnp.inf)
+        under_finger = jnp.min(jnp.where(jnp.concatenate([finger, finger], -1), d, jnp.inf), -1)
+        under_palm = jnp.min(jnp.where(jnp.concatenate([palm, palm], -1), d, jnp.inf), -1)
+        # the palm is finger_depth behind the fingertips
+        return jnp.minimum(under_finger, under_palm + config.max_grasp_depth)
 
     def top_of(g: PlanarGrasp):
         return jnp.minimum(g.point_i[:, 2], g.point_j[:, 2]) - g.grasp_depth
