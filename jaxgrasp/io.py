@@ -44,9 +44,11 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import jax.numpy as jnp
 import numpy as np
 import yaml
 
+from jaxgrasp.geometry import matrix_to_quat, quat_to_matrix
 from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.types import Camera, DepthBatch, Grasps
 
@@ -601,17 +603,6 @@ def read_grasps_json(path: str | os.PathLike) -> Grasps:
 # GraspNet-1Billion arrays
 
 
-def _quat_to_matrix_np(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``[N, 3, 3]`` of quaternions ``[N, 4]`` (w, x, y, z), normalised."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
 def to_graspnet_array(
     grasps: Grasps,
     *,
@@ -657,7 +648,8 @@ def to_graspnet_array(
     object_id = per_grasp(object_id, "object_id")
     if not np.all(np.isfinite(depth)):
         raise ValueError("depth must be finite")
-    rot = _quat_to_matrix_np(quat) @ _JAX_TO_GRASPNET  # columns (z, x, y) = (approach, ...)
+    # columns (z, x, y) = (approach, ...)
+    rot = np.asarray(quat_to_matrix(jnp.asarray(quat)), np.float64) @ _JAX_TO_GRASPNET
     translation = pos - depth[:, None] * rot[:, :, 0]
     out = np.concatenate([
         f["score"].reshape(-1)[keep][:, None],
@@ -700,7 +692,7 @@ def from_graspnet_array(array: Any) -> Grasps:
     finite &= det > 0
     depth = safe[:, 3]
     position = safe[:, 13:16] + depth[:, None] * rot_gn[:, :, 0]
-    quat = np.asarray(_matrix_to_quat_np(rot))
+    quat = np.asarray(matrix_to_quat(jnp.asarray(rot, jnp.float32)))
     return Grasps(
         position=jnp.asarray(position, jnp.float32),
         quaternion=jnp.asarray(quat, jnp.float32),
@@ -710,22 +702,3 @@ def from_graspnet_array(array: Any) -> Grasps:
     )
 
 
-def _matrix_to_quat_np(r: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w >= 0) of rotation matrices ``[N, 3, 3]`` (Shepperd)."""
-    out = np.zeros((r.shape[0], 4))
-    for i, m in enumerate(r):
-        tr = np.trace(m)
-        diag = [1 + tr, 1 + m[0, 0] - m[1, 1] - m[2, 2], 1 - m[0, 0] + m[1, 1] - m[2, 2],
-                1 - m[0, 0] - m[1, 1] + m[2, 2]]
-        k = int(np.argmax(diag))
-        if k == 0:
-            q = [1 + tr, m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]]
-        elif k == 1:
-            q = [m[2, 1] - m[1, 2], diag[1], m[0, 1] + m[1, 0], m[0, 2] + m[2, 0]]
-        elif k == 2:
-            q = [m[0, 2] - m[2, 0], m[0, 1] + m[1, 0], diag[2], m[1, 2] + m[2, 1]]
-        else:
-            q = [m[1, 0] - m[0, 1], m[0, 2] + m[2, 0], m[1, 2] + m[2, 1], diag[3]]
-        q = np.asarray(q) / np.linalg.norm(q)
-        out[i] = -q if q[0] < 0 else q
-    return out
