@@ -351,7 +351,6 @@ def make_depth_batch(depth: Any, camera: Camera, *, segmentation: Any = None) ->
     Raises:
       TypeError / ValueError naming ``depth``, ``camera`` or ``segmentation``.
     """
-    import jax.numpy as jnp
 
     if not isinstance(camera, Camera):
         raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
@@ -526,7 +525,6 @@ def read_grasps_json(path: str | os.PathLike) -> Grasps:
       FileNotFoundError; ValueError for a foreign (wrong ``format``), newer (``version``) or
       corrupt file, naming the file and the first bad record.
     """
-    import jax.numpy as jnp
 
     path = Path(path)
     where = f"grasps file {str(path)!r}"
@@ -672,7 +670,6 @@ def from_graspnet_array(array: Any) -> Grasps:
     Raises:
       ValueError if ``array`` is not ``[N, 17]`` numbers.
     """
-    import jax.numpy as jnp
 
     arr = np.asarray(array)
     if arr.dtype == bool or not np.issubdtype(arr.dtype, np.number):
