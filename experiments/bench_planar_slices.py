@@ -20,7 +20,6 @@ import math
 import os
 import platform
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -31,6 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from jaxgrasp.grippers import pr2_gripper  # noqa: E402
+from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners import planar_slices as ps  # noqa: E402
 from jaxgrasp.types import Camera, DepthBatch  # noqa: E402
 from tests import reference_planar_slices as ref  # noqa: E402
@@ -91,14 +91,8 @@ def timed(fn, repeats: int) -> list[float]:
 
 
 def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    """Atomic write through jaxgrasp.io (temp file, fsync, rename)."""
+    atomic_write_text(path, text)
 
 
 def config_for(batch: DepthBatch) -> ps.PlanarSlicesConfig:

@@ -20,13 +20,13 @@ import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import jax
 import numpy as np
 
+from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners import planar_parts as pp
 from jaxgrasp.planners import quadtree as qt
 
@@ -35,14 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    """Atomic write through jaxgrasp.io (temp file, fsync, rename)."""
+    atomic_write_text(path, text)
 
 
 def images_640x480(count: int, resolution: float, seed: int = 0) -> np.ndarray:

@@ -16,26 +16,20 @@ import dataclasses
 import json
 import os
 import platform
-import tempfile
 import time
 
 import jax
 import numpy as np
 
 from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.io import atomic_write_text
 from jaxgrasp.sim import SimConfig, evaluate, make_evaluator
 from jaxgrasp.sim.agreement import agreement_scene, perturbed_grasps
 
 
 def _write_json(path: str, payload: dict) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=2)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Atomic write through jaxgrasp.io (temp file, fsync, rename)."""
+    atomic_write_text(path, json.dumps(payload, indent=2))
 
 
 def _bench(fn, repeats: int):

@@ -18,8 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -28,6 +26,7 @@ import jax
 import numpy as np
 
 from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.io import atomic_write_bytes
 from jaxgrasp.planners import planar_parts as pp
 from jaxgrasp.planners import quadtree as qt
 
@@ -36,19 +35,8 @@ PAPER_TABLE1_S = [0.093233, 0.453123, 1.20644, 2.4762, 7.79045]
 
 
 def atomic_write(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Atomic write through jaxgrasp.io (temp file, fsync, rename)."""
+    atomic_write_bytes(path, data)
 
 
 def planner_config(resolution: float, **overrides) -> qt.QuadtreeConfig:

@@ -26,13 +26,13 @@ import dataclasses
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import jax
 import numpy as np
 
+from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners.industrial import examples, rbf
 from jaxgrasp.planners.industrial.planner import load_planner_config, rank_grasps
 from jaxgrasp.planners.industrial.surfaces import (
@@ -66,13 +66,8 @@ def _canonical(surfaces: str) -> str:
 
 
 def _write_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump({"format_version": 1, **data}, f, indent=1)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Atomic write through jaxgrasp.io (temp file, fsync, rename)."""
+    atomic_write_text(path, json.dumps({"format_version": 1, **data}, indent=1))
 
 
 def _renumber(extracted, reference):

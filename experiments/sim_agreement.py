@@ -12,28 +12,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 import time
 
 import jax
 import numpy as np
 
 from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.io import atomic_write_text
 from jaxgrasp.sim import SimConfig, evaluate
 from jaxgrasp.sim.agreement import AGREEMENT_SCENES, agreement_scene, perturbed_grasps
 from jaxgrasp.types import Failure
 
 
 def _write_json(path: str, payload: dict) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=2)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Atomic write through jaxgrasp.io (temp file, fsync, rename)."""
+    atomic_write_text(path, json.dumps(payload, indent=2))
 
 
 def main() -> int:
