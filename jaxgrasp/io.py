@@ -93,7 +93,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], Any]) -> P
     """Writes ``path`` atomically through ``write(binary_file)``.
 
     The data goes to a temp file in the same folder, is fsynced, then renamed over ``path``
-    (``os.replace``), so a crash leaves either the old file or the new one, never a mix.
+    (``os.replace``) and the folder fsynced, so a crash leaves either the old file or the new
+    one, never a mix.
     """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
@@ -110,6 +111,14 @@ def atomic_write(path: str | os.PathLike, write: Callable[[BinaryIO], Any]) -> P
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    try:  # make the rename itself durable
+        dir_fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except OSError:  # pragma: no cover - folders cannot be fsync'ed on some systems
+        pass
     return path
 
 

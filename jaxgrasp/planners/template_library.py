@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import time
 import zipfile
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.io import atomic_write
 from jaxgrasp.planners import templates as tp
 from jaxgrasp.types import pytree_dataclass, static_field
 
@@ -359,27 +359,15 @@ def save_library(library: TemplateLibrary, path: str | os.PathLike) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {name: np.asarray(getattr(library, name)) for name in _ARRAYS}
     arrays["header"] = np.array(json.dumps(library.header()))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            pause = os.environ.get(_PAUSE_ENV)
-            if pause:
-                time.sleep(float(pause))
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    try:
-        dir_fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
-    except OSError:  # pragma: no cover - folders cannot be fsync'ed on some systems
-        pass
+
+    def write(f):
+        np.savez(f, **arrays)
+        f.flush()
+        pause = os.environ.get(_PAUSE_ENV)
+        if pause:  # test hook: hold the half-written temp file open
+            time.sleep(float(pause))
+
+    atomic_write(path, write)
     return path
 
 
