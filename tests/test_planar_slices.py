@@ -385,13 +385,13 @@ def test_yaml_defaults_equal_dataclass_defaults():
     path = Path(__file__).resolve().parent.parent / "configs" / "planners" / "planar_slices.yaml"
     data = yaml.safe_load(path.read_text())
     assert data["format_version"] == ps.FORMAT_VERSION
-    config, params = ps.load_config(path)
+    config, params = ps.load_config(path=path)
     assert config == ps.PlanarSlicesConfig()
     np.testing.assert_allclose(np.asarray(params.theta), np.asarray(ps.PlanarSlicesParams
                                                                     .create().theta))
     assert set(data["config"]) == {f.name for f in dataclasses.fields(ps.PlanarSlicesConfig)}
     with pytest.raises(ValueError, match="unknown"):
-        ps.load_config(path, not_a_field=3)
+        ps.load_config(path=path, not_a_field=3)
 
 
 def test_top_view_and_vertical_approach(plan_jit):

@@ -1041,7 +1041,7 @@ _CONFIG_FIELDS = {f.name for f in dataclasses.fields(PlanarSlicesConfig)}
 _PARAM_FIELDS = {"theta", "discount_scale"}
 
 
-def load_config(path: str | Path | None = None, **overrides: Any
+def load_config(*, path: str | Path | None = None, **overrides: Any
                 ) -> tuple[PlanarSlicesConfig, PlanarSlicesParams]:
     """Config and params from ``configs/planners/planar_slices.yaml`` (or ``path``).
 
