@@ -32,25 +32,28 @@ def test_unknown_planner_is_rejected(capsys):
     assert "--planner" in capsys.readouterr().err
 
 
-def test_missing_depth_file_is_a_clear_error(tmp_path, capsys):
+def _plan_pca(tmp_path, depth_path):
+    """Runs `jaxgrasp plan --planner pca` on ``depth_path`` with a small camera file."""
     cam = tmp_path / "cam.json"
     cam.write_text(
         json.dumps({"fx": 100, "fy": 100, "cx": 15.5, "cy": 11.5, "width": 32, "height": 24})
     )
-    code = main(
-        [
-            "plan",
-            "--depth",
-            str(tmp_path / "missing.npy"),
-            "--intrinsics",
-            str(cam),
-            "--planner",
-            "pca",
-            "--out",
-            str(tmp_path / "out"),
-        ]
-    )
-    assert code == 2
+    argv = [
+        "plan",
+        "--depth",
+        str(depth_path),
+        "--intrinsics",
+        str(cam),
+        "--planner",
+        "pca",
+        "--out",
+        str(tmp_path / "out"),
+    ]
+    return main(argv)
+
+
+def test_missing_depth_file_is_a_clear_error(tmp_path, capsys):
+    assert _plan_pca(tmp_path, tmp_path / "missing.npy") == 2
     assert "missing.npy" in capsys.readouterr().err
 
 
@@ -62,24 +65,6 @@ def test_console_script_entry_point_runs():
 
 
 def test_bad_depth_values_are_rejected(tmp_path, capsys):
-    cam = tmp_path / "cam.json"
-    cam.write_text(
-        json.dumps({"fx": 100, "fy": 100, "cx": 15.5, "cy": 11.5, "width": 32, "height": 24})
-    )
-    depth = np.full((24, 32), -1.0)
-    np.save(tmp_path / "neg.npy", depth)
-    code = main(
-        [
-            "plan",
-            "--depth",
-            str(tmp_path / "neg.npy"),
-            "--intrinsics",
-            str(cam),
-            "--planner",
-            "pca",
-            "--out",
-            str(tmp_path / "out"),
-        ]
-    )
-    assert code == 2
+    np.save(tmp_path / "neg.npy", np.full((24, 32), -1.0))
+    assert _plan_pca(tmp_path, tmp_path / "neg.npy") == 2
     assert "depth" in capsys.readouterr().err
