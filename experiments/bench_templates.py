@@ -88,7 +88,8 @@ def _bench_one(family, batch, key, library, lib, gripper, config, params, repeat
     vp = batch.camera.world_from_camera[:3, 3]
 
     def prep():
-        return tp.prepare_inputs(key, cloud.points, cloud.valid, vp, lib, config=config)
+        return tp.prepare_inputs(key, cloud.points, cloud.valid, vp, lib, config=config,
+                                 gripper=gripper)
 
     inputs = prep()
 

@@ -7,9 +7,9 @@ config:
   num_tiles: 30              # paper n: heightmaps are n x n tiles
   template_width: null       # metres; null = GripperSpec.template_width (0.15 PR2, 0.25 Barrett)
   num_rotations: 16          # paper r: rotations about each height axis
-  max_facets: 32             # hull facets per object (largest first, near-duplicates merged)
+  max_facets: 16             # hull facets per object (largest first, near-duplicates merged)
   max_objects: 4             # object clusters planned on
-  num_object_points: 384     # padded object subsample per cluster
+  num_object_points: 256     # padded object subsample per cluster
   occlusion_threshold: 0.5   # tiles: a sight line this close to a tile centre occludes it
   height_range: null         # metres; null = (-template_width, template_width / 2)
   distance: B                # "A" (eq. 4) or "B" (eq. 5); the paper prefers B

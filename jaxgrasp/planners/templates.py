@@ -91,6 +91,7 @@ __all__ = [
     "frame_from_facet",
     "hand_box",
     "hand_envelope",
+    "library_hand_corners",
     "match_costs",
     "matching_cost",
     "pair_distance",
@@ -123,11 +124,12 @@ class TemplateConfig:
       template_width: side of a heightmap in metres (0.15 PR2, 0.25 Barrett); None takes
         ``GripperSpec.template_width``.
       num_rotations: the paper's r, rotations about each height axis, 16.
-      max_facets: hull facets kept per object (padded with a mask); the largest facets
+      max_facets: hull facets kept per object (16; the paper sets no number), the largest
         first, near-duplicates (same normal within 10 degrees, centres within 1.5 tiles)
         dropped.
       max_objects: object clusters planned on.
-      num_object_points: object points per cluster used for heightmaps (padded subsample).
+      num_object_points: object points per cluster used for heightmaps (padded subsample,
+        256).
       occlusion_threshold: distance (tiles) of a sight line from a tile centre below which it
         occludes the tile's line S (the paper's threshold on the distance to conv({v} u S)).
       height_range: (low, high) clip of the heights in metres; None takes
@@ -136,6 +138,12 @@ class TemplateConfig:
       max_approach_up: a grasp whose approach direction has a component along the table
         normal above this approaches from below the table and is infeasible.
       min_grasp_height: lowest height of the grasp origin above the table (metres).
+      table_clearance: a grasp whose open hand (every gripper box, at the grasp and at the
+        pre-grasp, :func:`jaxgrasp.sim.grippers_mjcf.hand_corners`) comes closer than this
+        to the table plane (metres) is infeasible; checked where ``TemplateInputs`` carries
+        ``hand_corners`` (:func:`plan_from_depth` does). Not in the paper's text: its robots
+        executed "the best [grasp] that was reachable", with the PR2 pipeline's collision
+        check against the table; this is that check for the table.
       workspace_min, workspace_max: box (world frame) the grasp origin must lie in.
       chunk_size: candidates per chunk of the |C| x |L| computation (None: about 2^25 tile
         pairs per chunk).
@@ -144,14 +152,15 @@ class TemplateConfig:
     num_tiles: int = 30
     template_width: float | None = None
     num_rotations: int = 16
-    max_facets: int = 32
+    max_facets: int = 16
     max_objects: int = 4
-    num_object_points: int = 384
+    num_object_points: int = 256
     occlusion_threshold: float = 0.5
     height_range: tuple[float, float] | None = None
     distance: str = "B"
     max_approach_up: float = 0.2
     min_grasp_height: float = 0.0
+    table_clearance: float = 0.002
     workspace_min: tuple[float, float, float] = (-0.6, -0.6, -0.05)
     workspace_max: tuple[float, float, float] = (0.6, 0.6, 0.8)
     chunk_size: int | None = None
@@ -747,12 +756,16 @@ class TemplateInputs:
     """Everything the jitted planner needs for one scene.
 
     Attributes:
-      object_points: ``[K, N, 3]`` world points of K object clusters; object_valid ``[K, N]``.
-      frames: ``[F, 4, 4]`` world-from-template facet frames (rotation 0).
+      object_points: ``[K, N, 3]`` world points of K object clusters; object_valid ``[K, N]``
+        (prepare_inputs keeps the clusters with points, K padded to a power of two).
+      frames: ``[F, 4, 4]`` world-from-template facet frames (rotation 0); prepare_inputs
+        puts the valid ones first and pads F to a power of two.
       frame_object: ``[F]`` int32 cluster of each frame; frame_valid ``[F]``.
       viewpoint: ``[3]`` camera centre.
       table_normal: ``[3]`` (up); table_offset: ``[]``.
       library: the template library.
+      hand_corners: ``[L, 2, M, 3]`` corners of the open hand of each library entry in the
+        grasp frame, at the grasp and at the pre-grasp (or None: no table check).
     """
 
     object_points: Float[Array, "K N 3"]
@@ -764,6 +777,7 @@ class TemplateInputs:
     table_normal: Float[Array, " 3"]
     table_offset: Float[Array, ""]
     library: Any
+    hand_corners: Float[Array, "L 2 M 3"] | None = None
 
 
 def _candidate_heightmaps(inputs: TemplateInputs, config: TemplateConfig):
@@ -785,7 +799,8 @@ def _candidate_heightmaps(inputs: TemplateInputs, config: TemplateConfig):
             inputs.table_normal, inputs.table_offset, num_tiles=config.num_tiles,
             width=config.width(), height_range=config.heights(),
             occlusion_threshold=config.occlusion_threshold,
-            background_points=flat_points, background_valid=flat_valid & (owner != o),
+            background_points=flat_points if k > 1 else None,
+            background_valid=flat_valid & (owner != o) if k > 1 else None,
         )
 
     hms = jax.lax.map(lambda a: one(*a), (frames, obj), batch_size=16)
@@ -830,6 +845,11 @@ def plan(
         ~from_below & (height >= config.min_grasp_height) & in_box & cand_valid[:, None]
         & jnp.isfinite(m)
     )
+    if inputs.hand_corners is not None:  # the open hand stays above the table
+        corners = inputs.hand_corners.reshape(inputs.hand_corners.shape[0], -1, 3)  # [L, M, 3]
+        n_rot = jnp.einsum("d,clde->cle", inputs.table_normal, world_from_grasp[..., :3, :3])
+        lowest = jnp.min(jnp.einsum("cle,lme->clm", n_rot, corners), -1) + height
+        feasible = feasible & (lowest >= config.table_clearance)
     cost = jnp.where(feasible, m, jnp.inf)
     best_entry = jnp.argmin(cost, 1)
     best_cost = jnp.take_along_axis(cost, best_entry[:, None], 1)[:, 0]
@@ -906,6 +926,7 @@ def prepare_inputs(
     *,
     config: TemplateConfig,
     segment_points: int = 1024,
+    gripper: GripperSpec | None = None,
 ) -> TemplateInputs:
     """Segmentation (jitted), hulls and facet frames (NumPy) -> :class:`TemplateInputs`.
 
@@ -916,28 +937,77 @@ def prepare_inputs(
       library: the template library.
       config: planner config with ``template_width`` set.
       segment_points: padded size of the segmentation subsample.
+      gripper: the library's gripper; when given, the open hand's corners of every entry
+        (``hand_corners``) let the planner skip grasps whose hand would enter the table.
     """
     seg, obj, ok = _segment_and_sample(
         key, points, valid, viewpoint, num_points=segment_points,
         max_clusters=config.max_objects, num_object_points=config.num_object_points,
     )
     obj_np, ok_np = np.asarray(obj), np.asarray(ok)
+    # Clusters with points first, padded to a power of two: a one-object scene plans on
+    # one cluster (and needs no other objects' points as background).
+    keep = np.flatnonzero(ok_np.any(1))
+    num_clusters = 1 << max(len(keep) - 1, 0).bit_length()
+    take = np.r_[keep, np.zeros(num_clusters - len(keep), np.int64)].astype(np.int32)
+    obj_np = obj_np[take]
+    ok_np = ok_np[take] & (np.arange(num_clusters) < len(keep))[:, None]
     vp = np.asarray(viewpoint, np.float64)
     tile = config.width() / config.num_tiles
-    frames, fvalid, fobj = [], [], []
-    for c in range(config.max_objects):
+    frames, fobj = [], []
+    for c in range(len(keep)):
         f, v = candidate_frames(obj_np[c][ok_np[c]], vp, max_facets=config.max_facets, tile=tile)
-        frames.append(f)
-        fvalid.append(v)
-        fobj.append(np.full(config.max_facets, c, np.int32))
+        frames.append(f[v])
+        fobj.append(np.full(int(v.sum()), c, np.int32))
+    frames.append(np.zeros((0, 4, 4), np.float32))
+    fobj.append(np.zeros(0, np.int32))
+    frames_np = np.concatenate(frames)
+    fobj_np = np.concatenate(fobj)
+    # Valid frames first, padded to a bucket (a power of two, at least 4) so that scenes
+    # with few objects do not pay for empty cluster slots; one compilation per bucket.
+    num = frames_np.shape[0]
+    size = min(max(4, 1 << max(num - 1, 0).bit_length()),
+               config.max_objects * config.max_facets)
+    pad = size - num
+    fvalid_np = np.r_[np.ones(num, bool), np.zeros(pad, bool)]
+    frames_np = np.concatenate([frames_np, np.tile(np.eye(4, dtype=np.float32), (pad, 1, 1))])
+    fobj_np = np.r_[fobj_np, np.zeros(pad, np.int32)]
     return TemplateInputs(
-        object_points=obj, object_valid=ok,
-        frames=jnp.asarray(np.concatenate(frames)),
-        frame_object=jnp.asarray(np.concatenate(fobj)),
-        frame_valid=jnp.asarray(np.concatenate(fvalid)),
+        object_points=jnp.asarray(obj_np), object_valid=jnp.asarray(ok_np),
+        frames=jnp.asarray(frames_np),
+        frame_object=jnp.asarray(fobj_np),
+        frame_valid=jnp.asarray(fvalid_np),
         viewpoint=jnp.asarray(viewpoint, jnp.float32),
         table_normal=seg.table.normal, table_offset=seg.table.offset, library=library,
+        hand_corners=None if gripper is None else library_hand_corners(library, gripper),
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _hand_corners_cached(gripper: GripperSpec, fingers: bytes, shape: tuple[int, int]):
+    from jaxgrasp.sim.grippers_mjcf import hand_corners
+
+    f = np.frombuffer(fingers, np.float32).reshape(shape)
+    at_grasp, at_pregrasp = hand_corners(f[:, 0], f[:, 1:] if shape[1] > 1 else None,
+                                         gripper=gripper)
+    return np.stack([at_grasp, at_pregrasp], 1).astype(np.float32)
+
+
+def library_hand_corners(library: TemplateLibrary, gripper: GripperSpec) -> Array:
+    """``[L, 2, M, 3]`` open-hand corners of every library entry (grasp frame; cached).
+
+    Row 0 at the grasp, row 1 at the pre-grasp (see
+    :func:`jaxgrasp.sim.grippers_mjcf.hand_corners`).
+    """
+    if not isinstance(gripper, GripperSpec):
+        raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")
+    if gripper.name != library.gripper:
+        raise ValueError(f"gripper: the library was built for {library.gripper!r}, got "
+                         f"{gripper.name!r}")
+    fingers = np.ascontiguousarray(np.asarray(library.fingers, np.float32))
+    if fingers.shape[0] == 0:
+        raise ValueError("library: the template library has no entries")
+    return jnp.asarray(_hand_corners_cached(gripper, fingers.tobytes(), fingers.shape))
 
 
 def default_library_path(gripper: GripperSpec) -> Path:
@@ -1027,5 +1097,5 @@ def plan_from_depth(
     viewpoint = batch.camera.world_from_camera[:3, 3]
     k_prep, k_plan = jax.random.split(key)
     inputs = prepare_inputs(k_prep, cloud.points, cloud.valid, viewpoint, library,
-                            config=config)
+                            config=config, gripper=gripper)
     return _plan_jit(params, inputs, config=config, key=k_plan, num_grasps=num_grasps)

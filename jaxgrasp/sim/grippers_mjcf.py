@@ -39,7 +39,9 @@ import numpy as np
 from jaxgrasp.grippers import GripperKind, GripperSpec
 from jaxgrasp.sim.config import SimConfig
 
-__all__ = ["GRIPPER_GEOM_GROUP", "GripperLayout", "add_gripper", "finger_controls"]
+__all__ = [
+    "GRIPPER_GEOM_GROUP", "GripperLayout", "add_gripper", "finger_controls", "hand_corners",
+]
 
 GRIPPER_GEOM_GROUP = 3
 _PARK_HEIGHT = 2.0  # where the mocap waits while the scene settles
@@ -319,3 +321,54 @@ def finger_controls(width: np.ndarray, fingers: np.ndarray | None, *, gripper: G
     closed = np.stack([np.full(k, 2.4)] * 3 + [spread], -1)
     _, z_contact = tip(theta_contact)
     return qpos, ctrl_open, closed, -z_contact
+
+
+def hand_corners(width: np.ndarray, fingers: np.ndarray | None, *, gripper: GripperSpec,
+                 config: SimConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Corners of every gripper box, open for K grasps, in the grasp frame (NumPy).
+
+    The hand is posed as the rollout poses it (:func:`finger_controls`): fingers open for
+    the grasp's opening and finger configuration, the hand at the end of the approach
+    (``approach_z`` along +z) and at the pre-grasp (``pregrasp_offset`` further back). The
+    approach is a straight line, so a plane (the table) that no corner crosses at either end
+    is never crossed during the approach. Planners use this to skip grasps whose hand would
+    enter the table (``jaxgrasp.planners.templates``).
+
+    Args:
+      width: ``[K]`` opening at contact.
+      fingers: ``[K, F]`` finger configuration or None.
+      gripper: the gripper.
+      config: the protocol (None: ``SimConfig()``).
+    Returns:
+      (at the grasp ``[K, 8 G, 3]``, at the pre-grasp ``[K, 8 G, 3]``) for the G gripper boxes.
+    """
+    config = config or SimConfig()
+    width = np.atleast_1d(np.asarray(width, np.float64))
+    spec = mujoco.MjSpec()
+    layout = add_gripper(spec, gripper=gripper, config=config)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    qpos_open, _, _, approach_z = finger_controls(width, fingers, gripper=gripper,
+                                                  config=config)
+    qadr = [model.jnt_qposadr[model.joint(j).id] for j in layout.finger_joints]
+    gids = [model.geom(g).id for g in layout.gripper_geoms]
+    mocap = model.body("gripper_mocap").id
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
+                     np.float64)
+    out = np.zeros((width.shape[0], 8 * len(gids), 3))
+    for k in range(width.shape[0]):
+        data.qpos[:] = 0.0
+        if qadr:
+            data.qpos[qadr] = qpos_open[k]
+        mujoco.mj_kinematics(model, data)
+        origin = data.xpos[mocap].copy()
+        rot = data.xmat[mocap].reshape(3, 3)
+        pts = []
+        for g in gids:
+            gr = data.geom_xmat[g].reshape(3, 3)
+            corners = data.geom_xpos[g][None] + (signs * model.geom_size[g][None]) @ gr.T
+            pts.append((corners - origin[None]) @ rot)
+        out[k] = np.concatenate(pts)
+    at_grasp = out + np.asarray(approach_z)[:, None, None] * np.array([0.0, 0.0, 1.0])
+    at_pregrasp = at_grasp - config.pregrasp_offset * np.array([0.0, 0.0, 1.0])
+    return at_grasp, at_pregrasp
