@@ -7,11 +7,16 @@ proposes a handful of human-like grasps, simulates them all on MuJoCo C, and kee
 successful one it prefers most. Proposals, in order of preference:
 
 1. top-down at the centre of the object's top, closing across its narrow horizontal
-   dimension (the minor principal axis of the points' xy projection);
+   dimension (the minor principal axis of the points' xy projection); the parallel jaw
+   goes as deep as its fingers reach with the fingertips 5 mm above the table (at most
+   finger_depth - pad_height / 2 - 5 mm, where the palm would be 5 mm off the top), the
+   3-finger hand half the object's height (1 cm to 0.8 finger depths);
 2. top-down closing along the major axis (if the object fits);
-3. a side grasp from the camera's side at mid height, closing horizontally;
-4. a side grasp along the major axis, closing across the narrow dimension;
-5. top-down across the narrow dimension, deeper (the fingers reach further down);
+3. a side grasp from the camera's side at mid height, closing horizontally (the parallel
+   jaw's origin no further in than the palm allows: 5 mm off the nearest visible point);
+4. a side grasp along the major axis, closing across the narrow dimension (as 3.);
+5. top-down across the narrow dimension, deeper (the fingers reach further down; the
+   parallel jaw instead half as deep: half the object's height, 1 cm to its reach);
 6. top-down at the rim point nearest the camera, closing radially (how a person picks up a
    bowl or a wide mug).
 
@@ -112,19 +117,35 @@ def propose(points: np.ndarray, camera_pos: np.ndarray, gripper: GripperSpec,
     height = top - table_height
     ext = lambda axis: float(np.ptp(points @ axis)) + 0.02
     depth = float(np.clip(0.5 * height, 0.01, 0.8 * gripper.finger_depth))
+    jaw = gripper.kind == GripperKind.PARALLEL_JAW
+    # Parallel jaw: the grasp origin lies pad_height / 2 behind the fingertips and
+    # finger_depth - pad_height / 2 in front of the palm; keep the palm 5 mm off the object.
+    reach = gripper.finger_depth - 0.5 * gripper.pad_height - 0.005
+    if jaw:  # as deep as the fingers reach, the fingertips 5 mm above the table
+        depth = float(np.clip(height - 0.5 * gripper.pad_height - 0.005, 0.003, reach))
     down = np.array([0.0, 0.0, -1.0])
     to_obj = np.r_[centre_xy - camera_pos[:2], 0.0]
     to_obj /= max(np.linalg.norm(to_obj), 1e-9)
     mid = table_height + max(0.5 * height, 0.5 * gripper.pad_height + 0.005)
     sideways = np.cross([0.0, 0.0, 1.0], to_obj)
     facing_major = major if major @ to_obj > 0 else -major
+
+    def side(approach):  # the centre, or as far in as the palm allows (parallel jaw)
+        centre = np.r_[centre_xy, mid]
+        if not jaw:
+            return centre
+        near = float(np.min(points @ approach))
+        return centre - max(0.0, centre @ approach - (near + reach)) * approach
+
+    deep = min(height - 0.005, reach if jaw else gripper.finger_depth)
     out = [
         ("top_narrow", down, minor, [*centre_xy, top - depth]),
         ("top_wide", down, major, [*centre_xy, top - depth]),
-        ("side_camera", to_obj, sideways, [*centre_xy, mid]),
-        ("side_major", facing_major, minor, [*centre_xy, mid]),
-        ("top_narrow_deep", down, minor,
-         [*centre_xy, top - min(height - 0.005, gripper.finger_depth)]),
+        ("side_camera", to_obj, sideways, side(to_obj)),
+        ("side_major", facing_major, minor, side(facing_major)),
+        ("top_narrow_deep", down, minor, [*centre_xy, top - deep]) if not jaw else
+        ("top_narrow_half", down, minor,
+         [*centre_xy, top - float(np.clip(0.5 * height, 0.01, reach))]),
     ]
     # Rim grasp (bowls, mugs, cups): top-down at the rim point nearest the camera, closing
     # radially across the wall.

@@ -306,3 +306,62 @@ def test_rotation_frames_and_candidate_frames():
     # Only the top (+z) and front (-y) faces face the viewpoint; two triangles each merge.
     assert len(normals) == 2
     assert {tuple(np.round(n).astype(int)) for n in normals} == {(0, 0, 1), (0, -1, 0)}
+
+
+def test_hand_corners_are_the_open_gripper_boxes():
+    from jaxgrasp.sim import SimConfig
+    from jaxgrasp.sim.grippers_mjcf import hand_corners
+
+    g, cfg = pr2_gripper(), SimConfig()
+    at, pre = hand_corners(np.array([0.06, 0.02]), None, gripper=g, config=cfg)
+    assert at.shape == (2, 24, 3)  # palm and two fingers, 8 corners each
+    np.testing.assert_allclose(pre, at - [0.0, 0.0, cfg.pregrasp_offset], atol=1e-12)
+    # Grasp frame: fingertips pad_height / 2 beyond the contact point, palm behind them.
+    np.testing.assert_allclose(at[0, :, 2].max(), 0.5 * g.pad_height, atol=1e-9)
+    np.testing.assert_allclose(at[0, :, 2].min(),
+                               0.5 * g.pad_height - g.finger_depth - g.palm_size[2], atol=1e-9)
+    for k, w in enumerate((0.06, 0.02)):
+        inner = w / 2 + cfg.finger_clearance  # the fingers open by the clearance
+        xs = np.unique(np.round(np.abs(at[k, 8:, 0]), 9))
+        np.testing.assert_allclose(xs, [inner, inner + g.finger_thickness], atol=1e-9)
+
+
+def test_table_check_skips_grasps_whose_hand_enters_the_table():
+    batch, _ = ref.box_scene_depth(half=(0.03, 0.05, 0.015), centre=(0.0, 0.0, 0.015),
+                                   height=60, width=80)
+    g = pr2_gripper()
+    cloud = depth_to_pointcloud(batch)
+    vp = batch.camera.world_from_camera[:3, 3]
+    pts, ok = np.asarray(cloud.points), np.asarray(cloud.valid)
+    obj = pts[ok & (pts[:, 2] > 0.005)]
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    pose[:3, 3] = [0.0, 0.0, 0.005]  # 2.5 cm below the top: the fingertips pass z = 0
+    lib = tl.add_demonstration(tl.new_library(g), obj, np.asarray(vp), pose, [0.08],
+                               table=(np.array([0.0, 0.0, 1.0]), 0.0))
+    cfg = dataclasses.replace(
+        tp.TemplateConfig(max_facets=6, num_rotations=4, num_object_points=128,
+                          max_objects=1).for_gripper(g), height_range=lib.height_range)
+    params = tp.default_params(cfg.distance)
+    lowest = {}
+    for name, grip, retreat in (("unchecked", None, 0.0), ("checked", g, 0.0),
+                                ("retreat", g, 0.05)):
+        c = dataclasses.replace(cfg, max_retreat=retreat)
+        inputs = tp.prepare_inputs(jax.random.key(0), cloud.points, cloud.valid, vp, lib,
+                                   config=c, gripper=grip)
+        res = tp._plan_jit(params, inputs, config=c, key=jax.random.key(0), num_grasps=24)
+        valid = np.asarray(res.grasps.valid)
+        rot = np.asarray(quat_to_matrix(res.grasps.quaternion))[valid]
+        pos = np.asarray(res.grasps.position)[valid]
+        corners = np.asarray(tp.library_hand_corners(lib, g))[0].reshape(-1, 3)  # [M, 3]
+        lowest[name] = np.min(np.einsum("kij,mj->kmi", rot, corners)[..., 2], 1) + pos[:, 2]
+    assert np.any(lowest["unchecked"] < 0.0)  # the unchecked planner sends hands into it
+    assert len(lowest["checked"]) < len(lowest["unchecked"])
+    assert np.all(lowest["checked"] >= cfg.table_clearance - 1e-5)
+    # Moving back along the approach (up to 5 cm) makes more grasps clear the table, and
+    # the moved ones stop at the clearance.
+    assert len(lowest["retreat"]) > len(lowest["checked"])
+    assert np.all(lowest["retreat"] >= cfg.table_clearance - 1e-5)
+    assert np.any(np.abs(lowest["retreat"] - cfg.table_clearance) < 1e-4)
+    with pytest.raises(ValueError, match="gripper"):
+        tp.library_hand_corners(lib, dataclasses.replace(g, name="other"))

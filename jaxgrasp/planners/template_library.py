@@ -206,6 +206,10 @@ def add_entry(
     return out
 
 
+_MAX_FACET_TRIES = 8
+_FACING_COS = float(np.cos(np.deg2rad(45.0)))
+
+
 def add_demonstration(
     library: TemplateLibrary,
     points: Any,
@@ -231,7 +235,12 @@ def add_demonstration(
     Returns:
       The library with one more entry: the template frame is the centre of the visible hull
       facet closest to the palm (``finger_depth`` behind the grasp origin along -z) among
-      those with the palm on their outer side, rotation 0 about the facet normal.
+      those with the palm on their outer side and, where any is, a normal within 45 degrees
+      of the hand's -approach (the paper says only "closest to the robot's palm"; the hull's
+      thin bevel facets along an edge are otherwise often closer than the face the hand
+      closes on), rotation 0 about the facet normal; where that
+      facet's template has no surface tile (a facet tilted down sees only the table in
+      front of it), the next closest (up to 8 facets).
     Raises:
       ValueError: bad points or pose, or a template without surface tiles.
     """
@@ -253,20 +262,33 @@ def add_demonstration(
     palm = pose[:3, 3] - library.palm_depth * pose[:3, 2]
     # Facets whose outer side holds the palm (the hand comes from outside the hull).
     outside = np.sum(normals * (palm[None] - centres), 1) > 0
-    dist = np.where(valid & outside, np.linalg.norm(centres - palm[None], axis=1), np.inf)
+    # Among those, the facets facing the hand (normal within 45 degrees of -approach) where
+    # there are any: the hull's thin bevel facets along an edge often have centres closer
+    # to the palm than the face the hand closes on.
+    facing = (normals @ -pose[:3, 2]) >= _FACING_COS
+    usable = valid & outside & (facing if np.any(valid & outside & facing) else True)
+    dist = np.where(usable, np.linalg.norm(centres - palm[None], axis=1), np.inf)
     if not np.isfinite(dist).any():
         raise ValueError("hand_pose: the palm is inside the object's convex hull")
-    best = int(np.argmin(dist))
-    frame = tp.frame_from_facet(centres[best], normals[best])
-    hm = tp.extract_heightmap_jit(
-        jnp.asarray(pts, jnp.float32), jnp.ones(len(pts), bool), jnp.asarray(frame, jnp.float32),
-        jnp.asarray(vp, jnp.float32), jnp.asarray(normal, jnp.float32),
-        jnp.asarray(offset, jnp.float32), num_tiles=library.num_tiles,
-        width=library.template_width, height_range=library.height_range,
-        occlusion_threshold=library.occlusion_threshold,
-    )
-    if not bool(jnp.any(hm.types == tp.TileType.SURFACE)):
-        raise ValueError("points: the template at the facet closest to the palm has no "
+    # The closest facet whose template shows object surface (a facet tilted towards the
+    # table can see only table in front of it: all background).
+    for best in np.argsort(dist)[:_MAX_FACET_TRIES]:
+        if not np.isfinite(dist[best]):
+            break
+        frame = tp.frame_from_facet(centres[best], normals[best])
+        hm = tp.extract_heightmap_jit(
+            jnp.asarray(pts, jnp.float32), jnp.ones(len(pts), bool),
+            jnp.asarray(frame, jnp.float32), jnp.asarray(vp, jnp.float32),
+            jnp.asarray(normal, jnp.float32), jnp.asarray(offset, jnp.float32),
+            num_tiles=library.num_tiles, width=library.template_width,
+            height_range=library.height_range, occlusion_threshold=library.occlusion_threshold,
+        )
+        if bool(jnp.any(hm.types == tp.TileType.SURFACE)):
+            break
+    else:
+        best = None
+    if best is None or not bool(jnp.any(hm.types == tp.TileType.SURFACE)):
+        raise ValueError("points: no template at the facets closest to the palm has "
                          "surface tiles")
     template_from_grasp = np.linalg.inv(frame) @ pose
     return add_entry(library, hm, template_from_grasp, fingers, name=name)

@@ -17,7 +17,9 @@ Pipeline (paper section 2, Fig. 2):
      through p meets S; the highest such value;
    - void: otherwise; height = the lower height bound (the hand box clamps it later);
    - background: the table plane's intersection with S (and points of other objects); it
-     overwrites a tile whose current height is lower.
+     overwrites a tile whose current height is lower. A table intersection above the upper
+     height bound (the table in front of a plane tilted towards it) is ignored, as in the
+     authors' code (``HeightmapSampling::addTable`` skips ``z > max_z_value``).
 
    Heights are clipped to ``height_range``.
 4. Matching (2.5, 2.6): for library entry l, the hand's bounding box (``hand_box``, placed
@@ -104,6 +106,7 @@ __all__ = [
 
 DEFAULT_LIBRARY_DIR = Path("out") / "templates"
 _BIG = 1e30
+_MIN_RETREAT_RISE = 0.3
 
 
 class TileType(enum.IntEnum):
@@ -144,6 +147,13 @@ class TemplateConfig:
         ``hand_corners`` (:func:`plan_from_depth` does). Not in the paper's text: its robots
         executed "the best [grasp] that was reachable", with the PR2 pipeline's collision
         check against the table; this is that check for the table.
+      max_retreat: a grasp whose hand would come closer than ``table_clearance`` to the
+        table is first moved back along its approach until it clears it, by at most this
+        (metres, 0.02; 0 disables), provided the approach descends (rises at least 0.3 m per
+        metre of retreat). Not in the paper: a planner-side stand-in for the compliant
+        approach of its WAM ("a desired force of -1 N along the approaching direction")
+        and the stop at the table; without it a grasp learned on a taller object puts the
+        fingers into the table under a low one (a lying marker).
       workspace_min, workspace_max: box (world frame) the grasp origin must lie in.
       chunk_size: candidates per chunk of the |C| x |L| computation (None: about 2^25 tile
         pairs per chunk).
@@ -161,6 +171,7 @@ class TemplateConfig:
     max_approach_up: float = 0.2
     min_grasp_height: float = 0.0
     table_clearance: float = 0.002
+    max_retreat: float = 0.02
     workspace_min: tuple[float, float, float] = (-0.6, -0.6, -0.05)
     workspace_max: tuple[float, float, float] = (0.6, 0.6, 0.8)
     chunk_size: int | None = None
@@ -458,6 +469,7 @@ def extract_heightmap(
     hits = jnp.abs(nz) > 1e-6
     safe_nz = jnp.where(hits, nz, 1.0)
     table_h = jnp.where(hits, (off_local - q @ n_local[:2]) / safe_nz, -jnp.inf)
+    table_h = jnp.where(table_h > high, -jnp.inf, table_h)  # beyond the map: ignored
     background = table_h
     if background_points is not None:
         blocal = (background_points - origin[None, :]) @ rot
@@ -836,20 +848,30 @@ def plan(
     approach = world_from_grasp[..., :3, 2]
     pos = world_from_grasp[..., :3, 3]
     up = inputs.table_normal[None, None, :]
-    from_below = jnp.sum(approach * up, -1) > config.max_approach_up
+    rise = -jnp.sum(approach * up, -1)  # height gained per metre of retreat
+    from_below = -rise > config.max_approach_up
     height = jnp.sum(pos * up, -1) - inputs.table_offset
+    clear_table = jnp.ones_like(from_below)
+    if inputs.hand_corners is not None:  # the open hand stays above the table
+        corners = inputs.hand_corners.reshape(inputs.hand_corners.shape[0], -1, 3)  # [L, M, 3]
+        n_rot = jnp.einsum("d,clde->cle", inputs.table_normal, world_from_grasp[..., :3, :3])
+        lowest = jnp.min(jnp.einsum("cle,lme->clm", n_rot, corners), -1) + height
+        # Retreat along the approach until the hand clears the table, by at most
+        # max_retreat; a grasp that would need more is infeasible.
+        need = config.table_clearance - lowest
+        steep = rise > _MIN_RETREAT_RISE
+        retreat = jnp.where((need > 0) & steep, need / jnp.where(steep, rise, 1.0), 0.0)
+        clear_table = (need <= 0) | (steep & (retreat <= config.max_retreat))
+        pos = pos - retreat[..., None] * approach
+        world_from_grasp = world_from_grasp.at[..., :3, 3].set(pos)
+        height = jnp.sum(pos * up, -1) - inputs.table_offset
     lo = jnp.asarray(config.workspace_min, jnp.float32)
     hi = jnp.asarray(config.workspace_max, jnp.float32)
     in_box = jnp.all((pos >= lo[None, None, :]) & (pos <= hi[None, None, :]), -1)
     feasible = (
         ~from_below & (height >= config.min_grasp_height) & in_box & cand_valid[:, None]
-        & jnp.isfinite(m)
+        & jnp.isfinite(m) & clear_table
     )
-    if inputs.hand_corners is not None:  # the open hand stays above the table
-        corners = inputs.hand_corners.reshape(inputs.hand_corners.shape[0], -1, 3)  # [L, M, 3]
-        n_rot = jnp.einsum("d,clde->cle", inputs.table_normal, world_from_grasp[..., :3, :3])
-        lowest = jnp.min(jnp.einsum("cle,lme->clm", n_rot, corners), -1) + height
-        feasible = feasible & (lowest >= config.table_clearance)
     cost = jnp.where(feasible, m, jnp.inf)
     best_entry = jnp.argmin(cost, 1)
     best_cost = jnp.take_along_axis(cost, best_entry[:, None], 1)[:, 0]
