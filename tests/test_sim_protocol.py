@@ -90,6 +90,19 @@ def test_centred_grasp_lifts_box_and_basic_failures(box, config):
     assert int(out.num_lifted[0]) == 1 and int(out.num_lifted[1]) == 0
 
 
+def test_wide_open_jaw_closes_on_a_thin_object_in_time(config):
+    # A top grasp at full aperture (as the seed 004 demonstrations use) on a 1.4 cm wide bar:
+    # the fingers travel max_width / 2 at max_force / finger_damping, which must fit in the
+    # close phase (30 steps of 4 ms did not: every such grasp ended as no_contact).
+    g = pr2_gripper()
+    bar = _box_scene(half=(0.007, 0.06, 0.007), mass=0.06)
+    travel = 0.5 * g.max_width / (g.max_force / config.finger_damping)
+    assert config.close_steps * config.timestep > travel
+    out = evaluate(bar, _grasps([[0, 0, 0.017]], 0.999 * g.max_width), gripper=g,
+                   config=config)
+    assert Failure(int(out.failure[0])) == Failure.NONE
+
+
 def test_same_input_same_outcome(box, config):
     grasps = _grasps([[0.004, -0.003, 0.05], [0.0, 0.01, 0.06]], 0.05)
     a = evaluate(box, grasps, gripper=pr2_gripper(), config=config)

@@ -16,7 +16,7 @@ config:
   max_approach_up: 0.2       # approach . table normal above this = from below: infeasible
   min_grasp_height: 0.0      # metres above the table for the grasp origin
   table_clearance: 0.002     # metres: the open hand (grasp and pre-grasp) stays this far above the table
-  max_retreat: 0.02          # metres: a grasp may move back along its approach this far to clear the table
+  max_retreat: 0.03          # metres: a grasp may move back along its approach this far to clear the table
   workspace_min: [-0.6, -0.6, -0.05]
   workspace_max: [0.6, 0.6, 0.8]
   chunk_size: null           # candidates per chunk of the |C| x |L| matrix (null = auto)

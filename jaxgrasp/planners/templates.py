@@ -149,8 +149,8 @@ class TemplateConfig:
         check against the table; this is that check for the table.
       max_retreat: a grasp whose hand would come closer than ``table_clearance`` to the
         table is first moved back along its approach until it clears it, by at most this
-        (metres, 0.02; 0 disables), provided the approach descends (rises at least 0.3 m per
-        metre of retreat). Not in the paper: a planner-side stand-in for the compliant
+        (metres, 0.03: the PR2-like jaw's finger reach; 0 disables), provided the approach
+        descends (rises at least 0.3 m per metre of retreat). Not in the paper: a planner-side stand-in for the compliant
         approach of its WAM ("a desired force of -1 N along the approaching direction")
         and the stop at the table; without it a grasp learned on a taller object puts the
         fingers into the table under a low one (a lying marker).
@@ -171,7 +171,7 @@ class TemplateConfig:
     max_approach_up: float = 0.2
     min_grasp_height: float = 0.0
     table_clearance: float = 0.002
-    max_retreat: float = 0.02
+    max_retreat: float = 0.03
     workspace_min: tuple[float, float, float] = (-0.6, -0.6, -0.05)
     workspace_max: tuple[float, float, float] = (0.6, 0.6, 0.8)
     chunk_size: int | None = None

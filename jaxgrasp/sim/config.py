@@ -72,7 +72,7 @@ class SimConfig:
     settle_steps: int = 150
     pregrasp_offset: float = 0.05
     approach_steps: int = 25
-    close_steps: int = 30
+    close_steps: int = 50
     lift_steps: int = 60
     hold_steps: int = 30
     shake_steps: int = 0
