@@ -107,8 +107,9 @@ def fig4(out: Path, params) -> dict:
     """Square (straight convex), L bracket (straight concave), peanut (curved concave)."""
     res = 0.00025
     config = planner_config(res)
-    parts = {"square": pp.square(0.05), "bracket": pp.l_bracket(0.08, 0.06, 0.02),
-             "curved": pp.peanut(0.02, 0.03)}
+    parts = {"square": pp.square(side=0.05),
+             "bracket": pp.l_bracket(length=0.08, height=0.06, arm=0.02),
+             "curved": pp.peanut(radius=0.02, spacing=0.03)}
     images = np.stack([pp.rasterize(p, resolution=res, shape=(480, 640), yaw=0.3)
                        for p in parts.values()])
     rep = qt.represent(images, config=config)

@@ -179,7 +179,8 @@ def main(argv=None) -> int:
                   gripper=gripper.name, planar_options=PLANAR_OPTIONS, objects={},
                   per_trial={}, paper=PAPER)
     t_start = time.time()
-    for oi, obj in enumerate(args.objects):
+    for obj in args.objects:
+        oi = list(OBJECTS).index(obj)  # the same scenes whichever subset runs
         rows = []
         for t in range(args.trials):
             key = jax.random.fold_in(jax.random.fold_in(root, oi), t)

@@ -1,7 +1,8 @@
 """Seed 004, Fig. 8 in simulation: improvement over time with feedback from failures.
 
 Trials in a row on one object (paper section 3.4): the parallel jaw on a marker-like thin
-cylinder (34 trials) and the 3-finger hand on a rock-like shape (40 trials). After each
+cylinder (34 trials) and the 3-finger hand on a rock-like shape (40 trials); and, not in the
+paper, the parallel jaw on the rock (40 trials). After each
 trial the planner is told the outcome (a failure adds the matched candidate to F_l of the
 entry used, ``record_failure``) and the object is put in a new random stable pose. The
 success rate over the previous 10 trials is plotted against the trial number, with the
@@ -35,6 +36,9 @@ from jaxgrasp.scene.sampler import sample_scene  # noqa: E402
 RUNS = {  # name: (gripper factory, library file, family, trials, paper start/end rate)
     "marker_pr2": (pr2_gripper, "pr2.npz", "marker", 34, None),
     "rock_barrett": (barrett_hand, "barrett.npz", "rock", 40, (0.3, 0.6)),
+    # Not in the paper: the rock with the parallel jaw (a second object for the PR2-like
+    # gripper, whose simulated grasps are more reliable than the 3-finger hand's).
+    "rock_pr2": (pr2_gripper, "pr2.npz", "rock", 40, None),
 }
 
 

@@ -353,7 +353,7 @@ def test_table_check_skips_grasps_whose_hand_enters_the_table():
         valid = np.asarray(res.grasps.valid)
         rot = np.asarray(quat_to_matrix(res.grasps.quaternion))[valid]
         pos = np.asarray(res.grasps.position)[valid]
-        corners = np.asarray(tp.library_hand_corners(lib, g))[0].reshape(-1, 3)  # [M, 3]
+        corners = np.asarray(tp.library_hand_corners(lib, gripper=g))[0].reshape(-1, 3)  # [M, 3]
         lowest[name] = np.min(np.einsum("kij,mj->kmi", rot, corners)[..., 2], 1) + pos[:, 2]
     assert np.any(lowest["unchecked"] < 0.0)  # the unchecked planner sends hands into it
     assert len(lowest["checked"]) < len(lowest["unchecked"])
@@ -364,4 +364,4 @@ def test_table_check_skips_grasps_whose_hand_enters_the_table():
     assert np.all(lowest["retreat"] >= cfg.table_clearance - 1e-5)
     assert np.any(np.abs(lowest["retreat"] - cfg.table_clearance) < 1e-4)
     with pytest.raises(ValueError, match="gripper"):
-        tp.library_hand_corners(lib, dataclasses.replace(g, name="other"))
+        tp.library_hand_corners(lib, gripper=dataclasses.replace(g, name="other"))

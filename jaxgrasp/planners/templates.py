@@ -150,10 +150,11 @@ class TemplateConfig:
       max_retreat: a grasp whose hand would come closer than ``table_clearance`` to the
         table is first moved back along its approach until it clears it, by at most this
         (metres, 0.03: the PR2-like jaw's finger reach; 0 disables), provided the approach
-        descends (rises at least 0.3 m per metre of retreat). Not in the paper: a planner-side stand-in for the compliant
-        approach of its WAM ("a desired force of -1 N along the approaching direction")
-        and the stop at the table; without it a grasp learned on a taller object puts the
-        fingers into the table under a low one (a lying marker).
+        descends (rises at least 0.3 m per metre of retreat). Not in the paper: a
+        planner-side stand-in for the compliant approach of its WAM ("a desired force of
+        -1 N along the approaching direction") and the stop at the table; without it a
+        grasp learned on a taller object puts the fingers into the table under a low one
+        (a lying marker).
       workspace_min, workspace_max: box (world frame) the grasp origin must lie in.
       chunk_size: candidates per chunk of the |C| x |L| computation (None: about 2^25 tile
         pairs per chunk).
@@ -1001,7 +1002,7 @@ def prepare_inputs(
         frame_valid=jnp.asarray(fvalid_np),
         viewpoint=jnp.asarray(viewpoint, jnp.float32),
         table_normal=seg.table.normal, table_offset=seg.table.offset, library=library,
-        hand_corners=None if gripper is None else library_hand_corners(library, gripper),
+        hand_corners=None if gripper is None else library_hand_corners(library, gripper=gripper),
     )
 
 
@@ -1015,7 +1016,7 @@ def _hand_corners_cached(gripper: GripperSpec, fingers: bytes, shape: tuple[int,
     return np.stack([at_grasp, at_pregrasp], 1).astype(np.float32)
 
 
-def library_hand_corners(library: TemplateLibrary, gripper: GripperSpec) -> Array:
+def library_hand_corners(library: TemplateLibrary, *, gripper: GripperSpec) -> Array:
     """``[L, 2, M, 3]`` open-hand corners of every library entry (grasp frame; cached).
 
     Row 0 at the grasp, row 1 at the pre-grasp (see

@@ -49,6 +49,7 @@ _BOX = mujoco.mjtGeom.mjGEOM_BOX
 _SLIDE = mujoco.mjtJoint.mjJNT_SLIDE
 _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 _BARRETT_BEND = math.radians(30.0)
+_BARRETT_SQUEEZE = 0.8  # rad: flexion target beyond the open angle (torque limit there)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -243,7 +244,10 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         limit = torque if k < 2 else 2.0 * torque
         # Soft servo (torque falls as the finger closes): the squeezed object has a stable
         # equilibrium between the two sides instead of being pushed by the stronger side.
-        _servo(spec, f"gripper_finger{k + 1}_servo", joint, limit / 2.4, -0.1, 2.5, limit)
+        # The target is _BARRETT_SQUEEZE beyond the open angle (finger_controls): a finger
+        # driven on towards full flexion slides over a round object and loses it.
+        _servo(spec, f"gripper_finger{k + 1}_servo", joint, limit / _BARRETT_SQUEEZE, -0.1,
+               2.5, limit)
     # One spread actuator; the second spread hinge follows through a joint equality.
     spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="gripper_spread2_joint",
                       name2="gripper_spread1_joint", data=[0, 1, 0, 0, 0] + [0.0] * 7)
@@ -318,7 +322,7 @@ def finger_controls(width: np.ndarray, fingers: np.ndarray | None, *, gripper: G
         np.asarray(fingers, np.float64)[:, 0], 0.0, gripper.max_spread)
     qpos = np.stack([theta_open, theta_open, theta_open, spread, spread], -1)
     ctrl_open = np.stack([theta_open, theta_open, theta_open, spread], -1)
-    closed = np.stack([np.full(k, 2.4)] * 3 + [spread], -1)
+    closed = np.stack([np.minimum(theta_open + _BARRETT_SQUEEZE, 2.4)] * 3 + [spread], -1)
     _, z_contact = tip(theta_contact)
     return qpos, ctrl_open, closed, -z_contact
 
