@@ -93,7 +93,7 @@ def test_centred_grasp_lifts_box_and_basic_failures(box, config):
 def test_wide_open_jaw_closes_on_a_thin_object_in_time(config):
     # A top grasp at full aperture (as the seed 004 demonstrations use) on a 1.4 cm wide bar:
     # the fingers travel max_width / 2 at max_force / finger_damping, which must fit in the
-    # close phase (30 steps of 4 ms did not: every such grasp ended as no_contact).
+    # close phase (at 120 N s/m, 0.25 m/s, it did not: every such grasp ended as no_contact).
     g = pr2_gripper()
     bar = _box_scene(half=(0.007, 0.06, 0.007), mass=0.06)
     travel = 0.5 * g.max_width / (g.max_force / config.finger_damping)

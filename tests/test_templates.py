@@ -365,3 +365,23 @@ def test_table_check_skips_grasps_whose_hand_enters_the_table():
     assert np.any(np.abs(lowest["retreat"] - cfg.table_clearance) < 1e-4)
     with pytest.raises(ValueError, match="gripper"):
         tp.library_hand_corners(lib, gripper=dataclasses.replace(g, name="other"))
+
+
+def test_yaml_matches_dataclass_defaults():
+    import yaml
+
+    from jaxgrasp.sim.config import default_config_path
+
+    path = default_config_path().parent / "planners" / "templates.yaml"
+    doc = yaml.safe_load(path.read_text())
+    defaults = tp.TemplateConfig()
+    fields = {f.name for f in dataclasses.fields(tp.TemplateConfig)}
+    assert set(doc["config"]) == fields
+    for name, value in doc["config"].items():
+        want = getattr(defaults, name)
+        got = tuple(value) if isinstance(value, list) else value
+        assert got == want, name
+    for distance in ("A", "B"):
+        params = tp.default_params(distance)
+        for name, value in doc["params"][distance].items():
+            assert float(getattr(params, name)) == pytest.approx(value), (distance, name)

@@ -30,7 +30,10 @@ Pipeline (paper section 2, Fig. 2):
    beta over all failures are batched computations (:func:`match_costs`).
 5. Ranking: each candidate takes its cheapest feasible entry; the hand pose of that entry is
    moved into the candidate frame (world ``Grasps``); approaches from below the table and
-   hand positions outside the workspace box are infeasible; ``lax.top_k`` gives K grasps.
+   hand positions outside the workspace box are infeasible; with the gripper known
+   (``hand_corners``), a hand that would enter the table is moved back along its approach by
+   up to ``max_retreat`` until every box of the open hand clears it, else infeasible (the
+   paper's robots executed "the best [grasp] that was reachable"); ``lax.top_k`` gives K.
 
 Reconstructions (the extracted text lost or left open these; see also the module report):
 
@@ -49,6 +52,11 @@ Reconstructions (the extracted text lost or left open these; see also the module
   outside the hand's footprint every tile is void (nothing there can touch the hand).
 - A library hand pose is the world-from-grasp pose of the demonstrated grasp in the jaxgrasp
   grasp frame (+z approach, +x closing), stored relative to its template frame.
+- Background: a table intersection above the upper height bound is ignored (the authors'
+  ``addTable``); without this a facet tilted towards the table saw only "background".
+- Not in the paper: the table check and the retreat of step 5 (``table_clearance``,
+  ``max_retreat``), and (in ``template_library.add_demonstration``) the demonstration's facet
+  is the closest to the palm among those facing the hand.
 """
 
 from __future__ import annotations

@@ -51,7 +51,8 @@ class SimConfig:
       arm_damping: damping of the hand's slide joints (N s/m).
       arm_force_limit: force limit of each hand servo (N).
       finger_mass: mass of one finger or jaw (kg).
-      finger_damping: damping of a finger joint (N s/m or N m s/rad).
+      finger_damping: damping of a finger slide (N s/m); a parallel jaw closes at up to
+        max_force / finger_damping (0.5 m/s: 4.5 cm in 0.09 s, inside the close phase).
       min_lift_fraction: the object must rise this fraction of ``lift_height`` to count
         as lifted.
       slip_tolerance: largest motion of a lifted object relative to the hand between closure
@@ -72,7 +73,7 @@ class SimConfig:
     settle_steps: int = 150
     pregrasp_offset: float = 0.05
     approach_steps: int = 25
-    close_steps: int = 50
+    close_steps: int = 30
     lift_steps: int = 60
     hold_steps: int = 30
     shake_steps: int = 0
@@ -86,7 +87,7 @@ class SimConfig:
     arm_damping: float = 60.0
     arm_force_limit: float = 60.0
     finger_mass: float = 0.2
-    finger_damping: float = 120.0
+    finger_damping: float = 60.0
     min_lift_fraction: float = 0.5
     slip_tolerance: float = 0.02
     max_speed: float = 50.0

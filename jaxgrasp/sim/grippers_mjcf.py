@@ -225,7 +225,7 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         body = parent.add_body(name=f"gripper_finger{k + 1}", pos=pos, quat=quat, gravcomp=1.0)
         joint = f"gripper_finger{k + 1}_joint"
         body.add_joint(name=joint, type=_HINGE, axis=[0, 1, 0], range=[0.0, 2.4],
-                       limited=True, damping=config.finger_damping * 0.002, armature=0.001)
+                       limited=True, damping=config.finger_damping * 0.004, armature=0.001)
         # Inner faces (towards the object) pass through the hinge axis and the fingertip.
         gname = f"gripper_finger{k + 1}_proximal"
         _geom(body, gname, (t / 2, gripper.pad_width / 2, proximal / 2),
