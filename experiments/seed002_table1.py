@@ -131,9 +131,10 @@ def markdown(result: dict) -> str:
         lines.append(f"| {obj} ({PAPER_NAMES[obj]}) | {PAPER[obj]}% | " + " | ".join(cells)
                      + " |")
     paper = np.array([PAPER[o] for o in OBJECTS if o in result["objects"]], float)
-    cells = [f"{np.mean(means[p]):.1f} +- {np.std(means[p], ddof=1):.1f}" for p in PLANNERS]
-    lines.append(f"| mean +- std | {paper.mean():.1f} +- {paper.std(ddof=1):.1f} | "
-                 + " | ".join(cells) + " |")
+    if len(paper) > 1:  # (a clutter-only run has no single-object rows)
+        cells = [f"{np.mean(means[p]):.1f} +- {np.std(means[p], ddof=1):.1f}" for p in PLANNERS]
+        lines.append(f"| mean +- std | {paper.mean():.1f} +- {paper.std(ddof=1):.1f} | "
+                     + " | ".join(cells) + " |")
     if result.get("clutter"):
         c = result["clutter"]
         lines += ["", f"Cluttered scenes (3-6 objects of the six kinds), {c['trials']} scenes:",
