@@ -50,6 +50,7 @@ _SLIDE = mujoco.mjtJoint.mjJNT_SLIDE
 _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 _BARRETT_BEND = math.radians(30.0)
 _BARRETT_SQUEEZE = 0.8  # rad: flexion target beyond the open angle (torque limit there)
+_BARRETT_OPEN = 0.8  # rad: how far a finger bends outwards past straight
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,8 +189,9 @@ def add_gripper(spec: mujoco.MjSpec, *, gripper: GripperSpec,
 
 
 def _barrett_base(gripper: GripperSpec) -> float:
-    """|x| of the finger hinges: fully open fingers stand max_width apart."""
-    return gripper.max_width / 2
+    """|x| of the finger hinges: 3/4 of the palm's half width (straight fingers pinch an
+    object of twice that; wider openings bend the fingers outwards, to -_BARRETT_OPEN)."""
+    return min(0.75 * gripper.palm_size[0] / 2, gripper.max_width / 2)
 
 
 def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, finger_joints,
@@ -224,7 +226,7 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         quat = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
         body = parent.add_body(name=f"gripper_finger{k + 1}", pos=pos, quat=quat, gravcomp=1.0)
         joint = f"gripper_finger{k + 1}_joint"
-        body.add_joint(name=joint, type=_HINGE, axis=[0, 1, 0], range=[0.0, 2.4],
+        body.add_joint(name=joint, type=_HINGE, axis=[0, 1, 0], range=[-_BARRETT_OPEN, 2.4],
                        limited=True, damping=config.finger_damping * 0.004, armature=0.001)
         # Inner faces (towards the object) pass through the hinge axis and the fingertip.
         gname = f"gripper_finger{k + 1}_proximal"
@@ -246,8 +248,8 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         # equilibrium between the two sides instead of being pushed by the stronger side.
         # The target is _BARRETT_SQUEEZE beyond the open angle (finger_controls): a finger
         # driven on towards full flexion slides over a round object and loses it.
-        _servo(spec, f"gripper_finger{k + 1}_servo", joint, limit / _BARRETT_SQUEEZE, -0.1,
-               2.5, limit)
+        _servo(spec, f"gripper_finger{k + 1}_servo", joint, limit / _BARRETT_SQUEEZE,
+               -_BARRETT_OPEN - 0.1, 2.5, limit)
     # One spread actuator; the second spread hinge follows through a joint equality.
     spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="gripper_spread2_joint",
                       name2="gripper_spread1_joint", data=[0, 1, 0, 0, 0] + [0.0] * 7)
@@ -259,6 +261,8 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         for j in range(i + 1, 3):
             spec.add_exclude(bodyname1=f"gripper_finger{i + 1}",
                              bodyname2=f"gripper_finger{j + 1}")
+    for i in range(2):  # a finger bent outwards turns its knuckle corner into the palm
+        spec.add_exclude(bodyname1="gripper_hand", bodyname2=f"gripper_finger{i + 1}")
     return 4
 
 
@@ -309,15 +313,15 @@ def finger_controls(width: np.ndarray, fingers: np.ndarray | None, *, gripper: G
             np.sin(theta)
 
     def angle_for(half_opening):
-        target = np.clip(base - half_opening, -side, reach)
+        target = np.clip(base - half_opening, tip(-_BARRETT_OPEN)[0], reach)
         theta = np.zeros_like(target)
         for _ in range(30):  # Newton on tip_x(theta) = target
             x, z = tip(theta)
-            theta = np.clip(theta - (x - target) / np.maximum(z, 1e-3), -0.3, 1.5)
+            theta = np.clip(theta - (x - target) / np.maximum(z, 1e-3), -_BARRETT_OPEN, 1.5)
         return theta
 
     theta_contact = angle_for(width / 2)
-    theta_open = np.maximum(angle_for(width / 2 + config.finger_clearance), 0.0)
+    theta_open = np.maximum(angle_for(width / 2 + config.finger_clearance), -_BARRETT_OPEN)
     spread = np.zeros(k) if fingers is None else np.clip(
         np.asarray(fingers, np.float64)[:, 0], 0.0, gripper.max_spread)
     qpos = np.stack([theta_open, theta_open, theta_open, spread, spread], -1)
