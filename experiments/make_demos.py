@@ -16,7 +16,8 @@ successful one it prefers most. Proposals, in order of preference:
    jaw's origin no further in than the palm allows: 5 mm off the nearest visible point);
 4. a side grasp along the major axis, closing across the narrow dimension (as 3.);
 5. top-down across the narrow dimension, deeper (the fingers reach further down; the
-   parallel jaw instead half as deep: half the object's height, 1 cm to its reach);
+   parallel jaw instead half as deep: half the object's height, 1 cm to its reach, never
+   deeper than 1.);
 6. top-down at the rim point nearest the camera, closing radially (how a person picks up a
    bowl or a wide mug).
 
@@ -145,7 +146,7 @@ def propose(points: np.ndarray, camera_pos: np.ndarray, gripper: GripperSpec,
         ("side_major", facing_major, minor, side(facing_major)),
         ("top_narrow_deep", down, minor, [*centre_xy, top - deep]) if not jaw else
         ("top_narrow_half", down, minor,
-         [*centre_xy, top - float(np.clip(0.5 * height, 0.01, reach))]),
+         [*centre_xy, top - min(float(np.clip(0.5 * height, 0.01, reach)), depth)]),
     ]
     # Rim grasp (bowls, mugs, cups): top-down at the rim point nearest the camera, closing
     # radially across the wall.

@@ -63,7 +63,7 @@ def extract_heightmap(points, frame, viewpoint, table_normal, table_offset, *, n
             bg = -np.inf
             if abs(n_local[2]) > 1e-6:
                 bg = (off_local - qx * n_local[0] - qy * n_local[1]) / n_local[2]
-                if bg > high:  # the table in front of the plane, beyond the map: ignored
+                if bg > high and n_local[2] < 0:  # in front of the plane, beyond the map
                     bg = -np.inf
             for p in bg_local:
                 col = int(np.floor((p[0] + width / 2) / step))

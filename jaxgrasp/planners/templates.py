@@ -18,8 +18,9 @@ Pipeline (paper section 2, Fig. 2):
    - void: otherwise; height = the lower height bound (the hand box clamps it later);
    - background: the table plane's intersection with S (and points of other objects); it
      overwrites a tile whose current height is lower. A table intersection above the upper
-     height bound (the table in front of a plane tilted towards it) is ignored, as in the
-     authors' code (``HeightmapSampling::addTable`` skips ``z > max_z_value``).
+     height bound in front of a plane tilted towards the table is ignored, as in the
+     authors' code (``HeightmapSampling::addTable`` skips ``z > max_z_value``; we keep it
+     where the plane is tilted up, since there the whole column lies inside the table).
 
    Heights are clipped to ``height_range``.
 4. Matching (2.5, 2.6): for library entry l, the hand's bounding box (``hand_box``, placed
@@ -52,8 +53,9 @@ Reconstructions (the extracted text lost or left open these; see also the module
   outside the hand's footprint every tile is void (nothing there can touch the hand).
 - A library hand pose is the world-from-grasp pose of the demonstrated grasp in the jaxgrasp
   grasp frame (+z approach, +x closing), stored relative to its template frame.
-- Background: a table intersection above the upper height bound is ignored (the authors'
-  ``addTable``); without this a facet tilted towards the table saw only "background".
+- Background: a table intersection above the upper height bound in front of a facet tilted
+  towards the table is ignored (the authors' ``addTable``); without this such a facet saw
+  only "background".
 - Not in the paper: the table check and the retreat of step 5 (``table_clearance``,
   ``max_retreat``), and (in ``template_library.add_demonstration``) the demonstration's facet
   is the closest to the palm among those facing the hand.
@@ -478,7 +480,9 @@ def extract_heightmap(
     hits = jnp.abs(nz) > 1e-6
     safe_nz = jnp.where(hits, nz, 1.0)
     table_h = jnp.where(hits, (off_local - q @ n_local[:2]) / safe_nz, -jnp.inf)
-    table_h = jnp.where(table_h > high, -jnp.inf, table_h)  # beyond the map: ignored
+    # A frame tilted towards the table (nz < 0) meets it in front of the plane; beyond the
+    # map that is ignored. Tilted up (nz > 0), the column below table_h is inside the table.
+    table_h = jnp.where((table_h > high) & (nz < 0), -jnp.inf, table_h)
     background = table_h
     if background_points is not None:
         blocal = (background_points - origin[None, :]) @ rot
@@ -780,13 +784,16 @@ class TemplateInputs:
       object_points: ``[K, N, 3]`` world points of K object clusters; object_valid ``[K, N]``
         (prepare_inputs keeps the clusters with points, K padded to a power of two).
       frames: ``[F, 4, 4]`` world-from-template facet frames (rotation 0); prepare_inputs
-        puts the valid ones first and pads F to a power of two.
+        puts the valid ones first and pads F to a power of two (at least 4, at most
+        ``max_objects * max_facets``).
       frame_object: ``[F]`` int32 cluster of each frame; frame_valid ``[F]``.
       viewpoint: ``[3]`` camera centre.
       table_normal: ``[3]`` (up); table_offset: ``[]``.
       library: the template library.
       hand_corners: ``[L, 2, M, 3]`` corners of the open hand of each library entry in the
-        grasp frame, at the grasp and at the pre-grasp (or None: no table check).
+        grasp frame, at the grasp and at the pre-grasp (or None: no table check). Only the
+        open hand is checked: closing fingers (a Barrett-like finger bent outwards sweeps
+        lower as it closes) may still touch the table after the approach.
     """
 
     object_points: Float[Array, "K N 3"]
@@ -1028,7 +1035,11 @@ def library_hand_corners(library: TemplateLibrary, *, gripper: GripperSpec) -> A
     """``[L, 2, M, 3]`` open-hand corners of every library entry (grasp frame; cached).
 
     Row 0 at the grasp, row 1 at the pre-grasp (see
-    :func:`jaxgrasp.sim.grippers_mjcf.hand_corners`).
+    :func:`jaxgrasp.sim.grippers_mjcf.hand_corners`), posed by the default rollout
+    protocol (``SimConfig()``: finger clearance and pre-grasp offset).
+
+    Raises:
+      ValueError: the library was built for another gripper (by name).
     """
     if not isinstance(gripper, GripperSpec):
         raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")
@@ -1039,6 +1050,15 @@ def library_hand_corners(library: TemplateLibrary, *, gripper: GripperSpec) -> A
     if fingers.shape[0] == 0:
         raise ValueError("library: the template library has no entries")
     return jnp.asarray(_hand_corners_cached(gripper, fingers.tobytes(), fingers.shape))
+
+
+@jax.jit
+def _world_points(batch: DepthBatch) -> tuple[Array, Array]:
+    """World points ``[H*W, 3]`` and validity of one depth image (no normals)."""
+    from jaxgrasp.geometry import deproject
+
+    pts = deproject(batch.depth, batch.camera, world=True)
+    return pts.reshape(-1, 3), batch.valid.reshape(-1)
 
 
 def default_library_path(gripper: GripperSpec) -> Path:
@@ -1078,8 +1098,10 @@ def plan_from_depth(
       config: a TemplateConfig; other ``options`` override its fields.
     Returns:
       PlanResult with ``[K]`` world-frame grasps (see :func:`plan`).
+    Raises:
+      ValueError: bad options, an empty library, or a library built for another gripper
+        or another heightmap size.
     """
-    from jaxgrasp.geometry import depth_to_pointcloud
     from jaxgrasp.planners.template_library import (
         TemplateLibrary,
         compact_failures,
@@ -1124,9 +1146,9 @@ def plan_from_depth(
     config = dataclasses.replace(config, height_range=tuple(library.height_range))
     library = compact_failures(library)
     params = params or default_params(config.distance)
-    cloud = depth_to_pointcloud(batch, world=True)
+    points, valid = _world_points(batch)
     viewpoint = batch.camera.world_from_camera[:3, 3]
     k_prep, k_plan = jax.random.split(key)
-    inputs = prepare_inputs(k_prep, cloud.points, cloud.valid, viewpoint, library,
+    inputs = prepare_inputs(k_prep, points, valid, viewpoint, library,
                             config=config, gripper=gripper)
     return _plan_jit(params, inputs, config=config, key=k_plan, num_grasps=num_grasps)

@@ -51,8 +51,9 @@ class SimConfig:
       arm_damping: damping of the hand's slide joints (N s/m).
       arm_force_limit: force limit of each hand servo (N).
       finger_mass: mass of one finger or jaw (kg).
-      finger_damping: damping of a finger slide (N s/m); a parallel jaw closes at up to
-        max_force / finger_damping (0.5 m/s: 4.5 cm in 0.09 s, inside the close phase).
+      finger_damping: damping of a finger slide (N s/m; the Barrett-like hinges get 0.004
+        of it in N m s/rad); a parallel jaw closes at up to max_force / finger_damping
+        (0.5 m/s: 4.5 cm in 0.09 s, inside the close phase).
       min_lift_fraction: the object must rise this fraction of ``lift_height`` to count
         as lifted.
       slip_tolerance: largest motion of a lifted object relative to the hand between closure

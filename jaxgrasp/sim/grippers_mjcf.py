@@ -19,9 +19,11 @@ Kinds:
     with position servos whose force is limited to ``max_force``; the servo target lies
     ``close_overshoot`` beyond full closure so that the limit binds on any object.
   three_finger: Barrett-like; a thumb at +x and two fingers at -x on spread hinges (one
-    spread joint drives both through a joint equality), each finger a proximal and a distal
-    box rigidly bent by 30 degrees on one actuated flexion hinge (torque limit
-    ``max_force * finger_length``).
+    spread joint drives both through a joint equality), knuckles at 3/4 of the palm's half
+    width, each finger a proximal and a distal box rigidly bent by 30 degrees on one
+    actuated flexion hinge (torque limit ``max_force * finger_length``) that bends outwards
+    past straight (to -0.8 rad) for wide openings; the flexion target lies 0.8 rad beyond
+    the open angle (a finger driven on to full flexion slides over a round object).
   vacuum / magnetic: a cup or plate box of half-side 0.886 ``cup_radius`` (the disc's area)
     at z in [-0.005, 0]; the attraction is an applied force (``jaxgrasp.sim.attraction``).
   expandable: three jaws at 0/120/240 degrees on radial slides, pushed outwards with a
@@ -189,8 +191,8 @@ def add_gripper(spec: mujoco.MjSpec, *, gripper: GripperSpec,
 
 
 def _barrett_base(gripper: GripperSpec) -> float:
-    """|x| of the finger hinges: 3/4 of the palm's half width (straight fingers pinch an
-    object of twice that; wider openings bend the fingers outwards, to -_BARRETT_OPEN)."""
+    """|x| of the finger hinges: 3/4 of the palm's half width (wider openings than the
+    straight fingers' bend them outwards, to -_BARRETT_OPEN)."""
     return min(0.75 * gripper.palm_size[0] / 2, gripper.max_width / 2)
 
 
