@@ -10,7 +10,8 @@ successful one it prefers most. Proposals, in order of preference:
    dimension (the minor principal axis of the points' xy projection); the parallel jaw
    goes as deep as its fingers reach with the fingertips 5 mm above the table (at most
    finger_depth - pad_height / 2 - 5 mm, where the palm would be 5 mm off the top), the
-   3-finger hand half the object's height (1 cm to 0.8 finger depths);
+   3-finger hand 70% of the object's height below its top (1 cm to 0.8 finger depths: the
+   fingers wrap below a round object's equator);
 2. top-down closing along the major axis (if the object fits);
 3. a side grasp from the camera's side at mid height, closing horizontally (the parallel
    jaw's origin no further in than the palm allows: 5 mm off the nearest visible point);
@@ -117,7 +118,7 @@ def propose(points: np.ndarray, camera_pos: np.ndarray, gripper: GripperSpec,
     top = points[:, 2].max()
     height = top - table_height
     ext = lambda axis: float(np.ptp(points @ axis)) + 0.02
-    depth = float(np.clip(0.5 * height, 0.01, 0.8 * gripper.finger_depth))
+    depth = float(np.clip(0.7 * height, 0.01, 0.8 * gripper.finger_depth))
     jaw = gripper.kind == GripperKind.PARALLEL_JAW
     # Parallel jaw: the grasp origin lies pad_height / 2 behind the fingertips and
     # finger_depth - pad_height / 2 in front of the palm; keep the palm 5 mm off the object.
