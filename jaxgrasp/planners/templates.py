@@ -258,6 +258,12 @@ def default_params(distance: str) -> TemplateParams:
     )
 
 
+@functools.lru_cache(maxsize=2)
+def _cached_default_params(distance: str) -> TemplateParams:
+    """default_params, made once per distance (its arrays are immutable)."""
+    return default_params(distance)
+
+
 @pytree_dataclass
 class Heightmap:
     """Grasp heightmaps, flattened row-major (row i along the frame's y, column j along x).
@@ -1145,7 +1151,7 @@ def plan_from_depth(
         )
     config = dataclasses.replace(config, height_range=tuple(library.height_range))
     library = compact_failures(library)
-    params = params or default_params(config.distance)
+    params = params or _cached_default_params(config.distance)
     points, valid = _world_points(batch)
     viewpoint = batch.camera.world_from_camera[:3, 3]
     k_prep, k_plan = jax.random.split(key)
