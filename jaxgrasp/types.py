@@ -31,6 +31,7 @@ __all__ = [
     "Outcomes",
     "PlanResult",
     "PointCloud",
+    "Reason",
     "Status",
     "pytree_dataclass",
     "static_field",
@@ -71,6 +72,29 @@ class Status(enum.IntEnum):
     BAD_INPUT = 2
 
 
+class Reason(enum.IntEnum):
+    """Why a planner returned its status: one code per scene, NONE with ``Status.OK``.
+
+    Codes below 100 go with ``Status.BAD_INPUT``, codes from 100 with
+    ``Status.NO_GRASP_FOUND``. Every planner uses the same code for the same bad input;
+    the per-stage candidate counts behind a ``NO_GRASP_FOUND`` are in ``PlanResult.info``.
+    """
+
+    NONE = 0
+    # bad_input
+    EMPTY_DEPTH = 1  # no pixel with a reading (all zero or NaN)
+    NON_FINITE_DEPTH = 2  # +-inf in the depth map
+    NEGATIVE_DEPTH = 3  # a reading below zero
+    DEPTH_NOT_METRES = 4  # readings far beyond any tabletop range: millimetres stored as float?
+    BAD_CAMERA = 5  # non-finite or non-positive intrinsics, or a pose that is not rigid
+    NO_SUPPORT_PLANE = 6  # no pose given and no support plane found in the depth map
+    BAD_IMAGE = 7  # a binary image with no object, or of the wrong kind
+    BAD_SURFACES = 8  # an industrial part description with no usable surface
+    # no_grasp_found
+    NO_CANDIDATES = 100  # the first stage produced no candidate
+    ALL_REJECTED = 101  # candidates were produced, every one was rejected by a later stage
+
+
 class Failure(enum.IntEnum):
     """Why a simulated grasp did not succeed (NONE for a success)."""
 
@@ -91,8 +115,12 @@ class Camera:
       fx, fy: focal lengths in pixels, ``[*batch]``.
       cx, cy: principal point in pixels, ``[*batch]``.
       world_from_camera: homogeneous pose of the camera in the world, ``[*batch, 4, 4]``
-        (OpenCV camera axes: +x right, +y down, +z forward).
+        (OpenCV camera axes: +x right, +y down, +z forward). Identity when the pose is not
+        known (``pose_known`` False).
       height, width: image size in pixels (static).
+      pose_known: whether ``world_from_camera`` is a real pose (static). Without one, the 3D
+        planners find the support plane in the depth map, plan in a gravity-aligned frame
+        built on it, and return grasps in the camera frame.
     """
 
     fx: Float[Array, "*batch"]
@@ -102,6 +130,7 @@ class Camera:
     world_from_camera: Float[Array, "*batch 4 4"]
     height: int = static_field()
     width: int = static_field()
+    pose_known: bool = static_field(default=True)
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -131,10 +160,15 @@ class Camera:
         width: int,
         world_from_camera: Any = None,
     ) -> Camera:
-        """Builds an un-batched camera from Python numbers; identity pose by default."""
+        """Builds an un-batched camera from Python numbers.
+
+        Without ``world_from_camera`` the pose is unknown (``pose_known=False``, identity
+        placeholder): the planners then find the support plane themselves.
+        """
         pose = jnp.eye(4) if world_from_camera is None else jnp.asarray(world_from_camera)
         f32 = lambda v: jnp.asarray(v, jnp.float32)
-        return cls(f32(fx), f32(fy), f32(cx), f32(cy), f32(pose), int(height), int(width))
+        return cls(f32(fx), f32(fy), f32(cx), f32(cy), f32(pose), int(height), int(width),
+                   pose_known=world_from_camera is not None)
 
 
 @pytree_dataclass
@@ -245,12 +279,15 @@ class PlanResult:
     Attributes:
       grasps: K candidates, best first.
       status: ``[*batch]`` int32 :class:`Status` code.
-      info: optional dict of named diagnostic arrays (per-level statistics and the like).
+      info: optional dict of named diagnostic arrays (per-level statistics, candidates
+        rejected per stage and the like).
+      reason: ``[*batch]`` int32 :class:`Reason` code (NONE with OK).
     """
 
     grasps: Grasps
     status: Int[Array, "*batch"]
     info: dict[str, Any] | None = None
+    reason: Int[Array, "*batch"] | None = None
 
 
 @pytree_dataclass
