@@ -15,17 +15,26 @@ import enum
 from pathlib import Path
 from typing import Any
 
+import jax
+import jax.numpy as jnp
+import numpy as np
 import yaml
+from jaxtyping import Array, Float
+
+from jaxgrasp.types import pytree_dataclass
 
 __all__ = [
     "GRIPPER_NAMES",
+    "GripperGeometry",
     "GripperKind",
     "GripperSpec",
     "barrett_hand",
+    "box_corners",
     "config_dir",
     "expandable_gripper",
     "load_gripper",
     "magnetic_plate",
+    "open_hand_box",
     "pr2_gripper",
     "vacuum_cup",
 ]
@@ -281,3 +290,71 @@ def load_gripper(name_or_path: str | Path) -> GripperSpec:
         raise ValueError(f"gripper: {str(path)!r} has unknown kind {data.get('kind')!r}") from e
     data.setdefault("name", path.stem)
     return _KIND_FACTORY[kind](**data)
+
+
+# ---------------------------------------------------------------------------------------------
+# Geometry as arrays, and the one model of the open hand
+
+
+@pytree_dataclass
+class GripperGeometry:
+    """The sizes of a :class:`GripperSpec` as arrays, so that planners trace them.
+
+    A planner that takes its gripper as a ``GripperGeometry`` (in its prepared inputs)
+    compiles once for every gripper of a kind, and a batch can vmap over several grippers.
+    Every field is ``[*batch]`` metres unless noted; ``palm_size`` is ``[*batch, 3]``.
+    The kind, the name and the finger count stay on the spec (static).
+    """
+
+    max_width: Float[Array, "*batch"]
+    min_width: Float[Array, "*batch"]
+    finger_depth: Float[Array, "*batch"]
+    pad_width: Float[Array, "*batch"]
+    pad_height: Float[Array, "*batch"]
+    finger_thickness: Float[Array, "*batch"]
+    palm_size: Float[Array, "*batch 3"]
+    template_width: Float[Array, "*batch"]
+    friction: Float[Array, "*batch"]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return jnp.shape(self.max_width)
+
+    @classmethod
+    def of(cls, spec: GripperSpec) -> GripperGeometry:
+        """The geometry of one spec (float32 arrays, batch shape ``()``)."""
+        f32 = lambda v: jnp.asarray(v, jnp.float32)
+        return cls(**{f.name: f32(getattr(spec, f.name)) for f in dataclasses.fields(cls)})
+
+    @classmethod
+    def stack(cls, specs: list[GripperSpec]) -> GripperGeometry:
+        """Several specs of one kind along a new leading axis ``[G]``."""
+        kinds = {spec.kind for spec in specs}
+        if len(kinds) != 1:
+            raise ValueError(f"specs: grippers of one kind can be stacked, got {sorted(kinds)}")
+        return jax.tree.map(lambda *xs: jnp.stack(xs), *[cls.of(spec) for spec in specs])
+
+
+def open_hand_box(geometry: GripperGeometry, opening: Float[Array, "*k"]
+                  ) -> tuple[Float[Array, "*k 3"], Float[Array, "*k 3"]]:
+    """The open parallel hand's bounding box in the grasp frame, as (lower, upper) corners.
+
+    Fingers opened to ``opening`` (pad inner faces at +-opening/2, fingers
+    ``finger_thickness`` thick), pads' tips at z = +pad_height/2 (the grasp origin is midway
+    along the pads), palm behind the fingers from z = tip - finger_depth back by its depth.
+    """
+    half_x = jnp.maximum(opening / 2 + geometry.finger_thickness, geometry.palm_size[..., 0] / 2)
+    half_y = jnp.broadcast_to(
+        jnp.maximum(geometry.pad_width, geometry.palm_size[..., 1]) / 2, jnp.shape(half_x))
+    z_tip = jnp.broadcast_to(geometry.pad_height / 2, jnp.shape(half_x))
+    z_back = z_tip - geometry.finger_depth - geometry.palm_size[..., 2]
+    lower = jnp.stack([-half_x, -half_y, z_back], -1)
+    upper = jnp.stack([half_x, half_y, z_tip], -1)
+    return lower, upper
+
+
+def box_corners(lower: Float[Array, "*k 3"], upper: Float[Array, "*k 3"]
+                ) -> Float[Array, "*k 8 3"]:
+    """The 8 corners of axis-aligned boxes, x slowest, z fastest (sign order -, +)."""
+    signs = np.array([[sx, sy, sz] for sx in (0, 1) for sy in (0, 1) for sz in (0, 1)], bool)
+    return jnp.where(jnp.asarray(signs), upper[..., None, :], lower[..., None, :])
