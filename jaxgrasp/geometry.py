@@ -7,6 +7,7 @@ normalisations use the double ``jnp.where`` so that gradients stay finite at sin
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from jaxgrasp.types import Camera, DepthBatch, PointCloud
@@ -32,39 +33,63 @@ __all__ = [
 _EPS = 1e-12
 
 
+def _xp(*arrays):
+    """NumPy for host arrays (NumPy or Python numbers), jax.numpy for anything else.
+
+    The rotation helpers below are the library's only copy: they run on float64 NumPy
+    arrays for scene building and the MuJoCo C path, and traced under jit for the planners.
+    """
+    host = all(isinstance(a, np.ndarray | np.generic | float | int | list | tuple)
+               for a in arrays)
+    return np if host else jnp
+
+
 def safe_norm(x: Float[Array, "*b n"], *, axis: int = -1, keepdims: bool = False) -> Array:
     """Euclidean norm with a finite gradient at 0 (double where)."""
-    sq = jnp.sum(x * x, axis=axis, keepdims=keepdims)
+    xp = _xp(x)
+    x = xp.asarray(x)
+    sq = xp.sum(x * x, axis=axis, keepdims=keepdims)
     nonzero = sq > _EPS
-    return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
+    return xp.where(nonzero, xp.sqrt(xp.where(nonzero, sq, 1.0)), 0.0)
 
 
 def safe_normalize(x: Float[Array, "*b n"], *, axis: int = -1) -> Float[Array, "*b n"]:
     """x / |x|, returning 0 for a zero vector, with finite gradients."""
-    sq = jnp.sum(x * x, axis=axis, keepdims=True)
+    xp = _xp(x)
+    x = xp.asarray(x)
+    sq = xp.sum(x * x, axis=axis, keepdims=True)
     nonzero = sq > _EPS
-    inv = jnp.where(nonzero, 1.0 / jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
+    inv = xp.where(nonzero, 1.0 / xp.sqrt(xp.where(nonzero, sq, 1.0)), 0.0)
     return x * inv
+
+
+def _identity_quat_like(q):
+    xp = _xp(q)
+    return xp.concatenate([xp.ones_like(q[..., :1]), xp.zeros_like(q[..., 1:])], -1)
 
 
 def quat_normalize(q: Float[Array, "*b 4"]) -> Float[Array, "*b 4"]:
     """Unit quaternion; a zero quaternion becomes the identity."""
+    xp = _xp(q)
+    q = xp.asarray(q)
     unit = safe_normalize(q)
-    is_zero = jnp.sum(q * q, -1, keepdims=True) <= _EPS
-    identity = jnp.zeros_like(q).at[..., 0].set(1.0)
-    return jnp.where(is_zero, identity, unit)
+    is_zero = xp.sum(q * q, -1, keepdims=True) <= _EPS
+    return xp.where(is_zero, _identity_quat_like(q), unit)
 
 
 def quat_conjugate(q: Float[Array, "*b 4"]) -> Float[Array, "*b 4"]:
     """Conjugate (the inverse of a unit quaternion)."""
-    return q * jnp.array([1.0, -1.0, -1.0, -1.0], q.dtype)
+    xp = _xp(q)
+    q = xp.asarray(q)
+    return q * xp.asarray([1.0, -1.0, -1.0, -1.0], q.dtype)
 
 
 def quat_multiply(a: Float[Array, "*b 4"], b: Float[Array, "*b 4"]) -> Float[Array, "*b 4"]:
     """Hamilton product a * b (apply b first, then a)."""
-    aw, ax, ay, az = jnp.moveaxis(a, -1, 0)
-    bw, bx, by, bz = jnp.moveaxis(b, -1, 0)
-    return jnp.stack(
+    xp = _xp(a, b)
+    aw, ax, ay, az = xp.moveaxis(xp.asarray(a), -1, 0)
+    bw, bx, by, bz = xp.moveaxis(xp.asarray(b), -1, 0)
+    return xp.stack(
         [
             aw * bw - ax * bx - ay * by - az * bz,
             aw * bx + ax * bw + ay * bz - az * by,
@@ -77,12 +102,13 @@ def quat_multiply(a: Float[Array, "*b 4"], b: Float[Array, "*b 4"]) -> Float[Arr
 
 def quat_to_matrix(q: Float[Array, "*b 4"]) -> Float[Array, "*b 3 3"]:
     """Rotation matrix of a (not necessarily unit) quaternion; normalised first."""
-    w, x, y, z = jnp.moveaxis(quat_normalize(q), -1, 0)
-    return jnp.stack(
+    xp = _xp(q)
+    w, x, y, z = xp.moveaxis(quat_normalize(q), -1, 0)
+    return xp.stack(
         [
-            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+            xp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+            xp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+            xp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
         ],
         -2,
     )
@@ -90,11 +116,13 @@ def quat_to_matrix(q: Float[Array, "*b 4"]) -> Float[Array, "*b 3 3"]:
 
 def matrix_to_quat(r: Float[Array, "*b 3 3"]) -> Float[Array, "*b 4"]:
     """Unit quaternion (w >= 0) of a rotation matrix (Shepperd's method, branch-free)."""
+    xp = _xp(r)
+    r = xp.asarray(r)
     m00, m11, m22 = r[..., 0, 0], r[..., 1, 1], r[..., 2, 2]
     trace = m00 + m11 + m22
-    cands = jnp.stack(
+    cands = xp.stack(
         [
-            jnp.stack(
+            xp.stack(
                 [
                     1 + trace,
                     r[..., 2, 1] - r[..., 1, 2],
@@ -103,7 +131,7 @@ def matrix_to_quat(r: Float[Array, "*b 3 3"]) -> Float[Array, "*b 4"]:
                 ],
                 -1,
             ),
-            jnp.stack(
+            xp.stack(
                 [
                     r[..., 2, 1] - r[..., 1, 2],
                     1 + m00 - m11 - m22,
@@ -112,7 +140,7 @@ def matrix_to_quat(r: Float[Array, "*b 3 3"]) -> Float[Array, "*b 4"]:
                 ],
                 -1,
             ),
-            jnp.stack(
+            xp.stack(
                 [
                     r[..., 0, 2] - r[..., 2, 0],
                     r[..., 0, 1] + r[..., 1, 0],
@@ -121,7 +149,7 @@ def matrix_to_quat(r: Float[Array, "*b 3 3"]) -> Float[Array, "*b 4"]:
                 ],
                 -1,
             ),
-            jnp.stack(
+            xp.stack(
                 [
                     r[..., 1, 0] - r[..., 0, 1],
                     r[..., 0, 2] + r[..., 2, 0],
@@ -133,23 +161,25 @@ def matrix_to_quat(r: Float[Array, "*b 3 3"]) -> Float[Array, "*b 4"]:
         ],
         -2,
     )  # [*b, 4, 4]: row k is 4*q_k*q (unnormalised), best conditioned where q_k is largest
-    diag = jnp.stack([1 + trace, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
-    best = jnp.argmax(diag, -1)
-    q = jnp.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
+    diag = xp.stack([1 + trace, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
+    best = xp.argmax(diag, -1)
+    q = xp.take_along_axis(cands, best[..., None, None], axis=-2)[..., 0, :]
     q = safe_normalize(q)
-    return jnp.where(q[..., :1] < 0, -q, q)
+    return xp.where(q[..., :1] < 0, -q, q)
 
 
 def quat_rotate(q: Float[Array, "*b 4"], v: Float[Array, "*b 3"]) -> Float[Array, "*b 3"]:
     """Rotates vector(s) v by quaternion q."""
-    return jnp.einsum("...ij,...j->...i", quat_to_matrix(q), v)
+    xp = _xp(q, v)
+    return xp.einsum("...ij,...j->...i", quat_to_matrix(q), xp.asarray(v))
 
 
 def axis_angle_to_quat(axis: Float[Array, "*b 3"], angle: Float[Array, "*b"]) -> Array:
     """Quaternion of a rotation by ``angle`` (radians) about ``axis`` (normalised here)."""
-    axis = safe_normalize(axis)
-    half = 0.5 * angle
-    return jnp.concatenate([jnp.cos(half)[..., None], jnp.sin(half)[..., None] * axis], -1)
+    xp = _xp(axis, angle)
+    axis = safe_normalize(xp.asarray(axis, dtype=float) if xp is np else axis)
+    half = 0.5 * xp.asarray(angle)
+    return xp.concatenate([xp.cos(half)[..., None], xp.sin(half)[..., None] * axis], -1)
 
 
 def rotation_about_axis(axis: Float[Array, "*b 3"], angle: Float[Array, "*b"]) -> Array:

@@ -159,3 +159,22 @@ def test_grasp_frame_never_nan(approach, closing):
         geo.grasp_frame(jnp.asarray(approach, jnp.float32), jnp.asarray(closing, jnp.float32))
     )
     assert np.all(np.isfinite(r))
+
+
+def test_rotation_helpers_stay_numpy_float64_on_host_arrays():
+    """One copy serves both: NumPy in, float64 NumPy out; the same numbers as under jit."""
+    import jax
+
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(5, 4))
+    v = rng.normal(size=(5, 3))
+    for name, args in [("quat_to_matrix", (q,)), ("quat_rotate", (q, v)),
+                       ("quat_multiply", (q, q[::-1])), ("quat_normalize", (q,)),
+                       ("axis_angle_to_quat", (v, q[:, 0])),
+                       ("matrix_to_quat", (geo.quat_to_matrix(q),))]:
+        fn = getattr(geo, name)
+        host = fn(*args)
+        assert isinstance(host, np.ndarray) and host.dtype == np.float64, name
+        traced = jax.jit(fn)(*[np.asarray(a, np.float32) for a in args])
+        np.testing.assert_allclose(host, traced, atol=2e-5, err_msg=name)
+    np.testing.assert_allclose(geo.quat_normalize(np.zeros(4)), [1.0, 0.0, 0.0, 0.0])

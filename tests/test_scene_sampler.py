@@ -24,7 +24,8 @@ from jaxgrasp.scene import (
     scene_from_config,
     stable_poses,
 )
-from jaxgrasp.scene.sampler import _quat_to_matrix, _z_range
+from jaxgrasp.geometry import quat_to_matrix
+from jaxgrasp.scene.sampler import _z_range
 
 CONFIGS = pathlib.Path(__file__).resolve().parents[1] / "configs" / "scenes"
 
@@ -107,7 +108,7 @@ def test_rest_pose_is_stable_and_deterministic():
     np.testing.assert_allclose(probs.sum(), 1.0)
     # the most likely pose of a mug is upright; the box's is on its largest face
     up = rest_pose(mug, rng, pose_index=0, yaw=0.0)
-    assert abs(_quat_to_matrix(up.quat)[2, 2]) > 0.99
+    assert abs(quat_to_matrix(up.quat)[2, 2]) > 0.99
     box = make_object("box", rng, hx=0.05, hy=0.03, hz=0.01)
     flat = rest_pose(box, rng, pose_index=0)
     assert abs(_lowest(flat)[1] - _lowest(flat)[0] - 0.02) < 1e-6

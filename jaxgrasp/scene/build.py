@@ -14,6 +14,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from jaxgrasp.geometry import matrix_to_quat
 from jaxgrasp.scene.spec import CameraSpec, GeomSpec, ObjectSpec, SceneSpec
 from jaxgrasp.types import Camera
 
@@ -93,12 +94,6 @@ def camera_from_spec(spec: CameraSpec) -> Camera:
     )
 
 
-def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r, dtype=np.float64).ravel())
-    return q
-
-
 def add_object(spec: mujoco.MjSpec, index: int, obj: ObjectSpec, pos, quat) -> mujoco.MjsBody:
     """Adds object ``index`` as a free body to ``spec`` and returns the body."""
     body = spec.worldbody.add_body(name=f"object{index}", pos=list(pos), quat=list(quat))
@@ -157,7 +152,7 @@ def build_spec(scene: SceneSpec, *, timestep: float = 0.002) -> mujoco.MjSpec:
     world.add_camera(
         name="depth_camera",
         pos=list(cam.pos),
-        quat=list(_quat_from_matrix(r_mj)),
+        quat=list(matrix_to_quat(np.asarray(r_mj, float))),
         fovy=cam.fovy,
     )
     spec.visual.global_.offwidth = max(640, cam.width)

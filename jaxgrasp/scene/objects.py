@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
+from jaxgrasp import geometry
 from jaxgrasp.scene.spec import GeomSpec, ObjectSpec
 
 __all__ = [
@@ -74,23 +75,15 @@ class Family:
 
 
 def _axis_angle_quat(axis, angle: float) -> tuple[float, float, float, float]:
-    """(w, x, y, z) of a rotation by ``angle`` about ``axis``."""
-    axis = np.asarray(axis, float)
-    axis = axis / np.linalg.norm(axis)
-    s = math.sin(angle / 2)
-    return (math.cos(angle / 2), *(float(a * s) for a in axis))
+    """(w, x, y, z) of a rotation by ``angle`` about ``axis``, as Python floats."""
+    return tuple(float(v) for v in geometry.axis_angle_to_quat(np.asarray(axis, float),
+                                                                 float(angle)))
 
 
 def _quat_mul(a, b) -> tuple[float, float, float, float]:
-    """Hamilton product of two (w, x, y, z) quaternions."""
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return (
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    )
+    """Hamilton product of two (w, x, y, z) quaternions, as Python floats."""
+    return tuple(float(v) for v in geometry.quat_multiply(np.asarray(a, float),
+                                                           np.asarray(b, float)))
 
 
 def _z_to(direction) -> tuple[float, float, float, float]:
@@ -510,13 +503,7 @@ def _b_bar(p, rng):
 
 def _quat_rotate(q, v) -> np.ndarray:
     """Rotates vector ``v`` by the (w, x, y, z) quaternion ``q``."""
-    w, x, y, z = q
-    r = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-    return r @ np.asarray(v, float)
+    return geometry.quat_rotate(np.asarray(q, float), np.asarray(v, float))
 
 
 def geom_centroid(geom: GeomSpec) -> np.ndarray:

@@ -35,6 +35,7 @@ import jax
 import mujoco
 import numpy as np
 
+from jaxgrasp.geometry import matrix_to_quat, quat_to_matrix
 from jaxgrasp.scene.build import build_model, geom_volume
 from jaxgrasp.scene.objects import FAMILIES, _check_family, geom_centroid, make_object
 from jaxgrasp.scene.spec import CameraSpec, GeomSpec, ObjectSpec, PlacedObject, SceneSpec
@@ -84,18 +85,6 @@ def numpy_rng(key) -> np.random.Generator:
     return np.random.default_rng([int(w) for w in np.asarray(words)])
 
 
-def _quat_to_matrix(q) -> np.ndarray:
-    m = np.zeros(9)
-    mujoco.mju_quat2Mat(m, np.asarray(q, float))
-    return m.reshape(3, 3)
-
-
-def _matrix_to_quat(r) -> np.ndarray:
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r, float).ravel())
-    return q / np.linalg.norm(q)
-
-
 @functools.lru_cache(maxsize=1)
 def _unit_sphere() -> np.ndarray:
     import trimesh
@@ -122,7 +111,7 @@ def _geom_points(g: GeomSpec) -> np.ndarray:
 
 def support_points(obj: ObjectSpec) -> np.ndarray:
     """Points on the surface of every geom of ``obj`` in its body frame, ``[N, 3]``."""
-    pts = [_geom_points(g) @ _quat_to_matrix(g.quat).T + np.asarray(g.pos) for g in obj.geoms]
+    pts = [_geom_points(g) @ quat_to_matrix(g.quat).T + np.asarray(g.pos) for g in obj.geoms]
     return np.concatenate(pts)
 
 
@@ -134,7 +123,7 @@ def _core_points(obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
     """
     pts, rad = [], []
     for g in obj.geoms:
-        rot, pos = _quat_to_matrix(g.quat), np.asarray(g.pos)
+        rot, pos = quat_to_matrix(g.quat), np.asarray(g.pos)
         if g.kind == "sphere":
             local, r = np.zeros((1, 3)), g.size[0]
         elif g.kind == "capsule":
@@ -155,7 +144,7 @@ def _core_points(obj: ObjectSpec) -> tuple[np.ndarray, np.ndarray]:
 def _z_range(placed: PlacedObject) -> tuple[float, float]:
     """Exact (lowest, highest) z of a placed object."""
     pts, rad = _core_points(placed.spec)
-    z = (pts @ _quat_to_matrix(placed.quat).T)[:, 2] + placed.pos[2]
+    z = (pts @ quat_to_matrix(placed.quat).T)[:, 2] + placed.pos[2]
     return float((z - rad).min()), float((z + rad).max())
 
 
@@ -225,7 +214,7 @@ def rest_pose(
     pts, rad = _core_points(obj)
     z = table_height + clearance - ((pts @ rot.T)[:, 2] - rad).min()
     return PlacedObject(obj, (float(xy[0]), float(xy[1]), float(z)),
-                        tuple(float(v) for v in _matrix_to_quat(rot)))
+                        tuple(float(v) for v in matrix_to_quat(rot)))
 
 
 def _moved(placed: PlacedObject, delta) -> PlacedObject:
@@ -235,7 +224,7 @@ def _moved(placed: PlacedObject, delta) -> PlacedObject:
 def _footprint(placed: PlacedObject) -> float:
     """Radius of the object's xy shadow around its body origin."""
     pts, rad = _core_points(placed.spec)
-    p = (pts @ _quat_to_matrix(placed.quat).T)[:, :2]
+    p = (pts @ quat_to_matrix(placed.quat).T)[:, :2]
     return float((np.linalg.norm(p, axis=1) + rad).max())
 
 

@@ -12,8 +12,8 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from jaxgrasp.geometry import matrix_to_quat, quat_to_matrix
 from jaxgrasp.scene.spec import GeomSpec, ObjectSpec, PlacedObject, SceneSpec
-from jaxgrasp.sim.model import quat_to_matrix_np
 from jaxgrasp.types import Grasps
 
 __all__ = ["AGREEMENT_SCENES", "agreement_scene", "perturbed_grasps"]
@@ -39,16 +39,6 @@ def agreement_scene(kind: str) -> tuple[SceneSpec, float]:
     raise ValueError(f"kind must be one of {AGREEMENT_SCENES}, got {kind!r}")
 
 
-def _quat_from_matrix(r: np.ndarray) -> np.ndarray:
-    """(w, x, y, z) of rotation matrices ``[K, 3, 3]`` (Shepperd, NumPy)."""
-    import mujoco
-
-    out = np.zeros((r.shape[0], 4))
-    for i, m in enumerate(r):
-        mujoco.mju_mat2Quat(out[i], np.ascontiguousarray(m).ravel())
-    return out
-
-
 def perturbed_grasps(kind: str, num: int, *, seed: int = 0) -> Grasps:
     """``num`` top-down grasps around the centred grasp of :func:`agreement_scene` (kind).
 
@@ -70,8 +60,8 @@ def perturbed_grasps(kind: str, num: int, *, seed: int = 0) -> Grasps:
     closing /= np.linalg.norm(closing, axis=-1, keepdims=True)
     y = np.cross(approach, closing)
     rot = np.stack([closing, y, approach], -1)
-    quat = _quat_from_matrix(rot)
-    assert np.allclose(quat_to_matrix_np(quat), rot, atol=1e-6)
+    quat = matrix_to_quat(rot)
+    assert np.allclose(quat_to_matrix(quat), rot, atol=1e-6)
     widths = width * rng.uniform(0.85, 1.5, num)
     return Grasps(
         position=jnp.asarray(pos, jnp.float32), quaternion=jnp.asarray(quat, jnp.float32),

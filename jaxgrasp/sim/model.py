@@ -15,7 +15,7 @@ from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.sim.config import SimConfig
 from jaxgrasp.sim.grippers_mjcf import GripperLayout, add_gripper
 
-__all__ = ["SimModel", "get_sim_model", "quat_to_matrix_np", "topology_key"]
+__all__ = ["SimModel", "get_sim_model", "topology_key"]
 
 _PRISM_SIDES = 16
 _INTEGRATORS = {
@@ -68,16 +68,6 @@ class SimModel:
     num_fingers: int
     sensor_hand: np.ndarray | None
     sensor_finger: np.ndarray | None
-
-
-def quat_to_matrix_np(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``[K, 3, 3]`` of unit quaternions ``[K, 4]`` (w, x, y, z)."""
-    w, x, y, z = np.moveaxis(np.asarray(q, np.float64), -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
 
 
 def _cylinders_to_prisms(spec: mujoco.MjSpec) -> None:

@@ -9,11 +9,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import GripperKind, GripperSpec
 from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.sim.config import SimConfig
 from jaxgrasp.sim.grippers_mjcf import finger_controls
-from jaxgrasp.sim.model import SimModel, quat_to_matrix_np
+from jaxgrasp.sim.model import SimModel
 from jaxgrasp.sim.protocol import Plan, step_targets
 from jaxgrasp.types import Grasps
 
@@ -78,7 +79,7 @@ def feasibility(scene: SceneSpec, pos, quat, width, valid, *, gripper: GripperSp
     if gripper.kind == GripperKind.EXPANDABLE:
         ok &= w >= gripper.min_width
     q = np.where(ok[:, None], quat / np.maximum(norm, 1e-12)[:, None], _DUMMY_QUAT)
-    approach = quat_to_matrix_np(q)[:, :, 2]
+    approach = quat_to_matrix(q)[:, :, 2]
     p = np.where(ok[:, None], pos, 0.0)
     pre = p - config.pregrasp_offset * approach
     ok &= approach[:, 2] <= config.max_approach_elevation
@@ -99,7 +100,7 @@ def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, *, gripper: Gripper
     width = np.where(ok, width, 0.5 * (gripper.max_width + gripper.min_width))
     if fingers is not None:
         fingers = np.where(ok[:, None] & np.isfinite(fingers), fingers, 0.0)
-    rot = quat_to_matrix_np(quat)
+    rot = quat_to_matrix(quat)
     qpos_open, ctrl_open, ctrl_closed, approach_z = finger_controls(
         width, fingers, gripper=gripper, config=config)
     qpos0 = np.tile(sim.init_qpos, (k, 1))
