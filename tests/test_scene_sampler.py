@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.scene import (
     DEFAULT_SCENE_CONFIG,
     LAYOUTS,
@@ -24,7 +25,6 @@ from jaxgrasp.scene import (
     scene_from_config,
     stable_poses,
 )
-from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.scene.sampler import _z_range
 
 CONFIGS = pathlib.Path(__file__).resolve().parents[1] / "configs" / "scenes"
