@@ -5,9 +5,9 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import yaml
+from jaxgrasp.config import load_yaml
 
-__all__ = ["SimConfig", "default_config_path"]
+__all__ = ["SimConfig", "default_config", "default_config_path"]
 
 
 def default_config_path() -> Path:
@@ -131,15 +131,16 @@ class SimConfig:
         """
         data: dict = {}
         p = default_config_path() if path is None else Path(path)
-        if p.exists():
-            data = yaml.safe_load(p.read_text()) or {}
-        elif path is not None:
-            raise FileNotFoundError(f"SimConfig.from_yaml: no such file {str(p)!r}")
-        if not isinstance(data, dict):
-            raise ValueError(f"SimConfig.from_yaml: {str(p)!r} must hold a mapping")
+        if path is not None or p.exists():
+            data = load_yaml(p, what="SimConfig.from_yaml")
         data.update(overrides)
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"SimConfig.from_yaml: {str(p)!r} has unknown keys {unknown}")
         return cls(**data)
+
+
+def default_config() -> SimConfig:
+    """``SimConfig.from_yaml()`` (configs/sim.yaml)."""
+    return SimConfig.from_yaml()

@@ -12,7 +12,7 @@ import numpy as np
 from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.sim import attraction
-from jaxgrasp.sim.config import SimConfig
+from jaxgrasp.sim.config import SimConfig, default_config
 from jaxgrasp.sim.model import get_sim_model
 from jaxgrasp.sim.prepare import prepare
 from jaxgrasp.sim.protocol import Summary, classify
@@ -24,11 +24,6 @@ BACKENDS = ("mujoco", "mjx")
 
 
 @functools.lru_cache(maxsize=1)
-def default_config() -> SimConfig:
-    """``SimConfig.from_yaml()`` (configs/sim.yaml), read once."""
-    return SimConfig.from_yaml()
-
-
 def _check(scene, gripper, config, backend, target) -> SimConfig:
     if not isinstance(gripper, GripperSpec):
         raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")

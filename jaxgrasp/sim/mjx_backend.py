@@ -24,7 +24,7 @@ from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.sim import attraction
-from jaxgrasp.sim.config import SimConfig
+from jaxgrasp.sim.config import SimConfig, default_config
 from jaxgrasp.sim.model import SimModel, get_sim_model, topology_key
 from jaxgrasp.sim.prepare import Prepared, prepare
 from jaxgrasp.sim.protocol import Plan, Summary, classify, phase_steps, step_targets
@@ -303,7 +303,6 @@ def make_evaluator(scene: SceneSpec, *, gripper: GripperSpec, config: SimConfig 
       :class:`Evaluator`; ``evaluator(grasps [K]) -> Outcomes [K]``. The first call for a
       new K compiles (about 20-60 s on 2 CPU cores); later calls reuse it.
     """
-    from jaxgrasp.sim.evaluate import default_config
 
     config = default_config() if config is None else config
     return Evaluator(scene, gripper, config, target)
