@@ -27,7 +27,7 @@ import jax
 import numpy as np
 
 from jaxgrasp.io import atomic_write_text
-from jaxgrasp.planners import planar_parts as pp
+from jaxgrasp.scene import planar_parts as pp
 from jaxgrasp.planners import quadtree as qt
 
 FORMAT_VERSION = 1

@@ -27,7 +27,7 @@ import numpy as np
 
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.io import atomic_write_bytes
-from jaxgrasp.planners import planar_parts as pp
+from jaxgrasp.scene import planar_parts as pp
 from jaxgrasp.planners import quadtree as qt
 
 FORMAT_VERSION = 1

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
-from jaxgrasp.planners import planar_parts as pp
+from jaxgrasp.scene import planar_parts as pp
 from jaxgrasp.scene.build import build_model
 from jaxgrasp.scene.spec import PlacedObject, SceneSpec
 
