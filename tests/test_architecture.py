@@ -20,10 +20,20 @@ def test_import_linter_contracts_hold():
     assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
 
 
+def _scripts(folder):
+    """The library's modules; the experiments except the benchmarks.
+
+    Benchmarks (experiments/bench_*.py) time the JAX kernels against the NumPy/OpenCV
+    references that live in tests/, so they alone load them.
+    """
+    paths = sorted((ROOT / folder).rglob("*.py"))
+    return [p for p in paths if folder == "jaxgrasp" or not p.name.startswith("bench_")]
+
+
 @pytest.mark.parametrize("folder", ["jaxgrasp", "experiments"])
 def test_library_and_experiments_never_import_tests(folder):
     offenders = []
-    for path in sorted((ROOT / folder).rglob("*.py")):
+    for path in _scripts(folder):
         for node in ast.walk(ast.parse(path.read_text())):
             names = []
             if isinstance(node, ast.Import):
