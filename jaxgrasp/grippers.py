@@ -3,7 +3,23 @@
 A :class:`GripperSpec` is a frozen, hashable dataclass (static under jit). One spec type
 covers every kind; fields that a kind does not use keep their defaults. Factories give the
 defaults of each kind, and :func:`load_gripper` reads ``configs/grippers/NAME.yaml`` (or any
-YAML path), starting from the kind's defaults and overriding the keys given.
+YAML path) through :func:`gripper_from_mapping`, which also reads the gripper stored in a
+grasps file.
+
+A gripper file must state every field its kind uses (:data:`REQUIRED_FIELDS`): a missing
+one is an error, never a silent default. Only these fields may be left out:
+  - ``name``: the file's stem;
+  - ``min_width``: 0 (the fingers close fully) for every kind except the expandable gripper,
+    whose collapsed diameter has to be given;
+  - ``num_fingers``: fixed by the kind (2 parallel jaw, 3 three-finger hand, 0 vacuum and
+    magnetic); the expandable gripper states its jaw count;
+  - ``template_width``: seed 004's grasp heightmap side, 0.15 m for the PR2-like jaw and
+    0.25 m for the Barrett-like hand (the paper's values);
+  - the fields a kind does not use (:func:`unused_fields`: the cup fields on a jaw, the
+    finger links on a cup...), which keep the kind's neutral value. They may still be
+    given (a grasps file stores every field) and are type-checked like the others.
+Unknown fields, wrong types (a string, a bool, a NaN where a number goes) and non-positive
+sizes are ``ValueError`` naming the file and the field.
 
 Lengths are metres, forces newtons, masses kilograms.
 """
@@ -12,6 +28,8 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -19,14 +37,18 @@ import yaml
 
 __all__ = [
     "GRIPPER_NAMES",
+    "OPTIONAL_FIELDS",
+    "REQUIRED_FIELDS",
     "GripperKind",
     "GripperSpec",
     "barrett_hand",
     "config_dir",
     "expandable_gripper",
+    "gripper_from_mapping",
     "load_gripper",
     "magnetic_plate",
     "pr2_gripper",
+    "unused_fields",
     "vacuum_cup",
 ]
 
@@ -247,12 +269,149 @@ def config_dir() -> Path:
     return Path(__file__).resolve().parent.parent / "configs"
 
 
+
+# ---------------------------------------------------------------------------------------------
+# Loading and validating gripper descriptions
+
+_COMMON_REQUIRED = ("kind", "max_width", "finger_depth", "pad_width", "pad_height",
+                    "finger_thickness", "palm_size", "max_force", "mass", "friction")
+_SURFACE_REQUIRED = ("cup_radius", "max_holding_force", "max_seal_inclination",
+                     "max_seal_roughness")
+REQUIRED_FIELDS: dict[GripperKind, tuple[str, ...]] = {
+    GripperKind.PARALLEL_JAW: _COMMON_REQUIRED,
+    GripperKind.THREE_FINGER: (*_COMMON_REQUIRED, "finger_length", "max_spread"),
+    GripperKind.VACUUM: (*_COMMON_REQUIRED, *_SURFACE_REQUIRED),
+    GripperKind.MAGNETIC: (*_COMMON_REQUIRED, *_SURFACE_REQUIRED),
+    GripperKind.EXPANDABLE: (*_COMMON_REQUIRED, "min_width", "num_fingers"),
+}
+"""Fields a gripper file of each kind must state."""
+
+OPTIONAL_FIELDS: dict[GripperKind, dict[str, Any]] = {
+    GripperKind.PARALLEL_JAW: {"min_width": 0.0, "num_fingers": 2, "template_width": 0.15},
+    GripperKind.THREE_FINGER: {"min_width": 0.0, "num_fingers": 3, "template_width": 0.25},
+    GripperKind.VACUUM: {"min_width": 0.0, "num_fingers": 0},
+    GripperKind.MAGNETIC: {"min_width": 0.0, "num_fingers": 0},
+    GripperKind.EXPANDABLE: {},
+}
+"""Fields that may be left out, with the value the kind or the paper gives (module doc)."""
+
+# num_fingers is fixed by these kinds: a file that states another count is an error.
+_FIXED_FINGERS = {GripperKind.PARALLEL_JAW: 2, GripperKind.THREE_FINGER: 3,
+                  GripperKind.VACUUM: 0, GripperKind.MAGNETIC: 0}
+_POSITIVE = {"max_width", "finger_depth", "pad_width", "pad_height", "finger_thickness",
+             "max_force", "mass", "finger_length", "max_spread", "cup_radius",
+             "max_holding_force", "max_seal_inclination", "max_seal_roughness",
+             "template_width"}
+_NON_NEGATIVE = {"min_width", "friction"}
+
+
+def unused_fields(kind: GripperKind | str) -> tuple[str, ...]:
+    """Fields that a gripper of ``kind`` does not use (they keep the kind's neutral value)."""
+    kind = GripperKind(kind)
+    used = {"name", *REQUIRED_FIELDS[kind], *OPTIONAL_FIELDS[kind]}
+    return tuple(f.name for f in dataclasses.fields(GripperSpec) if f.name not in used)
+
+
+def _number(value: Any, where: str) -> float:
+    """A finite real number (not a bool, not a string)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{where} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{where} must be finite, got {value!r}")
+    return float(value)
+
+
+def _field_value(name: str, value: Any, kind: GripperKind, where: str) -> Any:
+    """One field checked for type and range; the value converted for GripperSpec."""
+    w = f"{where}: field {name!r}"
+    if name == "name":
+        if not isinstance(value, str) or not value:
+            raise ValueError(f"{w} must be a non-empty string, got {value!r}")
+        return value
+    if name == "num_fingers":
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f"{w} must be an int >= 0, got {value!r}")
+        fixed = _FIXED_FINGERS.get(kind)
+        if fixed is not None and value != fixed:
+            raise ValueError(f"{w} must be {fixed} for a {kind.value} gripper, got {value}")
+        if kind == GripperKind.EXPANDABLE and value < 2:
+            raise ValueError(f"{w} must be >= 2 for an expandable gripper, got {value}")
+        return value
+    if name == "palm_size":
+        if not isinstance(value, list | tuple) or len(value) != 3:
+            raise ValueError(f"{w} must be a list of 3 numbers (x, y, z), got {value!r}")
+        sizes = tuple(_number(v, f"{w}[{i}]") for i, v in enumerate(value))
+        if min(sizes) <= 0:
+            raise ValueError(f"{w} must be positive sizes, got {list(sizes)}")
+        return sizes
+    number = _number(value, w)
+    if name in _POSITIVE and name not in unused_fields(kind) and number <= 0:
+        raise ValueError(f"{w} must be > 0 for a {kind.value} gripper, got {number!r}")
+    if number < 0:
+        raise ValueError(f"{w} must be >= 0, got {number!r}")
+    return number
+
+
+def gripper_from_mapping(data: Any, *, source: str, default_name: str | None = None
+                         ) -> GripperSpec:
+    """A GripperSpec from a mapping of its fields (a YAML file, a grasps file's ``gripper``).
+
+    Args:
+      data: mapping of GripperSpec fields; ``kind`` is required and selects which other
+        fields are required (:data:`REQUIRED_FIELDS`) or optional (:data:`OPTIONAL_FIELDS`).
+      source: what the mapping came from, used in error messages (e.g. ``"gripper file
+        'g.yaml'"``).
+      default_name: name to use when ``data`` has none (e.g. the file's stem).
+    Returns:
+      The validated, hashable GripperSpec.
+    Raises:
+      ValueError naming ``source`` and the field, for a missing required field, an unknown
+      field, a wrong type or a value out of range.
+    """
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{source} must hold a mapping of GripperSpec fields, got "
+                         f"{type(data).__name__}")
+    known = [f.name for f in dataclasses.fields(GripperSpec)]
+    unknown = sorted(str(k) for k in data if k not in known)
+    if unknown:
+        raise ValueError(f"{source}: unknown field(s) {unknown}; known fields: "
+                         f"{', '.join(known)}")
+    if "kind" not in data:
+        raise ValueError(f"{source}: missing required field 'kind' (one of "
+                         f"{', '.join(k.value for k in GripperKind)})")
+    try:
+        kind = GripperKind(data["kind"])
+    except ValueError as e:
+        raise ValueError(f"{source}: field 'kind' has unknown kind {data['kind']!r} (one of "
+                         f"{', '.join(k.value for k in GripperKind)})") from e
+    missing = [f for f in REQUIRED_FIELDS[kind] if f not in data]
+    if missing:
+        raise ValueError(f"{source}: missing required field(s) {missing} for a {kind.value} "
+                         f"gripper (no default is assumed)")
+    values: dict[str, Any] = {"kind": kind}
+    for name in known:
+        if name != "kind" and name in data:
+            values[name] = _field_value(name, data[name], kind, source)
+    for name, default in OPTIONAL_FIELDS[kind].items():
+        values.setdefault(name, default)
+    if "name" not in values:
+        values["name"] = default_name or kind.value
+    try:
+        return _KIND_FACTORY[kind](**values)
+    except ValueError as e:  # cross-field checks of GripperSpec (max_width > min_width...)
+        raise ValueError(f"{source}: {e}") from e
+
+
 def load_gripper(name_or_path: str | Path) -> GripperSpec:
     """A gripper by built-in name (``pr2``, ``barrett``, ``vacuum``, ``magnetic``,
     ``expandable``), by ``configs/grippers/NAME.yaml``, or by a YAML path.
 
-    A YAML file holds the GripperSpec fields; ``kind`` selects the defaults that the other
-    keys override. Unknown keys are an error.
+    A YAML file holds the GripperSpec fields; see the module docstring and
+    :func:`gripper_from_mapping` for which are required.
+
+    Raises:
+      ValueError for an unknown name or a bad file (naming the file and the field);
+      FileNotFoundError for a missing path.
     """
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
@@ -268,16 +427,10 @@ def load_gripper(name_or_path: str | Path) -> GripperSpec:
             )
     if not path.exists():
         raise FileNotFoundError(f"gripper: no such file {str(path)!r}")
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"gripper: {str(path)!r} must hold a mapping of GripperSpec fields")
-    known = {f.name for f in dataclasses.fields(GripperSpec)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ValueError(f"gripper: {str(path)!r} has unknown keys {unknown}")
+    source = f"gripper file {str(path)!r}"
     try:
-        kind = GripperKind(data.get("kind", "parallel_jaw"))
-    except ValueError as e:
-        raise ValueError(f"gripper: {str(path)!r} has unknown kind {data.get('kind')!r}") from e
-    data.setdefault("name", path.stem)
-    return _KIND_FACTORY[kind](**data)
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ValueError(f"{source} is not valid YAML: {e}") from e
+    return gripper_from_mapping(data if data is not None else {}, source=source,
+                                default_name=path.stem)

@@ -1,6 +1,7 @@
 """GripperSpec defaults, YAML configs and validation."""
 
 import dataclasses
+import re
 
 import pytest
 import yaml
@@ -31,18 +32,96 @@ def test_unknown_gripper_names_the_argument():
         load_gripper("/nonexistent/g.yaml")
 
 
-def test_yaml_override_and_bad_keys(tmp_path):
-    p = tmp_path / "wide.yaml"
-    p.write_text(yaml.safe_dump({"kind": "parallel_jaw", "max_width": 0.12}))
-    spec = load_gripper(p)
+def _pr2_fields():
+    """Every field of the shipped pr2.yaml, as a dict."""
+    return yaml.safe_load((grippers.config_dir() / "grippers" / "pr2.yaml").read_text())
+
+
+def _write(tmp_path, data, name="g.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_yaml_override_of_a_full_description(tmp_path):
+    data = _pr2_fields() | {"max_width": 0.12}
+    del data["name"]
+    spec = load_gripper(_write(tmp_path, data, "wide.yaml"))
     assert spec.max_width == 0.12 and spec.name == "wide"
     assert spec.finger_depth == GripperSpec().finger_depth
-    p.write_text(yaml.safe_dump({"kind": "parallel_jaw", "stroke": 0.12}))
-    with pytest.raises(ValueError, match="unknown keys \\['stroke'\\]"):
-        load_gripper(p)
-    p.write_text(yaml.safe_dump({"kind": "tentacle"}))
-    with pytest.raises(ValueError, match="unknown kind 'tentacle'"):
-        load_gripper(p)
+
+
+def test_only_documented_fields_may_be_left_out(tmp_path):
+    required = {"kind", "max_width", "finger_depth", "pad_width", "pad_height",
+                "finger_thickness", "palm_size", "max_force", "mass", "friction"}
+    data = {k: v for k, v in _pr2_fields().items() if k in required}
+    spec = load_gripper(_write(tmp_path, data))
+    # the left-out fields take the kind's values: min 0, 2 fingers, seed 004's 0.15 m template
+    assert spec == dataclasses.replace(grippers.pr2_gripper(), name="g")
+    assert set(grippers.unused_fields("parallel_jaw")) == {
+        "finger_length", "max_spread", "cup_radius", "max_holding_force",
+        "max_seal_inclination", "max_seal_roughness"}
+    assert "cup_radius" in grippers.REQUIRED_FIELDS[GripperKind.VACUUM]
+    assert "min_width" in grippers.REQUIRED_FIELDS[GripperKind.EXPANDABLE]
+
+
+@pytest.mark.parametrize("kind, field", [
+    ("parallel_jaw", "max_width"), ("parallel_jaw", "friction"), ("parallel_jaw", "palm_size"),
+    ("three_finger", "finger_length"), ("vacuum", "max_holding_force"),
+    ("magnetic", "cup_radius"), ("expandable", "min_width"), (None, "kind")])
+def test_a_missing_required_field_names_the_file_and_the_field(tmp_path, kind, field):
+    name = {"parallel_jaw": "pr2", "three_finger": "barrett", "vacuum": "vacuum",
+            "magnetic": "magnetic", "expandable": "expandable", None: "pr2"}[kind]
+    data = yaml.safe_load((grippers.config_dir() / "grippers" / f"{name}.yaml").read_text())
+    del data[field]
+    path = _write(tmp_path, data)
+    with pytest.raises(ValueError, match=f"g.yaml.*missing required field.*'{field}'"):
+        load_gripper(path)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("stroke", 0.12, r"unknown field\(s\) \['stroke'\]"),
+    ("kind", "tentacle", "field 'kind' has unknown kind 'tentacle'"),
+    ("max_width", "wide", "field 'max_width' must be a number, got 'wide'"),
+    ("max_width", True, "field 'max_width' must be a number"),
+    ("mass", float("nan"), "field 'mass' must be finite"),
+    ("pad_width", 0.0, "field 'pad_width' must be > 0"),
+    ("finger_depth", -0.01, "field 'finger_depth' must be > 0"),
+    ("friction", -1.0, "field 'friction' must be >= 0"),
+    ("palm_size", [0.1, 0.05], "field 'palm_size' must be a list of 3"),
+    ("palm_size", [0.1, 0.0, 0.04], "field 'palm_size' must be positive"),
+    ("num_fingers", 3, "field 'num_fingers' must be 2 for a parallel_jaw"),
+    ("num_fingers", 2.0, "field 'num_fingers' must be an int"),
+    ("name", "", "field 'name' must be a non-empty string"),
+    ("cup_radius", -0.01, "field 'cup_radius' must be >= 0"),
+    ("min_width", 0.2, "max_width > min_width"),
+])
+def test_bad_fields_name_the_file_and_the_field(tmp_path, field, value, message):
+    path = _write(tmp_path, _pr2_fields() | {field: value})
+    with pytest.raises(ValueError, match="g.yaml") as e:
+        load_gripper(path)
+    assert re.search(message, str(e.value)), str(e.value)
+
+
+def test_non_mapping_and_bad_yaml_files(tmp_path):
+    path = tmp_path / "g.yaml"
+    path.write_text("- 1\n- 2\n")
+    with pytest.raises(ValueError, match="g.yaml.*mapping"):
+        load_gripper(path)
+    path.write_text("kind: [unclosed\n")
+    with pytest.raises(ValueError, match="g.yaml.*not valid YAML"):
+        load_gripper(path)
+    path.write_text("")
+    with pytest.raises(ValueError, match="missing required field 'kind'"):
+        load_gripper(path)
+
+
+def test_gripper_from_mapping_round_trips_every_kind():
+    for name in ("pr2", "barrett", "vacuum", "magnetic", "expandable"):
+        spec = grippers._FACTORIES[name]()
+        data = dataclasses.asdict(spec) | {"kind": spec.kind.value,
+                                           "palm_size": list(spec.palm_size)}
+        assert grippers.gripper_from_mapping(data, source="test") == spec
 
 
 @pytest.mark.parametrize(
