@@ -49,7 +49,7 @@ import numpy as np
 import yaml
 
 from jaxgrasp.geometry import matrix_to_quat, quat_to_matrix
-from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.grippers import GripperSpec, gripper_from_mapping
 from jaxgrasp.types import Camera, DepthBatch, Grasps
 
 __all__ = [
@@ -63,6 +63,7 @@ __all__ = [
     "from_graspnet_array",
     "make_depth_batch",
     "read_depth",
+    "read_grasps_gripper",
     "read_grasps_json",
     "read_intrinsics",
     "to_graspnet_array",
@@ -609,6 +610,33 @@ def read_grasps_json(path: str | os.PathLike) -> Grasps:
         valid=jnp.asarray(np.asarray(valid, bool).reshape(shape)),
         fingers=fingers_arr,
     )
+
+
+def read_grasps_gripper(path: str | os.PathLike) -> GripperSpec | None:
+    """The gripper stored in a grasps file by :func:`write_grasps_json`, or None if none was.
+
+    Raises:
+      FileNotFoundError; ValueError for a file that is not a jaxgrasp grasps file of a known
+      version, or whose ``gripper`` entry is not a valid gripper (naming the field, see
+      :func:`jaxgrasp.grippers.gripper_from_mapping`).
+    """
+    path = Path(path)
+    where = f"grasps file {str(path)!r}"
+    if not path.exists():
+        raise FileNotFoundError(f"{where} does not exist")
+    try:
+        doc = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{where} is corrupt (not JSON): {e}") from e
+    if not isinstance(doc, dict) or doc.get("format") != GRASPS_FORMAT:
+        raise ValueError(f"{where} is not a jaxgrasp grasps file (expected format "
+                         f"{GRASPS_FORMAT!r})")
+    if doc.get("version") != GRASPS_VERSION:
+        raise ValueError(f"{where}: unsupported version {doc.get('version')!r} (this reader "
+                         f"knows version {GRASPS_VERSION})")
+    if doc.get("gripper") is None:
+        return None
+    return gripper_from_mapping(doc["gripper"], source=f"{where}, its 'gripper'")
 
 
 # ---------------------------------------------------------------------------------------------

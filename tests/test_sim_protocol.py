@@ -268,16 +268,17 @@ def test_cli_evaluate_prints_a_table(tmp_path, capsys):
                {"position": [0.0, 0.0, 0.05], "quaternion": list(DOWN), "width": 0.5}]
     path = tmp_path / "grasps.json"
     path.write_text(json.dumps(records))
-    rc = main(["evaluate", "--scene", scene_yaml, "--grasps", str(path)])
+    rc = main(["evaluate", "--scene", scene_yaml, "--grasps", str(path), "--gripper", "pr2"])
     out = capsys.readouterr().out
     assert rc == 0
     assert "no_contact" in out and "infeasible" in out and "0/2 succeeded" in out
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps([{"position": [0, 0]}]))
-    assert main(["evaluate", "--scene", scene_yaml, "--grasps", str(bad)]) == 2
+    assert main(["evaluate", "--scene", scene_yaml, "--grasps", str(bad), "--gripper", "pr2"]) == 2
     from jaxgrasp.io import write_grasps_json
 
     io_path = tmp_path / "io.json"
     write_grasps_json(io_path, _grasps([[0.3, 0.3, 0.3]], 0.05))
-    assert main(["evaluate", "--scene", scene_yaml, "--grasps", str(io_path)]) == 0
+    assert main(["evaluate", "--scene", scene_yaml, "--grasps", str(io_path), "--gripper",
+                 "pr2"]) == 0
     assert "no_contact" in capsys.readouterr().out

@@ -1,11 +1,25 @@
 """``jaxgrasp evaluate``: physics outcomes of grasps from a JSON file on a scene.
 
     jaxgrasp evaluate --scene configs/scenes/single.yaml --grasps grasps.json \
-        [--backend mujoco|mjx] [--gripper pr2] [--target 0] [--sim-config configs/sim.yaml]
+        [--backend mujoco|mjx] [--gripper NAME_OR_YAML] [--target 0] [--sim-config FILE]
 
 The grasps file is the format of ``jaxgrasp.io.write_grasps_json``; a plain JSON list of
 ``{"position": [x, y, z], "quaternion": [w, x, y, z], "width": w}`` records is accepted too.
-Prints one row per grasp (outcome, lift, slip, objects lifted) and a summary line.
+
+The gripper is the one stored in the grasps file (the one the grasps were planned for).
+``--gripper`` is an explicit override: it must be of the same kind as the stored one, and
+it is required when the file stores none (a plain list).
+
+Only the grasps marked valid are simulated, best score first. One row per simulated grasp:
+rank (1 = best score), index in the file, score, width, outcome, failure class, lift, slip,
+objects lifted, and for an infeasible grasp why it was not simulated (width beyond the
+stroke, NaN pose, approach from below, below the table...). The summary line counts valid
+grasps and successes under each success rule:
+  - ``strict``: the simulator's ``Outcomes.success`` (lifted and held, no touch on the
+    approach, no slip in the hand);
+  - ``lifted and held`` (the papers' rule): the object is still up at the end of the hold
+    (lift at least ``min_lift_fraction * lift_height``), whatever touched on the approach or
+    slipped, on a feasible and stable rollout.
 """
 
 from __future__ import annotations
@@ -13,8 +27,12 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
-__all__ = ["read_grasps", "register", "run"]
+import numpy as np
+
+__all__ = ["explain_infeasible", "read_grasps", "register", "run", "select_gripper",
+           "success_rules"]
 
 
 def read_grasps(path: str | Path):
@@ -58,29 +76,131 @@ def read_grasps(path: str | Path):
                   valid=jnp.ones(k, bool))
 
 
-def run(args: argparse.Namespace) -> int:
-    """Runs the sub-command (loads the scene, gripper and grasps, prints the table)."""
-    import numpy as np
+def select_gripper(grasps_path: str | Path, override: str | None):
+    """The gripper to simulate with: the one stored in the grasps file, or ``--gripper``.
 
+    Returns:
+      (GripperSpec, where it came from: ``"grasps file"`` or ``"--gripper"``).
+    Raises:
+      ValueError when the override's kind differs from the stored gripper's, or when the
+      file stores no gripper and no override is given.
+    """
     from jaxgrasp.grippers import load_gripper
-    from jaxgrasp.scene.sampler import load_scene_config
-    from jaxgrasp.sim import SimConfig, evaluate
+    from jaxgrasp.io import read_grasps_gripper
+
+    path = Path(grasps_path)
+    is_jaxgrasp_file = isinstance(json.loads(path.read_text()), dict)
+    stored = read_grasps_gripper(path) if is_jaxgrasp_file else None
+    if override is None:
+        if stored is None:
+            raise ValueError(f"--gripper: {str(path)!r} stores no gripper; name the gripper "
+                             f"the grasps were planned for with --gripper")
+        return stored, "grasps file"
+    chosen = load_gripper(override)
+    if stored is not None and chosen.kind != stored.kind:
+        raise ValueError(f"--gripper: {override!r} is a {chosen.kind.value} gripper but the "
+                         f"grasps in {str(path)!r} were planned for {stored.name!r}, a "
+                         f"{stored.kind.value} gripper")
+    return chosen, "--gripper"
+
+
+def explain_infeasible(code: int, *, width: float, position: Any, approach: Any,
+                       gripper, config, table_height: float) -> str:
+    """A sentence saying why a grasp was not simulated (code from
+    :func:`jaxgrasp.sim.prepare.infeasibility`), with the numbers that failed the check."""
+    from jaxgrasp.sim.prepare import Infeasible
+
+    code = Infeasible(int(code))
+    pos = np.asarray(position, np.float64)
+    if code == Infeasible.FEASIBLE:
+        return ""
+    if code == Infeasible.NOT_VALID:
+        return "marked invalid by the planner"
+    if code == Infeasible.NAN_POSE:
+        return "NaN or inf in the pose or width"
+    if code == Infeasible.ZERO_QUATERNION:
+        return "zero quaternion (no orientation)"
+    if code == Infeasible.NEGATIVE_WIDTH:
+        return f"negative width {width:.3f} m"
+    if code == Infeasible.WIDTH_BEYOND_STROKE:
+        return f"width {width:.3f} m beyond the stroke {gripper.max_width:.3f} m of {gripper.name}"
+    if code == Infeasible.WIDTH_BELOW_MINIMUM:
+        return (f"width {width:.3f} m below the smallest opening {gripper.min_width:.3f} m of "
+                f"{gripper.name}")
+    if code == Infeasible.APPROACH_FROM_BELOW:
+        elevation = float(np.degrees(np.arcsin(np.clip(np.asarray(approach)[2], -1, 1))))
+        limit = float(np.degrees(np.arcsin(np.clip(config.max_approach_elevation, -1, 1))))
+        return (f"out of reach: approach points {elevation:+.0f} deg up, the arm reaches at "
+                f"most {limit:+.0f} deg")
+    pre_z = pos[2] - config.pregrasp_offset * float(np.asarray(approach)[2])
+    return (f"out of reach: below the table (origin z {pos[2]:.3f} m, pre-grasp z "
+            f"{pre_z:.3f} m, table {table_height:.3f} m)")
+
+
+def success_rules(outcomes, config) -> dict[str, np.ndarray]:
+    """``[K]`` bool per success rule: ``strict`` (the simulator's) and ``lifted and held``."""
     from jaxgrasp.types import Failure
 
-    scene = load_scene_config(args.scene)
-    gripper = load_gripper(args.gripper)
-    config = SimConfig.from_yaml(args.sim_config)
+    failure = np.asarray(outcomes.failure)
+    stable = (failure != Failure.INFEASIBLE) & (failure != Failure.SIM_UNSTABLE)
+    lifted = np.asarray(outcomes.lift_height) >= config.min_lift_fraction * config.lift_height
+    return {"strict": np.asarray(outcomes.success, bool), "lifted and held": stable & lifted}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Runs the sub-command (loads the scene, gripper and grasps, prints the table)."""
+    import jax
+
+    from jaxgrasp.scene.sampler import load_scene_config
+    from jaxgrasp.sim import SimConfig, evaluate
+    from jaxgrasp.sim.model import quat_to_matrix_np
+    from jaxgrasp.sim.prepare import grasp_arrays, infeasibility
+    from jaxgrasp.types import Failure
+
     grasps = read_grasps(args.grasps)
-    out = evaluate(scene, grasps, gripper=gripper, config=config, backend=args.backend,
+    gripper, gripper_from = select_gripper(args.grasps, args.gripper)
+    scene = load_scene_config(args.scene)
+    config = SimConfig.from_yaml(args.sim_config)
+    valid = np.asarray(grasps.valid, bool)
+    score = np.asarray(grasps.score, np.float64)
+    k = valid.shape[0]
+    order = np.array([i for i in np.argsort(-np.where(np.isfinite(score), score, -np.inf),
+                                            kind="stable") if valid[i]], np.int64)
+    n = order.size
+    print(f"{n} valid of {k} grasps in {args.grasps}; gripper {gripper.name} "
+          f"({gripper.kind.value}, from the {gripper_from}); backend {args.backend}")
+    if n == 0:
+        print(f"nothing to simulate: 0 valid of {k} grasps")
+        return 0
+    chosen = jax.tree.map(lambda x: np.asarray(x)[order], grasps)
+    out = evaluate(scene, chosen, gripper=gripper, config=config, backend=args.backend,
                    target=args.target)
+    pos, quat, width, chosen_valid, _ = grasp_arrays(chosen)
+    reasons = infeasibility(scene, pos, quat, width, chosen_valid, gripper=gripper,
+                            config=config)
+    norm = np.linalg.norm(np.where(np.isfinite(quat), quat, 0.0), axis=-1, keepdims=True)
+    has_orientation = np.all(np.isfinite(quat), -1, keepdims=True) & (norm > 1e-6)
+    safe_quat = np.where(has_orientation, quat / np.maximum(norm, 1e-12), [1.0, 0.0, 0.0, 0.0])
+    approach = quat_to_matrix_np(safe_quat)[:, :, 2]
+    rules = success_rules(out, config)
     failure = np.asarray(out.failure)
-    print(f"{'#':>4} {'outcome':<18} {'lift_m':>8} {'slip_m':>8} {'lifted':>6}")
-    for i in range(failure.shape[0]):
-        name = "success" if failure[i] == Failure.NONE else Failure(int(failure[i])).name.lower()
-        print(f"{i:>4} {name:<18} {float(out.lift_height[i]):8.3f} {float(out.slip[i]):8.3f} "
-              f"{int(out.num_lifted[i]):6d}")
-    n_ok = int(np.sum(np.asarray(out.success)))
-    print(f"{n_ok}/{failure.shape[0]} succeeded ({args.backend}, gripper {gripper.name})")
+    print(f"{'rank':>4} {'grasp':>5} {'score':>8} {'width_m':>7} {'outcome':<8} "
+          f"{'failure':<17} {'lift_m':>6} {'slip_m':>6} {'lifted':>6}  why infeasible")
+    for r in range(n):
+        name = Failure(int(failure[r])).name.lower()
+        outcome = "success" if rules["strict"][r] else "failure"
+        why = ""
+        if failure[r] == Failure.INFEASIBLE:
+            why = explain_infeasible(int(reasons[r]), width=float(width[r]), position=pos[r],
+                                     approach=approach[r], gripper=gripper, config=config,
+                                     table_height=scene.table_height)
+        print(f"{r + 1:>4} {int(order[r]):>5} {score[order[r]]:8.3f} {width[r]:7.3f} "
+              f"{outcome:<8} {'-' if name == 'none' else name:<17} "
+              f"{float(out.lift_height[r]):6.3f} {float(out.slip[r]):6.3f} "
+              f"{int(out.num_lifted[r]):6d}  {why}".rstrip())
+    infeasible = int(np.sum(failure == Failure.INFEASIBLE))
+    print(f"summary: {n} valid of {k} grasps simulated ({infeasible} infeasible); "
+          + "; ".join(f"{name}: {int(ok.sum())}/{n} succeeded" for name, ok in rules.items()))
     return 0
 
 
@@ -91,7 +211,9 @@ def register(subparsers) -> None:
     p.add_argument("--scene", required=True, help="scene YAML (configs/scenes/*.yaml)")
     p.add_argument("--grasps", required=True, help="grasps JSON (jaxgrasp.io format)")
     p.add_argument("--backend", default="mujoco", choices=["mujoco", "mjx"])
-    p.add_argument("--gripper", default="pr2", help="gripper name or YAML (default pr2)")
+    p.add_argument("--gripper", default=None,
+                   help="override the gripper stored in the grasps file (name or YAML; must be "
+                        "of the same kind); required for a file that stores none")
     p.add_argument("--target", type=int, default=None, help="object index that must be lifted")
     p.add_argument("--sim-config", default=None, help="SimConfig YAML (default configs/sim.yaml)")
     p.set_defaults(func=run)

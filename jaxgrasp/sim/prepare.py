@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import enum
 import functools
 
 import jax
@@ -17,7 +18,8 @@ from jaxgrasp.sim.model import SimModel, quat_to_matrix_np
 from jaxgrasp.sim.protocol import Plan, step_targets
 from jaxgrasp.types import Grasps
 
-__all__ = ["Prepared", "feasibility", "grasp_arrays", "prepare", "target_table"]
+__all__ = ["Infeasible", "Prepared", "feasibility", "grasp_arrays", "infeasibility", "prepare",
+           "target_table"]
 
 _DUMMY_QUAT = np.array([0.0, 1.0, 0.0, 0.0])  # approach straight down
 
@@ -65,25 +67,53 @@ def grasp_arrays(grasps: Grasps) -> tuple[np.ndarray, ...]:
     return pos, quat, width, valid, fingers
 
 
-def feasibility(scene: SceneSpec, pos, quat, width, valid, *, gripper: GripperSpec,
-                config: SimConfig) -> np.ndarray:
-    """``[K]`` bool: valid, finite, non-zero quaternion, width within the gripper's range,
-    reachable (origin and pre-grasp above the table, approach not from below)."""
+class Infeasible(enum.IntEnum):
+    """Why a grasp is not simulated (the first check it fails, in this order)."""
+
+    FEASIBLE = 0
+    NOT_VALID = 1  # the planner marked it valid=False
+    NAN_POSE = 2  # NaN or inf in position, quaternion or width
+    ZERO_QUATERNION = 3  # quaternion of (near) zero norm: no orientation
+    NEGATIVE_WIDTH = 4
+    WIDTH_BEYOND_STROKE = 5  # width > gripper.max_width
+    WIDTH_BELOW_MINIMUM = 6  # width < gripper.min_width (expandable gripper: collapsed size)
+    APPROACH_FROM_BELOW = 7  # approach direction rises above config.max_approach_elevation
+    BELOW_TABLE = 8  # origin or pre-grasp point below the table top
+
+
+def infeasibility(scene: SceneSpec, pos, quat, width, valid, *, gripper: GripperSpec,
+                  config: SimConfig) -> np.ndarray:
+    """``[K]`` int :class:`Infeasible` code per grasp (FEASIBLE for one that is simulated)."""
     finite = (np.all(np.isfinite(pos), -1) & np.all(np.isfinite(quat), -1)
               & np.isfinite(width))
     norm = np.linalg.norm(np.where(np.isfinite(quat), quat, 0.0), axis=-1)
-    ok = valid & finite & (norm > 1e-6)
     w = np.where(np.isfinite(width), width, np.inf)
-    ok &= (w >= 0) & (w <= gripper.max_width + 1e-9)
-    if gripper.kind == GripperKind.EXPANDABLE:
-        ok &= w >= gripper.min_width
+    below_min = (w < gripper.min_width) if gripper.kind == GripperKind.EXPANDABLE else (w < 0)
+    ok = valid & finite & (norm > 1e-6) & (w >= 0) & (w <= gripper.max_width + 1e-9) & ~below_min
     q = np.where(ok[:, None], quat / np.maximum(norm, 1e-12)[:, None], _DUMMY_QUAT)
     approach = quat_to_matrix_np(q)[:, :, 2]
     p = np.where(ok[:, None], pos, 0.0)
     pre = p - config.pregrasp_offset * approach
-    ok &= approach[:, 2] <= config.max_approach_elevation
-    ok &= (p[:, 2] >= scene.table_height) & (pre[:, 2] >= scene.table_height)
-    return ok
+    from_below = approach[:, 2] > config.max_approach_elevation
+    below_table = (p[:, 2] < scene.table_height) | (pre[:, 2] < scene.table_height)
+    return np.select(
+        [~valid, ~finite, norm <= 1e-6, w < 0, w > gripper.max_width + 1e-9, below_min,
+         from_below, below_table],
+        [Infeasible.NOT_VALID, Infeasible.NAN_POSE, Infeasible.ZERO_QUATERNION,
+         Infeasible.NEGATIVE_WIDTH, Infeasible.WIDTH_BEYOND_STROKE,
+         Infeasible.WIDTH_BELOW_MINIMUM, Infeasible.APPROACH_FROM_BELOW,
+         Infeasible.BELOW_TABLE],
+        Infeasible.FEASIBLE,
+    ).astype(np.int32)
+
+
+def feasibility(scene: SceneSpec, pos, quat, width, valid, *, gripper: GripperSpec,
+                config: SimConfig) -> np.ndarray:
+    """``[K]`` bool: valid, finite, non-zero quaternion, width within the gripper's range,
+    reachable (origin and pre-grasp above the table, approach not from below); the reason
+    for each failed check is :func:`infeasibility`."""
+    return infeasibility(scene, pos, quat, width, valid, gripper=gripper,
+                         config=config) == Infeasible.FEASIBLE
 
 
 def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, *, gripper: GripperSpec,
