@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 DEMO_PLANNERS = ("planar_slices", "antipodal", "pca")  # best first
+SIMULATED_TOP = 5  # the best grasps checked in MuJoCo and drawn with their outcomes
 
 
 def register(subparsers) -> None:
@@ -84,16 +85,21 @@ def run(args) -> int:
 
     status = Status(int(np.asarray(result.status)))
     valid = np.asarray(result.grasps.valid)
+    reason = None if result.reason is None else int(np.asarray(result.reason))
     outcome_rows = []
+    failure = None
     if not args.no_sim and valid.any():
         from jaxgrasp.sim import evaluate
 
-        top = int(min(valid.sum(), 5))
-        order = np.argsort(-np.where(valid, np.asarray(result.grasps.score), -np.inf))[:top]
+        top = int(min(valid.sum(), SIMULATED_TOP))
+        order = np.argsort(-np.where(valid, np.asarray(result.grasps.score), -np.inf),
+                           kind="stable")[:top]
         best = jax.tree_util.tree_map(lambda x: np.asarray(x)[order], result.grasps)
         t = time.perf_counter()
         outcomes = evaluate(scene, best, gripper=gripper, backend="mujoco")
         timings["simulate top grasps (MuJoCo C)"] = time.perf_counter() - t
+        failure = np.full(valid.shape, viz.NOT_SIMULATED, np.int64)
+        failure[order] = np.asarray(outcomes.failure)
         for i in range(top):
             outcome_rows.append(
                 Failure(int(np.asarray(outcomes.failure)[i])).name.lower()
@@ -109,8 +115,12 @@ def run(args) -> int:
         status=status,
         metadata={"planner": name, "seed": args.seed, "scene": "embedded default"},
     )
-    viz.draw_grasps_png(out / "depth.png", batch.depth, batch.camera, result.grasps)
-    viz.write_scene_glb(out / "scene.glb", scene, result.grasps, gripper=gripper)
+    top_drawn = SIMULATED_TOP if failure is not None else len(viz.PALETTE_RGB)
+    viz.draw_grasps_png(out / "grasps.png", batch.depth, batch.camera, result.grasps,
+                        gripper=gripper, top=top_drawn, planner=name, status=status,
+                        reason=reason, failure=failure)
+    viz.write_scene_glb(out / "scene.glb", scene, result.grasps, gripper=gripper,
+                        failure=failure)
     timings["write outputs"] = time.perf_counter() - t
 
     scores = np.asarray(result.grasps.score)
@@ -128,7 +138,7 @@ def run(args) -> int:
         print(f"  simulated top {len(outcome_rows)}: {', '.join(outcome_rows)}")
     for k, v in timings.items():
         print(f"  {k:34s} {v:8.3f} s")
-    print(f"  wrote {out / 'depth.png'}, {out / 'grasps.json'}, {out / 'scene.glb'}")
+    print(f"  wrote {out / 'grasps.png'}, {out / 'grasps.json'}, {out / 'scene.glb'}")
     (out / "summary.json").write_text(
         json.dumps(
             {

@@ -33,7 +33,7 @@ def run(args) -> int:
     from jaxgrasp import io, viz
     from jaxgrasp.grippers import load_gripper
     from jaxgrasp.planners import get_depth_planner
-    from jaxgrasp.types import Status
+    from jaxgrasp.types import Reason, Status
 
     if args.num_grasps < 1:
         raise ValueError(f"--num-grasps must be >= 1, got {args.num_grasps}")
@@ -59,16 +59,22 @@ def run(args) -> int:
         status=status,
         metadata={"planner": args.planner, "seed": args.seed},
     )
-    viz.draw_grasps_png(out / "grasps.png", batch.depth, batch.camera, result.grasps)
+    reason = None if result.reason is None else int(np.asarray(result.reason))
+    viz.draw_grasps_png(out / "grasps.png", batch.depth, batch.camera, result.grasps,
+                        gripper=gripper, planner=args.planner, status=status, reason=reason)
+    viz.write_scene_glb(out / "scene.glb", None, result.grasps, gripper=gripper,
+                        object_meshes=[viz.depth_mesh(batch.depth, batch.camera)])
     valid = np.asarray(result.grasps.valid)
     scores = np.asarray(result.grasps.score)
     summary = {
         "planner": args.planner,
         "status": status.name,
+        "reason": None if reason is None else Reason(reason).name,
         "valid_grasps": int(valid.sum()),
         "best_score": float(scores[valid].max()) if valid.any() else None,
         "seconds_including_compile": round(seconds, 3),
         "out": str(out),
+        "wrote": [str(out / name) for name in ("grasps.json", "grasps.png", "scene.glb")],
     }
     print(json.dumps(summary, indent=2))
     return 0
