@@ -44,9 +44,12 @@ from jaxgrasp.io import atomic_write_bytes
 from jaxgrasp.scene.build import TABLE_THICKNESS
 from jaxgrasp.types import Camera, Failure, Grasps, Reason, Status
 
-__all__ = ["NOT_SIMULATED", "PALETTE_RGB", "PANEL_WIDTH", "colorize_depth", "depth_mesh",
-           "draw_grasps_png", "grasp_colour", "gripper_marker", "header_height", "header_lines",
-           "key_lines", "legend_rows", "project_points", "shade_depth", "write_scene_glb"]
+__all__ = [
+    "FAILURE_RGB", "NOT_SIMULATED", "NOT_SIMULATED_RGB", "PALETTE_RGB", "PANEL_WIDTH",
+    "SUCCESS_RGB", "colorize_depth", "depth_mesh", "draw_grasps_png", "grasp_colour",
+    "gripper_marker", "header_height", "header_lines", "key_lines", "legend_rows",
+    "project_points", "shade_depth", "write_scene_glb",
+]
 
 
 def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -91,8 +94,8 @@ PALETTE_RGB: tuple[tuple[int, int, int], ...] = (
     (0, 114, 178),  # blue
     (213, 94, 0),  # vermillion
 )
-SUCCESS_RGB = (86, 180, 233)  # sky blue
-FAILURE_RGB = (213, 94, 0)  # vermillion
+SUCCESS_RGB: tuple[int, int, int] = (86, 180, 233)  # sky blue
+FAILURE_RGB: tuple[int, int, int] = (213, 94, 0)  # vermillion
 NOT_SIMULATED_RGB = (255, 255, 255)
 NOT_SIMULATED = -1
 """``failure`` value of a grasp that was not simulated."""

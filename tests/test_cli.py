@@ -64,6 +64,26 @@ def test_console_script_entry_point_runs():
     assert "jaxgrasp" in out.stdout
 
 
+def test_plan_writes_grasps_png_and_scene_glb(tmp_path, capsys):
+    import cv2
+    import trimesh
+
+    from jaxgrasp import viz
+
+    depth = np.full((24, 32), 0.6)
+    depth[8:16, 10:22] = 0.55  # a 5 cm block on a flat table seen from above
+    np.save(tmp_path / "d.npy", depth)
+    assert _plan_pca(tmp_path, tmp_path / "d.npy") == 0
+    summary = json.loads(capsys.readouterr().out)
+    out = tmp_path / "out"
+    assert summary["wrote"] == [str(out / n) for n in ("grasps.json", "grasps.png", "scene.glb")]
+    png = cv2.imread(str(out / "grasps.png"))
+    assert png.shape[1] == 32 * 20 + viz.PANEL_WIDTH  # scaled x20 to a 480-pixel short side
+    glb = trimesh.load(str(out / "scene.glb"), force="scene")
+    assert "mesh0" in glb.graph.nodes_geometry  # the depth map as a surface
+    assert {f"grasp{i}" for i in range(summary["valid_grasps"])} <= set(glb.graph.nodes_geometry)
+
+
 def test_bad_depth_values_are_rejected(tmp_path, capsys):
     np.save(tmp_path / "neg.npy", np.full((24, 32), -1.0))
     assert _plan_pca(tmp_path, tmp_path / "neg.npy") == 2
