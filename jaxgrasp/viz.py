@@ -200,7 +200,7 @@ def _failure_name(code: int) -> str:
         return f"failure {code}"
 
 
-def grasp_colour(rank: int, failure: int | None = None) -> tuple[int, int, int]:
+def grasp_colour(rank: int, *, failure: int | None = None) -> tuple[int, int, int]:
     """RGB of a drawn grasp: by outcome when it was simulated (``failure`` a Failure code or
     :data:`NOT_SIMULATED`), else by rank (palette cycled)."""
     if failure is None:
@@ -279,7 +279,7 @@ def header_lines(*, planner: str | None, status: Any, reason: Any, num_valid: in
     return lines
 
 
-def legend_rows(order: Sequence[int], score: Any, width: Any,
+def legend_rows(order: Sequence[int], score: Any, width: Any, *,
                 failure: Sequence[int] | None = None) -> list[tuple[tuple[int, int, int], str]]:
     """(RGB colour, text) of each drawn grasp, best first: rank, score, width, outcome.
 
@@ -296,7 +296,7 @@ def legend_rows(order: Sequence[int], score: Any, width: Any,
         text = f"#{rank + 1}  score {score[i]:.3g}  width {100 * width[i]:.1f} cm"
         if f is not None:
             text += f"  {_failure_name(f)}"
-        rows.append((grasp_colour(rank, f), text))
+        rows.append((grasp_colour(rank, failure=f), text))
     return rows
 
 
@@ -405,7 +405,7 @@ def draw_grasps_png(
         uv, front = project_points(pts3, camera)
         if not front.all():
             continue
-        colour = grasp_colour(rank, None if failure is None else int(failure[i]))
+        colour = grasp_colour(rank, failure=None if failure is None else int(failure[i]))
         best = rank == 0
         line = 3 if best else 2
         quads = [np.array([px(p) for p in uv[j:j + 4]], np.int32) for j in (0, 4)]
@@ -429,7 +429,7 @@ def draw_grasps_png(
     head = header_lines(planner=planner, status=status, reason=reason,
                         num_valid=int(g["valid"].sum()), num_grasps=k, gripper=gripper.name,
                         failure=None if failure is None else [failure[i] for i in order])
-    rows = legend_rows(order, g["score"], g["width"], failure)
+    rows = legend_rows(order, g["score"], g["width"], failure=failure)
     keys = key_lines(simulated=simulated)
     panel_w = PANEL_WIDTH
     head_h = header_height(len(head))
@@ -649,7 +649,7 @@ def write_scene_glb(
         pose = np.eye(4)
         pose[:3, :3] = g["rotation"][i]
         pose[:3, 3] = g["position"][i]
-        rgb = grasp_colour(rank, None if failure is None else int(failure[i]))
+        rgb = grasp_colour(rank, failure=None if failure is None else int(failure[i]))
         parts = gripper_marker(gripper, float(g["width"][i]),
                                rgba=(*(c / 255.0 for c in rgb), 1.0))
         marker = trimesh.util.concatenate(parts)

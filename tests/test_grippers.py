@@ -141,3 +141,28 @@ def test_invalid_specs_name_the_field(field, value, message):
 def test_surface_gripper_needs_a_holding_force():
     with pytest.raises(ValueError, match="max_holding_force"):
         grippers.vacuum_cup(max_holding_force=0.0)
+
+
+def test_the_gripper_stored_in_a_grasps_file_reads_back(tmp_path):
+    import json
+
+    import jax.numpy as jnp
+
+    from jaxgrasp import io
+    from jaxgrasp.types import Grasps
+
+    g = Grasps(position=jnp.zeros((2, 3)), quaternion=jnp.tile(jnp.array([1.0, 0, 0, 0]), (2, 1)),
+               width=jnp.full(2, 0.05), score=jnp.ones(2), valid=jnp.ones(2, bool))
+    wide = dataclasses.replace(grippers.barrett_hand(), name="wide", max_width=0.25)
+    path = tmp_path / "grasps.json"
+    io.write_grasps_json(path, g, gripper=wide)
+    assert io.read_grasps_gripper(path) == wide
+    io.write_grasps_json(path, g)
+    assert io.read_grasps_gripper(path) is None
+    io.write_grasps_json(path, g, gripper=wide)
+    doc = json.loads(path.read_text())
+    del doc["gripper"]["finger_length"]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="grasps.json.*'gripper'.*missing required.*"
+                                         "'finger_length'"):
+        io.read_grasps_gripper(path)
