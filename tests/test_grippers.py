@@ -146,6 +146,7 @@ def test_surface_gripper_needs_a_holding_force():
 
 def test_gripper_geometry_is_arrays_and_stacks_by_kind():
     import jax.numpy as jnp
+
     from jaxgrasp.grippers import GripperGeometry, barrett_hand, pr2_gripper
 
     narrow = pr2_gripper(name="narrow", max_width=0.05)
@@ -160,6 +161,7 @@ def test_gripper_geometry_is_arrays_and_stacks_by_kind():
 
 def test_open_hand_box_corners_match_the_numpy_reference():
     import jax
+
     from jaxgrasp.grippers import GripperGeometry, box_corners, open_hand_box, pr2_gripper
 
     spec = pr2_gripper()
