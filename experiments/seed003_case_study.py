@@ -32,6 +32,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from jaxgrasp.compose.networks import GRIPPERS, train_and_score, train_networks
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners.industrial import examples, rbf
 from jaxgrasp.planners.industrial.planner import load_planner_config, rank_grasps
@@ -41,11 +42,6 @@ from jaxgrasp.planners.industrial.surfaces import (
     surfaces_from_mesh,
 )
 
-PAPER_TABLE5 = {  # gripper: (training set size, error goal, neuron limit, neurons reached)
-    "two_jaw": (326, 4.0, 250, 191),
-    "magnetic": (80, 1.0, 150, 64),
-    "vacuum": (100, 1.0, 150, 85),
-}
 PAPER_TABLE6 = [  # (rank, surfaces, gripper, judgement)
     (1, "1-1", "two_jaw", "optimum"), (2, "5-5", "two_jaw", "good-optimum"),
     (3, "3-15", "two_jaw", "good"), (4, "2", "magnetic", "good"),
@@ -58,7 +54,6 @@ PAPER_TABLE6 = [  # (rank, surfaces, gripper, judgement)
     (18, "4", "magnetic", "bad"), (19, "16", "magnetic", "bad"), (20, "4", "vacuum", "bad"),
     (21, "16", "vacuum", "bad"), (22, "2", "vacuum", "bad"),
 ]
-GRIPPERS = ("two_jaw", "magnetic", "vacuum")
 
 
 def _canonical(surfaces: str) -> str:
@@ -90,18 +85,6 @@ def _renumber(extracted, reference):
                                assembly_point=reference.assembly_point), mapping
 
 
-def _train_eval(key, x, y, pool, test, cfg):
-    """Trains on x[pool]; returns (params, report, exact accuracy, within-one accuracy)."""
-    params, report = rbf.train_network(key, x[pool], y[pool], config=cfg)
-    if len(test) == 0:
-        return params, report, float("nan"), float("nan")
-    _, pred, _ = rbf.predict(params, x[test])
-    pred = np.asarray(pred)
-    exact = float(np.mean(pred == y[test]))
-    within = float(np.mean(np.abs(pred - y[test]) <= 1))
-    return params, report, exact, within
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -123,78 +106,38 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     t0 = time.time()
     print(f"backend {jax.default_backend()}; building example families", flush=True)
-    objects = examples.example_objects()
-    all_examples = examples.build_examples(objects, seed=args.seed)
-    rng = np.random.default_rng(args.seed)
-    chosen = []
-    for g in GRIPPERS:
-        pool = [e for e in all_examples if e.gripper == g]
-        if args.quick:
-            cap = 120 if g == "two_jaw" else 60
-            pool = [pool[i] for i in sorted(rng.choice(len(pool), min(cap, len(pool)),
-                                                       replace=False))]
-        chosen.extend(pool)
-    print(f"{len(chosen)} examples ({time.time() - t0:.1f} s)", flush=True)
-    if args.labels is not None:
-        labels = examples.load_labels_csv(args.labels)
-        chosen = [e for e in chosen if (e.example_id, e.gripper) in labels]
-        source = f"user CSV {args.labels}"
-    else:
-        t1 = time.time()
-        last = [0.0]
+    last = [0.0]
 
-        def progress(done, total):
-            if time.time() - last[0] > 30 or done == total:
-                last[0] = time.time()
-                print(f"  simulated {done}/{total} ({time.time() - t1:.0f} s)", flush=True)
+    def progress(done, total):
+        if time.time() - last[0] > 30 or done == total:
+            last[0] = time.time()
+            print(f"  simulated {done}/{total} ({time.time() - t0:.0f} s)", flush=True)
 
-        labels = examples.cached_labels(chosen, objects, path=args.cache,
-                                        num_perturbations=(4 if args.quick
-                                                           else args.perturbations),
-                                        seed=args.seed, workers=args.workers,
-                                        progress=progress)
-        source = (f"simulator (MuJoCo C, {4 if args.quick else args.perturbations} "
-                  f"perturbations; cache {args.cache})")
-    print(f"labels from {source}", flush=True)
+    trained = train_networks(seed=args.seed, quick=args.quick,
+                             num_perturbations=args.perturbations, heldout=args.heldout,
+                             labels_csv=args.labels,
+                             cache=None if args.labels is not None else args.cache,
+                             workers=args.workers, config_path=args.config, progress=progress)
+    source = trained.labels_source
+    print(f"{trained.num_examples} examples; labels from {source}", flush=True)
+    table5, heldout, nets = trained.table5, trained.heldout, trained.networks
     training = load_planner_config(args.config)["training"]
-    key = jax.random.key(args.seed)
-    table5, heldout, nets = {}, {}, {}
     for g in GRIPPERS:
-        exs = [e for e in chosen if e.gripper == g]
-        x = np.array([e.parameters for e in exs], np.float32)
-        y = np.array([labels[(e.example_id, e.gripper)] for e in exs])
-        key, k_split, k_train = jax.random.split(key, 3)
-        order = np.asarray(jax.random.permutation(k_split, len(exs)))
-        n_test = int(round(args.heldout * len(exs)))
-        test, pool = order[:n_test], order[n_test:]
-        paper = PAPER_TABLE5[g]
-        cfg = rbf.TrainConfig(**{**training.get("common", {}), **training[g]})
-        t1 = time.time()
-        params, report, exact, within = _train_eval(k_train, x, y, pool, test, cfg)
-        train_s = time.time() - t1
+        table5[g]["train_seconds"] = trained.train_seconds[g]
         sweep = {}
         if args.spread_sweep:
+            x = np.array([e.parameters for e in trained.examples[g]], np.float32)
+            y = trained.levels[g]
+            test, pool = trained.splits[g]
+            cfg = rbf.TrainConfig(**{**training.get("common", {}), **training[g]})
             for spread in (0.25, 1.0, 2.0):
                 c = dataclasses.replace(cfg, spread=spread)
-                _, rep, ex_s, wi_s = _train_eval(k_train, x, y, pool, test, c)
+                _, rep, ex_s, wi_s = train_and_score(jax.random.key(args.seed), x, y, pool,
+                                                     test, c)
                 sweep[str(spread)] = dict(exact=ex_s, within_one_level=wi_s,
                                           neurons=rep.neurons, sse=rep.sse)
-        counts = np.bincount(y, minlength=9)[::2].tolist()[::-1]
-        table5[g] = dict(pool=len(pool), training_set_size=report.training_set_size,
-                         error_goal=cfg.error_goal, max_neurons=cfg.max_neurons,
-                         neurons=report.neurons, sse=report.sse, sse_refined=report.sse_refined,
-                         goal_reached=report.goal_reached, rounds=report.rounds,
-                         validation_errors=list(report.validation_errors),
-                         train_seconds=train_s, label_counts_optimum_to_bad=counts,
-                         paper=dict(zip(("training_set_size", "error_goal", "max_neurons",
-                                         "neurons"), paper)))
-        majority = int(np.bincount(y[pool], minlength=9).argmax())
-        baseline = float(np.mean(y[test] == majority)) if n_test else float("nan")
-        heldout[g] = dict(test_examples=n_test, exact=exact, within_one_level=within,
-                          majority_baseline=baseline, majority_label=rbf.JUDGEMENTS[majority],
-                          spread=cfg.spread, spread_sweep=sweep)
-        nets[g] = params
-        rbf.save_network(args.networks / f"{g}.npz", params, gripper=g,
+        heldout[g]["spread_sweep"] = sweep
+        rbf.save_network(args.networks / f"{g}.npz", nets[g], gripper=g,
                          metadata={"table5": table5[g], "labels": source})
     print("\nTable 5: training of the networks (ours | paper)")
     print(f"{'network':<10} {'train set':>14} {'SSE goal':>10} {'max neurons':>12} "

@@ -62,6 +62,7 @@ __all__ = [
     "atomic_write_text",
     "from_graspnet_array",
     "make_depth_batch",
+    "npz_bytes",
     "read_depth",
     "read_grasps_json",
     "read_intrinsics",
@@ -130,6 +131,30 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Writes ``text`` (UTF-8) to ``path`` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def npz_bytes(arrays: Mapping[str, Any], *, compress: bool = True) -> bytes:
+    """The bytes of an ``.npz`` archive of ``arrays`` that depend only on the arrays.
+
+    ``np.savez`` stamps every member with the current time, so two saves of the same arrays
+    differ; here members are written in the given order with a fixed timestamp (1980-01-01)
+    and fixed permissions, deflated when ``compress``. ``np.load`` reads the result.
+    Write it with :func:`atomic_write_bytes`.
+    """
+    import io as _io
+    import zipfile
+
+    buf = _io.BytesIO()
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    with zipfile.ZipFile(buf, "w", compression=method) as zf:
+        for name, value in arrays.items():
+            member = _io.BytesIO()
+            np.lib.format.write_array(member, np.asarray(value), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = method
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, member.getvalue(), compresslevel=9 if compress else None)
+    return buf.getvalue()
 
 
 # ---------------------------------------------------------------------------------------------

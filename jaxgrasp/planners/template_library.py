@@ -28,7 +28,7 @@ import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.grippers import GripperSpec
-from jaxgrasp.io import atomic_write
+from jaxgrasp.io import atomic_write, npz_bytes
 from jaxgrasp.planners import templates as tp
 from jaxgrasp.types import pytree_dataclass, static_field
 
@@ -375,15 +375,18 @@ def save_library(library: TemplateLibrary, path: str | os.PathLike) -> Path:
     """Writes the library to ``path`` (.npz) atomically; returns the path.
 
     The file is written to a temporary file in the same folder, flushed, fsync'ed and moved
-    over ``path`` with ``os.replace``; the folder is fsync'ed afterwards.
+    over ``path`` with ``os.replace``; the folder is fsync'ed afterwards. The archive is
+    deflated and its bytes depend only on the library (:func:`jaxgrasp.io.npz_bytes`), so
+    saving the same library twice gives identical files.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {name: np.asarray(getattr(library, name)) for name in _ARRAYS}
     arrays["header"] = np.array(json.dumps(library.header()))
+    data = npz_bytes(arrays)
 
     def write(f):
-        np.savez(f, **arrays)
+        f.write(data)
         f.flush()
         pause = os.environ.get(_PAUSE_ENV)
         if pause:  # test hook: hold the half-written temp file open

@@ -41,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxgrasp.io import atomic_write
+from jaxgrasp.io import atomic_write_bytes, npz_bytes
 
 __all__ = [
     "FORMAT_VERSION",
@@ -468,7 +468,8 @@ def train_network(key: jax.Array, x, levels, *, config: TrainConfig = TrainConfi
 
 def save_network(path: str | Path, params: RBFParams, *, gripper: str,
                  metadata: dict | None = None) -> Path:
-    """Writes a network to ``path`` (.npz) atomically, with ``FORMAT_VERSION``.
+    """Writes a network to ``path`` (.npz) atomically, with ``FORMAT_VERSION`` (same bytes for
+    the same network and metadata: :func:`jaxgrasp.io.npz_bytes`).
 
     Args:
       path: destination file.
@@ -484,7 +485,7 @@ def save_network(path: str | Path, params: RBFParams, *, gripper: str,
               "metadata": metadata or {}}
     arrays = {name: np.asarray(value) for name, value in params._asdict().items()}
     header_bytes = np.frombuffer(json.dumps(header).encode(), np.uint8)
-    return atomic_write(path, lambda f: np.savez(f, header=header_bytes, **arrays))
+    return atomic_write_bytes(path, npz_bytes({"header": header_bytes, **arrays}))
 
 
 def load_network(path: str | Path) -> tuple[RBFParams, str, dict]:
