@@ -20,6 +20,9 @@ def register(subparsers) -> None:
     p.add_argument("--intrinsics", required=True, help="camera intrinsics (.json or .yaml)")
     p.add_argument("--planner", default="planar_slices", choices=sorted(DEPTH_PLANNERS))
     p.add_argument("--gripper", default="pr2", help="gripper name or YAML path")
+    p.add_argument("--library", default=None,
+                   help="templates planner: template library .npz (default: the packaged "
+                        "library of the gripper)")
     p.add_argument("--num-grasps", type=int, default=16)
     p.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed, same grasps)")
     p.add_argument("--out", default="out/plan", help="output folder")
@@ -37,6 +40,10 @@ def run(args) -> int:
 
     if args.num_grasps < 1:
         raise ValueError(f"--num-grasps must be >= 1, got {args.num_grasps}")
+    if args.library is not None and args.planner != "templates":
+        raise ValueError(f"--library: only the templates planner takes a library, not "
+                         f"{args.planner!r}")
+    library_kwargs = {} if args.library is None else {"library": args.library}
     planner = get_depth_planner(args.planner)
     gripper = load_gripper(args.gripper)
     camera = io.read_intrinsics(args.intrinsics)
@@ -47,7 +54,8 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     result = planner(
-        batch, gripper=gripper, key=jax.random.key(args.seed), num_grasps=args.num_grasps
+        batch, gripper=gripper, key=jax.random.key(args.seed), num_grasps=args.num_grasps,
+        **library_kwargs,
     )
     jax.block_until_ready(result)
     seconds = time.perf_counter() - t0

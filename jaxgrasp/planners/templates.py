@@ -75,6 +75,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
+from jaxgrasp.data import DATA_DIR, template_library_path
 from jaxgrasp.geometry import matrix_to_quat
 from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
@@ -114,7 +115,7 @@ __all__ = [
     "tile_centres",
 ]
 
-DEFAULT_LIBRARY_DIR = Path("out") / "templates"
+DEFAULT_LIBRARY_DIR = DATA_DIR / "templates"  # the packaged libraries (jaxgrasp/data)
 _BIG = 1e30
 _MIN_RETREAT_RISE = 0.3
 
@@ -1070,13 +1071,17 @@ def _world_points(batch: DepthBatch) -> tuple[Array, Array]:
 def default_library_path(gripper: GripperSpec) -> Path:
     """Where :func:`plan_from_depth` looks for a library when none is given.
 
-    ``$JAXGRASP_TEMPLATE_LIBRARY`` if set, else ``out/templates/<gripper.name>.npz`` under the
-    current folder (what ``experiments/make_demos.py`` writes).
+    ``$JAXGRASP_TEMPLATE_LIBRARY`` if set, else the library shipped with the package for the
+    gripper (``jaxgrasp/data/templates/<gripper.name>.npz``, built by ``python -m
+    jaxgrasp.data.build``; see :func:`jaxgrasp.data.template_library_path`).
+
+    Raises:
+      ValueError: no library is packaged for this gripper (the message lists those that are).
     """
     env = os.environ.get("JAXGRASP_TEMPLATE_LIBRARY")
     if env:
         return Path(env)
-    return DEFAULT_LIBRARY_DIR / f"{gripper.name}.npz"
+    return template_library_path(gripper.name)
 
 
 def plan_from_depth(
@@ -1098,7 +1103,8 @@ def plan_from_depth(
       gripper: the gripper; its ``template_width`` sets the heightmap size.
       key: PRNG key.
       num_grasps: K.
-      library: a TemplateLibrary, a path to one, or None for :func:`default_library_path`.
+      library: a TemplateLibrary, a path to one, or None for the packaged library of the
+        gripper (:func:`default_library_path`).
       distance: "A" or "B" (default: the config's, "B").
       params: weights (default: the paper's for the distance).
       config: a TemplateConfig; other ``options`` override its fields.
@@ -1136,8 +1142,8 @@ def plan_from_depth(
         if not path.exists():
             raise FileNotFoundError(
                 f"library: no template library given and none at {str(path)!r}; build one "
-                "with `python experiments/make_demos.py` or pass library=PATH (or set "
-                "JAXGRASP_TEMPLATE_LIBRARY)"
+                "with `python experiments/make_demos.py` (or `python -m jaxgrasp.data.build`)"
+                " or pass library=PATH (or set JAXGRASP_TEMPLATE_LIBRARY)"
             )
         library = load_library(path)
     elif not isinstance(library, TemplateLibrary):

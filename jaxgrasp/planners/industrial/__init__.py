@@ -1,7 +1,8 @@
 """Seed 003 (Dini & Failli 2000): industrial multi-gripper grasps rated by RBF networks.
 
 surfaces (YAML or mesh) -> rules (potential grasps per gripper class) -> features (p1..p12)
--> rbf (one network per class, five linguistic outputs) -> planner (task weights, ranked list).
+-> rbf (one network per class, five linguistic outputs) -> planner (task weights, ranked list)
+-> poses (an executable hand pose per ranked grasp).
 """
 
 from jaxgrasp.planners.industrial.examples import (
@@ -39,6 +40,13 @@ from jaxgrasp.planners.industrial.planner import (
     make_params,
     plan,
     rank_grasps,
+)
+from jaxgrasp.planners.industrial.poses import (
+    SIM_GRIPPERS,
+    GraspPose,
+    grasp_pose,
+    object_points,
+    sim_gripper_name,
 )
 from jaxgrasp.planners.industrial.rbf import (
     JUDGEMENTS,
@@ -95,6 +103,8 @@ __all__ = [
     "PlannerParams",
     "PotentialGrasp",
     "RBFParams",
+    "SIM_GRIPPERS",
+    "GraspPose",
     "RankedGrasp",
     "Regularity",
     "RuleConfig",
@@ -108,6 +118,7 @@ __all__ = [
     "example_objects",
     "extrude_layers",
     "grasp_parameters",
+    "grasp_pose",
     "grow_network",
     "judgement_level",
     "label_targets",
@@ -119,6 +130,7 @@ __all__ = [
     "match_surfaces",
     "object_context",
     "object_from_dict",
+    "object_points",
     "pack_grasps",
     "parameters_of",
     "plan",
@@ -128,6 +140,7 @@ __all__ = [
     "rbf_forward",
     "refine_network",
     "save_network",
+    "sim_gripper_name",
     "simulate_labels",
     "surfaces_from_mesh",
     "train_network",

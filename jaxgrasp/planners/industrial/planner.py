@@ -31,6 +31,7 @@ from jaxgrasp.planners.industrial.features import (
     pack_grasps,
     padded_size,
 )
+from jaxgrasp.planners.industrial.poses import GraspPose, grasp_pose
 from jaxgrasp.planners.industrial.rbf import (
     JUDGEMENTS,
     NUM_OUTPUTS,
@@ -116,6 +117,8 @@ class RankedGrasp:
       score: network score (level / 8 + tie-break) before post-processing.
       weighted_score: after the task weight.
       parameters: the grasp parameters p1..p12.
+      pose: the executable hand pose of the simulator's gripper for this class
+        (:func:`~jaxgrasp.planners.industrial.poses.grasp_pose`), object frame.
     """
 
     rank: int
@@ -125,6 +128,7 @@ class RankedGrasp:
     score: float
     weighted_score: float
     parameters: tuple[float, ...]
+    pose: GraspPose | None = None
 
 
 def make_params(networks: dict[str, RBFParams], *, task: str = "none",
@@ -209,7 +213,8 @@ def rank_grasps(obj: ObjectDescription, networks: dict[str, RBFParams], *, task:
       rules: thresholds of the potential-grasp rules.
       grippers: classes to consider (default: those with a network).
     Returns:
-      Every potential grasp of the considered classes, best first.
+      Every potential grasp of the considered classes, best first, each with its
+      executable hand pose (``RankedGrasp.pose``).
     """
     if not isinstance(obj, ObjectDescription):
         raise TypeError(f"obj must be an ObjectDescription, got {type(obj).__name__}")
@@ -238,7 +243,8 @@ def rank_grasps(obj: ObjectDescription, networks: dict[str, RBFParams], *, task:
         out.append(RankedGrasp(rank=len(out) + 1, gripper=c.gripper, surfaces=c.label,
                                judgement=JUDGEMENTS[int(level[row])], score=float(raw[row]),
                                weighted_score=float(weighted[row]),
-                               parameters=tuple(float(v) for v in x[row])))
+                               parameters=tuple(float(v) for v in x[row]),
+                               pose=grasp_pose(c, obj)))
     return out
 
 
