@@ -68,11 +68,15 @@ def test_cli_prints_ranked_list(tmp_path, capsys):
         rbf.save_network(tmp_path / f"{c}.npz", constant_net(0 if c == "two_jaw" else 2),
                          gripper=c)
     code = main(["industrial", "--object", YAML, "--networks", str(tmp_path), "--task",
-                 "high_precision", "--top", "5"])
+                 "high_precision", "--top", "5", "--out", str(tmp_path / "out")])
     out = capsys.readouterr().out
     assert code == 0
     lines = out.strip().splitlines()
-    assert len(lines) == 2 + 5 and "two_jaw" in lines[2] and "optimum" in lines[2]
+    rows = [ln for ln in lines if ln.split()[0].isdigit()]
+    assert len(rows) == 5 and rows[0] == lines[2]
+    assert "two_jaw" in lines[2] and "optimum" in lines[2]
+    written = [ln for ln in lines if ln.startswith("wrote ")]
+    assert len(written) == len(list((tmp_path / "out").glob("grasps_*.json"))) >= 4
     assert main(["industrial", "--object", YAML, "--networks", str(tmp_path / "none")]) == 2
     assert main(["industrial", "--object", YAML, "--networks", str(tmp_path), "--task",
                  "x"]) == 2
