@@ -35,5 +35,5 @@ params:
     k1: 1.0
     k2: 1.0
 library:
-  path: out/templates/{gripper}.npz   # built by experiments/make_demos.py
+  path: null                 # null = the packaged jaxgrasp/data/templates/{gripper}.npz (python -m jaxgrasp.data.build)
   failure_capacity: 128      # slots of the failure pool (ring buffer)
