@@ -54,7 +54,7 @@ def test_plan_templates_uses_the_packaged_library(depth_files, tmp_path, capsys,
     assert again["grasps"] == doc["grasps"]
     assert _plan(depth_files, tmp_path / "x", "--library",
                  str(template_library_path("barrett"))) == 2
-    assert "built for 'barrett'" in capsys.readouterr().err
+    assert "library: built for" in capsys.readouterr().err  # the barrett library's width
     assert _plan(depth_files, tmp_path / "x", "--library", str(tmp_path / "none.npz")) == 2
     assert "no such file" in capsys.readouterr().err
     depth, intrinsics = depth_files
