@@ -19,7 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxgrasp.compose.demos import BARRETT_TRAINING, PR2_TRAINING, make_library
+# render_depth is re-exported for the seed 004 scripts that import it from here.
+from jaxgrasp.compose.demos import (  # noqa: F401
+    BARRETT_TRAINING,
+    PR2_TRAINING,
+    make_library,
+    render_depth,
+)
 from jaxgrasp.grippers import barrett_hand, pr2_gripper
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners import template_library as tl

@@ -133,7 +133,7 @@ def main(argv=None) -> int:
             for spread in (0.25, 1.0, 2.0):
                 c = dataclasses.replace(cfg, spread=spread)
                 _, rep, ex_s, wi_s = train_and_score(jax.random.key(args.seed), x, y, pool,
-                                                     test, c)
+                                                     test, config=c)
                 sweep[str(spread)] = dict(exact=ex_s, within_one_level=wi_s,
                                           neurons=rep.neurons, sse=rep.sse)
         heldout[g]["spread_sweep"] = sweep

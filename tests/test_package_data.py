@@ -73,8 +73,8 @@ def test_small_build_is_deterministic(tmp_path):
     from jaxgrasp.data.build import build
 
     lines = []
-    first = build(tmp_path / "a", seed=1, small=True, workers=1, log=lines.append)
-    second = build(tmp_path / "b", seed=1, small=True, workers=1, log=lines.append)
+    first = build(out=tmp_path / "a", seed=1, small=True, workers=1, log=lines.append)
+    second = build(out=tmp_path / "b", seed=1, small=True, workers=1, log=lines.append)
     assert first == second
     for rel in [*first["files"], data.MANIFEST]:
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel

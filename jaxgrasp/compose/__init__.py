@@ -8,4 +8,4 @@ experiments/ import both).
 Submodules are imported on use (they pull in MuJoCo and the simulator).
 """
 
-__all__ = ["demos", "networks"]
+__all__: list[str] = []  # submodules only

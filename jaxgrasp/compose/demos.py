@@ -96,7 +96,7 @@ def render_depth(scene: SceneSpec) -> DepthBatch:
                       segmentation=jnp.asarray(seg.reshape(h, w)))
 
 
-def world_points(batch: DepthBatch, object_id: int | None = None) -> np.ndarray:
+def world_points(batch: DepthBatch, *, object_id: int | None = None) -> np.ndarray:
     """World points of the pixels with a reading (of one object when ``object_id`` given)."""
     pts = np.asarray(deproject(batch.depth, batch.camera, world=True)).reshape(-1, 3)
     ok = np.array(batch.valid).ravel()
@@ -110,7 +110,7 @@ def _frame(approach, closing) -> np.ndarray:
                                   jnp.asarray(closing, jnp.float32)), np.float64)
 
 
-def propose(points: np.ndarray, camera_pos: np.ndarray, gripper: GripperSpec,
+def propose(points: np.ndarray, camera_pos: np.ndarray, *, gripper: GripperSpec,
             table_height: float = 0.0) -> list[tuple[str, np.ndarray, float, float]]:
     """Human-like grasp proposals: (kind, world-from-grasp [4, 4], width, spread)."""
     centre_xy = 0.5 * (points[:, :2].min(0) + points[:, :2].max(0))
@@ -175,7 +175,7 @@ def propose(points: np.ndarray, camera_pos: np.ndarray, gripper: GripperSpec,
     return proposals
 
 
-def simulate(scene: SceneSpec, poses, widths, spreads, gripper: GripperSpec):
+def simulate(scene: SceneSpec, poses, widths, spreads, *, gripper: GripperSpec):
     """Outcomes of world-from-grasp poses on the scene (MuJoCo C)."""
     poses = np.asarray(poses)
     k = len(poses)
@@ -214,9 +214,9 @@ def make_library(gripper: GripperSpec, training: dict[str, int], *, seed: int,
             if len(pts) < 20:
                 continue
             cam = np.asarray(scene.camera.pos)
-            props = propose(pts, cam, gripper, scene.table_height)
+            props = propose(pts, cam, gripper=gripper, table_height=scene.table_height)
             out = simulate(scene, [p[1] for p in props], [p[2] for p in props],
-                           [p[3] for p in props], gripper)
+                           [p[3] for p in props], gripper=gripper)
             success = np.asarray(out.success)
             record = {"family": family, "attempt": attempt, "proposals": [p[0] for p in props],
                       "success": success.tolist(), "failure": np.asarray(out.failure).tolist()}

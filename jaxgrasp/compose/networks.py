@@ -63,7 +63,7 @@ class TrainedNetworks:
     levels: dict
 
 
-def train_and_score(key, x, y, pool, test, config: rbf.TrainConfig):
+def train_and_score(key, x, y, pool, test, *, config: rbf.TrainConfig):
     """Trains on ``x[pool]``; returns (params, report, exact accuracy, within-one accuracy)."""
     params, report = rbf.train_network(key, x[pool], y[pool], config=config)
     if len(test) == 0:
@@ -147,7 +147,7 @@ def train_networks(*, seed: int = 0, quick: bool = False, num_perturbations: int
         cfg = rbf.TrainConfig(**{**training.get("common", {}), **training[g]})
         cfg = dataclasses.replace(cfg, max_neurons=min(cfg.max_neurons, len(pool)))
         t1 = time.perf_counter()
-        params, report, exact, within = train_and_score(k_train, x, y, pool, test, cfg)
+        params, report, exact, within = train_and_score(k_train, x, y, pool, test, config=cfg)
         seconds[g] = time.perf_counter() - t1
         counts = np.bincount(y, minlength=9)[::2].tolist()[::-1]
         paper = PAPER_TABLE5[g]

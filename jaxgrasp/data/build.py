@@ -43,7 +43,7 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def build(out: str | os.PathLike = DATA_DIR, *, seed: int = 0, small: bool = False,
+def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = False,
           workers: int = 1, log=print) -> dict:
     """Builds every data file under ``out``; returns the manifest (also written there).
 
@@ -117,7 +117,8 @@ def build(out: str | os.PathLike = DATA_DIR, *, seed: int = 0, small: bool = Fal
     return manifest
 
 
-def main(argv=None) -> int:
+def main(*, argv: list[str] | None = None) -> int:
+    """The command line of the build (see the module docstring); returns the exit code."""
     parser = argparse.ArgumentParser(prog="python -m jaxgrasp.data.build",
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DATA_DIR, help="destination folder")
@@ -127,7 +128,7 @@ def main(argv=None) -> int:
                         help="simulator processes for the labels")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
-    manifest = build(args.out, seed=args.seed, small=args.small, workers=args.workers,
+    manifest = build(out=args.out, seed=args.seed, small=args.small, workers=args.workers,
                      log=lambda line: print(line, file=sys.stderr, flush=True))
     total = sum(f["bytes"] for f in manifest["files"].values())
     print(json.dumps({"out": str(args.out), "bytes": total, "seconds": round(
