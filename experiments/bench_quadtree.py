@@ -27,8 +27,8 @@ import jax
 import numpy as np
 
 from jaxgrasp.io import atomic_write_text
-from jaxgrasp.scene import planar_parts as pp
 from jaxgrasp.planners import quadtree as qt
+from jaxgrasp.scene import planar_parts as pp
 
 FORMAT_VERSION = 1
 ROOT = Path(__file__).resolve().parents[1]

@@ -27,8 +27,8 @@ import numpy as np
 
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.io import atomic_write_bytes
-from jaxgrasp.scene import planar_parts as pp
 from jaxgrasp.planners import quadtree as qt
+from jaxgrasp.scene import planar_parts as pp
 
 FORMAT_VERSION = 1
 PAPER_TABLE1_S = [0.093233, 0.453123, 1.20644, 2.4762, 7.79045]

@@ -151,9 +151,9 @@ def run(args: argparse.Namespace) -> int:
     """Runs the sub-command (loads the scene, gripper and grasps, prints the table)."""
     import jax
 
+    from jaxgrasp.geometry import quat_to_matrix
     from jaxgrasp.scene.sampler import load_scene_config
     from jaxgrasp.sim import SimConfig, evaluate
-    from jaxgrasp.sim.model import quat_to_matrix_np
     from jaxgrasp.sim.prepare import grasp_arrays, infeasibility
     from jaxgrasp.types import Failure
 
@@ -181,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
     norm = np.linalg.norm(np.where(np.isfinite(quat), quat, 0.0), axis=-1, keepdims=True)
     has_orientation = np.all(np.isfinite(quat), -1, keepdims=True) & (norm > 1e-6)
     safe_quat = np.where(has_orientation, quat / np.maximum(norm, 1e-12), [1.0, 0.0, 0.0, 0.0])
-    approach = quat_to_matrix_np(safe_quat)[:, :, 2]
+    approach = quat_to_matrix(np.asarray(safe_quat, np.float64))[:, :, 2]
     rules = success_rules(out, config)
     failure = np.asarray(out.failure)
     print(f"{'rank':>4} {'grasp':>5} {'score':>8} {'width_m':>7} {'outcome':<8} "
