@@ -31,6 +31,15 @@ midway between the contacts):
     translation = position - depth * z,       position = translation + depth * R_graspnet[:, 0]
     width = width (opening at contact), score = score.
 ``height`` and ``depth`` are GraspNet-only numbers that the caller supplies on export.
+graspnetAPI evaluates each view's grasps in that view's camera frame (OpenCV axes: +x right,
++y down, +z forward, as its ``create_point_cloud_from_depth_image`` deprojects):
+``to_graspnet_array(..., camera=)`` maps world-frame grasps there with
+``inverse(world_from_camera)`` (grasps planned without a pose are already there).
+
+Frames in grasps.json (version 2): ``frame`` is ``"world"`` when the camera pose was given
+and ``"camera"`` when it was not (the planners then plan in a frame built on the support
+plane and return camera-frame grasps); ``world_from_camera`` is the pose used, the estimated
+one (camera pose in the support-plane frame) in the second case.
 """
 
 from __future__ import annotations
@@ -50,7 +59,7 @@ import yaml
 
 from jaxgrasp.geometry import matrix_to_quat, quat_to_matrix
 from jaxgrasp.grippers import GripperSpec
-from jaxgrasp.types import Camera, DepthBatch, Grasps
+from jaxgrasp.types import Camera, DepthBatch, Grasps, check_pose
 
 __all__ = [
     "atomic_write",
@@ -58,11 +67,14 @@ __all__ = [
     "GRASPNET_ARRAY_LEN",
     "GRASPS_FORMAT",
     "GRASPS_VERSION",
+    "GRASP_FRAMES",
+    "GraspsFrame",
     "atomic_write_bytes",
     "atomic_write_text",
     "from_graspnet_array",
     "make_depth_batch",
     "read_depth",
+    "read_camera_pose",
     "read_grasps_json",
     "read_intrinsics",
     "to_graspnet_array",
@@ -72,7 +84,8 @@ __all__ = [
 ]
 
 GRASPS_FORMAT = "jaxgrasp.grasps"
-GRASPS_VERSION = 1
+GRASPS_VERSION = 2  # 2: adds 'frame' and 'world_from_camera'; version 1 files still read
+GRASP_FRAMES = ("world", "camera")
 CAMERA_FORMAT = "jaxgrasp.camera"
 CAMERA_VERSION = 1
 GRASPNET_ARRAY_LEN = 17
@@ -261,31 +274,41 @@ def _load_mapping(path: Path, what: str) -> dict:
 
 
 def _check_pose(pose: Any, name: str) -> np.ndarray:
-    """A finite rigid 4x4 pose (orthonormal rotation, last row 0 0 0 1)."""
-    try:
-        pose = np.asarray(pose, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"{name} must be a 4x4 matrix of numbers") from e
+    """A finite rigid 4x4 pose (see :func:`jaxgrasp.types.check_pose`)."""
+    pose = check_pose(pose, name)
     if pose.shape != (4, 4):
         raise ValueError(f"{name} must be 4x4, got shape {pose.shape}")
-    if not np.all(np.isfinite(pose)):
-        raise ValueError(f"{name} must be finite")
-    rot = pose[:3, :3]
-    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-4) or np.linalg.det(rot) < 0:
-        raise ValueError(f"{name}: the 3x3 block must be a rotation (orthonormal, det +1)")
-    if not np.allclose(pose[3], [0.0, 0.0, 0.0, 1.0], atol=1e-6):
-        raise ValueError(f"{name}: the last row must be [0, 0, 0, 1], got {pose[3].tolist()}")
     return pose
 
 
 def _camera_from_mapping(data: Mapping, where: str) -> Camera:
-    """Validates fx, fy, cx, cy, width, height (+ optional world_from_camera)."""
-    missing = [k for k in ("fx", "fy", "cx", "cy", "width", "height") if k not in data]
-    if missing:
-        raise ValueError(f"{where}: missing intrinsics fields {missing}")
+    """Validates fx, fy, cx, cy (or a 3x3 K), width, height (+ optional world_from_camera)."""
     values = {}
+    if "K" in data:
+        if any(k in data for k in ("fx", "fy", "cx", "cy")):
+            raise ValueError(f"{where}: give either K or fx/fy/cx/cy, not both")
+        try:
+            k_matrix = np.asarray(data["K"], dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{where}: K must be a 3x3 matrix of numbers") from e
+        if k_matrix.shape != (3, 3) or not np.all(np.isfinite(k_matrix)):
+            raise ValueError(f"{where}: K must be a finite 3x3 matrix, got shape "
+                             f"{k_matrix.shape}")
+        if not (np.allclose(k_matrix[[1, 2, 2], [0, 0, 1]], 0.0)
+                and np.isclose(k_matrix[2, 2], 1.0) and np.isclose(k_matrix[0, 1], 0.0)):
+            raise ValueError(f"{where}: K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no "
+                             f"skew), got {k_matrix.tolist()}")
+        values = {"fx": float(k_matrix[0, 0]), "fy": float(k_matrix[1, 1]),
+                  "cx": float(k_matrix[0, 2]), "cy": float(k_matrix[1, 2])}
+        required = ("width", "height")
+    else:
+        required = ("fx", "fy", "cx", "cy", "width", "height")
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise ValueError(f"{where}: missing intrinsics fields {missing} (or give a 3x3 K "
+                         f"instead of fx/fy/cx/cy)")
     for key in ("fx", "fy", "cx", "cy"):
-        v = data[key]
+        v = values.get(key, data.get(key))
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise ValueError(f"{where}: {key} must be a finite number, got {v!r}")
         values[key] = float(v)
@@ -307,15 +330,18 @@ def _camera_from_mapping(data: Mapping, where: str) -> Camera:
 def read_intrinsics(path: str | os.PathLike) -> Camera:
     """Reads a pinhole camera from JSON or YAML.
 
-    The mapping holds ``fx, fy, cx, cy`` (pixels), ``width, height`` (pixels) and optionally
-    ``world_from_camera`` (4x4, OpenCV camera axes; identity when absent). A ``format`` key,
-    when present, must be ``jaxgrasp.camera``.
+    The mapping holds ``fx, fy, cx, cy`` (pixels) or a 3x3 ``K`` (``[[fx, 0, cx], [0, fy,
+    cy], [0, 0, 1]]``), ``width, height`` (pixels) and optionally ``world_from_camera`` (4x4,
+    OpenCV camera axes). Without ``world_from_camera`` the pose is unknown
+    (``pose_known=False``: the planners find the support plane themselves); a pose can also
+    come from its own file (:func:`read_camera_pose`). A ``format`` key, when present, must be
+    ``jaxgrasp.camera``.
 
     Returns:
       An un-batched :class:`Camera`.
     Raises:
       FileNotFoundError, ValueError naming the file and the field (zero or negative focal
-      length, non-integer size, non-rigid pose, ...).
+      length, non-integer size, skewed K, non-rigid pose, ...).
     """
     path = Path(path)
     data = _load_mapping(path, "intrinsics")
@@ -326,6 +352,44 @@ def read_intrinsics(path: str | os.PathLike) -> Camera:
     if fmt is not None and data.get("version") != CAMERA_VERSION:
         raise ValueError(f"{where}: unsupported version {data.get('version')!r}")
     return _camera_from_mapping(data, where)
+
+
+def read_camera_pose(path: str | os.PathLike) -> np.ndarray:
+    """Reads a camera pose: the 4x4 ``world_from_camera`` (OpenCV camera axes).
+
+    The file (``.json``, ``.yaml`` or ``.yml``) holds either a bare 4x4 list of rows or a
+    mapping with the key ``world_from_camera`` (other keys, such as intrinsics, are ignored).
+    The camera axes are OpenCV's: +x image right, +y image down, +z along the optical axis;
+    the matrix maps camera coordinates to world coordinates (its last column is the camera
+    centre in the world).
+
+    Returns:
+      ``[4, 4]`` float64.
+    Raises:
+      FileNotFoundError; ValueError naming the file for a corrupt file, a missing key, or a
+      pose that is not rigid (R^T R != I, det != +1, bottom row not [0, 0, 0, 1], non-finite).
+    """
+    path = Path(path)
+    where = f"camera pose file {str(path)!r}"
+    if not path.exists():
+        raise FileNotFoundError(f"{where} does not exist")
+    text = path.read_text()
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+        elif path.suffix.lower() in (".yaml", ".yml"):
+            data = yaml.safe_load(text)
+        else:
+            raise ValueError(f"{where}: use .json, .yaml or .yml")
+    except (json.JSONDecodeError, yaml.YAMLError) as e:
+        raise ValueError(f"{where} is corrupt: {e}") from e
+    if isinstance(data, dict):
+        if "world_from_camera" not in data:
+            raise ValueError(f"{where}: a mapping needs the key 'world_from_camera' (4x4)")
+        data = data["world_from_camera"]
+    elif not isinstance(data, list):
+        raise ValueError(f"{where} must hold a 4x4 list or a mapping with 'world_from_camera'")
+    return _check_pose(data, f"{where}: world_from_camera")
 
 
 def write_intrinsics(path: str | os.PathLike, camera: Camera) -> Path:
@@ -343,8 +407,9 @@ def write_intrinsics(path: str | os.PathLike, camera: Camera) -> Path:
         "cy": float(camera.cy),
         "width": int(camera.width),
         "height": int(camera.height),
-        "world_from_camera": np.asarray(camera.world_from_camera, np.float64).tolist(),
     }
+    if camera.pose_known:
+        data["world_from_camera"] = np.asarray(camera.world_from_camera, np.float64).tolist()
     path = Path(path)
     if path.suffix.lower() == ".json":
         return atomic_write_text(path, json.dumps(data, indent=2) + "\n")
@@ -391,8 +456,11 @@ def make_depth_batch(depth: Any, camera: Camera, *, segmentation: Any = None) ->
     for key in ("cx", "cy"):
         if not np.all(np.isfinite(cam_fields[key])):
             raise ValueError(f"camera: {key} must be finite")
-    if not np.all(np.isfinite(np.asarray(camera.world_from_camera))):
-        raise ValueError("camera: world_from_camera must be finite")
+    pose = np.asarray(camera.world_from_camera)
+    if pose.shape[:-2] not in ((), depth.shape[:-2]):
+        raise ValueError(f"camera: world_from_camera batch shape {pose.shape[:-2]} must be () "
+                         f"or the depth batch shape {depth.shape[:-2]}")
+    check_pose(pose, "camera.world_from_camera")
     depth = _check_depth_values(depth.astype(np.float64), "depth", allow_nan=True)
     seg = None
     if segmentation is not None:
@@ -459,11 +527,14 @@ def write_grasps_json(
     gripper: GripperSpec | None = None,
     status: Any = None,
     metadata: Mapping[str, Any] | None = None,
+    frame: str = "world",
+    world_from_camera: Any = None,
 ) -> Path:
     """Writes grasps as versioned JSON, atomically.
 
-    Format: ``{"format": "jaxgrasp.grasps", "version": 1, "batch_shape": [...],
-    "num_grasps": K, "grasps": [{position, quaternion, width, score, valid, fingers?}, ...],
+    Format: ``{"format": "jaxgrasp.grasps", "version": 2, "frame": "world" | "camera",
+    "world_from_camera": [[4x4]] | null, "batch_shape": [...], "num_grasps": K,
+    "grasps": [{position, quaternion, width, score, valid, fingers?}, ...],
     "gripper": {...}?, "status": ...?, "metadata": {...}?}``; a batched Grasps is flattened
     in C order (``batch_shape`` restores it). Non-finite numbers are written as strings
     ("nan", "-inf").
@@ -474,7 +545,17 @@ def write_grasps_json(
       gripper: optional gripper stored with the grasps.
       status: optional status code(s) (int or array of ints).
       metadata: optional JSON-serialisable mapping.
+      frame: the frame the grasps are in: ``"world"`` (a camera pose was given) or
+        ``"camera"`` (OpenCV camera axes; what the planners return without a pose).
+      world_from_camera: the pose used for planning, ``[4, 4]`` or ``[*batch, 4, 4]``: the
+        given one, or with ``frame="camera"`` the one estimated from the support plane
+        (camera pose in the planning frame, ``result.info["world_from_camera"]``).
     """
+    if frame not in GRASP_FRAMES:
+        raise ValueError(f"frame must be one of {GRASP_FRAMES}, got {frame!r}")
+    pose = None
+    if world_from_camera is not None:
+        pose = check_pose(world_from_camera, "world_from_camera").tolist()
     fields = _grasps_numpy(grasps)
     batch_shape = fields["valid"].shape[:-1]
     k = fields["valid"].shape[-1]
@@ -495,6 +576,8 @@ def write_grasps_json(
     doc: dict[str, Any] = {
         "format": GRASPS_FORMAT,
         "version": GRASPS_VERSION,
+        "frame": frame,
+        "world_from_camera": pose,
         "batch_shape": list(batch_shape),
         "num_grasps": int(k),
         "grasps": records,
@@ -530,11 +613,30 @@ def _read_number(x: Any, where: str) -> float:
     raise ValueError(f"{where}: expected a number, got {x!r}")
 
 
-def read_grasps_json(path: str | os.PathLike) -> Grasps:
-    """Reads grasps written by :func:`write_grasps_json`.
+@dataclasses.dataclass(frozen=True)
+class GraspsFrame:
+    """The frame a grasps file is in (see :func:`write_grasps_json`).
 
+    Attributes:
+      frame: ``"world"`` or ``"camera"`` (version 1 files: ``"world"``).
+      world_from_camera: the pose used for planning, ``[4, 4]`` or ``[*batch, 4, 4]``
+        float64, or None when the file has none.
+    """
+
+    frame: str
+    world_from_camera: np.ndarray | None
+
+
+def read_grasps_json(path: str | os.PathLike, *, with_frame: bool = False
+                     ) -> Grasps | tuple[Grasps, GraspsFrame]:
+    """Reads grasps written by :func:`write_grasps_json` (versions 1 and 2).
+
+    Args:
+      path: the file.
+      with_frame: also return the :class:`GraspsFrame` (frame name and pose).
     Returns:
-      ``Grasps`` with the stored batch shape, float32 arrays.
+      ``Grasps`` with the stored batch shape, float32 arrays; with ``with_frame``,
+      ``(grasps, GraspsFrame)``.
     Raises:
       FileNotFoundError; ValueError for a foreign (wrong ``format``), newer (``version``) or
       corrupt file, naming the file and the first bad record.
@@ -552,9 +654,16 @@ def read_grasps_json(path: str | os.PathLike) -> Grasps:
         fmt = doc.get("format") if isinstance(doc, dict) else None
         raise ValueError(f"{where} is not a jaxgrasp grasps file (format {fmt!r}, expected "
                          f"{GRASPS_FORMAT!r})")
-    if doc.get("version") != GRASPS_VERSION:
+    if doc.get("version") not in (1, GRASPS_VERSION):
         raise ValueError(f"{where}: unsupported version {doc.get('version')!r} (this reader "
-                         f"knows version {GRASPS_VERSION})")
+                         f"knows versions 1 to {GRASPS_VERSION})")
+    frame_name = doc.get("frame", "world")
+    if frame_name not in GRASP_FRAMES:
+        raise ValueError(f"{where} is corrupt: frame {frame_name!r} is not one of "
+                         f"{GRASP_FRAMES}")
+    pose = doc.get("world_from_camera")
+    if pose is not None:
+        pose = check_pose(pose, f"{where}: world_from_camera")
     records = doc.get("grasps")
     batch_shape = doc.get("batch_shape", [])
     k = doc.get("num_grasps")
@@ -601,7 +710,7 @@ def read_grasps_json(path: str | os.PathLike) -> Grasps:
         if len(nf) != 1:
             raise ValueError(f"{where}: all grasps need the same number of finger values")
         fingers_arr = f32(fingers, (nf.pop(),))
-    return Grasps(
+    grasps = Grasps(
         position=f32(pos, (3,)),
         quaternion=f32(quat, (4,)),
         width=f32(width),
@@ -609,6 +718,9 @@ def read_grasps_json(path: str | os.PathLike) -> Grasps:
         valid=jnp.asarray(np.asarray(valid, bool).reshape(shape)),
         fingers=fingers_arr,
     )
+    if with_frame:
+        return grasps, GraspsFrame(frame=frame_name, world_from_camera=pose)
+    return grasps
 
 
 # ---------------------------------------------------------------------------------------------
@@ -622,11 +734,20 @@ def to_graspnet_array(
     depth: Any = 0.02,
     object_id: Any = -1,
     only_valid: bool = True,
+    camera: Camera | None = None,
 ) -> np.ndarray:
     """Exports grasps as GraspNet-1Billion rows (see the module docstring for the mapping).
 
+    graspnetAPI evaluates grasps in the camera frame of each view (OpenCV axes, the frame its
+    ``create_point_cloud_from_depth_image`` builds); pass ``camera`` to get those rows.
+
     Args:
       grasps: ``Grasps`` of any batch shape (flattened in C order).
+      camera: the camera the grasps were planned for (batch shape ``()`` or the grasps'
+        batch shape). With ``camera.pose_known`` the grasps are taken to be in the world
+        frame and are mapped into the camera frame (``inverse(world_from_camera)``); without
+        a pose they are already in the camera frame (what the planners return) and are
+        written as they are. None: rows in the grasps' own frame.
       height: GraspNet finger height (m), scalar or one per exported grasp.
       depth: GraspNet depth (m): how far the fingertips reach beyond the GraspNet translation
         along the approach; ``translation = position - depth * approach``. Scalar or per grasp.
@@ -637,6 +758,23 @@ def to_graspnet_array(
       object_id]``, rotation row-major with columns (approach, binormal, minor).
     """
     f = _grasps_numpy(grasps)
+    if camera is not None:
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a Camera, got {type(camera).__name__}")
+        if camera.pose_known:
+            batch_shape = f["valid"].shape[:-1]
+            world_from_camera = check_pose(camera.world_from_camera, "camera.world_from_camera")
+            if world_from_camera.shape[:-2] not in ((), batch_shape):
+                raise ValueError(f"camera: batch shape {world_from_camera.shape[:-2]} must be "
+                                 f"() or the grasps' batch shape {batch_shape}")
+            rot_t = np.swapaxes(world_from_camera[..., :3, :3], -1, -2)  # camera from world
+            trans = world_from_camera[..., :3, 3]
+            rot_t_k = np.broadcast_to(rot_t[..., None, :, :], (*f["valid"].shape, 3, 3))
+            f["position"] = np.einsum("...ij,...j->...i", rot_t_k,
+                                      f["position"] - trans[..., None, :])
+            rot = np.asarray(quat_to_matrix(jnp.asarray(f["quaternion"])), np.float64)
+            f["quaternion"] = np.asarray(matrix_to_quat(jnp.asarray(rot_t_k @ rot, jnp.float32)),
+                                         np.float64)
     keep = f["valid"].reshape(-1) if only_valid else np.ones(f["valid"].size, bool)
     pos = f["position"].reshape(-1, 3)[keep]
     quat = f["quaternion"].reshape(-1, 4)[keep]

@@ -17,10 +17,12 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 from typing import Any, TypeVar
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 __all__ = [
@@ -33,6 +35,7 @@ __all__ = [
     "PointCloud",
     "Reason",
     "Status",
+    "check_pose",
     "pytree_dataclass",
     "static_field",
 ]
@@ -164,11 +167,61 @@ class Camera:
 
         Without ``world_from_camera`` the pose is unknown (``pose_known=False``, identity
         placeholder): the planners then find the support plane themselves.
+
+        Raises:
+          ValueError naming the argument: fx or fy not finite and > 0, cx or cy not finite,
+          height or width not a positive integer, or a pose that is not rigid
+          (:func:`check_pose`).
         """
-        pose = jnp.eye(4) if world_from_camera is None else jnp.asarray(world_from_camera)
+        values = {}
+        for name, value in (("fx", fx), ("fy", fy), ("cx", cx), ("cy", cy)):
+            try:
+                values[name] = float(value)
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"{name} must be a finite number, got {value!r}") from e
+            if not math.isfinite(values[name]):
+                raise ValueError(f"{name} must be a finite number, got {value!r}")
+        for name in ("fx", "fy"):
+            if values[name] <= 0:
+                raise ValueError(f"{name}: focal length must be > 0, got {values[name]!r}")
+        for name, value in (("height", height), ("width", width)):
+            if (isinstance(value, bool) or not isinstance(value, int | np.integer)
+                    or value <= 0):
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        if world_from_camera is None:
+            pose = jnp.eye(4)
+        else:
+            pose = jnp.asarray(check_pose(world_from_camera, "world_from_camera"))
         f32 = lambda v: jnp.asarray(v, jnp.float32)
-        return cls(f32(fx), f32(fy), f32(cx), f32(cy), f32(pose), int(height), int(width),
-                   pose_known=world_from_camera is not None)
+        return cls(f32(values["fx"]), f32(values["fy"]), f32(values["cx"]), f32(values["cy"]),
+                   f32(pose), int(height), int(width), pose_known=world_from_camera is not None)
+
+
+def check_pose(pose: Any, name: str, *, atol: float = 1e-4) -> np.ndarray:
+    """A finite rigid homogeneous pose ``[*batch, 4, 4]`` as float64, or a ValueError.
+
+    Rigid: the 3x3 block R has R^T R = I and det R = +1 (no scale, no reflection) within
+    ``atol``, and the bottom row is [0, 0, 0, 1]. The error names ``name``.
+    """
+    try:
+        arr = np.asarray(pose, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be a 4x4 matrix of numbers") from e
+    if arr.ndim < 2 or arr.shape[-2:] != (4, 4):
+        raise ValueError(f"{name} must be 4x4 (or [*batch, 4, 4]), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    rot = arr[..., :3, :3]
+    gram = np.swapaxes(rot, -1, -2) @ rot
+    if not np.allclose(gram, np.eye(3), atol=atol):
+        raise ValueError(f"{name}: the 3x3 block must be a rotation (R^T R = I: no scale or "
+                         f"shear), got R^T R = {gram.reshape(-1, 3, 3)[0].round(4).tolist()}")
+    if np.any(np.linalg.det(rot) < 0):
+        raise ValueError(f"{name}: the 3x3 block must be a rotation (det +1), not a reflection")
+    if not np.allclose(arr[..., 3, :], [0.0, 0.0, 0.0, 1.0], atol=1e-6):
+        raise ValueError(f"{name}: the last row must be [0, 0, 0, 1], got "
+                         f"{arr.reshape(-1, 4, 4)[0, 3].tolist()}")
+    return arr
 
 
 @pytree_dataclass

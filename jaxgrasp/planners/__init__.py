@@ -2,6 +2,13 @@
 
 ``plan_from_depth(name, batch, *, gripper, key, num_grasps)`` dispatches by name; the
 planner modules are imported on first use so that importing jaxgrasp stays cheap.
+
+Frames: every module-level ``plan_from_depth`` is wrapped once by
+:func:`jaxgrasp.perception.frames.plans_in_support_frame`, so this dispatcher and the module
+functions behave the same: with a camera pose (``batch.camera.pose_known``) grasps come back
+in the world frame; without one the planner plans in a gravity-aligned frame built on the
+support plane found in the depth and grasps come back in the camera frame (status BAD_INPUT,
+reason NO_SUPPORT_PLANE where no plane is found).
 """
 
 from __future__ import annotations

@@ -79,6 +79,8 @@ from jaxgrasp.geometry import (
     safe_normalize,
 )
 from jaxgrasp.grippers import GripperKind, GripperSpec, pr2_gripper
+from jaxgrasp.perception.frames import plans_in_support_frame
+from jaxgrasp.perception.plane import fit_plane, least_squares_plane, ransac_samples
 from jaxgrasp.types import DepthBatch, Grasps, PlanResult, PointCloud, Status, pytree_dataclass
 
 __all__ = [
@@ -720,25 +722,8 @@ def antipodal_plan(
 
 def _plane_from_points(points, weight):
     """Least-squares plane (unit normal, offset) through weighted points ``[N, 3]``."""
-    total = jnp.maximum(jnp.sum(weight), 1e-9)
-    centroid = jnp.sum(points * weight[:, None], 0) / total
-    centred = (points - centroid[None, :]) * jnp.sqrt(weight)[:, None]
-    _, evecs = jnp.linalg.eigh(centred.T @ centred)
-    normal = evecs[:, 0]
-    return normal, jnp.dot(normal, centroid)
-
-
-def ransac_samples(key: Array, valid: Array, *, iterations: int) -> Array:
-    """Indices ``[iterations, 3]`` of the RANSAC point triples (uniform among valid points).
-
-    Draws u ~ U[0, 1) and takes the floor(u * count)-th valid point (cumulative-sum search),
-    O(N + T log N) instead of a categorical over all N points per draw.
-    """
-    count = jnp.sum(valid)
-    rank = jnp.floor(jax.random.uniform(key, (iterations, 3)) * count).astype(jnp.int32)
-    cumulative = jnp.cumsum(valid.astype(jnp.int32))
-    idx = jnp.searchsorted(cumulative, rank + 1, side="left")
-    return jnp.clip(idx, 0, valid.shape[0] - 1)
+    normal, offset, _ = least_squares_plane(points, weight)
+    return normal, offset
 
 
 @functools.partial(jax.jit, static_argnames=("iterations", "inlier_threshold"))
@@ -746,7 +731,7 @@ def fit_table_plane(
     points: Array, valid: Array, *, key: Array, iterations: int = 64,
     inlier_threshold: float = 0.005, up_hint: Array | None = None,
 ) -> tuple[Array, Array, Array]:
-    """Dominant plane of one cloud ``[N, 3]`` by fixed-iteration RANSAC + least squares.
+    """The table plane: :func:`jaxgrasp.perception.plane.fit_plane` with the baselines' defaults.
 
     Args:
       points: ``[N, 3]``; valid: ``[N]``.
@@ -758,28 +743,10 @@ def fit_table_plane(
     Returns:
       (unit normal ``[3]``, offset ``h`` with ``n . p = h`` on the plane, inlier mask ``[N]``).
     """
-    pts = jnp.where(valid[:, None], points, 0.0)
-    triples = ransac_samples(key, valid, iterations=iterations)
-    a, b, c = pts[triples[:, 0]], pts[triples[:, 1]], pts[triples[:, 2]]
-    normals = safe_normalize(jnp.cross(b - a, c - a))
-    offsets = jnp.sum(normals * a, -1)
-
-    def count(plane):
-        """Inliers of one hypothesis (lax.map: one fused pass over the points each)."""
-        n, o = plane
-        return jnp.sum((jnp.abs(pts @ n - o) < inlier_threshold) & valid)
-
-    counts = jax.lax.map(count, (normals, offsets)) * (jnp.sum(normals * normals, -1) > 0.5)
-    best = jnp.argmax(counts)
-    first = valid & (jnp.abs(pts @ normals[best] - offsets[best]) < inlier_threshold)
-    normal, offset = _plane_from_points(pts, first.astype(pts.dtype))
-    inl = valid & (jnp.abs(pts @ normal - offset) < inlier_threshold)
-    normal, offset = _plane_from_points(pts, inl.astype(pts.dtype))
-    hint = jnp.array([0.0, 0.0, 1.0], pts.dtype) if up_hint is None else up_hint
-    flip = jnp.dot(normal, hint) < 0
-    normal = jnp.where(flip, -normal, normal)
-    offset = jnp.where(flip, -offset, offset)
-    return normal, offset, inl
+    plane, inliers = fit_plane(key, points, valid, num_iterations=iterations,
+                               inlier_threshold=inlier_threshold, refine_iterations=1,
+                               up_hint=up_hint)
+    return plane.normal, plane.offset, inliers
 
 
 def _segment_single(points, valid, seg, cam_pose, key, *, object_id, above_table, iterations,
@@ -938,6 +905,7 @@ def _validate_batch(batch: DepthBatch) -> None:
                              f"{depth.shape}, got {seg.dtype} {seg.shape}")
 
 
+@plans_in_support_frame
 def plan_from_depth(
     batch: DepthBatch,
     *,
@@ -962,7 +930,10 @@ def plan_from_depth(
         (RANSAC hypotheses, default 64), ``plane_inlier_threshold`` (m, default 0.005),
         ``max_points`` (see :func:`pca_plan_depth`, default 8192).
     Returns:
-      PlanResult with K grasps per image in the world frame, best first.
+      PlanResult with K grasps per image, best first: in the world frame with a camera pose
+      (``batch.camera.pose_known``), else in the camera frame, planned in a frame built on
+      the support plane found in the depth (:mod:`jaxgrasp.perception.frames`; status
+      BAD_INPUT with reason NO_SUPPORT_PLANE where none is found).
     Raises:
       TypeError / ValueError naming the bad argument.
     """

@@ -71,6 +71,7 @@ def working_camera(camera: Camera, factor: int, height: int, width: int) -> Came
         world_from_camera=camera.world_from_camera,
         height=height,
         width=width,
+        pose_known=camera.pose_known,
     )
 
 

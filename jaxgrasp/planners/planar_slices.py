@@ -119,6 +119,7 @@ from jaxgrasp.geometry import (
     safe_normalize,
 )
 from jaxgrasp.grippers import GripperKind, GripperSpec, config_dir
+from jaxgrasp.perception.frames import plans_in_support_frame
 from jaxgrasp.planners.depth_fill import dense_depth, working_camera
 from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
 
@@ -961,7 +962,7 @@ def _flatten_batch(batch: DepthBatch):
 
     camera = Camera(fx=bcast(cam.fx, ()), fy=bcast(cam.fy, ()), cx=bcast(cam.cx, ()),
                     cy=bcast(cam.cy, ()), world_from_camera=bcast(cam.world_from_camera, (4, 4)),
-                    height=cam.height, width=cam.width)
+                    height=cam.height, width=cam.width, pose_known=cam.pose_known)
     return depth.reshape(n, height, width).astype(jnp.float32), camera, batch_shape
 
 
@@ -1082,6 +1083,7 @@ def load_config(*, path: str | Path | None = None, **overrides: Any
     return PlanarSlicesConfig(**cfg), PlanarSlicesParams.create(**prm)
 
 
+@plans_in_support_frame
 def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps: int = 16,
                     **options: Any) -> PlanResult:
     """Validates a depth batch, builds config and params, and runs :func:`plan`.
@@ -1100,7 +1102,10 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
       num_grasps: K.
       **options: any PlanarSlicesConfig field, ``theta`` or ``discount_scale``.
     Returns:
-      :class:`PlanResult` with grasps ``[*b, K]`` in the world frame.
+      :class:`PlanResult` with grasps ``[*b, K]``: in the world frame with a camera pose
+      (``batch.camera.pose_known``), else in the camera frame, planned in a frame built on
+      the support plane found in the depth (:mod:`jaxgrasp.perception.frames`; status
+      BAD_INPUT with reason NO_SUPPORT_PLANE where none is found).
     Raises:
       TypeError / ValueError naming the bad argument.
     """

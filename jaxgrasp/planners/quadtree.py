@@ -73,6 +73,7 @@ from jaxtyping import Array, Bool, Float, UInt8
 
 from jaxgrasp.geometry import grasp_frame, matrix_to_quat, safe_norm
 from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.perception.frames import plans_in_support_frame
 from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
 
 __all__ = [
@@ -1092,6 +1093,7 @@ def _lift_camera_jit(contacts, cam, cost, valid, mid_depth) -> Grasps:
     return _grasps_from_contacts(pw[..., 0, :], pw[..., 1, :], approach, cost, valid)
 
 
+@plans_in_support_frame
 def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key: Any = None,
                     num_grasps: int = 1, params: QuadtreeParams | None = None,
                     table_height: float | None = None, min_height: float = 0.005,
@@ -1116,7 +1118,10 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key: Any = None,
       **options: QuadtreeConfig fields.
     Returns:
       PlanResult with grasps ``[*batch, K]`` in the world frame (approach -z); ``info`` as
-      in :func:`plan` plus ``pixel_size`` and ``thickness``.
+      in :func:`plan` plus ``pixel_size`` and ``thickness``. Without a camera pose
+      (``batch.camera.pose_known`` False) the world is the frame built on the support plane
+      found in the depth and grasps come back in the camera frame
+      (:mod:`jaxgrasp.perception.frames`).
     """
     from jaxgrasp.geometry import deproject
 

@@ -3,10 +3,10 @@
 The paper (Herzog et al. 2014, section 3.1.3) "fits a plane into the point cloud and
 subtracts points that are close to it", then clusters the rest. Here:
 
-- :func:`fit_plane_ransac`: fixed-iteration RANSAC in JAX with an explicit key (three
-  points per hypothesis, inliers within ``inlier_threshold``), then least-squares
-  refinement on the inliers (smallest eigenvector of their covariance), oriented towards
-  ``up_hint`` (the viewpoint).
+- :func:`fit_plane_ransac`: the one support-plane RANSAC
+  (:func:`jaxgrasp.perception.plane.fit_plane`: fixed iterations, explicit key,
+  least-squares refits on the inliers) with seed 004's defaults, oriented towards the
+  viewpoint.
 - :func:`object_mask`: points above the plane by more than ``min_height``.
 - :func:`cluster_points`: label propagation over a radius graph on a padded subsample
   (``lax.while_loop`` to convergence, bounded by ``max_steps``), clusters ranked by size.
@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
-from jaxgrasp.geometry import safe_normalize
+from jaxgrasp.perception.plane import Plane, fit_plane, least_squares_plane
 from jaxgrasp.types import pytree_dataclass
 
 __all__ = [
@@ -33,23 +33,6 @@ __all__ = [
     "segment_scene",
     "subsample",
 ]
-
-
-@pytree_dataclass
-class Plane:
-    """A plane ``normal . x = offset``.
-
-    Attributes:
-      normal: unit normal ``[*batch, 3]`` (towards the viewpoint for a table).
-      offset: ``[*batch]``.
-    """
-
-    normal: Float[Array, "*batch 3"]
-    offset: Float[Array, "*batch"]
-
-    def signed_distance(self, points: Float[Array, "*batch N 3"]) -> Float[Array, "*batch N"]:
-        """Height of each point above the plane (along the normal)."""
-        return jnp.sum(points * self.normal[..., None, :], -1) - self.offset[..., None]
 
 
 @pytree_dataclass
@@ -76,32 +59,16 @@ class Segmentation:
     num_table_inliers: Int[Array, ""]
 
 
-def _plane_from_points(a, b, c):
-    """Unit normal and offset of the plane through three points (zero normal if collinear)."""
-    normal = safe_normalize(jnp.cross(b - a, c - a))
-    return normal, jnp.sum(normal * a, -1)
-
-
 def refine_plane(points: Array, weights: Array, up_hint: Array) -> Plane:
-    """Least-squares plane through weighted points, normal oriented towards ``up_hint``.
+    """Least-squares plane through weighted points, normal towards the point ``up_hint``.
 
-    Args:
-      points: ``[N, 3]``.
-      weights: ``[N]`` (0 ignores a point).
-      up_hint: ``[3]`` a point (the viewpoint) on the positive side.
-    Returns:
-      Plane with a unit normal.
+    A thin wrapper of :func:`jaxgrasp.perception.plane.least_squares_plane`, kept for
+    experiments that call it.
     """
-    total = jnp.sum(weights)
-    safe_total = jnp.where(total > 0, total, 1.0)
-    centroid = jnp.sum(points * weights[:, None], 0) / safe_total
-    centred = (points - centroid[None, :]) * jnp.sqrt(weights)[:, None]
-    cov = centred.T @ centred / safe_total
-    _, vecs = jnp.linalg.eigh(cov)
-    normal = vecs[:, 0]
-    sign = jnp.where(jnp.sum(normal * (up_hint - centroid)) < 0, -1.0, 1.0)
-    normal = normal * sign
-    return Plane(normal=normal, offset=jnp.sum(normal * centroid))
+    normal, offset, centroid = least_squares_plane(points, weights)
+    flip = jnp.sum(normal * (up_hint - centroid)) < 0
+    normal = jnp.where(flip, -normal, normal)
+    return Plane(normal=normal, offset=jnp.where(flip, -offset, offset))
 
 
 def fit_plane_ransac(
@@ -114,37 +81,19 @@ def fit_plane_ransac(
     inlier_threshold: float = 0.008,
     refine_iterations: int = 2,
 ) -> tuple[Plane, Bool[Array, " N"]]:
-    """Dominant plane of a cloud by fixed-iteration RANSAC plus least-squares refinement.
+    """The table plane: :func:`jaxgrasp.perception.plane.fit_plane` with seed 004's defaults.
 
     Args:
       key: PRNG key for the hypotheses.
-      points: ``[N, 3]`` points.
-      valid: ``[N]`` mask.
+      points: ``[N, 3]`` points; valid: ``[N]`` mask.
       up_hint: ``[3]`` a point on the positive side (the viewpoint).
-      num_iterations: RANSAC hypotheses (static).
-      inlier_threshold: inlier distance in metres.
-      refine_iterations: rounds of refit-on-inliers (static).
+      num_iterations, inlier_threshold, refine_iterations: as in ``fit_plane``.
     Returns:
       (plane, inliers ``[N]``).
     """
-    n = points.shape[0]
-    count = jnp.sum(valid)
-    prob = jnp.where(valid, 1.0, 0.0) / jnp.where(count > 0, count, 1).astype(jnp.float32)
-    prob = jnp.where(count > 0, prob, jnp.full((n,), 1.0 / n))
-    idx = jax.random.choice(key, n, shape=(num_iterations, 3), p=prob)
-    tri = points[idx]  # [I, 3, 3]
-    normals, offsets = _plane_from_points(tri[:, 0], tri[:, 1], tri[:, 2])
-    dist = jnp.abs(points @ normals.T - offsets[None, :])  # [N, I]
-    good = (jnp.sum(normals * normals, -1) > 0.5)[None, :]
-    inl = (dist < inlier_threshold) & valid[:, None] & good
-    best = jnp.argmax(jnp.sum(inl, 0))
-    inliers = inl[:, best]
-    plane = Plane(normal=normals[best], offset=offsets[best])
-    for _ in range(refine_iterations):
-        plane = refine_plane(points, inliers.astype(jnp.float32), up_hint)
-        inliers = valid & (jnp.abs(plane.signed_distance(points)) < inlier_threshold)
-    plane = refine_plane(points, inliers.astype(jnp.float32), up_hint)
-    return plane, inliers
+    return fit_plane(key, points, valid, num_iterations=num_iterations,
+                     inlier_threshold=inlier_threshold, refine_iterations=refine_iterations,
+                     viewpoint=up_hint)
 
 
 def object_mask(

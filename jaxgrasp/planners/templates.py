@@ -77,6 +77,7 @@ from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.geometry import matrix_to_quat
 from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.perception.frames import plans_in_support_frame
 from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -1079,6 +1080,7 @@ def default_library_path(gripper: GripperSpec) -> Path:
     return DEFAULT_LIBRARY_DIR / f"{gripper.name}.npz"
 
 
+@plans_in_support_frame
 def plan_from_depth(
     batch: DepthBatch,
     *,
@@ -1103,7 +1105,10 @@ def plan_from_depth(
       params: weights (default: the paper's for the distance).
       config: a TemplateConfig; other ``options`` override its fields.
     Returns:
-      PlanResult with ``[K]`` world-frame grasps (see :func:`plan`).
+      PlanResult with ``[K]`` grasps (see :func:`plan`): in the world frame with a camera
+      pose (``batch.camera.pose_known``), else in the camera frame, planned in a frame built
+      on the support plane found in the depth (:mod:`jaxgrasp.perception.frames`; status
+      BAD_INPUT with reason NO_SUPPORT_PLANE where none is found).
     Raises:
       ValueError: bad options, an empty library, or a library built for another gripper
         or another heightmap size.

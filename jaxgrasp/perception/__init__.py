@@ -1,0 +1,31 @@
+"""Perception shared by every depth planner before planning.
+
+- :mod:`~jaxgrasp.perception.plane`: the one support-plane RANSAC (:func:`fit_plane`,
+  :class:`Plane`) and the least-squares plane fit.
+- :mod:`~jaxgrasp.perception.frames`: without a camera pose, the gravity-aligned planning
+  frame built on the support plane, and the wrapper that every depth planner's
+  ``plan_from_depth`` goes through (:func:`plans_in_support_frame`).
+"""
+
+from jaxgrasp.perception.frames import (
+    SupportFrame,
+    estimate_support_frame,
+    invert_pose,
+    plans_in_support_frame,
+    result_in_camera_frame,
+    transform_grasps,
+)
+from jaxgrasp.perception.plane import Plane, fit_plane, least_squares_plane, ransac_samples
+
+__all__ = [
+    "Plane",
+    "SupportFrame",
+    "estimate_support_frame",
+    "fit_plane",
+    "invert_pose",
+    "least_squares_plane",
+    "plans_in_support_frame",
+    "ransac_samples",
+    "result_in_camera_frame",
+    "transform_grasps",
+]

@@ -1,0 +1,236 @@
+"""Planning frames for depth maps without a camera pose.
+
+Most users have intrinsics but no camera pose. Then the depth planners must not take the
+camera frame for the world (its +z is the optical axis, so "from above" would mean "from the
+camera's far side"). Instead:
+
+1. :func:`estimate_support_frame` finds the support plane in the depth map (the one RANSAC,
+   :func:`jaxgrasp.perception.plane.fit_plane`, on a strided subsample of the deprojected
+   pixels, camera frame) and builds a gravity-aligned planning frame on it:
+
+   - +z: the plane normal, pointing to the camera's side of the plane (up);
+   - origin: the centroid of the plane's inliers, projected onto the plane;
+   - +x: the camera's +x axis (image right) projected onto the plane, or the camera's +y
+     axis (image down) projected when +x is within 0.06 rad of the normal;
+   - +y = z x x.
+
+   The planning frame plays the world: ``world_from_camera`` is the camera's pose in it.
+2. The planner runs with that pose (as if it had been given).
+3. :func:`result_in_camera_frame` re-expresses the grasps in the camera frame (the frame the
+   caller gave); where no plane was found the status is ``BAD_INPUT`` with
+   ``Reason.NO_SUPPORT_PLANE`` and no grasp is valid.
+
+:func:`plans_in_support_frame` wraps a planner's public ``plan_from_depth`` with the three
+steps; every depth planner's module-level ``plan_from_depth`` is wrapped once, and the
+dispatcher :func:`jaxgrasp.planners.plan_from_depth` goes through those. With a pose
+(``camera.pose_known``) the wrapper does nothing and grasps come back in the world frame.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from jaxgrasp.geometry import deproject, matrix_to_quat, quat_multiply, safe_normalize
+from jaxgrasp.perception.plane import Plane, fit_plane
+from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, Reason, Status, pytree_dataclass
+
+__all__ = [
+    "SupportFrame",
+    "estimate_support_frame",
+    "invert_pose",
+    "plans_in_support_frame",
+    "result_in_camera_frame",
+    "transform_grasps",
+]
+
+# fold_in tag that derives the plane-fit key from the planner's key (the planner keeps its key)
+_FRAME_KEY_TAG = 0x5F2A
+MAX_PLANE_POINTS = 16384  # the RANSAC works on a strided subsample of at most about this many
+
+
+@pytree_dataclass
+class SupportFrame:
+    """A planning frame estimated from a depth map.
+
+    Attributes:
+      world_from_camera: the camera's pose in the planning frame, ``[*batch, 4, 4]``
+        (identity where no plane was found).
+      plane: the support plane in the camera frame (``normal`` towards the camera),
+        ``found`` ``[*batch]``.
+    """
+
+    world_from_camera: Float[Array, "*batch 4 4"]
+    plane: Plane
+
+
+def invert_pose(pose: Float[Array, "*b 4 4"]) -> Float[Array, "*b 4 4"]:
+    """Inverse of rigid homogeneous poses ``[*b, 4, 4]``."""
+    rot_t = jnp.swapaxes(pose[..., :3, :3], -1, -2)
+    trans = -jnp.einsum("...ij,...j->...i", rot_t, pose[..., :3, 3])
+    top = jnp.concatenate([rot_t, trans[..., None]], -1)
+    bottom = jnp.broadcast_to(jnp.array([0.0, 0.0, 0.0, 1.0], pose.dtype), (*pose.shape[:-2], 1, 4))
+    return jnp.concatenate([top, bottom], -2)
+
+
+def _frame_on_plane(normal, offset, inlier_centroid):
+    """Camera-from-planning pose of the frame described in the module docstring."""
+    origin = inlier_centroid - (jnp.dot(normal, inlier_centroid) - offset) * normal
+    ex = jnp.array([1.0, 0.0, 0.0], normal.dtype)
+    ey = jnp.array([0.0, 1.0, 0.0], normal.dtype)
+    x_from_ex = ex - jnp.dot(ex, normal) * normal
+    x_from_ey = ey - jnp.dot(ey, normal) * normal
+    use_ex = jnp.sum(x_from_ex * x_from_ex) > 3.6e-3  # |sin| > 0.06
+    x = safe_normalize(jnp.where(use_ex, x_from_ex, x_from_ey))
+    y = jnp.cross(normal, x)
+    rot = jnp.stack([x, y, normal], -1)
+    top = jnp.concatenate([rot, origin[:, None]], -1)
+    return jnp.concatenate([top, jnp.array([[0.0, 0.0, 0.0, 1.0]], normal.dtype)], 0)
+
+
+def _stride(height: int, width: int) -> int:
+    """Pixel stride of the RANSAC subsample (static)."""
+    return max(1, int(np.ceil(np.sqrt(height * width / MAX_PLANE_POINTS))))
+
+
+@functools.partial(jax.jit, static_argnames=("num_iterations", "inlier_threshold",
+                                              "min_inlier_fraction"))
+def estimate_support_frame(
+    key: Array,
+    depth: Float[Array, "*batch H W"],
+    camera: Camera,
+    *,
+    num_iterations: int = 128,
+    inlier_threshold: float = 0.01,
+    min_inlier_fraction: float = 0.2,
+) -> SupportFrame:
+    """The support plane of each depth map and the planning frame built on it.
+
+    Args:
+      key: PRNG key (split over the batch).
+      depth: ``[*batch, H, W]`` metres, 0 or NaN = no reading.
+      camera: intrinsics with batch shape ``()`` or ``*batch`` (the pose is ignored).
+      num_iterations: RANSAC hypotheses (static).
+      inlier_threshold: inlier distance from the plane, metres (static).
+      min_inlier_fraction: a plane is found when at least this fraction of the sampled
+        valid pixels lie on it (static).
+    Returns:
+      :class:`SupportFrame` with batch shape ``*batch``.
+    """
+    batch_shape = depth.shape[:-2]
+    height, width = depth.shape[-2:]
+    stride = _stride(height, width)
+    dtype = jnp.float32
+    depth = jnp.asarray(depth, dtype)
+    flat = depth.reshape(-1, height, width)
+    n = flat.shape[0]
+
+    def intrinsic(name):
+        return jnp.broadcast_to(jnp.asarray(getattr(camera, name), dtype), batch_shape).reshape(n)
+
+    fx, fy, cx, cy = (intrinsic(k) for k in ("fx", "fy", "cx", "cy"))
+    keys = jax.random.split(key, n)
+
+    def single(k, d, fx, fy, cx, cy):
+        cam = Camera(fx=fx, fy=fy, cx=cx, cy=cy, world_from_camera=jnp.eye(4, dtype=dtype),
+                     height=height, width=width, pose_known=False)
+        points = deproject(d, cam)[::stride, ::stride].reshape(-1, 3)
+        dd = d[::stride, ::stride].reshape(-1)
+        valid = jnp.isfinite(dd) & (dd > 0) & jnp.all(jnp.isfinite(points), -1)
+        plane, inliers = fit_plane(k, points, valid, num_iterations=num_iterations,
+                                   inlier_threshold=inlier_threshold,
+                                   viewpoint=jnp.zeros(3, dtype),
+                                   min_inlier_fraction=min_inlier_fraction, min_inliers=16)
+        w = inliers.astype(dtype)
+        centroid = jnp.sum(jnp.where(inliers[:, None], points, 0.0), 0) / jnp.maximum(
+            jnp.sum(w), 1.0)
+        camera_from_planning = _frame_on_plane(plane.normal, plane.offset, centroid)
+        pose = invert_pose(camera_from_planning)
+        ok = plane.found & jnp.all(jnp.isfinite(pose))
+        pose = jnp.where(ok, pose, jnp.eye(4, dtype=dtype))
+        return pose, plane.replace(found=ok)
+
+    pose, plane = jax.vmap(single)(keys, flat, fx, fy, cx, cy)
+    unflat = lambda x: x.reshape(*batch_shape, *x.shape[1:])
+    return SupportFrame(world_from_camera=unflat(pose), plane=jax.tree.map(unflat, plane))
+
+
+def transform_grasps(grasps: Grasps, pose: Float[Array, "*batch 4 4"]) -> Grasps:
+    """Re-expresses grasps ``[*batch, K]`` through ``pose`` (new frame from the old one)."""
+    rot = pose[..., :3, :3]
+    position = (jnp.einsum("...ij,...kj->...ki", rot, grasps.position)
+                + pose[..., None, :3, 3])
+    rot_quat = jnp.broadcast_to(matrix_to_quat(rot)[..., None, :], grasps.quaternion.shape)
+    return grasps.replace(position=position, quaternion=quat_multiply(rot_quat,
+                                                                      grasps.quaternion))
+
+
+@jax.jit
+def result_in_camera_frame(result: PlanResult, frame: SupportFrame) -> PlanResult:
+    """A planning-frame PlanResult in the camera frame; BAD_INPUT where no plane was found.
+
+    ``info`` gains ``world_from_camera`` (the estimated pose: planning frame from camera),
+    ``support_plane_found``, ``support_plane_normal`` and ``support_plane_offset`` (camera
+    frame) and ``support_plane_inlier_fraction``; the planner's own ``info`` arrays stay in
+    the planning frame.
+    """
+    status = jnp.asarray(result.status, jnp.int32)
+    found = jnp.broadcast_to(frame.plane.found, status.shape)
+    no_plane = ~found & (status != Status.BAD_INPUT)
+    grasps = transform_grasps(result.grasps, invert_pose(frame.world_from_camera))
+    grasps = grasps.replace(valid=grasps.valid & found[..., None],
+                            score=jnp.where(found[..., None], grasps.score, -jnp.inf))
+    reason = (jnp.zeros_like(status) if result.reason is None
+              else jnp.asarray(result.reason, jnp.int32))
+    info = dict(result.info or {})
+    info.update(world_from_camera=frame.world_from_camera, support_plane_found=found,
+                support_plane_normal=frame.plane.normal, support_plane_offset=frame.plane.offset,
+                support_plane_inlier_fraction=frame.plane.inlier_fraction)
+    return result.replace(
+        grasps=grasps.sanitized(),
+        status=jnp.where(no_plane, jnp.int32(Status.BAD_INPUT), status),
+        reason=jnp.where(no_plane, jnp.int32(Reason.NO_SUPPORT_PLANE), reason),
+        info=info,
+    )
+
+
+def _checkable(batch: Any) -> bool:
+    """Whether ``batch`` is a DepthBatch whose depth can be deprojected with its camera."""
+    if not isinstance(batch, DepthBatch) or not isinstance(batch.camera, Camera):
+        return False
+    depth = batch.depth
+    return (hasattr(depth, "shape") and len(depth.shape) >= 2 and depth.size > 0
+            and jnp.issubdtype(depth.dtype, jnp.floating)
+            and tuple(depth.shape[-2:]) == (batch.camera.height, batch.camera.width))
+
+
+def plans_in_support_frame(plan_from_depth: Callable[..., PlanResult]) -> Callable[..., PlanResult]:
+    """Wraps a planner's ``plan_from_depth(batch, *, key, ...)`` with the support frame.
+
+    With ``batch.camera.pose_known`` the call passes through (grasps in the world frame).
+    Without, the planning frame is estimated (key: ``fold_in(key, tag)``, or a fixed key
+    when the planner takes ``key=None``), the planner runs in it, and the grasps come back in
+    the camera frame (:func:`result_in_camera_frame`). A batch the planner would reject
+    (wrong type or shape) goes straight to the planner, which names the bad argument.
+    """
+
+    @functools.wraps(plan_from_depth)
+    def wrapped(batch, *args, **kwargs):
+        if not _checkable(batch) or batch.camera.pose_known:
+            return plan_from_depth(batch, *args, **kwargs)
+        key = kwargs.get("key")
+        frame_key = (jax.random.key(_FRAME_KEY_TAG) if key is None
+                     else jax.random.fold_in(key, _FRAME_KEY_TAG))
+        frame = estimate_support_frame(frame_key, batch.depth, batch.camera)
+        camera = batch.camera.replace(world_from_camera=frame.world_from_camera,
+                                      pose_known=True)
+        result = plan_from_depth(batch.replace(camera=camera), *args, **kwargs)
+        return result_in_camera_frame(result, frame)
+
+    return wrapped
