@@ -6,7 +6,8 @@ camera's far side"). Instead:
 
 1. :func:`estimate_support_frame` finds the support plane in the depth map (the one RANSAC,
    :func:`jaxgrasp.perception.plane.fit_plane`, on a strided subsample of the deprojected
-   pixels, camera frame) and builds a gravity-aligned planning frame on it:
+   pixels, camera frame; found when at least 20 % of the pixels lie on it and at most 30 %
+   beyond it) and builds a gravity-aligned planning frame on it:
 
    - +z: the plane normal, pointing to the camera's side of the plane (up);
    - origin: the centroid of the plane's inliers, projected onto the plane;
@@ -52,6 +53,9 @@ __all__ = [
 
 # fold_in tag that derives the plane-fit key from the planner's key (the planner keeps its key)
 _FRAME_KEY_TAG = 0x5F2A
+# bad-input reasons about the depth or camera themselves, kept over NO_SUPPORT_PLANE
+_INPUT_REASONS = (Reason.EMPTY_DEPTH, Reason.NON_FINITE_DEPTH, Reason.NEGATIVE_DEPTH,
+                  Reason.DEPTH_NOT_METRES, Reason.BAD_CAMERA)
 MAX_PLANE_POINTS = 16384  # the RANSAC works on a strided subsample of at most about this many
 
 
@@ -100,7 +104,7 @@ def _stride(height: int, width: int) -> int:
 
 
 @functools.partial(jax.jit, static_argnames=("num_iterations", "inlier_threshold",
-                                              "min_inlier_fraction"))
+                                              "min_inlier_fraction", "max_below_fraction"))
 def estimate_support_frame(
     key: Array,
     depth: Float[Array, "*batch H W"],
@@ -109,6 +113,7 @@ def estimate_support_frame(
     num_iterations: int = 128,
     inlier_threshold: float = 0.01,
     min_inlier_fraction: float = 0.2,
+    max_below_fraction: float = 0.3,
 ) -> SupportFrame:
     """The support plane of each depth map and the planning frame built on it.
 
@@ -119,7 +124,9 @@ def estimate_support_frame(
       num_iterations: RANSAC hypotheses (static).
       inlier_threshold: inlier distance from the plane, metres (static).
       min_inlier_fraction: a plane is found when at least this fraction of the sampled
-        valid pixels lie on it (static).
+        valid pixels lie on it (static)...
+      max_below_fraction: ...and at most this fraction lie beyond it (farther than
+        ``inlier_threshold`` on the side away from the camera; static).
     Returns:
       :class:`SupportFrame` with batch shape ``*batch``.
     """
@@ -147,6 +154,11 @@ def estimate_support_frame(
                                    inlier_threshold=inlier_threshold,
                                    viewpoint=jnp.zeros(3, dtype),
                                    min_inlier_fraction=min_inlier_fraction, min_inliers=16)
+        # a support plane carries the scene: few points lie beyond it (a curved surface's best
+        # plane, such as a sphere's cap, has most of the rest behind it)
+        below = valid & (points @ plane.normal - plane.offset < -inlier_threshold)
+        below_fraction = jnp.sum(below) / jnp.maximum(jnp.sum(valid), 1).astype(dtype)
+        plane = plane.replace(found=plane.found & (below_fraction <= max_below_fraction))
         w = inliers.astype(dtype)
         centroid = jnp.sum(jnp.where(inliers[:, None], points, 0.0), 0) / jnp.maximum(
             jnp.sum(w), 1.0)
@@ -175,6 +187,10 @@ def transform_grasps(grasps: Grasps, pose: Float[Array, "*batch 4 4"]) -> Grasps
 def result_in_camera_frame(result: PlanResult, frame: SupportFrame) -> PlanResult:
     """A planning-frame PlanResult in the camera frame; BAD_INPUT where no plane was found.
 
+    Where no plane was found the status is BAD_INPUT with reason NO_SUPPORT_PLANE, unless the
+    planner already reported a problem with the depth or the camera (EMPTY_DEPTH,
+    NON_FINITE_DEPTH, NEGATIVE_DEPTH, DEPTH_NOT_METRES, BAD_CAMERA), which is kept.
+
     ``info`` gains ``world_from_camera`` (the estimated pose: planning frame from camera),
     ``support_plane_found``, ``support_plane_normal`` and ``support_plane_offset`` (camera
     frame) and ``support_plane_inlier_fraction``; the planner's own ``info`` arrays stay in
@@ -182,12 +198,15 @@ def result_in_camera_frame(result: PlanResult, frame: SupportFrame) -> PlanResul
     """
     status = jnp.asarray(result.status, jnp.int32)
     found = jnp.broadcast_to(frame.plane.found, status.shape)
-    no_plane = ~found & (status != Status.BAD_INPUT)
+    reason = (jnp.zeros_like(status) if result.reason is None
+              else jnp.asarray(result.reason, jnp.int32))
+    # a problem with the depth or the camera itself says more than the missing plane
+    depth_problem = (status == Status.BAD_INPUT) & jnp.isin(reason, jnp.asarray(
+        [int(r) for r in _INPUT_REASONS], jnp.int32))
+    no_plane = ~found & ~depth_problem
     grasps = transform_grasps(result.grasps, invert_pose(frame.world_from_camera))
     grasps = grasps.replace(valid=grasps.valid & found[..., None],
                             score=jnp.where(found[..., None], grasps.score, -jnp.inf))
-    reason = (jnp.zeros_like(status) if result.reason is None
-              else jnp.asarray(result.reason, jnp.int32))
     info = dict(result.info or {})
     info.update(world_from_camera=frame.world_from_camera, support_plane_found=found,
                 support_plane_normal=frame.plane.normal, support_plane_offset=frame.plane.offset,
