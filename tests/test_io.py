@@ -132,6 +132,46 @@ def test_intrinsics_round_trip(tmp_path, suffix):
     (tmp_path / "plain.yaml").write_text("fx: 10\nfy: 10\ncx: 4\ncy: 3\nwidth: 8\nheight: 6\n")
     plain = io.read_intrinsics(tmp_path / "plain.yaml")
     np.testing.assert_array_equal(np.asarray(plain.world_from_camera), np.eye(4))
+    assert not plain.pose_known and back.pose_known
+    # a camera without a pose is written without one, and read back without one
+    io.write_intrinsics(tmp_path / f"nopose{suffix}", plain)
+    assert not io.read_intrinsics(tmp_path / f"nopose{suffix}").pose_known
+
+
+def test_intrinsics_as_k_matrix(tmp_path):
+    k = [[300.0, 0.0, 79.5], [0.0, 310.0, 59.5], [0.0, 0.0, 1.0]]
+    (tmp_path / "k.json").write_text(json.dumps({"K": k, "width": 160, "height": 120}))
+    cam = io.read_intrinsics(tmp_path / "k.json")
+    np.testing.assert_allclose(np.asarray(cam.intrinsics), k)
+    assert not cam.pose_known
+    for bad, match in (({"K": [[300, 0, 1], [0, 300, 1]]}, "3x3"),
+                       ({"K": [[300, 5, 1], [0, 300, 1], [0, 0, 1]]}, "skew"),
+                       ({"K": [[-3, 0, 1], [0, 300, 1], [0, 0, 1]]}, "fx"),
+                       ({"K": k, "fx": 300.0}, "not both")):
+        (tmp_path / "bad.json").write_text(json.dumps({**bad, "width": 160, "height": 120}))
+        with pytest.raises(ValueError, match=match):
+            io.read_intrinsics(tmp_path / "bad.json")
+
+
+@pytest.mark.parametrize("layout", ["bare.json", "mapping.json", "bare.yaml", "mapping.yml"])
+def test_read_camera_pose(tmp_path, layout):
+    pose = np.asarray(_camera().world_from_camera, np.float64)
+    data = pose.tolist() if layout.startswith("bare") else {"world_from_camera": pose.tolist(),
+                                                             "note": "from calibration"}
+    path = tmp_path / layout
+    path.write_text(json.dumps(data) if layout.endswith(".json") else yaml.safe_dump(data))
+    np.testing.assert_allclose(io.read_camera_pose(path), pose)
+
+
+def test_read_camera_pose_errors_name_the_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="missing.json"):
+        io.read_camera_pose(tmp_path / "missing.json")
+    cases = {"nokey.json": {"pose": np.eye(4).tolist()}, "shape.json": np.eye(3).tolist(),
+             "scaled.json": (2 * np.eye(4)).tolist(), "corrupt.json": None}
+    for name, data in cases.items():
+        (tmp_path / name).write_text("{oops" if data is None else json.dumps(data))
+        with pytest.raises(ValueError, match=name):
+            io.read_camera_pose(tmp_path / name)
 
 
 @settings(max_examples=30, deadline=None)
@@ -215,7 +255,7 @@ def test_grasps_json_round_trip(tmp_path, shape, fingers):
                                 status=np.zeros(shape[:-1], np.int32),
                                 metadata={"planner": "pca"})
     doc = json.loads(path.read_text())
-    assert doc["format"] == "jaxgrasp.grasps" and doc["version"] == 1
+    assert doc["format"] == "jaxgrasp.grasps" and doc["version"] == 2
     assert doc["gripper"]["name"] == "pr2" and doc["metadata"] == {"planner": "pca"}
     back = io.read_grasps_json(path)
     for k in ("position", "quaternion", "width", "score", "valid") + (("fingers",) if fingers
@@ -223,6 +263,35 @@ def test_grasps_json_round_trip(tmp_path, shape, fingers):
         np.testing.assert_array_equal(np.asarray(getattr(back, k)), np.asarray(getattr(g, k)))
     assert (back.fingers is None) == (not fingers)
     assert _no_temp_files(tmp_path)
+
+
+def test_grasps_json_records_frame_and_pose(tmp_path):
+    g = _random_grasps((2, 3))
+    pose = np.asarray(_camera().world_from_camera)
+    path = io.write_grasps_json(tmp_path / "g.json", g, frame="camera",
+                                world_from_camera=np.stack([pose, pose]))
+    doc = json.loads(path.read_text())
+    assert doc["frame"] == "camera" and np.asarray(doc["world_from_camera"]).shape == (2, 4, 4)
+    back, frame = io.read_grasps_json(path, with_frame=True)
+    assert frame.frame == "camera"
+    np.testing.assert_allclose(frame.world_from_camera[1], pose, atol=1e-12)
+    np.testing.assert_array_equal(np.asarray(back.position), np.asarray(g.position))
+    # the default is the world frame without a pose; version 1 files read as world frame
+    _, plain = io.read_grasps_json(io.write_grasps_json(tmp_path / "w.json", g),
+                                   with_frame=True)
+    assert plain == io.GraspsFrame("world", None)
+    doc.update(version=1)
+    del doc["frame"], doc["world_from_camera"]
+    (tmp_path / "v1.json").write_text(json.dumps(doc))
+    assert io.read_grasps_json(tmp_path / "v1.json", with_frame=True)[1].frame == "world"
+    with pytest.raises(ValueError, match="frame"):
+        io.write_grasps_json(tmp_path / "x.json", g, frame="table")
+    with pytest.raises(ValueError, match="world_from_camera"):
+        io.write_grasps_json(tmp_path / "x.json", g, world_from_camera=np.diag([1, 1, 2, 1.0]))
+    doc.update(version=2, frame="robot")
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="frame"):
+        io.read_grasps_json(tmp_path / "bad.json")
 
 
 def test_read_grasps_json_rejects_foreign_and_corrupt_files(tmp_path):
@@ -302,6 +371,27 @@ def test_graspnet_axis_mapping_matches_graspnet_gripper_frame():
     contacts = np.array([[0.1, 0.175, 0.03], [0.1, 0.225, 0.03]])
     target = (contacts - t) @ r_gn
     np.testing.assert_allclose(target, [[0.02, -0.025, 0.0], [0.02, 0.025, 0.0]], atol=1e-6)
+
+
+def test_graspnet_rows_in_the_camera_frame():
+    g = _random_grasps((4,))
+    cam = _camera()
+    pose = np.asarray(cam.world_from_camera, np.float64)
+    rows = io.to_graspnet_array(g, camera=cam, depth=0.0)
+    valid = np.asarray(g.valid)
+    # translation (= position with depth 0) is the camera-frame point
+    want = (np.asarray(g.position, np.float64)[valid] - pose[:3, 3]) @ pose[:3, :3]
+    np.testing.assert_allclose(rows[:, 13:16], want, atol=1e-5)
+    rot_world = np.asarray(quat_to_matrix(g.quaternion))[valid]
+    approach_cam = (pose[:3, :3].T @ rot_world[:, :, 2].T).T
+    np.testing.assert_allclose(rows[:, 4:13].reshape(-1, 3, 3)[:, :, 0], approach_cam,
+                               atol=1e-5)
+    # without a pose the grasps are already in the camera frame: written as they are
+    no_pose = Camera.create(fx=300.0, fy=310.0, cx=79.5, cy=59.5, height=120, width=160)
+    np.testing.assert_array_equal(io.to_graspnet_array(g, camera=no_pose),
+                                  io.to_graspnet_array(g))
+    with pytest.raises(TypeError, match="camera"):
+        io.to_graspnet_array(g, camera="kinect")
 
 
 def test_graspnet_export_options_and_errors():

@@ -18,6 +18,9 @@ def register(subparsers) -> None:
     )
     p.add_argument("--depth", required=True, help="depth image: .npy (m) or 16-bit .png (mm)")
     p.add_argument("--intrinsics", required=True, help="camera intrinsics (.json or .yaml)")
+    p.add_argument("--camera-pose", default=None,
+                   help="4x4 world_from_camera (OpenCV axes; .json or .yaml). Without it the "
+                        "planner finds the table and grasps.json is in the camera frame")
     p.add_argument("--planner", default="planar_slices", choices=sorted(DEPTH_PLANNERS))
     p.add_argument("--gripper", default="pr2", help="gripper name or YAML path")
     p.add_argument("--num-grasps", type=int, default=16)
@@ -40,6 +43,9 @@ def run(args) -> int:
     planner = get_depth_planner(args.planner)
     gripper = load_gripper(args.gripper)
     camera = io.read_intrinsics(args.intrinsics)
+    if args.camera_pose is not None:
+        camera = camera.replace(world_from_camera=jax.numpy.asarray(
+            io.read_camera_pose(args.camera_pose), jax.numpy.float32), pose_known=True)
     depth = io.read_depth(args.depth)
     batch = io.make_depth_batch(depth, camera)
     out = Path(args.out)
@@ -58,6 +64,9 @@ def run(args) -> int:
         gripper=gripper,
         status=status,
         metadata={"planner": args.planner, "seed": args.seed},
+        frame="world" if camera.pose_known else "camera",
+        world_from_camera=(np.asarray(camera.world_from_camera) if camera.pose_known
+                           else np.asarray(result.info["world_from_camera"])),
     )
     viz.draw_grasps_png(out / "grasps.png", batch.depth, batch.camera, result.grasps)
     valid = np.asarray(result.grasps.valid)
