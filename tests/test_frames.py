@@ -376,3 +376,29 @@ def test_non_rigid_poses_are_rejected_everywhere(tmp_path, kind):
                                if kind != "non_finite" else [[1, 0, 0, 0]] * 3 + [["x"] * 4]))
     with pytest.raises(ValueError, match="pose.json"):
         io.read_camera_pose(path)
+
+
+def test_cli_plan_records_the_frame(rendered, tmp_path):
+    from jaxgrasp.cli import main
+
+    r = rendered["near"]
+    np.save(tmp_path / "depth.npy", r["depth"])
+    (tmp_path / "cam.json").write_text(json.dumps(r["intrinsics"]))
+    (tmp_path / "pose.yaml").write_text(json.dumps({"world_from_camera": r["pose"].tolist()}))
+    base = ["plan", "--depth", str(tmp_path / "depth.npy"), "--intrinsics",
+            str(tmp_path / "cam.json"), "--planner", "pca", "--num-grasps", "4"]
+    assert main([*base, "--out", str(tmp_path / "a")]) == 0
+    assert main([*base, "--camera-pose", str(tmp_path / "pose.yaml"),
+                 "--out", str(tmp_path / "b")]) == 0
+    cam_grasps, cam_frame = io.read_grasps_json(tmp_path / "a" / "grasps.json", with_frame=True)
+    world_grasps, world_frame = io.read_grasps_json(tmp_path / "b" / "grasps.json",
+                                                    with_frame=True)
+    assert cam_frame.frame == "camera" and world_frame.frame == "world"
+    np.testing.assert_allclose(world_frame.world_from_camera, r["pose"], atol=1e-6)
+    # the estimated pose is the camera's pose in the support-plane frame: height above table
+    assert cam_frame.world_from_camera[2, 3] == pytest.approx(r["pose"][2, 3], abs=0.01)
+    mapped = transform_grasps(cam_grasps, jnp.asarray(r["pose"], jnp.float32))
+    ok = np.asarray(cam_grasps.valid)
+    assert ok.any()
+    np.testing.assert_allclose(np.asarray(mapped.position)[ok],
+                               np.asarray(world_grasps.position)[ok], atol=0.01)
