@@ -1,0 +1,1 @@
+"""What every depth planner shares before planning (validation, support plane, ...)."""
