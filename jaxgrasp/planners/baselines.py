@@ -79,7 +79,17 @@ from jaxgrasp.geometry import (
     safe_normalize,
 )
 from jaxgrasp.grippers import GripperKind, GripperSpec, pr2_gripper
-from jaxgrasp.types import DepthBatch, Grasps, PlanResult, PointCloud, Status, pytree_dataclass
+from jaxgrasp.perception.validate import check_depth_batch, depth_status, plan_status
+from jaxgrasp.planners import check_num_grasps
+from jaxgrasp.types import (
+    DepthBatch,
+    Grasps,
+    PlanResult,
+    PointCloud,
+    Reason,
+    Status,
+    pytree_dataclass,
+)
 
 __all__ = [
     "PLANNERS",
@@ -279,11 +289,22 @@ def _topk_grasps(score, valid, position, rotation, width, k):
     return grasps.sanitized(), idx
 
 
-def _status(bad, grasps):
-    """BAD_INPUT, else NO_GRASP_FOUND when no candidate is valid, else OK."""
-    found = jnp.any(grasps.valid)
-    return jnp.where(bad, Status.BAD_INPUT,
-                     jnp.where(found, Status.OK, Status.NO_GRASP_FOUND)).astype(jnp.int32)
+def _result(grasps, bad, info, depth_bad=None, depth_reason=None) -> PlanResult:
+    """PlanResult of batched single-scene outputs: bad inputs blanked, status and reason.
+
+    ``bad`` ``[*b]``: a non-finite valid point of a cloud (``Reason.NON_FINITE_DEPTH``);
+    ``depth_bad``/``depth_reason``: :func:`~jaxgrasp.perception.validate.depth_status` of
+    the depth maps (it takes precedence). NO_CANDIDATES when ``info["num_candidates"]`` is 0.
+    """
+    reason = jnp.full(jnp.shape(bad), Reason.NON_FINITE_DEPTH, jnp.int32)
+    if depth_bad is not None:
+        reason = jnp.where(depth_bad, depth_reason, reason)
+        bad = bad | depth_bad
+    grasps = grasps.replace(valid=grasps.valid & ~bad[..., None])
+    info = dict(info)
+    info["num_valid"] = jnp.sum(grasps.valid, -1).astype(jnp.int32)
+    status, reason = plan_status(bad, reason, info["num_candidates"], jnp.any(grasps.valid, -1))
+    return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
 
 
 def _blank_on_bad(grasps, bad):
@@ -403,9 +424,16 @@ def _pca_single(params, points, valid, normal, height, padding, key, *, config, 
         ok = ok & clear
     grasps, idx = _topk_grasps(score, ok, position, rotation, width, config.num_grasps)
     grasps = _blank_on_bad(grasps, bad)
+    enough = count >= config.min_points
+    fits = (open_width <= gripper.max_width) & (width >= gripper.min_width) & enough
     info = {"principal_axis": axis, "centroid": centroid, "num_points": count,
-            "table_clearance": clearance[idx]}
-    return grasps, _status(bad, grasps), info
+            "table_clearance": clearance[idx],
+            # stage counts: approach rotations about the principal axis (none for a cloud of
+            # fewer than min_points), those whose width fits the gripper, those kept
+            "num_candidates": jnp.where(enough, r, 0).astype(jnp.int32),
+            "num_width_ok": jnp.sum(fits).astype(jnp.int32),
+            "num_feasible": jnp.sum(ok).astype(jnp.int32)}
+    return grasps, bad, info
 
 
 @functools.partial(jax.jit, static_argnames=("config", "gripper"))
@@ -435,9 +463,11 @@ def pca_plan(
         sampled from pixels, one pixel footprint (the extent of pixel centres falls short of
         the object by about one pixel).
     Returns:
-      PlanResult with ``config.num_grasps`` grasps ``[*batch, K]`` best first, status
-      ``[*batch]`` (BAD_INPUT for NaN valid points, NO_GRASP_FOUND for an empty cloud or no
-      feasible width) and info (principal_axis, centroid, num_points, table_clearance).
+      PlanResult with ``config.num_grasps`` grasps ``[*batch, K]`` best first, status and
+      reason ``[*batch]`` (BAD_INPUT with NON_FINITE_DEPTH for NaN valid points;
+      NO_GRASP_FOUND with NO_CANDIDATES for a cloud of fewer than ``min_points`` points, else
+      ALL_REJECTED) and info (principal_axis, centroid, num_points, table_clearance, and the
+      stage counts num_candidates, num_width_ok, num_feasible, num_valid).
     """
     batch_shape = cloud.valid.shape[:-1]
     dtype = cloud.points.dtype
@@ -445,9 +475,9 @@ def pca_plan(
     normal = jnp.broadcast_to(jnp.asarray(table_normal, dtype), (*batch_shape, 3))
     padding = jnp.broadcast_to(jnp.asarray(extent_padding, dtype), batch_shape)
     single = functools.partial(_pca_single, params, config=config, gripper=gripper)
-    grasps, status, info = _batched(
+    grasps, bad, info = _batched(
         single, batch_shape, (cloud.points, cloud.valid, normal, height, padding), key=key)
-    return PlanResult(grasps=grasps, status=status, info=info)
+    return _result(grasps, bad, info)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -509,7 +539,7 @@ def _antipodal_depth_single(params, depth, seg, fx, fy, cx, cy, pose, key, *, co
                             gripper):
     """Antipodal sampler on one depth image; grasps in the world frame."""
     h, w = depth.shape
-    bad = jnp.any(jnp.isinf(depth) | (depth < 0))
+    bad = jnp.bool_(False)  # bad depth: depth_status in antipodal_plan
     edge, normal, ok = depth_edges(depth, threshold=config.depth_jump_threshold,
                                    normal_window=config.normal_window)
     d = jnp.where(ok, depth, 0.0)
@@ -598,9 +628,14 @@ def _antipodal_depth_single(params, depth, seg, fx, fy, cx, cy, pose, key, *, co
     grasps, idx = _topk_grasps(score, valid, position, rotation, width, config.num_grasps)
     grasps = _blank_on_bad(grasps, bad)
     contacts = jnp.stack([jnp.stack([v1, u1], -1), jnp.stack([v2, u2], -1)], -2)[idx]
+    count = lambda x: jnp.sum(x).astype(jnp.int32)
     info = {"num_edges": jnp.sum(edge), "num_valid_candidates": jnp.sum(valid),
-            "contact_pixels": contacts}
-    return grasps, _status(bad, grasps), info
+            "contact_pixels": contacts,
+            # stage counts: edge pixels drawn as first contacts, an opposite edge found by
+            # the inward march, the pair inside both friction cones, valid (width, depth)
+            "num_candidates": count(drawn), "num_pairs": count(drawn & found),
+            "num_in_cone": count(drawn & found & in_cone)}
+    return grasps, bad, info
 
 
 # ---------------------------------------------------------------------------------------------
@@ -656,9 +691,12 @@ def _antipodal_cloud_single(params, points, normals, valid, key, *, config, grip
              - params.width_weight * width / gripper.max_width)
     grasps, idx = _topk_grasps(score, ok, position, rotation, width, config.num_grasps)
     grasps = _blank_on_bad(grasps, bad)
+    count = lambda x: jnp.sum(x).astype(jnp.int32)
     info = {"num_valid_candidates": jnp.sum(ok),
-            "contact_indices": jnp.stack([idx1, idx2], -1)[idx]}
-    return grasps, _status(bad, grasps), info
+            "contact_indices": jnp.stack([idx1, idx2], -1)[idx],
+            "num_candidates": count(drawn), "num_pairs": count(drawn & found),
+            "num_in_cone": count(drawn & found & in_cone)}
+    return grasps, bad, info
 
 
 @functools.partial(jax.jit, static_argnames=("config", "gripper"))
@@ -683,11 +721,17 @@ def antipodal_plan(
     Returns:
       PlanResult with ``config.num_grasps`` grasps ``[*batch, K]`` best first: in the world
       frame (``camera.world_from_camera``) for a DepthBatch, in the cloud's frame for a
-      PointCloud; status ``[*batch]``; info (candidate counts, contact pixels / indices).
+      PointCloud; status and reason ``[*batch]`` (BAD_INPUT with the
+      :func:`~jaxgrasp.perception.validate.depth_status` reason, or NON_FINITE_DEPTH for a
+      cloud's non-finite valid point; NO_GRASP_FOUND with NO_CANDIDATES when no first
+      contact was drawn, else ALL_REJECTED); info (contact pixels / indices and the stage
+      counts num_candidates, num_pairs, num_in_cone, num_valid_candidates, num_valid).
     """
+    depth_bad = depth_reason = None
     if isinstance(inputs, DepthBatch):
         batch_shape = inputs.depth.shape[:-2]
         cam = inputs.camera
+        depth_bad, depth_reason = depth_status(inputs.depth, cam)
         dtype = inputs.depth.dtype
         fields = [jnp.broadcast_to(jnp.asarray(getattr(cam, k), dtype), batch_shape)
                   for k in ("fx", "fy", "cx", "cy")]
@@ -710,8 +754,8 @@ def antipodal_plan(
     else:
         raise TypeError(f"inputs must be a DepthBatch or a PointCloud, got "
                         f"{type(inputs).__name__}")
-    grasps, status, info = _batched(single, batch_shape, args, key=key)
-    return PlanResult(grasps=grasps, status=status, info=info)
+    grasps, bad, info = _batched(single, batch_shape, args, key=key)
+    return _result(grasps, bad, info, depth_bad, depth_reason)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -843,7 +887,9 @@ def pca_plan_depth(
         runs (an object with more pixels keeps every ceil(count / max_points)-th one in raster
         order); smaller images go to the planner whole (masked).
     Returns:
-      PlanResult ``[*batch, K]`` in the world frame; info adds table_normal, table_offset.
+      PlanResult ``[*batch, K]`` in the world frame (status and reason as :func:`pca_plan`,
+      bad depth first: :func:`~jaxgrasp.perception.validate.depth_status`); info adds
+      table_normal, table_offset.
     """
     batch_shape = batch.depth.shape[:-2]
     h, w = batch.depth.shape[-2:]
@@ -890,7 +936,13 @@ def pca_plan_depth(
     info = dict(result.info)
     info["table_normal"] = normal
     info["table_offset"] = offset
-    return result.replace(info=info)
+    bad, reason = depth_status(batch.depth, batch.camera)
+    grasps = result.grasps.replace(valid=result.grasps.valid & ~bad[..., None])
+    info["num_valid"] = jnp.sum(grasps.valid, -1).astype(jnp.int32)
+    return result.replace(
+        grasps=grasps, info=info,
+        status=jnp.where(bad, Status.BAD_INPUT, result.status).astype(jnp.int32),
+        reason=jnp.where(bad, reason, result.reason).astype(jnp.int32))
 
 
 def _split_options(options, config_cls, params_cls, extra):
@@ -920,17 +972,10 @@ def _validate_batch(batch: DepthBatch) -> None:
     if depth.shape[-2:] != (cam.height, cam.width):
         raise ValueError(f"batch.depth: image size {depth.shape[-2:]} does not match the camera "
                          f"({cam.height}, {cam.width})")
-    if np.isinf(depth).any():
-        raise ValueError("batch.depth: infinite depth values")
-    if (np.nan_to_num(depth, nan=0.0) < 0).any():
-        raise ValueError("batch.depth: negative depth values")
-    for k in ("fx", "fy"):
-        v = np.asarray(getattr(cam, k))
-        if not np.all(np.isfinite(v) & (v > 0)):
-            raise ValueError(f"batch.camera.{k}: focal length must be finite and > 0")
     if np.asarray(cam.fx).shape not in ((), depth.shape[:-2]):
         raise ValueError(f"batch.camera: batch shape {np.asarray(cam.fx).shape} must be () or "
                          f"{depth.shape[:-2]}")
+    check_depth_batch(batch)  # the shared rule: inf / negative / not metres / bad camera
     if batch.segmentation is not None:
         seg = np.asarray(batch.segmentation)
         if seg.shape != depth.shape or not np.issubdtype(seg.dtype, np.integer):
@@ -966,6 +1011,7 @@ def plan_from_depth(
     Raises:
       TypeError / ValueError naming the bad argument.
     """
+    num_grasps = check_num_grasps(num_grasps)
     _validate_batch(batch)
     if not isinstance(gripper, GripperSpec):
         raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")
@@ -974,8 +1020,6 @@ def plan_from_depth(
                          f"{gripper.kind.value!r}")
     if planner not in PLANNERS:
         raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
-    if isinstance(num_grasps, bool) or not isinstance(num_grasps, int) or num_grasps < 1:
-        raise ValueError(f"num_grasps must be a positive int, got {num_grasps!r}")
     if planner == "pca":
         extra = {"object_id": None, "above_table": 0.005, "plane_iterations": 64,
                  "plane_inlier_threshold": 0.005, "max_points": 8192}

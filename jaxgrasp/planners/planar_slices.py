@@ -120,7 +120,9 @@ from jaxgrasp.geometry import (
 )
 from jaxgrasp.grippers import GripperKind, GripperSpec, config_dir
 from jaxgrasp.planners.depth_fill import dense_depth, working_camera
-from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
+from jaxgrasp.perception.validate import check_depth_batch, depth_status, plan_status
+from jaxgrasp.planners import check_num_grasps
+from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, pytree_dataclass
 
 __all__ = [
     "Canvas",
@@ -906,17 +908,11 @@ def _pairs_batch(params, depth, camera, keys, config: PlanarSlicesConfig):
         flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), planar)
         mu, eta, ok = sample_pairs(key, flat, config=config)
         up = frame[2, :3]  # world z in the view frame (rows of the world-from-view rotation)
-        return planar, score_pairs(params, cv, flat, mu, eta, ok, config=config, up=up)
+        pairs = score_pairs(params, cv, flat, mu, eta, ok, config=config, up=up)
+        return planar, {**pairs, "sampled": ok}
 
     planar, pairs = _vmap(rest)(canvas, best, best_k, keys, frames)
     return canvas, planar, pairs, frames
-
-
-def _bad_camera(camera: Camera):
-    """True where the camera cannot deproject (non-finite or non-positive focal lengths)."""
-    finite = (jnp.isfinite(camera.fx) & jnp.isfinite(camera.fy) & jnp.isfinite(camera.cx)
-              & jnp.isfinite(camera.cy) & jnp.all(jnp.isfinite(camera.world_from_camera)))
-    return ~(finite & (camera.fx > 0) & (camera.fy > 0))
 
 
 def _finish_one(planar: PlanarGrasp, pairs, depth, camera, frame, config: PlanarSlicesConfig
@@ -928,7 +924,7 @@ def _finish_one(planar: PlanarGrasp, pairs, depth, camera, frame, config: Planar
     rot_cam = pairs["rotation"][index]
     rot_world = jnp.einsum("ij,kjl->kil", pose[:3, :3], rot_cam)
     pos_world = jnp.einsum("ij,kj->ki", pose[:3, :3], pairs["position"][index]) + pose[None, :3, 3]
-    bad = _bad_camera(camera) | ~jnp.any(jnp.isfinite(depth) & (depth > 0))
+    bad, bad_reason = depth_status(depth, camera)
     keep = keep & ~bad
     quat = matrix_to_quat(rot_world)
     identity = jnp.zeros_like(quat).at[:, 0].set(1.0)
@@ -939,13 +935,20 @@ def _finish_one(planar: PlanarGrasp, pairs, depth, camera, frame, config: Planar
         score=jnp.where(keep, pairs["score"][index], -jnp.inf),
         valid=keep,
     ).sanitized()
-    status = jnp.where(bad, Status.BAD_INPUT,
-                       jnp.where(jnp.any(grasps.valid), Status.OK, Status.NO_GRASP_FOUND))
+    count = lambda x: jnp.sum(x).astype(jnp.int32)
     info = {
         "num_planar": jnp.sum(planar.feasible, -1).astype(jnp.int32),
-        "num_pairs": jnp.sum(pairs["valid"]).astype(jnp.int32),
+        "num_pairs": count(pairs["valid"]),
+        # stage counts (module docstring): planar grasps (J_g, feasible), pairs sampled
+        # (a compatible partner found), pairs valid (J_G), grasps kept after NMS
+        "num_planar_candidates": count(planar.feasible),
+        "num_pairs_sampled": count(pairs["sampled"]),
+        "num_pairs_valid": count(pairs["valid"]),
+        "num_valid": count(grasps.valid),
     }
-    return PlanResult(grasps=grasps, status=status.astype(jnp.int32), info=info)
+    status, reason = plan_status(bad, bad_reason, info["num_planar_candidates"],
+                                 jnp.any(grasps.valid))
+    return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
 
 
 def _flatten_batch(batch: DepthBatch):
@@ -980,8 +983,13 @@ def plan(params: PlanarSlicesParams, inputs: DepthBatch, *, config: PlanarSlices
       key: PRNG key (split once per scene).
     Returns:
       :class:`PlanResult` with grasps ``[*b, K]`` (K = ``config.num_grasps``, best first, WORLD
-      frame, width = mean spread, score = J_G), status ``[*b]``, and info ``num_planar``
-      ``[*b, A]`` (feasible planar grasps kept per angle) and ``num_pairs`` ``[*b]``.
+      frame, width = mean spread, score = J_G), status and reason ``[*b]`` (BAD_INPUT with
+      the :func:`~jaxgrasp.perception.validate.depth_status` reason; NO_GRASP_FOUND with
+      NO_CANDIDATES when no planar grasp is feasible, else ALL_REJECTED), and info
+      ``num_planar`` ``[*b, A]`` (feasible planar grasps kept per angle), ``num_pairs``
+      ``[*b]``, and the stage counts ``[*b]``: ``num_planar_candidates`` (feasible planar
+      grasps), ``num_pairs_sampled`` (pairs with a compatible partner), ``num_pairs_valid``
+      (pairs with a valid J_G) and ``num_valid`` (grasps kept after NMS).
     """
     depth, camera, batch_shape = _flatten_batch(inputs)
     keys = jax.random.split(key, depth.shape[0])
@@ -1100,9 +1108,12 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
       num_grasps: K.
       **options: any PlanarSlicesConfig field, ``theta`` or ``discount_scale``.
     Returns:
-      :class:`PlanResult` with grasps ``[*b, K]`` in the world frame.
+      :class:`PlanResult` with grasps ``[*b, K]`` in the world frame; a scene without any
+      reading gives BAD_INPUT with ``Reason.EMPTY_DEPTH`` (see :func:`plan`).
     Raises:
-      TypeError / ValueError naming the bad argument.
+      TypeError / ValueError naming the bad argument: the shared depth rule of
+      :mod:`jaxgrasp.perception.validate` (inf, negative, not-metres depth, bad camera), and
+      ``num_grasps`` outside [1, ``MAX_NUM_GRASPS``].
     """
     if not isinstance(batch, DepthBatch):
         raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
@@ -1111,9 +1122,7 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
     if gripper.kind != GripperKind.PARALLEL_JAW:
         raise ValueError(f"gripper: planar_slices plans for a parallel jaw, got "
                          f"{gripper.kind.value!r}")
-    if isinstance(num_grasps, bool) or not isinstance(num_grasps, (int, np.integer)) \
-            or num_grasps < 1:
-        raise ValueError(f"num_grasps must be an integer >= 1, got {num_grasps!r}")
+    num_grasps = check_num_grasps(num_grasps)
     if key is None:
         raise TypeError("key must be a jax PRNG key, got None")
     depth = np.asarray(batch.depth)
@@ -1131,14 +1140,11 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
     except ValueError as e:
         raise ValueError(f"batch.camera batch shape {np.shape(cam.fx)} does not broadcast to "
                          f"the depth batch shape {depth.shape[:-2]}") from e
-    fx = np.asarray(cam.fx, float)
-    if not (np.all(np.isfinite(fx)) and np.all(fx > 0)):
-        raise ValueError("batch.camera.fx must be finite and > 0")
+    check_depth_batch(batch)  # raises for inf / negative / not metres / bad camera
     valid = np.isfinite(depth) & (depth > 0)
-    if not valid.any():
-        raise ValueError("batch.depth has no valid reading (all 0 or NaN)")
-    if np.any(depth[valid] > 100):
-        raise ValueError("batch.depth must be metres (found readings > 100)")
+    # a batch with no reading at all plans on a placeholder reading (the planner answers
+    # BAD_INPUT with EMPTY_DEPTH); the sizes below need one
+    readings = depth[valid] if valid.any() else np.ones(1, depth.dtype)
     opts = dict(options)
     unknown = sorted(set(opts) - _CONFIG_FIELDS - _PARAM_FIELDS)
     if unknown:
@@ -1156,13 +1162,13 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key, num_grasps:
     view = opts.get("view", PlanarSlicesConfig.view)
     if view == "top" and "grid_resolution" not in opts:
         # 1.3 pixel footprints at the median depth (so that most cells get a point), >= 5 mm.
-        footprint = float(np.median(depth[valid])) / float(np.max(np.asarray(cam.fy, float)))
+        footprint = float(np.median(readings)) / float(np.max(np.asarray(cam.fy, float)))
         opts["grid_resolution"] = max(0.005, round(1.3 * footprint / 0.0005) * 0.0005)
     if view == "camera" and "downsample" not in opts:
         opts["downsample"] = max(1, int(round(width / 160)))
     if "band" not in opts:
         if view == "camera":
-            near = float(np.percentile(depth[valid], 2))
+            near = float(np.percentile(readings, 2))
             focal = float(np.max(np.asarray(cam.fy, float))) / opts["downsample"]
             opts["band"] = auto_band(opts["max_spread"], focal, max(near, 0.05))
         else:

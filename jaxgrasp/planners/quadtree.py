@@ -73,7 +73,9 @@ from jaxtyping import Array, Bool, Float, UInt8
 
 from jaxgrasp.geometry import grasp_frame, matrix_to_quat, safe_norm
 from jaxgrasp.grippers import GripperSpec
-from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
+from jaxgrasp.perception.validate import check_depth_batch, depth_status, plan_status
+from jaxgrasp.planners import check_num_grasps
+from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Reason, Status, pytree_dataclass
 
 __all__ = [
     "ImageRepresentation",
@@ -892,9 +894,17 @@ def _search(params: QuadtreeParams, final, solid, config: QuadtreeConfig):
     best["cost"] = jnp.where(found, grasp_cost(params, best["sigma_g"], best["theta_n"],
                                                best["d_cm"]), jnp.inf)
     valid = jnp.isfinite(best["cost"]) & (best["cost"] < config.max_cost)
-    status = jnp.where(jnp.any(valid), Status.OK, Status.NO_GRASP_FOUND).astype(jnp.int32)
-    info = dict(state["stats"])
+    stats = state["stats"]
+    info = dict(stats)
     info.update(
+        # stage counts over the levels run: boundary points on the window midlines, pairs
+        # (an opposite point found), feasible pairs (opening, friction cone), collision-free
+        # pairs (the check runs on the collision_candidates cheapest per level)
+        num_boundary_points=jnp.sum(stats["points"]),
+        num_pairs=jnp.sum(stats["opposite_found"]),
+        num_feasible=jnp.sum(stats["feasible"]),
+        num_collision_free=jnp.sum(stats["collision_free"]),
+        num_valid=jnp.sum(valid).astype(jnp.int32),
         stop_level=state["level"], truncated=state["truncated"],
         bbox=tables.bbox, centre=tables.centre, area=tables.area,
         contacts=jnp.stack([jnp.stack([best["row1"], best["col1"]], -1),
@@ -906,7 +916,19 @@ def _search(params: QuadtreeParams, final, solid, config: QuadtreeConfig):
         cost=best["cost"], sigma_g=best["sigma_g"], theta_n=best["theta_n"],
         d_cm=best["d_cm"], grasp_level=best["level"],
     )
-    return _image_plane_grasps(best, valid, config), status, info
+    grasps = _image_plane_grasps(best, valid, config)
+    # an image with no object pixel is BAD_IMAGE (the contract of jaxgrasp.types.Reason)
+    status, reason = plan_status(tables.area == 0, Reason.BAD_IMAGE, info["num_boundary_points"],
+                                 jnp.any(grasps.valid))
+    info["reason"] = reason
+    return grasps, status, info
+
+
+def _result(grasps, status, info) -> PlanResult:
+    """PlanResult of one image's search (the reason travels in ``info`` until here)."""
+    info = dict(info)
+    reason = info.pop("reason")
+    return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
 
 
 def _image_plane_grasps(best: dict, valid, config: QuadtreeConfig) -> Grasps:
@@ -942,8 +964,7 @@ def _over_batch(fn, *arrays):
 @jax.jit(static_argnums=2)
 def _plan_jit(images, params, config):
     def one(image):
-        grasps, status, info = _plan_one(params, image, config)
-        return PlanResult(grasps=grasps, status=status, info=info)
+        return _result(*_plan_one(params, image, config))
 
     return _over_batch(one, images)
 
@@ -959,7 +980,11 @@ def plan(params: QuadtreeParams | None, images: Any, *, config: QuadtreeConfig =
       key: unused (the planner is deterministic); accepted for the common signature.
     Returns:
       PlanResult with grasps ``[*batch, K]`` (K = ``config.num_grasps``, best first) in the
-      image-plane frame (module docstring), ``status`` ``[*batch]`` and ``info``: per level
+      image-plane frame (module docstring), ``status`` and ``reason`` ``[*batch]``
+      (BAD_INPUT with BAD_IMAGE for an image without object pixels; NO_GRASP_FOUND with
+      NO_CANDIDATES when no boundary point was sampled, else ALL_REJECTED), ``info``: the
+      stage counts ``num_boundary_points``, ``num_pairs``, ``num_feasible``,
+      ``num_collision_free``, ``num_valid`` ``[*batch]``; per level
       ``nodes``, ``points``, ``opposite_found``, ``feasible``, ``collision_free``,
       ``best_cost`` ``[*batch, max_levels]`` (inf / 0 for levels not run); ``stop_level``,
       ``truncated``, ``cc_converged``, ``bbox`` (row0, col0, height, width), ``centre``
@@ -1016,8 +1041,7 @@ def plan_on_representation(params: QuadtreeParams | None, rep: ImageRepresentati
 @jax.jit(static_argnums=3)
 def _search_jit(final, solid, params, config):
     def one(f, s):
-        grasps, status, info = _search(params, f, s, config)
-        return PlanResult(grasps=grasps, status=status, info=info)
+        return _result(*_search(params, f, s, config))
 
     return _over_batch(one, final, solid)
 
@@ -1116,33 +1140,42 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key: Any = None,
       **options: QuadtreeConfig fields.
     Returns:
       PlanResult with grasps ``[*batch, K]`` in the world frame (approach -z); ``info`` as
-      in :func:`plan` plus ``pixel_size`` and ``thickness``.
+      in :func:`plan` plus ``pixel_size`` and ``thickness``. Status and reason: BAD_INPUT
+      with EMPTY_DEPTH for a scene without any reading; NO_GRASP_FOUND with NO_CANDIDATES
+      when nothing stands above the table, else as :func:`plan`.
+    Raises:
+      ValueError: the shared depth rule of :mod:`jaxgrasp.perception.validate` (inf,
+        negative, not-metres depth, bad camera), ``num_grasps`` outside [1,
+        ``MAX_NUM_GRASPS``], a gripper that is not a parallel jaw.
     """
     from jaxgrasp.geometry import deproject
 
     if not isinstance(batch, DepthBatch):
         raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
+    num_grasps = check_num_grasps(num_grasps)
     if gripper.num_fingers != 2:
         raise ValueError(f"gripper must be a parallel-jaw gripper, got kind {gripper.kind}")
     if batch.depth.ndim < 2 or batch.depth.size == 0:
         raise ValueError(f"batch.depth must be [*batch, H, W] and non-empty, got "
                          f"{batch.depth.shape}")
     del key
+    check_depth_batch(batch)  # the shared rule: inf / negative / not metres / bad camera
     depth = np.asarray(batch.depth, np.float32)
     valid = np.isfinite(depth) & (depth > 0)
-    if not valid.any():
-        raise ValueError("batch.depth has no valid reading")
     cam = batch.camera
     fx = np.broadcast_to(np.asarray(cam.fx, np.float32), depth.shape[:-2])
     points = np.asarray(deproject(jnp.asarray(depth), cam, world=True))
     z = np.where(valid, points[..., 2], np.nan)
-    table = float(np.nanmedian(z)) if table_height is None else float(table_height)
+    if table_height is not None:
+        table = float(table_height)
+    else:  # no reading at all (BAD_INPUT, EMPTY_DEPTH below): any table height will do
+        table = float(np.nanmedian(z)) if valid.any() else 0.0
     above = valid & (z > table + min_height)
     if above.any():
         top_depth = float(np.median(depth[above]))
         thickness = float(np.median(z[above] - table))
     else:
-        top_depth = float(np.median(depth[valid]))
+        top_depth = float(np.median(depth[valid])) if valid.any() else 1.0
         thickness = min_height
     pixel_size = top_depth / float(np.median(fx))
     config = QuadtreeConfig.from_gripper(gripper, pixel_size=pixel_size, num_grasps=num_grasps,
@@ -1152,4 +1185,10 @@ def plan_from_depth(batch: DepthBatch, *, gripper: GripperSpec, key: Any = None,
                               result.grasps.valid, jnp.float32(top_depth + 0.5 * thickness))
     info = dict(result.info)
     info.update(pixel_size=jnp.float32(pixel_size), thickness=jnp.float32(thickness))
-    return PlanResult(grasps=grasps, status=result.status, info=info)
+    bad, bad_reason = depth_status(batch.depth, cam)
+    grasps = grasps.replace(valid=grasps.valid & ~bad[..., None])
+    info["num_valid"] = jnp.sum(grasps.valid, -1).astype(jnp.int32)
+    # a valid depth map with nothing above the table gives an empty image: no candidate
+    status, reason = plan_status(bad, bad_reason, info["num_boundary_points"],
+                                 jnp.any(grasps.valid, -1))
+    return PlanResult(grasps=grasps, status=status, info=info, reason=reason)

@@ -77,7 +77,9 @@ from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.geometry import matrix_to_quat
 from jaxgrasp.grippers import GripperSpec
-from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Status, pytree_dataclass
+from jaxgrasp.perception.validate import check_depth_batch, depth_status, plan_status
+from jaxgrasp.planners import check_num_grasps
+from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Reason, Status, pytree_dataclass
 
 if TYPE_CHECKING:  # pragma: no cover
     from jaxgrasp.planners.template_library import TemplateLibrary
@@ -858,7 +860,10 @@ def plan(
       PlanResult with K world-frame grasps, best (lowest matching cost m) first, score = -m;
       ``info`` holds per grasp ``entry`` (library index), ``candidate_heights`` and
       ``candidate_types`` (for :func:`~jaxgrasp.planners.template_library.record_failure`),
-      ``matching_cost``, ``sigma``, ``beta``, ``gamma`` and ``template_frame``.
+      ``matching_cost``, ``sigma``, ``beta``, ``gamma`` and ``template_frame``, and the
+      stage counts ``num_candidates`` (candidate heightmaps), ``num_matched``,
+      ``num_feasible`` and ``num_valid``. Status NO_GRASP_FOUND with reason NO_CANDIDATES
+      when there is no candidate heightmap, ALL_REJECTED when every one was rejected.
     """
     del key
     lib = inputs.library
@@ -919,11 +924,7 @@ def plan(
         order = jnp.concatenate([order, jnp.repeat(order[:1], pad)])
         entry = jnp.concatenate([entry, jnp.repeat(entry[:1], pad)])
     grasps = grasps.sanitized()
-    has_object = jnp.any(cand_valid)
-    status = jnp.where(
-        ~has_object, Status.BAD_INPUT, jnp.where(jnp.any(grasps.valid), Status.OK,
-                                                 Status.NO_GRASP_FOUND)
-    ).astype(jnp.int32)
+    count = lambda x: jnp.sum(x).astype(jnp.int32)
     info = {
         "entry": entry.astype(jnp.int32),
         "candidate_heights": hms.heights[order],
@@ -933,10 +934,17 @@ def plan(
         "sigma": sigma[order, entry],
         "beta": beta[order, entry],
         "gamma": gamma[entry],
-        "num_candidates": jnp.sum(cand_valid).astype(jnp.int32),
-        "num_feasible": jnp.sum(jnp.any(feasible, 1)).astype(jnp.int32),
+        # stage counts: candidate heightmaps (facet frames x rotations), matched (a finite
+        # matching cost m with some entry), feasible (approach, table, workspace), kept
+        "num_candidates": count(cand_valid),
+        "num_matched": count(jnp.any(jnp.isfinite(m), 1) & cand_valid),
+        "num_feasible": count(jnp.any(feasible, 1)),
+        "num_valid": count(grasps.valid),
     }
-    return PlanResult(grasps=grasps, status=status, info=info)
+    # no candidate heightmap (no object cluster with a facet): NO_CANDIDATES
+    status, reason = plan_status(False, Reason.NONE, info["num_candidates"],
+                                 jnp.any(grasps.valid))
+    return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
 
 
 _plan_jit = jax.jit(plan, static_argnames=("config", "num_grasps"))
@@ -1103,10 +1111,13 @@ def plan_from_depth(
       params: weights (default: the paper's for the distance).
       config: a TemplateConfig; other ``options`` override its fields.
     Returns:
-      PlanResult with ``[K]`` world-frame grasps (see :func:`plan`).
+      PlanResult with ``[K]`` world-frame grasps (see :func:`plan`); BAD_INPUT with
+      ``Reason.EMPTY_DEPTH`` for a depth map without any reading.
     Raises:
       ValueError: bad options, an empty library, or a library built for another gripper
-        or another heightmap size.
+        or another heightmap size; the shared depth rule of
+        :mod:`jaxgrasp.perception.validate` (inf, negative, not-metres depth, bad camera);
+        ``num_grasps`` outside [1, ``MAX_NUM_GRASPS``].
     """
     from jaxgrasp.planners.template_library import (
         TemplateLibrary,
@@ -1121,8 +1132,8 @@ def plan_from_depth(
                          f"{batch.batch_shape}")
     if not isinstance(gripper, GripperSpec):
         raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")
-    if not isinstance(num_grasps, int) or num_grasps < 1:
-        raise ValueError(f"num_grasps must be an int >= 1, got {num_grasps!r}")
+    num_grasps = check_num_grasps(num_grasps)
+    check_depth_batch(batch)  # the shared rule: inf / negative / not metres / bad camera
     config = config or TemplateConfig()
     known = {f.name for f in dataclasses.fields(TemplateConfig)}
     unknown = sorted(set(options) - known)
@@ -1157,4 +1168,10 @@ def plan_from_depth(
     k_prep, k_plan = jax.random.split(key)
     inputs = prepare_inputs(k_prep, points, valid, viewpoint, library,
                             config=config, gripper=gripper)
-    return _plan_jit(params, inputs, config=config, key=k_plan, num_grasps=num_grasps)
+    result = _plan_jit(params, inputs, config=config, key=k_plan, num_grasps=num_grasps)
+    bad, bad_reason = depth_status(batch.depth, batch.camera)  # here: NONE or EMPTY_DEPTH
+    grasps = result.grasps.replace(valid=result.grasps.valid & ~bad)
+    return result.replace(
+        grasps=grasps, info={**result.info, "num_valid": jnp.sum(grasps.valid).astype(jnp.int32)},
+        status=jnp.where(bad, Status.BAD_INPUT, result.status).astype(jnp.int32),
+        reason=jnp.where(bad, bad_reason, result.reason).astype(jnp.int32))
