@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper, vacuum_cup
 from jaxgrasp.planners import baselines as bl
-from jaxgrasp.types import Camera, DepthBatch, PointCloud, Status
+from jaxgrasp.types import Camera, DepthBatch, PointCloud, Reason, Status
 
 BATCH_SHAPES = [(), (1,), (3, 2)]
 GRIPPER = pr2_gripper()
@@ -330,7 +330,8 @@ def test_depth_holes_never_become_valid_grasps():
         assert np.all(np.isfinite(np.asarray(g.width)[v]))
         res = bl.plan_from_depth(DepthBatch(jnp.asarray(all_holes), _camera(), s),
                                  gripper=GRIPPER, key=jax.random.key(0), planner=planner, **kw)
-        assert int(res.status) == Status.NO_GRASP_FOUND
+        assert int(res.status) == Status.BAD_INPUT
+        assert int(res.reason) == Reason.EMPTY_DEPTH
         assert not np.asarray(res.grasps.valid).any()
 
 

@@ -367,9 +367,7 @@ def test_plan_from_depth_and_errors():
         ps.plan_from_depth(batch, gripper=vacuum_cup(), key=key)
     with pytest.raises(ValueError, match="num_grasps"):
         ps.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=0)
-    with pytest.raises(ValueError, match="no valid reading"):
-        ps.plan_from_depth(batch_of(CAM, np.zeros((40, 48), np.float32)), gripper=gripper,
-                           key=key)
+    # an all-zero depth map: BAD_INPUT / EMPTY_DEPTH, not an error (tests/test_bad_input.py)
     with pytest.raises(ValueError, match="camera"):
         ps.plan_from_depth(batch_of(top_camera(30, 48), box_depth(CAM, [BOX])),
                            gripper=gripper, key=key)

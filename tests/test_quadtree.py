@@ -12,7 +12,7 @@ import reference_quadtree as ref
 from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.planners import quadtree as qt
-from jaxgrasp.types import Camera, DepthBatch, PlanResult, Status
+from jaxgrasp.types import Camera, DepthBatch, PlanResult, Reason, Status
 
 CFG = qt.QuadtreeConfig(max_opening_px=40, finger_thickness_px=4, pad_width_px=8,
                         finger_clearance_px=2,
@@ -269,9 +269,10 @@ def test_square_grasp_passes_near_centre(square_result):
     assert int(res.info["nodes"][0]) == 4
 
 
-def test_empty_image_is_no_grasp_found(params):
+def test_empty_image_is_bad_image(params):
     res = qt.plan(params, np.zeros((64, 64), np.uint8), config=CFG)
-    assert int(res.status) == Status.NO_GRASP_FOUND
+    assert int(res.status) == Status.BAD_INPUT
+    assert int(res.reason) == Reason.BAD_IMAGE
     assert not bool(jnp.any(res.grasps.valid))
     assert int(res.info["stop_level"]) == 0
 

@@ -46,7 +46,8 @@ from jaxgrasp.planners.industrial.rules import (
     potential_grasps,
 )
 from jaxgrasp.planners.industrial.surfaces import ObjectDescription
-from jaxgrasp.types import Grasps, PlanResult, Status
+from jaxgrasp.perception.validate import plan_status
+from jaxgrasp.types import Grasps, PlanResult, Reason
 
 __all__ = [
     "TASK_WEIGHTS",
@@ -166,7 +167,11 @@ def plan(params: PlannerParams, inputs: PlannerInputs, *, config: PlannerConfig,
       :class:`PlanResult` with K grasps best first: position = the grasp centre point GCP,
       +x the closing axis q, +z the approach, width = u; ``score`` = weighted score.
       ``info`` holds ``index`` (row in ``inputs``), ``level`` (0..8), ``gripper``,
-      ``raw_score`` and ``parameters`` [K, 12]. Status NO_GRASP_FOUND when no grasp is valid.
+      ``raw_score`` and ``parameters`` [K, 12], and the stage counts ``num_candidates``
+      (potential grasps), ``num_judged`` (a network for the class and a finite score) and
+      ``num_valid``. Status and reason: BAD_INPUT with BAD_SURFACES when a potential grasp
+      has non-finite geometry; NO_GRASP_FOUND with NO_CANDIDATES when there is no potential
+      grasp, ALL_REJECTED when none could be judged.
     """
     del key
     g = inputs.grasps
@@ -188,10 +193,22 @@ def plan(params: PlannerParams, inputs: PlannerInputs, *, config: PlannerConfig,
         pad = Grasps.empty(config.num_grasps - k)
         grasps = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), grasps, pad)
         idx = jnp.concatenate([idx, jnp.zeros((config.num_grasps - k,), idx.dtype)])
-    status = jnp.where(jnp.any(grasps.valid), Status.OK, Status.NO_GRASP_FOUND).astype(jnp.int32)
+    # a potential grasp whose geometry is not finite: the description has no usable surface
+    geometry = (g.contact_1, g.contact_2, g.normal_1, g.normal_2, g.closing, g.approach)
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(a), -1) for a in geometry]), 0)
+    bad = jnp.any(g.valid & ~finite)
+    grasps = grasps.replace(valid=grasps.valid & ~bad)
+    count = lambda a: jnp.sum(a).astype(jnp.int32)
     info = {"index": idx, "level": level[idx], "gripper": g.gripper[idx], "raw_score": raw[idx],
-            "parameters": x[idx]}
-    return PlanResult(grasps=grasps, status=status, info=info)
+            "parameters": x[idx],
+            # stage counts: potential grasps (passed the rule filters), judged (a trained
+            # network for their class and a finite weighted score), returned
+            "num_candidates": count(g.valid),
+            "num_judged": count(valid),
+            "num_valid": count(grasps.valid)}
+    status, reason = plan_status(bad, Reason.BAD_SURFACES, info["num_candidates"],
+                                 jnp.any(grasps.valid))
+    return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
 
 
 _plan_jit = jax.jit(plan, static_argnames=("config",))
