@@ -65,9 +65,10 @@ def _camera_ok(xp, fx, fy, cx, cy, pose):
     safe = xp.where(xp.isfinite(pose), pose, 0.0)
     rot = safe[..., :3, :3]
     gram = xp.einsum("...ji,...jk->...ik", rot, rot)
-    ortho = xp.max(xp.abs(gram - xp.eye(3, dtype=gram.dtype)), axis=(-2, -1)) <= RIGID_TOLERANCE
-    bottom = xp.max(xp.abs(safe[..., 3, :] - xp.asarray([0.0, 0.0, 0.0, 1.0], safe.dtype)),
-                    axis=-1) <= RIGID_TOLERANCE
+    eye = xp.broadcast_to(xp.eye(3, dtype=gram.dtype), gram.shape)
+    ortho = xp.max(xp.abs(gram - eye), axis=(-2, -1)) <= RIGID_TOLERANCE
+    last = xp.broadcast_to(xp.asarray([0.0, 0.0, 0.0, 1.0], safe.dtype), safe[..., 3, :].shape)
+    bottom = xp.max(xp.abs(safe[..., 3, :] - last), axis=-1) <= RIGID_TOLERANCE
     proper = xp.linalg.det(rot) > 0
     return finite & (fx > 0) & (fy > 0) & ortho & bottom & proper
 
