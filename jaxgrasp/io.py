@@ -50,6 +50,7 @@ import yaml
 
 from jaxgrasp.geometry import matrix_to_quat, quat_to_matrix
 from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.perception.validate import check_depth
 from jaxgrasp.types import Camera, DepthBatch, Grasps
 
 __all__ = [
@@ -137,19 +138,15 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def _check_depth_values(depth: np.ndarray, name: str, *, allow_nan: bool) -> np.ndarray:
-    """Rejects empty, +-inf and negative depth; NaN becomes 0 (or is rejected)."""
+    """Rejects an empty image and NaN (unless allowed), then the shared depth rule of
+    :func:`jaxgrasp.perception.validate.check_depth` (+-inf, negative, not metres); NaN
+    becomes 0."""
     if depth.size == 0:
         raise ValueError(f"{name}: empty depth image (shape {depth.shape})")
     nan = np.isnan(depth)
     if nan.any() and not allow_nan:
         raise ValueError(f"{name}: {int(nan.sum())} NaN depth values (allow_nan=False)")
-    if np.isinf(depth).any():
-        raise ValueError(f"{name}: {int(np.isinf(depth).sum())} infinite depth values")
-    negative = np.where(nan, 0.0, depth) < 0
-    if negative.any():
-        raise ValueError(
-            f"{name}: {int(negative.sum())} negative depth values (min {np.nanmin(depth)!r})"
-        )
+    check_depth(depth, name=name)
     return np.where(nan, 0.0, depth).astype(np.float32)
 
 

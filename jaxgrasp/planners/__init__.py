@@ -19,9 +19,18 @@ MAX_NUM_GRASPS = 4096
 
 Checked (:func:`check_num_grasps`) before anything is allocated, by every ``plan_from_depth``,
 the dispatcher and ``jaxgrasp plan --num-grasps``. Chosen from the memory that the biggest
-planner needs per grasp at 640x480 (planar_slices, whose NMS pool of 4 K pairs and its pair
-sampling grow with K; measured with XLA's compiled memory analysis on CPU, see
-``experiments/bench_num_grasps_memory.py``): MEASURED_NOTE.
+planner needs at 640x480, measured with XLA's compiled memory analysis (the planner is
+compiled, not run; ``experiments/bench_num_grasps_memory.py``, CPU backend, one scene):
+
+- planar_slices grows with K squared (its NMS pool holds 4 K pairs and compares every two):
+  30 MB at K = 256, 236 MB at 1024, 941 MB at 2048, 3.76 GB at 4096, about 226 K^2 bytes;
+  K = 100000 would need about 2.3 TB (the RESOURCE_EXHAUSTED this limit replaces);
+- antipodal and pca grow by about 420 and 27 bytes per grasp (19-21 MB up to K = 4096);
+  quadtree keeps K grasps per level and templates at most one per candidate heightmap.
+
+4096 keeps the biggest planner's single 640x480 scene under 4 GB, which a laptop or one GPU
+holds with room for a batch; more grasps than that per scene are better had by batching
+scenes or keys.
 """
 
 
