@@ -9,7 +9,7 @@ from pathlib import Path
 
 
 def register(subparsers) -> None:
-    from jaxgrasp.planners import DEPTH_PLANNERS
+    from jaxgrasp.planners import DEPTH_PLANNERS, MAX_NUM_GRASPS
 
     p = subparsers.add_parser(
         "plan",
@@ -20,7 +20,9 @@ def register(subparsers) -> None:
     p.add_argument("--intrinsics", required=True, help="camera intrinsics (.json or .yaml)")
     p.add_argument("--planner", default="planar_slices", choices=sorted(DEPTH_PLANNERS))
     p.add_argument("--gripper", default="pr2", help="gripper name or YAML path")
-    p.add_argument("--num-grasps", type=int, default=16)
+    p.add_argument("--num-grasps", type=int, default=16,
+                   help=f"grasps per scene, 1 to {MAX_NUM_GRASPS} (jaxgrasp.planners."
+                        "MAX_NUM_GRASPS: planar_slices needs about 3.8 GB at the maximum)")
     p.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed, same grasps)")
     p.add_argument("--out", default="out/plan", help="output folder")
     p.set_defaults(func=run)
@@ -32,11 +34,11 @@ def run(args) -> int:
 
     from jaxgrasp import io, viz
     from jaxgrasp.grippers import load_gripper
-    from jaxgrasp.planners import get_depth_planner
+    from jaxgrasp.planners import MAX_NUM_GRASPS, get_depth_planner
     from jaxgrasp.types import Status
 
-    if args.num_grasps < 1:
-        raise ValueError(f"--num-grasps must be >= 1, got {args.num_grasps}")
+    if not 1 <= args.num_grasps <= MAX_NUM_GRASPS:
+        raise ValueError(f"--num-grasps must be in [1, {MAX_NUM_GRASPS}], got {args.num_grasps}")
     planner = get_depth_planner(args.planner)
     gripper = load_gripper(args.gripper)
     camera = io.read_intrinsics(args.intrinsics)

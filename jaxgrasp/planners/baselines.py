@@ -143,6 +143,7 @@ class PCAConfig:
     angle_jitter: bool = False
 
     def __post_init__(self):
+        check_num_grasps(self.num_grasps)
         if self.num_rotations < 1:
             raise ValueError(f"PCAConfig.num_rotations must be >= 1, got {self.num_rotations}")
         if not 1 <= self.num_grasps <= self.num_rotations:
@@ -212,6 +213,7 @@ class AntipodalConfig:
 
     def __post_init__(self):
         object.__setattr__(self, "approach", tuple(float(v) for v in self.approach))
+        check_num_grasps(self.num_grasps)
         if self.num_grasps < 1 or self.samples_per_grasp < 1:
             raise ValueError("AntipodalConfig.num_grasps and samples_per_grasp must be >= 1")
         if not self.friction_coef > 0:

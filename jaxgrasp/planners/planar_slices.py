@@ -119,9 +119,9 @@ from jaxgrasp.geometry import (
     safe_normalize,
 )
 from jaxgrasp.grippers import GripperKind, GripperSpec, config_dir
-from jaxgrasp.planners.depth_fill import dense_depth, working_camera
 from jaxgrasp.perception.validate import check_depth_batch, depth_status, plan_status
 from jaxgrasp.planners import check_num_grasps
+from jaxgrasp.planners.depth_fill import dense_depth, working_camera
 from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, pytree_dataclass
 
 __all__ = [
@@ -277,6 +277,7 @@ class PlanarSlicesConfig:
                 raise ValueError(f"PlanarSlicesConfig.{name} must be an integer >= 1, "
                                  f"got {value!r}")
             object.__setattr__(self, name, int(value))
+        check_num_grasps(self.num_grasps)
         for name in ["fill_iterations", "smooth_radius", "num_exterior"]:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 0:

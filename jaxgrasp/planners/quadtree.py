@@ -75,7 +75,7 @@ from jaxgrasp.geometry import grasp_frame, matrix_to_quat, safe_norm
 from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.perception.validate import check_depth_batch, depth_status, plan_status
 from jaxgrasp.planners import check_num_grasps
-from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Reason, Status, pytree_dataclass
+from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Reason, pytree_dataclass
 
 __all__ = [
     "ImageRepresentation",
@@ -161,6 +161,7 @@ class QuadtreeConfig:
             value = getattr(self, name)
             if not isinstance(value, int | np.integer) or value < low:
                 raise ValueError(f"QuadtreeConfig.{name} must be an int >= {low}, got {value!r}")
+        check_num_grasps(self.num_grasps)
         if self.threshold > 254:
             raise ValueError(f"QuadtreeConfig.threshold must be <= 254, got {self.threshold}")
         if self.max_levels > 14:

@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from jaxgrasp.geometry import grasp_frame, matrix_to_quat
+from jaxgrasp.perception.validate import plan_status
 from jaxgrasp.planners.industrial.features import (
     GraspArrays,
     ObjectContext,
@@ -46,7 +47,6 @@ from jaxgrasp.planners.industrial.rules import (
     potential_grasps,
 )
 from jaxgrasp.planners.industrial.surfaces import ObjectDescription
-from jaxgrasp.perception.validate import plan_status
 from jaxgrasp.types import Grasps, PlanResult, Reason
 
 __all__ = [
