@@ -286,3 +286,61 @@ def test_num_grasps_check_and_cli_help(capsys):
     assert main(["plan", "--depth", "x.npy", "--intrinsics", "x.json",
                  "--num-grasps", "100000"]) == 2
     assert "--num-grasps" in capsys.readouterr().err
+
+
+def reference_reason(depth: np.ndarray, fx, fy, cx, cy, pose) -> int:
+    """Plain NumPy reference of the rule for one scene (precedence as documented)."""
+    rot = pose[:3, :3]
+    rigid = (np.all(np.isfinite(pose)) and np.allclose(rot.T @ rot, np.eye(3), atol=1e-3)
+             and np.allclose(pose[3], [0, 0, 0, 1], atol=1e-3) and np.linalg.det(rot) > 0)
+    if not (np.isfinite([fx, fy, cx, cy]).all() and fx > 0 and fy > 0 and rigid):
+        return Reason.BAD_CAMERA
+    if np.isinf(depth).any():
+        return Reason.NON_FINITE_DEPTH
+    if (depth[~np.isnan(depth)] < 0).any():
+        return Reason.NEGATIVE_DEPTH
+    readings = depth[np.isfinite(depth) & (depth > 0)]
+    if readings.size == 0:
+        return Reason.EMPTY_DEPTH
+    if np.sum(readings > validate.MAX_MEDIAN_DEPTH) * 2 > readings.size:
+        return Reason.DEPTH_NOT_METRES
+    return Reason.NONE
+
+
+def test_depth_status_matches_reference_under_jit_and_vmap():
+    rng = np.random.default_rng(0)
+    n, h, w = 96, 6, 7
+    depth = rng.uniform(0.3, 1.5, (n, h, w)).astype(np.float32)
+    kind = rng.integers(0, 7, n)
+    for i, k in enumerate(kind):
+        cells = rng.random((h, w)) < 0.2
+        if k == 1:
+            depth[i][cells] = rng.choice([np.inf, -np.inf])
+        elif k == 2:
+            depth[i][cells] = -0.1
+        elif k == 3:
+            depth[i] = 0.0
+        elif k == 4:
+            depth[i][rng.random((h, w)) < rng.uniform(0.35, 0.95)] *= 1000.0  # about the median
+        elif k == 5:
+            depth[i][rng.random((h, w)) < 0.5] = np.nan
+    fx = np.where(kind == 6, rng.choice([-1.0, 0.0, np.nan], n), 500.0).astype(np.float32)
+    pose = np.tile(np.eye(4, dtype=np.float32), (n, 1, 1))
+    pose[::11, 0, 1] = 0.5  # not rigid
+    pose[:, :3, 3] = rng.normal(0, 1, (n, 3))
+    cam = Camera(fx=jnp.asarray(fx), fy=jnp.full((n,), 500.0), cx=jnp.full((n,), 3.0),
+                 cy=jnp.full((n,), 3.0), world_from_camera=jnp.asarray(pose), height=h, width=w)
+    expected = np.array([reference_reason(depth[i], fx[i], 500.0, 3.0, 3.0, pose[i])
+                         for i in range(n)])
+    assert len(set(expected.tolist())) == 6  # every reason occurs
+    bad, reason = jax.jit(validate.depth_status)(jnp.asarray(depth), cam)
+    np.testing.assert_array_equal(np.asarray(reason), expected)
+    np.testing.assert_array_equal(np.asarray(bad), expected != Reason.NONE)
+    _, mapped = jax.vmap(validate.depth_status)(jnp.asarray(depth), cam)
+    np.testing.assert_array_equal(np.asarray(mapped), expected)
+    for i in range(n):  # the host check (NumPy) gives the same reasons, or raises for them
+        if expected[i] in (Reason.NONE, Reason.EMPTY_DEPTH):
+            assert int(validate.check_depth(depth[i])) == expected[i]
+        elif expected[i] != Reason.BAD_CAMERA:
+            with pytest.raises(ValueError, match="batch.depth"):
+                validate.check_depth(depth[i])

@@ -98,7 +98,7 @@ def _camera_fields(xp, camera: Camera, batch_shape):
     return (*fields, pose)
 
 
-def depth_status(depth: Any, camera: Camera | None = None
+def depth_status(depth: Any, camera: Camera | None
                  ) -> tuple[Bool[Array, "*b"], Int[Array, "*b"]]:
     """Traced check of depth maps (and their camera): ``(bad, reason)`` per scene.
 
@@ -107,8 +107,8 @@ def depth_status(depth: Any, camera: Camera | None = None
 
     Args:
       depth: ``[*b, H, W]`` float depth (0 or NaN = no reading).
-      camera: optional :class:`Camera` with batch shape broadcastable to ``*b``; None skips
-        the BAD_CAMERA check.
+      camera: :class:`Camera` with batch shape broadcastable to ``*b``, or None to skip the
+        BAD_CAMERA check.
     Returns:
       ``bad`` ``[*b]`` bool and ``reason`` ``[*b]`` int32 (``Reason.NONE`` where not bad).
     """
@@ -144,7 +144,7 @@ def _where(index: tuple[int, ...]) -> str:
     return f" (scene {index})" if index else ""
 
 
-def check_camera(camera: Camera, batch_shape: tuple[int, ...] = (), *,
+def check_camera(camera: Camera, *, batch_shape: tuple[int, ...] = (),
                  name: str = "batch.camera") -> None:
     """Un-jitted camera check: raises ``ValueError`` naming ``name`` (the BAD_CAMERA rule)."""
     fields = _camera_fields(np, camera, tuple(batch_shape))
@@ -200,5 +200,5 @@ def check_depth_batch(batch: DepthBatch, *, name: str = "batch") -> np.ndarray:
       ValueError naming ``{name}.camera`` or ``{name}.depth`` (camera first).
     """
     depth = np.asarray(batch.depth)
-    check_camera(batch.camera, depth.shape[:-2], name=f"{name}.camera")
+    check_camera(batch.camera, batch_shape=depth.shape[:-2], name=f"{name}.camera")
     return check_depth(depth, name=f"{name}.depth")
