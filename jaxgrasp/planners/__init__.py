@@ -16,7 +16,40 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__all__ = ["DEPTH_PLANNERS", "get_depth_planner", "plan_from_depth"]
+import numpy as np
+
+__all__ = ["DEPTH_PLANNERS", "MAX_NUM_GRASPS", "check_num_grasps", "get_depth_planner",
+           "plan_from_depth"]
+
+MAX_NUM_GRASPS = 4096
+"""The most grasps (K) any planner's public entry point returns per scene.
+
+Checked (:func:`check_num_grasps`) before anything is allocated, by every ``plan_from_depth``,
+the dispatcher and ``jaxgrasp plan --num-grasps``. Chosen from the memory that the biggest
+planner needs at 640x480, measured with XLA's compiled memory analysis (the planner is
+compiled, not run; ``experiments/bench_num_grasps_memory.py``, CPU backend, one scene):
+
+- planar_slices grows with K squared (its NMS pool holds 4 K pairs and compares every two):
+  30 MB at K = 256, 236 MB at 1024, 941 MB at 2048, 3.76 GB at 4096, about 226 K^2 bytes;
+  K = 100000 would need about 2.3 TB (the RESOURCE_EXHAUSTED this limit replaces);
+- antipodal and pca grow by about 420 and 27 bytes per grasp (19-21 MB up to K = 4096);
+  quadtree keeps K grasps per level and templates at most one per candidate heightmap.
+
+4096 keeps the biggest planner's single 640x480 scene under 4 GB, which a laptop or one GPU
+holds with room for a batch; more grasps than that per scene are better had by batching
+scenes or keys.
+"""
+
+
+def check_num_grasps(num_grasps: Any) -> int:
+    """``num_grasps`` as an int in [1, MAX_NUM_GRASPS], else ValueError naming it."""
+    if isinstance(num_grasps, bool) or not isinstance(num_grasps, int | np.integer):
+        raise ValueError(f"num_grasps must be an integer in [1, {MAX_NUM_GRASPS}], got "
+                         f"{num_grasps!r}")
+    if not 1 <= num_grasps <= MAX_NUM_GRASPS:
+        raise ValueError(f"num_grasps must be in [1, {MAX_NUM_GRASPS}] (MAX_NUM_GRASPS), got "
+                         f"{num_grasps}")
+    return int(num_grasps)
 
 # name -> (module, fixed keyword arguments)
 DEPTH_PLANNERS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -45,5 +78,13 @@ def get_depth_planner(name: str):
 
 
 def plan_from_depth(name: str, batch, **kwargs):
-    """Plans with planner ``name``: ``plan_from_depth(batch, gripper=, key=, num_grasps=)``."""
+    """Plans with planner ``name``: ``plan_from_depth(batch, gripper=, key=, num_grasps=)``.
+
+    Every planner applies the same rule to bad depth (:mod:`jaxgrasp.perception.validate`):
+    +-inf, negative or not-metres depth and a bad camera raise the same ValueError; a depth
+    map with no reading returns ``Status.BAD_INPUT`` with ``Reason.EMPTY_DEPTH``.
+    ``num_grasps`` must be in [1, :data:`MAX_NUM_GRASPS`].
+    """
+    if "num_grasps" in kwargs:
+        check_num_grasps(kwargs["num_grasps"])
     return get_depth_planner(name)(batch, **kwargs)
