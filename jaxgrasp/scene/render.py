@@ -37,12 +37,14 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 from jaxtyping import Array, Bool, Float
-from mujoco import mjx
 
+from jaxgrasp.runtime import import_mjx
 from jaxgrasp.scene.build import build_model, camera_from_spec
 from jaxgrasp.scene.noise import SensorNoise, apply_noise
 from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.types import Camera, DepthBatch
+
+mjx = import_mjx()  # mujoco.mjx, without its "Failed to import warp" lines on stdout
 
 __all__ = [
     "DEFAULT_PIXEL_CHUNK",

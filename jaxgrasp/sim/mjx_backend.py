@@ -18,10 +18,10 @@ from collections.abc import Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
-from mujoco import mjx
 
 from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.runtime import import_mjx
 from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.sim import attraction
 from jaxgrasp.sim.config import SimConfig
@@ -29,6 +29,8 @@ from jaxgrasp.sim.model import SimModel, get_sim_model, topology_key
 from jaxgrasp.sim.prepare import Prepared, prepare
 from jaxgrasp.sim.protocol import Plan, Summary, classify, phase_steps, step_targets
 from jaxgrasp.types import Grasps, Outcomes, pytree_dataclass
+
+mjx = import_mjx()  # mujoco.mjx, without its "Failed to import warp" lines on stdout
 
 __all__ = ["Evaluator", "RolloutInput", "evaluate_mjx", "make_evaluator"]
 
