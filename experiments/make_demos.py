@@ -54,6 +54,7 @@ import numpy as np
 from jaxgrasp.geometry import grasp_frame, matrix_to_quat
 from jaxgrasp.grippers import GripperKind, GripperSpec, barrett_hand, pr2_gripper
 from jaxgrasp.planners import template_library as tl
+from jaxgrasp.runtime import enable_compilation_cache, progress
 from jaxgrasp.scene.build import build_model, camera_from_spec
 from jaxgrasp.scene.sampler import sample_scene
 from jaxgrasp.scene.spec import SceneSpec
@@ -191,7 +192,9 @@ def make_library(gripper: GripperSpec, training: dict[str, int], *, seed: int,
                  log: list) -> tl.TemplateLibrary:
     """Demonstrations on the training families (``count`` per family, new pose each)."""
     library = tl.new_library(gripper)
-    for f_index, (family, count) in enumerate(training.items()):
+    families = progress(training.items(), total=len(training), desc=f"demos {gripper.name}",
+                        unit="family")
+    for f_index, (family, count) in enumerate(families):
         made, attempt = 0, 0
         while made < count and attempt < 12 * count:
             key = jax.random.key(seed * 1000 + f_index * 50 + attempt)
@@ -236,6 +239,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--gripper", choices=["pr2", "barrett", "both"], default="both")
     args = parser.parse_args(argv)
+    enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = []

@@ -29,6 +29,7 @@ from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.io import atomic_write_bytes
 from jaxgrasp.planners import planar_parts as pp
 from jaxgrasp.planners import quadtree as qt
+from jaxgrasp.runtime import enable_compilation_cache, progress
 
 FORMAT_VERSION = 1
 PAPER_TABLE1_S = [0.093233, 0.453123, 1.20644, 2.4762, 7.79045]
@@ -201,7 +202,7 @@ def physical(params, *, num_parts: int, seed: int = 0) -> dict:
     failures: dict[str, int] = {}
     successes = 0
     planned = 0
-    for i, part in enumerate(parts):
+    for i, part in progress(enumerate(parts), total=len(parts), desc="physical", unit="part"):
         sub = jax.tree_util.tree_map(lambda x, i=i: x[i], result)
         t = thick[i]
         grasps = qt.lift_to_3d(sub, pixel_size=res, origin=origin, thickness=t,
@@ -244,6 +245,7 @@ def main(argv=None) -> int:
     parser.add_argument("--table-parts", type=int, default=12, help="parts timed in Table 1")
     parser.add_argument("--quick", action="store_true", help="fewer parts and repeats")
     args = parser.parse_args(argv)
+    enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     params, cfg_yaml = None, qt.load_config()
     params = cfg_yaml[1]

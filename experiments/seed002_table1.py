@@ -28,6 +28,7 @@ import numpy as np
 
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.planners import baselines, planar_slices
+from jaxgrasp.runtime import enable_compilation_cache
 from jaxgrasp.scene.noise import SensorNoise
 from jaxgrasp.scene.render import render_scene
 from jaxgrasp.scene.sampler import sample_scene
@@ -165,6 +166,7 @@ def main(argv=None) -> int:
     parser.add_argument("--planar-options", default="{}",
                         help='JSON options for planar_slices, e.g. \'{"approach": "vertical"}\'')
     args = parser.parse_args(argv)
+    enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     PLANAR_OPTIONS.update(json.loads(args.planar_options))
     if args.quick:
         args.trials, args.clutter_trials = 4, 4

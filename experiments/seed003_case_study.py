@@ -40,6 +40,7 @@ from jaxgrasp.planners.industrial.surfaces import (
     match_surfaces,
     surfaces_from_mesh,
 )
+from jaxgrasp.runtime import enable_compilation_cache
 
 PAPER_TABLE5 = {  # gripper: (training set size, error goal, neuron limit, neurons reached)
     "two_jaw": (326, 4.0, 250, 191),
@@ -121,6 +122,7 @@ def main(argv=None) -> int:
     parser.add_argument("--spread-sweep", action="store_true",
                         help="also report held-out accuracy for other neuron spreads")
     args = parser.parse_args(argv)
+    enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     t0 = time.time()
     print(f"backend {jax.default_backend()}; building example families", flush=True)
     objects = examples.example_objects()

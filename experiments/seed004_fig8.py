@@ -31,6 +31,7 @@ from seed004_table1 import attempt, template_planner  # noqa: E402
 from jaxgrasp.grippers import barrett_hand, pr2_gripper  # noqa: E402
 from jaxgrasp.planners import template_library as tl  # noqa: E402
 from jaxgrasp.planners import templates as tp  # noqa: E402
+from jaxgrasp.runtime import enable_compilation_cache, progress  # noqa: E402
 from jaxgrasp.scene.sampler import sample_scene  # noqa: E402
 
 RUNS = {  # name: (gripper factory, library file, family, trials, paper start/end rate)
@@ -45,7 +46,7 @@ RUNS = {  # name: (gripper factory, library file, family, trials, paper start/en
 def run(library, gripper, family, trials, *, feedback: bool, seed: int, distance: str):
     """Outcomes (1 success / 0 otherwise) of ``trials`` attempts, a new pose each time."""
     results = []
-    for trial in range(trials):
+    for trial in progress(range(trials), desc=family, unit="trial"):
         scene = sample_scene(jax.random.key(seed + trial), layout="single", families=[family])
         batch = render_depth(scene)
         outcome, res = attempt(scene, batch, template_planner(library, distance), gripper,
@@ -74,6 +75,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=8000)
     parser.add_argument("--runs", default=",".join(RUNS))
     args = parser.parse_args(argv)
+    enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary = {}

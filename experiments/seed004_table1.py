@@ -42,6 +42,7 @@ from make_demos import PR2_TRAINING, render_depth  # noqa: E402
 from jaxgrasp.grippers import barrett_hand, pr2_gripper  # noqa: E402
 from jaxgrasp.planners import template_library as tl  # noqa: E402
 from jaxgrasp.planners import templates as tp  # noqa: E402
+from jaxgrasp.runtime import enable_compilation_cache, progress  # noqa: E402
 from jaxgrasp.scene.objects import FAMILIES  # noqa: E402
 from jaxgrasp.scene.sampler import sample_scene  # noqa: E402
 from jaxgrasp.types import Failure, Status  # noqa: E402
@@ -117,7 +118,7 @@ def baseline_planner(name):
 def run_open_loop(planner, gripper, families, attempts, seed, log):
     """No feedback: one attempt per (family, pose)."""
     counts = {"success": 0, "fail": 0, "infeasible": 0}
-    for i in range(attempts):
+    for i in progress(range(attempts), desc="open loop", unit="attempt"):
         family = families[i % len(families)]
         scene = sample_scene(jax.random.key(seed + i), layout="single", families=[family])
         batch = render_depth(scene)
@@ -132,7 +133,8 @@ def run_feedback(library, distance, gripper, families, trials, seed, log):
     """With feedback: after a failure the same pose again (library updated), else a new pose."""
     counts = {"success": 0, "fail": 0, "infeasible": 0}
     pose = 0
-    for f_index, family in enumerate(families):
+    for f_index, family in progress(enumerate(families), total=len(families), desc="feedback",
+                                    unit="object"):
         scene = None
         for trial in range(trials):
             if scene is None:
@@ -163,6 +165,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="out/seed004/table1.json")
     parser.add_argument("--seed", type=int, default=4000)
     args = parser.parse_args(argv)
+    enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     lib_dir = Path(args.libraries)
     pr2, barrett = pr2_gripper(), barrett_hand()
     lib_pr2 = tl.load_library(lib_dir / "pr2.npz") if set(args.rows) & set("abc") else None

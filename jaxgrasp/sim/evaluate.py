@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.runtime import progress
 from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.sim import attraction
 from jaxgrasp.sim.config import SimConfig
@@ -115,5 +116,6 @@ def evaluate(
     if not batched:
         return _evaluate_c(scene, grasps, gripper, config, target)
     outs = [_evaluate_c(s, jax.tree.map(lambda x, b=b: x[b], grasps), gripper, config, target)
-            for b, s in enumerate(scene)]
+            for b, s in progress(enumerate(scene), total=len(scene), desc="evaluate",
+                                 unit="scene")]
     return jax.tree.map(lambda *xs: jnp.stack(xs), *outs)
