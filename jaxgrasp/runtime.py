@@ -74,7 +74,7 @@ def _opted_out() -> bool:
     return os.environ.get(COMPILE_CACHE_OPT_OUT_ENV, "").strip().lower() not in _FALSE_WORDS
 
 
-def enable_compilation_cache(cache_dir: str | os.PathLike | None = None, *,
+def enable_compilation_cache(*, cache_dir: str | os.PathLike | None = None,
                              enabled: bool = True) -> Path | None:
     """Turns on JAX's persistent compilation cache for this process (impure: global config).
 
@@ -118,7 +118,7 @@ def enable_compilation_cache(cache_dir: str | os.PathLike | None = None, *,
     return path
 
 
-def configure_logging(verbosity: int = 0) -> logging.Logger:
+def configure_logging(verbosity: int) -> logging.Logger:
     """Levels of the ``"jaxgrasp"`` logger for a command (impure: global logging state).
 
     Args:

@@ -33,9 +33,9 @@ def _run(code: str, *, env_extra: dict, cwd: Path) -> subprocess.CompletedProces
 
 
 _COMPILE_ONCE = """
-import json, sys, jax, jax.numpy as jnp
+import json, jax, jax.numpy as jnp
 from jaxgrasp import runtime
-path = runtime.enable_compilation_cache(*sys.argv[1:])
+path = runtime.enable_compilation_cache()
 jax.block_until_ready(jax.jit(lambda x: jnp.sin(x) @ x.T)(jnp.ones((8, 8))))
 print(json.dumps({"path": None if path is None else str(path),
                   "jax_dir": jax.config.jax_compilation_cache_dir}))
@@ -53,8 +53,8 @@ def test_cache_goes_to_the_user_cache_dir(tmp_path):
 
 
 def test_an_explicit_cache_dir_and_a_users_jax_setting_are_honoured(tmp_path):
-    code = _COMPILE_ONCE.replace("enable_compilation_cache(*sys.argv[1:])",
-                                 f"enable_compilation_cache({str(tmp_path / 'mine')!r})")
+    code = _COMPILE_ONCE.replace("enable_compilation_cache()",
+                                 f"enable_compilation_cache(cache_dir={str(tmp_path / 'mine')!r})")
     r = _run(code, env_extra={"XDG_CACHE_HOME": str(tmp_path / "xdg")}, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert Path(json.loads(r.stdout)["path"]) == tmp_path / "mine"
@@ -73,7 +73,7 @@ def test_an_explicit_cache_dir_and_a_users_jax_setting_are_honoured(tmp_path):
 def test_env_opt_out_leaves_jax_alone(tmp_path, monkeypatch, value):
     monkeypatch.setenv(runtime.COMPILE_CACHE_OPT_OUT_ENV, value)
     before = jax.config.jax_compilation_cache_dir
-    assert runtime.enable_compilation_cache(tmp_path / "c") is None
+    assert runtime.enable_compilation_cache(cache_dir=tmp_path / "c") is None
     assert jax.config.jax_compilation_cache_dir == before
     assert not (tmp_path / "c").exists()
 
@@ -81,14 +81,14 @@ def test_env_opt_out_leaves_jax_alone(tmp_path, monkeypatch, value):
 def test_enabled_false_leaves_jax_alone(tmp_path, monkeypatch):
     monkeypatch.delenv(runtime.COMPILE_CACHE_OPT_OUT_ENV, raising=False)
     before = jax.config.jax_compilation_cache_dir
-    assert runtime.enable_compilation_cache(tmp_path / "c", enabled=False) is None
+    assert runtime.enable_compilation_cache(cache_dir=tmp_path / "c", enabled=False) is None
     assert jax.config.jax_compilation_cache_dir == before
     assert not (tmp_path / "c").exists()
 
 
 def test_bad_arguments_name_themselves():
     with pytest.raises(TypeError, match="cache_dir"):
-        runtime.enable_compilation_cache(3)
+        runtime.enable_compilation_cache(cache_dir=3)
     with pytest.raises(TypeError, match="enabled"):
         runtime.enable_compilation_cache(enabled="no")
     with pytest.raises(ValueError, match="verbosity"):
