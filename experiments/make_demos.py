@@ -29,6 +29,7 @@ from jaxgrasp.compose.demos import (  # noqa: F401
 from jaxgrasp.grippers import barrett_hand, pr2_gripper
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners import template_library as tl
+from jaxgrasp.runtime import enable_compilation_cache
 
 
 def main(argv=None) -> int:
@@ -37,6 +38,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--gripper", choices=["pr2", "barrett", "both"], default="both")
     args = parser.parse_args(argv)
+    enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = []

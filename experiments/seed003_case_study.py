@@ -41,6 +41,7 @@ from jaxgrasp.planners.industrial.surfaces import (
     match_surfaces,
     surfaces_from_mesh,
 )
+from jaxgrasp.runtime import enable_compilation_cache
 
 PAPER_TABLE6 = [  # (rank, surfaces, gripper, judgement)
     (1, "1-1", "two_jaw", "optimum"), (2, "5-5", "two_jaw", "good-optimum"),
@@ -104,6 +105,7 @@ def main(argv=None) -> int:
     parser.add_argument("--spread-sweep", action="store_true",
                         help="also report held-out accuracy for other neuron spreads")
     args = parser.parse_args(argv)
+    enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     t0 = time.time()
     print(f"backend {jax.default_backend()}; building example families", flush=True)
     last = [0.0]

@@ -48,6 +48,7 @@ import numpy as np
 from jaxgrasp.geometry import deproject, grasp_frame, matrix_to_quat
 from jaxgrasp.grippers import GripperKind, GripperSpec
 from jaxgrasp.planners import template_library as tl
+from jaxgrasp.runtime import progress
 from jaxgrasp.scene.build import build_model, camera_from_spec
 from jaxgrasp.scene.sampler import sample_scene
 from jaxgrasp.scene.spec import SceneSpec
@@ -203,7 +204,9 @@ def make_library(gripper: GripperSpec, training: dict[str, int], *, seed: int,
     """
     log = [] if log is None else log
     library = tl.new_library(gripper)
-    for f_index, (family, count) in enumerate(training.items()):
+    families = progress(training.items(), total=len(training), desc=f"demos {gripper.name}",
+                        unit="family")
+    for f_index, (family, count) in enumerate(families):
         made, attempt = 0, 0
         while made < count and attempt < 12 * count:
             key = jax.random.key(seed * 1000 + f_index * 50 + attempt)
