@@ -167,3 +167,38 @@ def test_evaluate_gripper_override_must_agree_in_kind(tmp_path, capsys):
                                   "width": 0.07}]))
     assert main(["evaluate", "--scene", str(scene), "--grasps", str(plain)]) == 2
     assert "stores no gripper" in capsys.readouterr().err
+
+
+def test_evaluate_maps_camera_frame_grasps_with_the_camera_pose(tmp_path, capsys):
+    """Grasps planned without a pose are in the camera frame: evaluate needs --camera-pose,
+    and with it simulates the same outcome as the world-frame file."""
+    import json
+
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxgrasp import io
+    from jaxgrasp.grippers import pr2_gripper
+    from jaxgrasp.perception.frames import invert_pose, transform_grasps
+
+    scene, world_file = _evaluate_inputs(tmp_path, pr2_gripper())
+    world = io.read_grasps_json(world_file)
+    pose = np.eye(4)
+    pose[:3, :3] = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]]  # looks down
+    pose[:3, 3] = [0.05, -0.02, 0.6]
+    in_camera = transform_grasps(world, invert_pose(jnp.asarray(pose, jnp.float32)))
+    camera_file = tmp_path / "camera_grasps.json"
+    io.write_grasps_json(camera_file, in_camera, gripper=pr2_gripper(), status=0,
+                         frame="camera", world_from_camera=pose)
+    pose_file = tmp_path / "pose.json"
+    pose_file.write_text(json.dumps(pose.tolist()))
+    assert main(["evaluate", "--scene", str(scene), "--grasps", str(camera_file)]) == 2
+    assert "--camera-pose" in capsys.readouterr().err
+    assert main(["evaluate", "--scene", str(scene), "--grasps", str(camera_file),
+                 "--camera-pose", str(pose_file)]) == 0
+    mapped = [line for line in capsys.readouterr().out.splitlines()
+              if line.startswith("summary:")]
+    assert main(["evaluate", "--scene", str(scene), "--grasps", str(world_file)]) == 0
+    direct = [line for line in capsys.readouterr().out.splitlines()
+              if line.startswith("summary:")]
+    assert mapped == direct and "strict: 1/5" in direct[0]

@@ -1,7 +1,8 @@
 """``jaxgrasp evaluate``: physics outcomes of grasps from a JSON file on a scene.
 
     jaxgrasp evaluate --scene configs/scenes/single.yaml --grasps grasps.json \
-        [--backend mujoco|mjx] [--gripper NAME_OR_YAML] [--target 0] [--sim-config FILE]
+        [--backend mujoco|mjx] [--gripper NAME_OR_YAML] [--camera-pose FILE] [--target 0]
+        [--sim-config FILE]
 
 The grasps file is the format of ``jaxgrasp.io.write_grasps_json``; a plain JSON list of
 ``{"position": [x, y, z], "quaternion": [w, x, y, z], "width": w}`` records is accepted too.
@@ -35,8 +36,18 @@ __all__ = ["explain_infeasible", "read_grasps", "register", "run", "select_gripp
            "success_rules"]
 
 
-def read_grasps(path: str | Path):
-    """Grasps ``[K]`` from ``path`` (jaxgrasp.io format, or a JSON list of records)."""
+def read_grasps(path: str | Path, *, camera_pose: str | Path | None = None):
+    """Grasps ``[K]`` in the scene's world frame from ``path``.
+
+    Args:
+      path: a jaxgrasp grasps file (``io.write_grasps_json``) or a JSON list of records
+        (taken as world-frame grasps).
+      camera_pose: a pose file (``io.read_camera_pose``: the camera's world_from_camera in
+        the scene). Required for a file whose grasps are in the camera frame (planned without
+        a pose): they are mapped to the world with it. A world-frame file ignores it.
+    Raises:
+      ValueError naming ``--camera-pose`` for camera-frame grasps without a pose.
+    """
     import jax.numpy as jnp
 
     from jaxgrasp.types import Grasps
@@ -46,9 +57,18 @@ def read_grasps(path: str | Path):
         raise FileNotFoundError(f"grasps file not found: {path}")
     data = json.loads(path.read_text())
     if isinstance(data, dict):
-        from jaxgrasp.io import read_grasps_json
+        from jaxgrasp.io import read_camera_pose, read_grasps_json
+        from jaxgrasp.perception.frames import transform_grasps
 
-        grasps = read_grasps_json(path)
+        grasps, frame = read_grasps_json(path, with_frame=True)
+        if frame.frame == "camera":
+            if camera_pose is None:
+                raise ValueError(
+                    f"--camera-pose: the grasps in {str(path)!r} are in the camera frame "
+                    "(planned without a camera pose); give the camera's world_from_camera in "
+                    "the scene to simulate them")
+            pose = jnp.asarray(read_camera_pose(camera_pose), jnp.float32)
+            grasps = transform_grasps(grasps, pose)
         if grasps.position.ndim == 3:  # [B, K] with B = 1
             if grasps.position.shape[0] != 1:
                 raise ValueError(f"{path}: holds {grasps.position.shape[0]} scenes of grasps; "
@@ -157,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
     from jaxgrasp.sim.prepare import grasp_arrays, infeasibility
     from jaxgrasp.types import Failure
 
-    grasps = read_grasps(args.grasps)
+    grasps = read_grasps(args.grasps, camera_pose=args.camera_pose)
     gripper, gripper_from = select_gripper(args.grasps, args.gripper)
     scene = load_scene_config(args.scene)
     config = SimConfig.from_yaml(args.sim_config)
@@ -214,6 +234,9 @@ def register(subparsers) -> None:
     p.add_argument("--gripper", default=None,
                    help="override the gripper stored in the grasps file (name or YAML; must be "
                         "of the same kind); required for a file that stores none")
+    p.add_argument("--camera-pose", default=None,
+                   help="pose file of the camera in the scene (4x4 world_from_camera, JSON or "
+                        "YAML); needed for grasps planned without a pose (camera frame)")
     p.add_argument("--target", type=int, default=None, help="object index that must be lifted")
     p.add_argument("--sim-config", default=None, help="SimConfig YAML (default configs/sim.yaml)")
     p.set_defaults(func=run)
