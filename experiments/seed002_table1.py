@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -27,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners import baselines, planar_slices
 from jaxgrasp.runtime import enable_compilation_cache
 from jaxgrasp.scene.noise import SensorNoise
@@ -86,17 +85,6 @@ def run_scene(scene, key, gripper, noise):
             plan_seconds=times[i],
         )
     return rows
-
-
-def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -195,7 +183,7 @@ def main(argv=None) -> int:
                               for p in PLANNERS), flush=True)
         result["objects"][obj] = summarise(rows)
         result["per_trial"][obj] = rows
-        write_atomic(out / "table1.json", json.dumps(result, indent=1))
+        atomic_write_text(out / "table1.json", json.dumps(result, indent=1))
     if args.clutter_trials:
         rows = []
         for t in range(args.clutter_trials):
@@ -209,9 +197,9 @@ def main(argv=None) -> int:
                   flush=True)
         result["clutter"] = dict(trials=len(rows), summary=summarise(rows), per_trial=rows)
     result["wall_seconds"] = time.time() - t_start
-    write_atomic(out / "table1.json", json.dumps(result, indent=1))
+    atomic_write_text(out / "table1.json", json.dumps(result, indent=1))
     md = markdown(result)
-    write_atomic(out / "table1.md", md)
+    atomic_write_text(out / "table1.md", md)
     print(md)
     return 0
 

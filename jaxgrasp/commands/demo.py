@@ -139,9 +139,12 @@ def run(args) -> int:
     for k, v in timings.items():
         print(f"  {k:34s} {v:8.3f} s")
     print(f"  wrote {out / 'grasps.png'}, {out / 'grasps.json'}, {out / 'scene.glb'}")
-    (out / "summary.json").write_text(
+    io.atomic_write_text(
+        out / "summary.json",
         json.dumps(
             {
+                "format": "jaxgrasp.demo_summary",
+                "format_version": 1,
                 "planner": name,
                 "status": status.name,
                 "valid": int(valid.sum()),
@@ -149,6 +152,6 @@ def run(args) -> int:
                 "timings_s": timings,
             },
             indent=2,
-        )
+        ),
     )
     return 0
