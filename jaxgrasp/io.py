@@ -277,20 +277,24 @@ def write_depth(path: str | os.PathLike, depth: Any) -> Path:
 # Intrinsics
 
 
-def _load_mapping(path: Path, what: str) -> dict:
-    """Loads a JSON or YAML mapping, with clear errors."""
+def _load_document(path: Path, where: str) -> Any:
+    """Parses a .json, .yaml or .yml file, with errors that start with ``where``."""
     if not path.exists():
-        raise FileNotFoundError(f"{what} file {str(path)!r} does not exist")
+        raise FileNotFoundError(f"{where} does not exist")
     text = path.read_text()
     try:
         if path.suffix.lower() == ".json":
-            data = json.loads(text)
-        elif path.suffix.lower() in (".yaml", ".yml"):
-            data = yaml.safe_load(text)
-        else:
-            raise ValueError(f"{what} file {str(path)!r}: use .json, .yaml or .yml")
+            return json.loads(text)
+        if path.suffix.lower() in (".yaml", ".yml"):
+            return yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as e:
-        raise ValueError(f"{what} file {str(path)!r} is corrupt: {e}") from e
+        raise ValueError(f"{where} is corrupt: {e}") from e
+    raise ValueError(f"{where}: use .json, .yaml or .yml")
+
+
+def _load_mapping(path: Path, what: str) -> dict:
+    """Loads a JSON or YAML mapping, with clear errors."""
+    data = _load_document(path, f"{what} file {str(path)!r}")
     if not isinstance(data, dict):
         raise ValueError(f"{what} file {str(path)!r} must hold a mapping")
     return data
@@ -394,18 +398,7 @@ def read_camera_pose(path: str | os.PathLike) -> np.ndarray:
     """
     path = Path(path)
     where = f"camera pose file {str(path)!r}"
-    if not path.exists():
-        raise FileNotFoundError(f"{where} does not exist")
-    text = path.read_text()
-    try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(text)
-        elif path.suffix.lower() in (".yaml", ".yml"):
-            data = yaml.safe_load(text)
-        else:
-            raise ValueError(f"{where}: use .json, .yaml or .yml")
-    except (json.JSONDecodeError, yaml.YAMLError) as e:
-        raise ValueError(f"{where} is corrupt: {e}") from e
+    data = _load_document(path, where)
     if isinstance(data, dict):
         if "world_from_camera" not in data:
             raise ValueError(f"{where}: a mapping needs the key 'world_from_camera' (4x4)")
