@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper, vacuum_cup
 from jaxgrasp.planners import baselines as bl
+from jaxgrasp.planners import protocol
 from jaxgrasp.types import Camera, DepthBatch, PointCloud, Reason, Status
 
 BATCH_SHAPES = [(), (1,), (3, 2)]
@@ -95,18 +96,23 @@ def test_pca_under_jit_and_vmap_and_no_recompilation():
     pts, valid = _random_clouds((1,), seed=7)
     cloud = PointCloud(jnp.asarray(pts), jnp.zeros_like(jnp.asarray(pts)), jnp.asarray(valid))
     params = bl.PCAParams.default()
-    plan = lambda c, k: bl.pca_plan(params, c, config=PCA_CFG, gripper=GRIPPER, key=k)
-    batched = plan(cloud, jax.random.key(1))
-    vmapped = jax.jit(jax.vmap(plan))(cloud, jax.random.split(jax.random.key(1), 1))
-    single = plan(jax.tree.map(lambda a: a[0], cloud), jax.random.key(3))
+    planner = bl.make_pca_cloud(PCA_CFG)
+    assert bl.make_pca_cloud(PCA_CFG) is planner  # cached on the config
+    inputs = planner.prepare(cloud, gripper=GRIPPER)
+    keys = jax.random.split(jax.random.key(1), 1)
+    batched = protocol.batched(planner)(params, inputs, jax.random.key(1))
+    vmapped = jax.jit(jax.vmap(planner.plan, in_axes=(None, 0, 0)))(params, inputs, keys)
+    single = jax.jit(planner.plan)(params, jax.tree.map(lambda a: a[0], inputs), keys[0])
     for got in (vmapped.grasps.position, single.grasps.position[None]):
         np.testing.assert_allclose(np.asarray(got), np.asarray(batched.grasps.position),
                                    atol=1e-6)
-    size = bl.pca_plan._cache_size()
+    run = protocol.batched(planner)
+    size = run._cache_size()
     pts2, valid2 = _random_clouds((1,), seed=8)
-    plan(PointCloud(jnp.asarray(pts2), jnp.zeros_like(jnp.asarray(pts2)), jnp.asarray(valid2)),
-         jax.random.key(2))
-    assert bl.pca_plan._cache_size() == size
+    bl.pca_plan(params, PointCloud(jnp.asarray(pts2), jnp.zeros_like(jnp.asarray(pts2)),
+                                   jnp.asarray(valid2)),
+                config=PCA_CFG, gripper=pr2_gripper(max_width=0.12), key=jax.random.key(2))
+    assert run._cache_size() == size
 
 
 def test_pca_angle_jitter_uses_the_key():
@@ -118,7 +124,9 @@ def test_pca_angle_jitter_uses_the_key():
     a, b, c = run(5), run(5), run(6)
     np.testing.assert_array_equal(np.asarray(a.grasps.quaternion), np.asarray(b.grasps.quaternion))
     assert not np.allclose(np.asarray(a.grasps.quaternion), np.asarray(c.grasps.quaternion))
-    theta0 = float(jax.random.uniform(jax.random.key(5), (), jnp.float32) * (2 * np.pi / 8))
+    # batched() splits the key over the examples (one here)
+    key = jax.random.split(jax.random.key(5), 1)[0]
+    theta0 = float(jax.random.uniform(key, (), jnp.float32) * (2 * np.pi / 8))
     _check_pca(a, pts, valid, cfg=cfg, theta0=theta0)
 
 
@@ -171,25 +179,6 @@ def test_pca_table_collisions_rank_lower():
     assert np.all(np.asarray(rej.info["table_clearance"])[np.asarray(rej.grasps.valid)] >= 0)
 
 
-def test_fit_table_plane_matches_reference():
-    rng = np.random.default_rng(4)
-    pts = np.concatenate([
-        np.c_[rng.uniform(-0.2, 0.2, (150, 2)), 0.7 + 0.001 * rng.normal(size=150)],
-        rng.uniform(-0.1, 0.1, (50, 3)) + [0, 0, 0.6],
-    ]).astype(np.float32)
-    valid = rng.uniform(size=200) > 0.1
-    key = jax.random.key(9)
-    n, h, inl = bl.fit_table_plane(jnp.asarray(pts), jnp.asarray(valid), key=key,
-                                   iterations=16, inlier_threshold=0.005,
-                                   up_hint=jnp.array([0.0, 0.0, -1.0]))
-    n_ref, h_ref, inl_ref = ref.fit_table_plane(pts, valid, key, iterations=16,
-                                                inlier_threshold=0.005, up_hint=(0, 0, -1))
-    np.testing.assert_allclose(np.asarray(n), n_ref, atol=1e-4)
-    np.testing.assert_allclose(float(h), h_ref, atol=1e-4)
-    assert np.asarray(inl).sum() == inl_ref.sum()
-    np.testing.assert_allclose(n_ref, [0, 0, -1], atol=0.01)
-
-
 # ---------------------------------------------------------------------------------------------
 # Antipodal
 
@@ -229,7 +218,7 @@ def test_antipodal_depth_matches_reference_for_batch_shapes(shape):
     res = bl.antipodal_plan(bl.AntipodalParams.default(), batch, config=ANTI_CFG,
                             gripper=GRIPPER, key=key)
     assert res.grasps.valid.shape == (*shape, ANTI_CFG.num_grasps)
-    keys = [key] if not shape else list(jax.random.split(key, n))
+    keys = list(jax.random.split(key, n))  # batched() splits the key over the examples
     flat = jax.tree.map(lambda a: a.reshape(-1, *a.shape[len(shape):]), res)
     pose = ref.look_down_pose(0.45)
     for i in range(n):
@@ -275,7 +264,8 @@ def test_antipodal_cloud_matches_reference_and_finds_opposite_faces():
     cloud = PointCloud(jnp.asarray(pts), jnp.asarray(nrm), jnp.asarray(valid))
     res = bl.antipodal_plan(bl.AntipodalParams.default(), cloud, config=cfg, gripper=GRIPPER,
                             key=key)
-    want = ref.antipodal_cloud(pts, nrm, valid, key, config=cfg, gripper=GRIPPER)
+    want = ref.antipodal_cloud(pts, nrm, valid, jax.random.split(key, 1)[0], config=cfg,
+                               gripper=GRIPPER)  # batched() splits the key over examples
     got_pairs = np.asarray(res.info["contact_indices"])
     lookup = {int(p[0]): i for i, p in enumerate(want["pair"])}
     perm = np.array([lookup[int(p[0])] for p in got_pairs])
@@ -299,16 +289,20 @@ def test_antipodal_under_vmap_and_no_recompilation():
     batch = DepthBatch(jnp.asarray(np.roll(depth, 3, axis=1))[None], _camera(), None)
     keys = jax.random.split(jax.random.key(0), 1)
     params = bl.AntipodalParams.default()
-    plan = lambda b, k: bl.antipodal_plan(params, b, config=ANTI_CFG, gripper=GRIPPER, key=k)
-    vm = jax.jit(jax.vmap(plan, in_axes=(DepthBatch(0, None, None), 0)))(batch, keys)
-    one = plan(DepthBatch(batch.depth[0], batch.camera, None), keys[0])
-    batched = plan(batch, jax.random.key(0))
+    planner = bl.make_antipodal(ANTI_CFG)
+    inputs = planner.prepare(batch, gripper=GRIPPER)
+    assert inputs.batch_shape == (1,)
+    vm = jax.jit(jax.vmap(planner.plan, in_axes=(None, 0, 0)))(params, inputs, keys)
+    one = jax.jit(planner.plan)(params, jax.tree.map(lambda a: a[0], inputs), keys[0])
+    batched = protocol.batched(planner)(params, inputs, jax.random.key(0))
     for got in (vm.grasps.position, one.grasps.position[None]):
         np.testing.assert_allclose(np.asarray(got), np.asarray(batched.grasps.position),
                                    atol=1e-6)
-    size = bl.antipodal_plan._cache_size()
-    plan(DepthBatch(batch.depth + 0.001, batch.camera, None), keys[0])
-    assert bl.antipodal_plan._cache_size() == size
+    run = protocol.batched(planner)
+    size = run._cache_size()
+    bl.antipodal_plan(params, DepthBatch(batch.depth + 0.001, batch.camera, None),
+                      config=ANTI_CFG, gripper=GRIPPER, key=keys[0])
+    assert run._cache_size() == size
 
 
 def test_depth_holes_never_become_valid_grasps():

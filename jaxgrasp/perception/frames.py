@@ -36,18 +36,21 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import Array, Bool, Float
 
 from jaxgrasp.geometry import deproject, matrix_to_quat, quat_multiply, safe_normalize
 from jaxgrasp.perception.plane import Plane, fit_plane
 from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, Reason, Status, pytree_dataclass
 
 __all__ = [
+    "PlanningFrame",
     "SupportFrame",
     "estimate_support_frame",
     "invert_pose",
     "plans_in_support_frame",
+    "prepare_planning_frame",
     "result_in_camera_frame",
+    "result_in_output_frame",
     "transform_grasps",
 ]
 
@@ -253,3 +256,82 @@ def plans_in_support_frame(plan_from_depth: Callable[..., PlanResult]) -> Callab
         return result_in_camera_frame(result, frame)
 
     return wrapped
+
+
+# ---------------------------------------------------------------------------------------------
+# The planner protocol's half: the frame chosen once in ``prepare``, applied inside ``plan``
+
+
+@pytree_dataclass
+class PlanningFrame:
+    """How a planner's grasps get from its planning frame to the frame the caller gave.
+
+    Made by :func:`prepare_planning_frame` (host side) and carried in a planner's prepared
+    inputs; :func:`result_in_output_frame` applies it inside ``plan`` (pure).
+
+    Attributes:
+      output_from_planning: ``[*batch, 4, 4]``; identity with a known camera pose (grasps in
+        the world frame), the camera from the estimated planning frame without one.
+      found: ``[*batch]`` bool; False where no support plane was found (the planner's answer
+        becomes BAD_INPUT with NO_SUPPORT_PLANE, unless the depth itself was bad).
+    """
+
+    output_from_planning: Float[Array, "*batch 4 4"]
+    found: Bool[Array, "*batch"]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return jnp.shape(self.found)
+
+
+def prepare_planning_frame(batch: DepthBatch) -> tuple[Camera, PlanningFrame]:
+    """The camera to plan with and the :class:`PlanningFrame`; host side, for ``prepare``.
+
+    With ``batch.camera.pose_known`` the camera is returned as given and the frame is the
+    identity. Without, :func:`estimate_support_frame` runs once here (a fixed key,
+    ``jax.random.key(_FRAME_KEY_TAG)``: ``prepare`` takes no key, and the same depth gives the
+    same frame), the camera gets the estimated pose (``pose_known=True``) and the frame
+    takes the grasps back to the camera frame. Either way the returned camera has
+    ``pose_known=True``, so the two cases share one compiled planner.
+    """
+    camera = batch.camera
+    batch_shape = tuple(jnp.shape(batch.depth)[:-2])
+    if camera.pose_known:
+        eye = jnp.broadcast_to(jnp.eye(4, dtype=jnp.float32), (*batch_shape, 4, 4))
+        return camera, PlanningFrame(output_from_planning=eye,
+                                     found=jnp.ones(batch_shape, bool))
+    frame = estimate_support_frame(jax.random.key(_FRAME_KEY_TAG), batch.depth, camera)
+    camera = camera.replace(world_from_camera=frame.world_from_camera, pose_known=True)
+    return camera, PlanningFrame(output_from_planning=invert_pose(frame.world_from_camera),
+                                 found=frame.plane.found)
+
+
+def result_in_output_frame(result: PlanResult, frame: PlanningFrame) -> PlanResult:
+    """A planning-frame PlanResult in the caller's frame (pure; any batch shape, ``()`` too).
+
+    Grasps go through ``frame.output_from_planning``; where ``frame.found`` is False no grasp
+    is valid and the status is BAD_INPUT with NO_SUPPORT_PLANE, unless the planner already
+    reported a problem with the depth or the camera (as :func:`result_in_camera_frame`).
+    ``info`` gains ``support_plane_found``; the planner's own ``info`` arrays stay in the
+    planning frame.
+    """
+    status = jnp.asarray(result.status, jnp.int32)
+    found = jnp.broadcast_to(frame.found, status.shape)
+    reason = (jnp.zeros_like(status) if result.reason is None
+              else jnp.asarray(result.reason, jnp.int32))
+    depth_problem = (status == Status.BAD_INPUT) & jnp.isin(reason, jnp.asarray(
+        [int(r) for r in _INPUT_REASONS], jnp.int32))
+    no_plane = ~found & ~depth_problem
+    grasps = transform_grasps(result.grasps, frame.output_from_planning)
+    grasps = grasps.replace(valid=grasps.valid & found[..., None],
+                            score=jnp.where(found[..., None], grasps.score, -jnp.inf))
+    info = dict(result.info or {})
+    info["support_plane_found"] = found
+    if "num_valid" in info:
+        info["num_valid"] = jnp.sum(grasps.valid, -1).astype(jnp.int32)
+    return result.replace(
+        grasps=grasps.sanitized(),
+        status=jnp.where(no_plane, jnp.int32(Status.BAD_INPUT), status),
+        reason=jnp.where(no_plane, jnp.int32(Reason.NO_SUPPORT_PLANE), reason),
+        info=info,
+    )

@@ -88,3 +88,8 @@ def plan_from_depth(name: str, batch, **kwargs):
     if "num_grasps" in kwargs:
         check_num_grasps(kwargs["num_grasps"])
     return get_depth_planner(name)(batch, **kwargs)
+
+
+# The planner packages register themselves (protocol.REGISTRY) when imported; imported last,
+# since they use check_num_grasps above.
+from jaxgrasp.planners import baselines  # noqa: E402, F401
