@@ -412,3 +412,111 @@ def test_configs_validate_and_yaml_defaults_match():
         data = yaml.safe_load((config_dir() / "planners" / f"{name}.yaml").read_text())
         assert cls(**data["config"]) == cls()
     assert math.isclose(bl.AntipodalConfig().cone_half_angle, math.atan(0.5))
+
+
+# ---------------------------------------------------------------------------------------------
+# The planner protocol: registry path, no recompiles, a gripper batch axis
+
+
+class _CompileCounter:
+    """Counts XLA backend compiles (jax.monitoring's backend-compile duration event)."""
+
+    EVENT = "/jax/core/compile/backend_compile_duration"
+
+    def __init__(self):
+        self.count = 0
+        jax.monitoring.register_event_duration_secs_listener(self._listen)
+
+    def _listen(self, event, duration, **kwargs):
+        if event == self.EVENT:
+            self.count += 1
+
+
+_COUNTER = _CompileCounter()
+
+
+def test_compile_counter_counts_a_recompile():
+    f = jax.jit(lambda x: x * 2 + 1)
+    a, b = np.zeros(3, np.float32), np.zeros(4, np.float32)
+    before = _COUNTER.count
+    f(a)
+    f(a + 1)
+    assert _COUNTER.count - before == 1
+    f(b)  # a new shape compiles again
+    assert _COUNTER.count - before == 2
+
+
+@pytest.mark.parametrize("name", bl.PLANNERS)
+def test_no_recompile_for_camera_distance_gripper_or_same_shaped_batch(name):
+    """Four camera distances, three parallel-jaw grippers, a second same-shaped batch: one
+    compile in all (through protocol.plan_from_depth, the registry's path)."""
+    assert name in protocol.REGISTRY
+    grippers = [GRIPPER, pr2_gripper(max_width=0.06), pr2_gripper(max_width=0.12,
+                                                                  finger_depth=0.05)]
+    box = ((0.01, -0.005, 0.03), (0.05, 0.024, 0.03))
+
+    def batch_at(distance):
+        pose = ref.look_down_pose(distance)
+        depth, _ = ref.render_boxes(pose, F, F, (W - 1) / 2, (H - 1) / 2, H, W, [box])
+        return DepthBatch(jnp.asarray(depth), _camera(pose), None)
+
+    batches = [batch_at(d) for d in (0.40, 0.45, 0.50, 0.60)]  # made before counting
+    two = DepthBatch(np.stack([np.asarray(batches[0].depth), np.asarray(batches[2].depth)]),
+                     _camera(), None)
+    two_again = DepthBatch(np.asarray(two.depth)[::-1].copy(), _camera(), None)
+    keys = [jax.random.key(i) for i in range(3)]
+    first = protocol.plan_from_depth(name, batches[1], gripper=GRIPPER, key=keys[0],
+                                     num_grasps=8)
+    assert int(first.status) == Status.OK
+    before = _COUNTER.count
+    results = [protocol.plan_from_depth(name, b, gripper=g, key=keys[1], num_grasps=8)
+               for b in batches for g in grippers]
+    assert _COUNTER.count == before  # 4 distances x 3 grippers: no compile
+    protocol.plan_from_depth(name, two, gripper=GRIPPER, key=keys[0], num_grasps=8)
+    mid = _COUNTER.count
+    protocol.plan_from_depth(name, two_again, gripper=grippers[1], key=keys[2], num_grasps=8)
+    assert _COUNTER.count == mid  # a second same-shaped batch: no compile
+    assert any(int(r.status) == Status.OK for r in results)
+    # the narrow gripper's grasps fit its stroke
+    for r, g in zip(results, grippers * 4, strict=True):
+        w = np.asarray(r.grasps.width)[np.asarray(r.grasps.valid)]
+        assert np.all(w + 0.02 <= g.max_width + 1e-6)
+
+
+@pytest.mark.parametrize("name", bl.PLANNERS)
+def test_a_gripper_axis_matches_one_call_per_gripper(name):
+    depth, _ = _box_depth()
+    batch = DepthBatch(jnp.asarray(depth), _camera(), None)
+    grippers = [GRIPPER, pr2_gripper(max_width=0.06)]
+    both = bl.plan_from_depth(batch, gripper=grippers, key=jax.random.key(3), planner=name,
+                              num_grasps=8)
+    assert both.grasps.valid.shape == (2, 8)
+    keys = jax.random.split(jax.random.key(3), 2)
+    entry = protocol.get_planner(name)
+    planner = entry.make(entry.default_config(8))
+    for i, g in enumerate(grippers):
+        one = jax.jit(planner.plan)(planner.init_params(), planner.prepare(batch, gripper=g),
+                                    keys[i])
+        np.testing.assert_allclose(np.asarray(both.grasps.position[i]),
+                                   np.asarray(one.grasps.position), atol=1e-5)
+        np.testing.assert_array_equal(np.asarray(both.grasps.valid[i]),
+                                      np.asarray(one.grasps.valid))
+
+
+def test_pose_unknown_plans_in_the_support_frame_and_answers_in_the_camera_frame():
+    depth, _ = _box_depth()
+    pose = ref.look_down_pose(0.45)
+    known = protocol.plan_from_depth("pca", DepthBatch(jnp.asarray(depth), _camera(), None),
+                                     gripper=GRIPPER, key=jax.random.key(0), num_grasps=8)
+    cam = Camera.create(fx=F, fy=F, cx=(W - 1) / 2, cy=(H - 1) / 2, height=H, width=W)
+    assert not cam.pose_known
+    unknown = protocol.plan_from_depth("pca", DepthBatch(jnp.asarray(depth), cam, None),
+                                       gripper=GRIPPER, key=jax.random.key(0), num_grasps=8)
+    assert int(unknown.status) == Status.OK and bool(unknown.info["support_plane_found"])
+    # the best grasp, taken to the world with the true pose, is the known-pose best grasp
+    pos_world = pose[:3, :3] @ np.asarray(unknown.grasps.position[0]) + pose[:3, 3]
+    np.testing.assert_allclose(pos_world, np.asarray(known.grasps.position[0]), atol=3e-3)
+    flat = np.zeros_like(depth)  # nothing seen: EMPTY_DEPTH kept over NO_SUPPORT_PLANE
+    res = protocol.plan_from_depth("pca", DepthBatch(jnp.asarray(flat), cam, None),
+                                   gripper=GRIPPER, key=jax.random.key(0), num_grasps=8)
+    assert int(res.status) == Status.BAD_INPUT and int(res.reason) == Reason.EMPTY_DEPTH
