@@ -19,6 +19,7 @@ from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.perception import validate
 from jaxgrasp.planners import MAX_NUM_GRASPS, check_num_grasps, plan_from_depth
 from jaxgrasp.planners import baselines as bl
+from jaxgrasp.planners import protocol
 from jaxgrasp.planners import planar_slices as ps
 from jaxgrasp.planners import template_library as tl
 from jaxgrasp.types import Camera, DepthBatch, Reason, Status
@@ -219,10 +220,11 @@ def test_traced_planners_give_the_same_reasons():
                                     num_samples=128, planar_per_angle=32)
     results = {
         "planar_slices": ps.plan(params, batch, config=config, key=key),
-        "pca": bl.pca_plan_depth(bl.PCAParams.default(), batch, gripper=g, key=key,
-                                 config=bl.PCAConfig(num_grasps=4)),
-        "antipodal": bl.antipodal_plan(bl.AntipodalParams.default(), batch, gripper=g, key=key,
-                                       config=bl.AntipodalConfig(num_grasps=4)),
+        **{name: protocol.batched(planner)(planner.init_params(),
+                                           bl.depth_inputs(batch, gripper=g), key)
+           for name, planner in (("pca", bl.make_pca(bl.PCAConfig(num_grasps=4))),
+                                 ("antipodal", bl.make_antipodal(bl.AntipodalConfig(
+                                     num_grasps=4))))},
     }
     for name, result in results.items():
         assert np.all(np.asarray(result.status) == Status.BAD_INPUT), name

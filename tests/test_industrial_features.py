@@ -9,7 +9,7 @@ import pytest
 from reference_industrial import axis_terms_np, slenderness_np
 
 from jaxgrasp.planners.industrial import features, rules
-from jaxgrasp.planners.industrial.examples import box_object
+from jaxgrasp.compose.labels import box_object
 
 
 @pytest.fixture(scope="module")

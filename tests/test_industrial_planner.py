@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxgrasp.planners.industrial import examples, features, planner, rbf, rules, surfaces
+from jaxgrasp.compose import labels as examples
+from jaxgrasp.planners.industrial import features, planner, rbf, rules, surfaces
 from jaxgrasp.types import Status
 
 YAML = "configs/objects/valve_housing.yaml"

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from jaxgrasp.planners.industrial import rules, surfaces
-from jaxgrasp.planners.industrial.examples import box_object, valve_housing_mesh
+from jaxgrasp.compose.labels import box_object, valve_housing_mesh
 from jaxgrasp.planners.industrial.surfaces import Surface
 
 

@@ -56,7 +56,7 @@ def _train_from_csv(path: Path, seed: int) -> dict:
     import jax
     import numpy as np
 
-    from jaxgrasp.planners.industrial.examples import (
+    from jaxgrasp.compose.labels import (
         build_examples,
         example_objects,
         load_labels_csv,

@@ -1,9 +1,9 @@
 """Seed 003's RBF networks trained on labels from the simulator (a composition).
 
 Dini & Failli 2000, section 6.1 and Table 5: the example families of
-:mod:`jaxgrasp.planners.industrial.examples` give potential grasps and their parameters
+:mod:`jaxgrasp.compose.labels` give potential grasps and their parameters
 p1..p12; each is labelled (a user's CSV, or by default the measured expert of
-:func:`~jaxgrasp.planners.industrial.examples.simulate_labels`: success rate under pose
+:func:`~jaxgrasp.compose.labels.simulate_labels`: success rate under pose
 perturbations in MuJoCo C, binned), a test split is held out, and one network per gripper
 class of Table 5 (two-jaw, magnetic, vacuum) is trained with Fig. 7's procedure
 (:func:`~jaxgrasp.planners.industrial.rbf.train_network`). Host-side and impure (simulation);
@@ -20,7 +20,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from jaxgrasp.planners.industrial import examples, rbf
+from jaxgrasp.compose import labels as examples
+from jaxgrasp.planners.industrial import rbf
 from jaxgrasp.planners.industrial.planner import load_planner_config
 
 __all__ = ["DEFAULT_CONFIG", "GRIPPERS", "PAPER_TABLE5", "TrainedNetworks", "train_and_score",
@@ -130,7 +131,7 @@ def train_networks(*, seed: int = 0, quick: bool = False, num_perturbations: int
             labels, _ = examples.simulate_labels(chosen, objects, **options)
         source = (f"simulator: success rate of {perturbations} perturbed rollouts per example "
                   "(jaxgrasp.sim.evaluate, MuJoCo C), binned by "
-                  "jaxgrasp.planners.industrial.examples.BINS")
+                  "jaxgrasp.compose.labels.BINS")
     training = load_planner_config(config_path)["training"]
     key = jax.random.key(seed)
     table5, held, nets, seconds, splits, used, levels = {}, {}, {}, {}, {}, {}, {}

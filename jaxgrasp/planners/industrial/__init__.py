@@ -5,20 +5,6 @@ surfaces (YAML or mesh) -> rules (potential grasps per gripper class) -> feature
 -> poses (an executable hand pose per ranked grasp).
 """
 
-from jaxgrasp.planners.industrial.examples import (
-    BINS,
-    Example,
-    ExampleObject,
-    bin_success_rate,
-    build_examples,
-    cached_labels,
-    example_objects,
-    extrude_layers,
-    load_labels_csv,
-    simulate_labels,
-    valve_housing_mesh,
-    write_labels_csv,
-)
 from jaxgrasp.planners.industrial.features import (
     INPUT_MASK,
     NUM_PARAMETERS,
@@ -84,7 +70,6 @@ from jaxgrasp.planners.industrial.surfaces import (
 )
 
 __all__ = [
-    "BINS",
     "COMBINATIONS",
     "GRIPPER_CLASSES",
     "INPUT_MASK",
@@ -93,8 +78,6 @@ __all__ = [
     "NUM_PARAMETERS",
     "PARAMETER_NAMES",
     "TASK_WEIGHTS",
-    "Example",
-    "ExampleObject",
     "GraspArrays",
     "ObjectContext",
     "ObjectDescription",
@@ -111,18 +94,12 @@ __all__ = [
     "Surface",
     "TrainConfig",
     "TrainReport",
-    "bin_success_rate",
-    "build_examples",
-    "cached_labels",
     "decode",
-    "example_objects",
-    "extrude_layers",
     "grasp_parameters",
     "grasp_pose",
     "grow_network",
     "judgement_level",
     "label_targets",
-    "load_labels_csv",
     "load_network",
     "load_object_yaml",
     "load_planner_config",
@@ -141,10 +118,7 @@ __all__ = [
     "refine_network",
     "save_network",
     "sim_gripper_name",
-    "simulate_labels",
     "surfaces_from_mesh",
     "train_network",
     "two_jaw_pair",
-    "valve_housing_mesh",
-    "write_labels_csv",
 ]

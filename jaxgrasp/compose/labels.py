@@ -1,4 +1,9 @@
-"""Training examples and their labels (seed 003, section 6.1, Table 4) and the case-study mesh.
+"""Seed 003's training examples and their labels by simulation (section 6.1, Table 4).
+
+Moved here from ``jaxgrasp.planners.industrial`` (issue 12): the examples carry the
+simulator's primitives and are labelled by rolling grasps out in ``jaxgrasp.sim``, and a
+planner package never imports the simulator or the scene generator; compose/ joins them.
+The case-study mesh lives here too.
 
 Example families as in section 6.1, each a factorial design around a representative object:
 
@@ -51,15 +56,27 @@ import math
 import zlib
 from pathlib import Path
 
+import jax.numpy as jnp
 import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
+import jaxgrasp.sim as sim
+from jaxgrasp.geometry import grasp_frame, matrix_to_quat
+from jaxgrasp.grippers import (
+    barrett_hand,
+    expandable_gripper,
+    magnetic_plate,
+    pr2_gripper,
+    vacuum_cup,
+)
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners.industrial.features import parameters_of
 from jaxgrasp.planners.industrial.rbf import JUDGEMENTS, judgement_level
 from jaxgrasp.planners.industrial.rules import GRIPPER_CLASSES, PotentialGrasp, potential_grasps
 from jaxgrasp.planners.industrial.surfaces import ObjectDescription, Regularity, Surface
+from jaxgrasp.scene.spec import GeomSpec, ObjectSpec, PlacedObject, SceneSpec
+from jaxgrasp.types import Grasps
 
 __all__ = [
     "BINS",
@@ -209,8 +226,6 @@ def box_object(sx, sy, sz, *, cog_shift=0.0, assembly_shift=0.0, protrusions=Fal
     desc = ObjectDescription(name, tuple(_mark_bench(surfaces, g)), centre_of_gravity=cog,
                              assembly_point=(assembly_shift * sx, 0.0, sz / 2),
                              mass=_STEEL * sx * sy * sz)
-    from jaxgrasp.scene.spec import GeomSpec
-
     geoms = [GeomSpec("box", (sx / 2, sy / 2, sz / 2), (0.0, 0.0, sz / 2))]
     if protrusions:
         for sign in (-1, 1):
@@ -242,8 +257,6 @@ def hex_prism_object(flats, length, *, axis="vertical", cog_shift=0.0, name="hex
     desc = ObjectDescription(name, tuple(_mark_bench(surfaces, g)),
                              centre_of_gravity=tuple(centre + shift), assembly_point=centre,
                              mass=_STEEL * 1.5 * math.sqrt(3) * r * r * length)
-    from jaxgrasp.scene.spec import GeomSpec
-
     geoms = (GeomSpec("mesh", vertices=tuple(map(tuple, verts))),)
     return ExampleObject(name, "prism", desc, geoms, desc.mass, tuple(shift))
 
@@ -281,8 +294,6 @@ def hollow_cylinder_object(D, d, h, *, axis="vertical", cog_shift=0.0, assembly_
                                  0, 1, 0) if axis == "vertical" else (0, 0, 1))),
                              assembly_direction=(0.0, 0.0, -1.0),
                              mass=_STEEL * math.pi * (R * R - r * r) * h)
-    from jaxgrasp.scene.spec import GeomSpec
-
     geoms = []
     step = 2 * math.pi / segments
     for i in range(segments):
@@ -455,14 +466,6 @@ def write_labels_csv(path: str | Path, labels: dict[tuple[str, str], int], *,
 
 def _sim_gripper(example: Example):
     """The simulator's gripper model for an example (``LABEL_GRIPPERS``)."""
-    from jaxgrasp.grippers import (
-        barrett_hand,
-        expandable_gripper,
-        magnetic_plate,
-        pr2_gripper,
-        vacuum_cup,
-    )
-
     g = example.grasp
     if example.gripper == "two_jaw":
         return pr2_gripper() if g.external else expandable_gripper()
@@ -531,11 +534,6 @@ def sim_grasp_centre(example: Example, obj: ExampleObject, *, gripper) -> np.nda
 def _perturbed_grasps(example: Example, obj: ExampleObject, gripper, rng: np.random.Generator,
                       num: int, position_noise: float, rotation_noise_deg: float):
     """N perturbed world-frame copies of an example's grasp (jaxgrasp.types.Grasps [N])."""
-    import jax.numpy as jnp
-
-    from jaxgrasp.geometry import grasp_frame, matrix_to_quat
-    from jaxgrasp.types import Grasps
-
     g = example.grasp
     centre = sim_grasp_centre(example, obj, gripper=gripper)
     rot = np.asarray(grasp_frame(jnp.asarray(g.approach), jnp.asarray(g.closing)))
@@ -611,9 +609,6 @@ def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
                 if progress is not None:
                     progress(done, len(examples))
         return levels, rates
-    import jaxgrasp.sim as sim
-    from jaxgrasp.scene.spec import ObjectSpec, PlacedObject, SceneSpec
-
     by_name = {o.name: o for o in objects}
     levels, rates = {}, {}
     for i, ex in enumerate(examples):
