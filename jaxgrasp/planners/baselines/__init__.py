@@ -82,6 +82,8 @@ __all__ = [
 ]
 
 PLANNERS = ("pca", "antipodal")
+_PCA_DEFAULT = PCAConfig()
+_ANTIPODAL_DEFAULT = AntipodalConfig()
 
 protocol.register(protocol.PlannerEntry(
     name="pca", make=make_pca, default_config=pca_default_config,
@@ -93,7 +95,7 @@ protocol.register(protocol.PlannerEntry(
     paper="Dex-Net 2.0 (Mahler et al. 2017): gqcnn's antipodal depth-image grasp sampler"))
 
 
-def pca_plan(params: PCAParams, cloud: PointCloud, *, config: PCAConfig = PCAConfig(),
+def pca_plan(params: PCAParams, cloud: PointCloud, *, config: PCAConfig = _PCA_DEFAULT,
              gripper: Any, key: Array, table_height: Any = 0.0,
              table_normal: Any = (0.0, 0.0, 1.0), extent_padding: Any = 0.0) -> PlanResult:
     """Seed 004's PCA planner on object point clouds ``[*batch, N, 3]`` (any batch shape).
@@ -108,7 +110,7 @@ def pca_plan(params: PCAParams, cloud: PointCloud, *, config: PCAConfig = PCACon
     return protocol.batched(planner)(params, inputs, key)
 
 
-def pca_plan_depth(params: PCAParams, batch: DepthBatch, *, config: PCAConfig = PCAConfig(),
+def pca_plan_depth(params: PCAParams, batch: DepthBatch, *, config: PCAConfig = _PCA_DEFAULT,
                    gripper: Any, key: Array) -> PlanResult:
     """The PCA planner on depth maps: ``prepare`` then ``batched(make_pca(config))``."""
     planner = make_pca(config)
@@ -116,7 +118,7 @@ def pca_plan_depth(params: PCAParams, batch: DepthBatch, *, config: PCAConfig = 
 
 
 def antipodal_plan(params: AntipodalParams, inputs: DepthBatch | PointCloud, *,
-                   config: AntipodalConfig = AntipodalConfig(), gripper: Any,
+                   config: AntipodalConfig = _ANTIPODAL_DEFAULT, gripper: Any,
                    key: Array) -> PlanResult:
     """The antipodal sampler on a DepthBatch or a PointCloud (with outward normals)."""
     if isinstance(inputs, PointCloud):

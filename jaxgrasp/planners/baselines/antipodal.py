@@ -1,4 +1,4 @@
-"""A Dex-Net-style antipodal grasp sampler (Dex-Net 2.0 / gqcnn ``AntipodalDepthImageGraspSampler``).
+"""A Dex-Net-style antipodal grasp sampler (gqcnn's ``AntipodalDepthImageGraspSampler``).
 
 Depth edges are pixels whose depth jumps by more than ``depth_jump_threshold`` one pixel
 further along the depth gradient (the near, object side of a discontinuity; the analogue of
