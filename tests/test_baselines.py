@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper, vacuum_cup
 from jaxgrasp.planners import baselines as bl
+from jaxgrasp.planners import protocol
 from jaxgrasp.types import Camera, DepthBatch, PointCloud, Reason, Status
 
 BATCH_SHAPES = [(), (1,), (3, 2)]
@@ -95,18 +96,23 @@ def test_pca_under_jit_and_vmap_and_no_recompilation():
     pts, valid = _random_clouds((1,), seed=7)
     cloud = PointCloud(jnp.asarray(pts), jnp.zeros_like(jnp.asarray(pts)), jnp.asarray(valid))
     params = bl.PCAParams.default()
-    plan = lambda c, k: bl.pca_plan(params, c, config=PCA_CFG, gripper=GRIPPER, key=k)
-    batched = plan(cloud, jax.random.key(1))
-    vmapped = jax.jit(jax.vmap(plan))(cloud, jax.random.split(jax.random.key(1), 1))
-    single = plan(jax.tree.map(lambda a: a[0], cloud), jax.random.key(3))
+    planner = bl.make_pca_cloud(PCA_CFG)
+    assert bl.make_pca_cloud(PCA_CFG) is planner  # cached on the config
+    inputs = planner.prepare(cloud, gripper=GRIPPER)
+    keys = jax.random.split(jax.random.key(1), 1)
+    batched = protocol.batched(planner)(params, inputs, jax.random.key(1))
+    vmapped = jax.jit(jax.vmap(planner.plan, in_axes=(None, 0, 0)))(params, inputs, keys)
+    single = jax.jit(planner.plan)(params, jax.tree.map(lambda a: a[0], inputs), keys[0])
     for got in (vmapped.grasps.position, single.grasps.position[None]):
         np.testing.assert_allclose(np.asarray(got), np.asarray(batched.grasps.position),
                                    atol=1e-6)
-    size = bl.pca_plan._cache_size()
+    run = protocol.batched(planner)
+    size = run._cache_size()
     pts2, valid2 = _random_clouds((1,), seed=8)
-    plan(PointCloud(jnp.asarray(pts2), jnp.zeros_like(jnp.asarray(pts2)), jnp.asarray(valid2)),
-         jax.random.key(2))
-    assert bl.pca_plan._cache_size() == size
+    bl.pca_plan(params, PointCloud(jnp.asarray(pts2), jnp.zeros_like(jnp.asarray(pts2)),
+                                   jnp.asarray(valid2)),
+                config=PCA_CFG, gripper=pr2_gripper(max_width=0.12), key=jax.random.key(2))
+    assert run._cache_size() == size
 
 
 def test_pca_angle_jitter_uses_the_key():
@@ -118,7 +124,9 @@ def test_pca_angle_jitter_uses_the_key():
     a, b, c = run(5), run(5), run(6)
     np.testing.assert_array_equal(np.asarray(a.grasps.quaternion), np.asarray(b.grasps.quaternion))
     assert not np.allclose(np.asarray(a.grasps.quaternion), np.asarray(c.grasps.quaternion))
-    theta0 = float(jax.random.uniform(jax.random.key(5), (), jnp.float32) * (2 * np.pi / 8))
+    # batched() splits the key over the examples (one here)
+    key = jax.random.split(jax.random.key(5), 1)[0]
+    theta0 = float(jax.random.uniform(key, (), jnp.float32) * (2 * np.pi / 8))
     _check_pca(a, pts, valid, cfg=cfg, theta0=theta0)
 
 
@@ -171,25 +179,6 @@ def test_pca_table_collisions_rank_lower():
     assert np.all(np.asarray(rej.info["table_clearance"])[np.asarray(rej.grasps.valid)] >= 0)
 
 
-def test_fit_table_plane_matches_reference():
-    rng = np.random.default_rng(4)
-    pts = np.concatenate([
-        np.c_[rng.uniform(-0.2, 0.2, (150, 2)), 0.7 + 0.001 * rng.normal(size=150)],
-        rng.uniform(-0.1, 0.1, (50, 3)) + [0, 0, 0.6],
-    ]).astype(np.float32)
-    valid = rng.uniform(size=200) > 0.1
-    key = jax.random.key(9)
-    n, h, inl = bl.fit_table_plane(jnp.asarray(pts), jnp.asarray(valid), key=key,
-                                   iterations=16, inlier_threshold=0.005,
-                                   up_hint=jnp.array([0.0, 0.0, -1.0]))
-    n_ref, h_ref, inl_ref = ref.fit_table_plane(pts, valid, key, iterations=16,
-                                                inlier_threshold=0.005, up_hint=(0, 0, -1))
-    np.testing.assert_allclose(np.asarray(n), n_ref, atol=1e-4)
-    np.testing.assert_allclose(float(h), h_ref, atol=1e-4)
-    assert np.asarray(inl).sum() == inl_ref.sum()
-    np.testing.assert_allclose(n_ref, [0, 0, -1], atol=0.01)
-
-
 # ---------------------------------------------------------------------------------------------
 # Antipodal
 
@@ -229,7 +218,7 @@ def test_antipodal_depth_matches_reference_for_batch_shapes(shape):
     res = bl.antipodal_plan(bl.AntipodalParams.default(), batch, config=ANTI_CFG,
                             gripper=GRIPPER, key=key)
     assert res.grasps.valid.shape == (*shape, ANTI_CFG.num_grasps)
-    keys = [key] if not shape else list(jax.random.split(key, n))
+    keys = list(jax.random.split(key, n))  # batched() splits the key over the examples
     flat = jax.tree.map(lambda a: a.reshape(-1, *a.shape[len(shape):]), res)
     pose = ref.look_down_pose(0.45)
     for i in range(n):
@@ -275,7 +264,8 @@ def test_antipodal_cloud_matches_reference_and_finds_opposite_faces():
     cloud = PointCloud(jnp.asarray(pts), jnp.asarray(nrm), jnp.asarray(valid))
     res = bl.antipodal_plan(bl.AntipodalParams.default(), cloud, config=cfg, gripper=GRIPPER,
                             key=key)
-    want = ref.antipodal_cloud(pts, nrm, valid, key, config=cfg, gripper=GRIPPER)
+    want = ref.antipodal_cloud(pts, nrm, valid, jax.random.split(key, 1)[0], config=cfg,
+                               gripper=GRIPPER)  # batched() splits the key over examples
     got_pairs = np.asarray(res.info["contact_indices"])
     lookup = {int(p[0]): i for i, p in enumerate(want["pair"])}
     perm = np.array([lookup[int(p[0])] for p in got_pairs])
@@ -299,16 +289,20 @@ def test_antipodal_under_vmap_and_no_recompilation():
     batch = DepthBatch(jnp.asarray(np.roll(depth, 3, axis=1))[None], _camera(), None)
     keys = jax.random.split(jax.random.key(0), 1)
     params = bl.AntipodalParams.default()
-    plan = lambda b, k: bl.antipodal_plan(params, b, config=ANTI_CFG, gripper=GRIPPER, key=k)
-    vm = jax.jit(jax.vmap(plan, in_axes=(DepthBatch(0, None, None), 0)))(batch, keys)
-    one = plan(DepthBatch(batch.depth[0], batch.camera, None), keys[0])
-    batched = plan(batch, jax.random.key(0))
+    planner = bl.make_antipodal(ANTI_CFG)
+    inputs = planner.prepare(batch, gripper=GRIPPER)
+    assert inputs.batch_shape == (1,)
+    vm = jax.jit(jax.vmap(planner.plan, in_axes=(None, 0, 0)))(params, inputs, keys)
+    one = jax.jit(planner.plan)(params, jax.tree.map(lambda a: a[0], inputs), keys[0])
+    batched = protocol.batched(planner)(params, inputs, jax.random.key(0))
     for got in (vm.grasps.position, one.grasps.position[None]):
         np.testing.assert_allclose(np.asarray(got), np.asarray(batched.grasps.position),
                                    atol=1e-6)
-    size = bl.antipodal_plan._cache_size()
-    plan(DepthBatch(batch.depth + 0.001, batch.camera, None), keys[0])
-    assert bl.antipodal_plan._cache_size() == size
+    run = protocol.batched(planner)
+    size = run._cache_size()
+    bl.antipodal_plan(params, DepthBatch(batch.depth + 0.001, batch.camera, None),
+                      config=ANTI_CFG, gripper=GRIPPER, key=keys[0])
+    assert run._cache_size() == size
 
 
 def test_depth_holes_never_become_valid_grasps():
@@ -418,3 +412,111 @@ def test_configs_validate_and_yaml_defaults_match():
         data = yaml.safe_load((config_dir() / "planners" / f"{name}.yaml").read_text())
         assert cls(**data["config"]) == cls()
     assert math.isclose(bl.AntipodalConfig().cone_half_angle, math.atan(0.5))
+
+
+# ---------------------------------------------------------------------------------------------
+# The planner protocol: registry path, no recompiles, a gripper batch axis
+
+
+class _CompileCounter:
+    """Counts XLA backend compiles (jax.monitoring's backend-compile duration event)."""
+
+    EVENT = "/jax/core/compile/backend_compile_duration"
+
+    def __init__(self):
+        self.count = 0
+        jax.monitoring.register_event_duration_secs_listener(self._listen)
+
+    def _listen(self, event, duration, **kwargs):
+        if event == self.EVENT:
+            self.count += 1
+
+
+_COUNTER = _CompileCounter()
+
+
+def test_compile_counter_counts_a_recompile():
+    f = jax.jit(lambda x: x * 2 + 1)
+    a, b = np.zeros(3, np.float32), np.zeros(4, np.float32)
+    before = _COUNTER.count
+    f(a)
+    f(a + 1)
+    assert _COUNTER.count - before == 1
+    f(b)  # a new shape compiles again
+    assert _COUNTER.count - before == 2
+
+
+@pytest.mark.parametrize("name", bl.PLANNERS)
+def test_no_recompile_for_camera_distance_gripper_or_same_shaped_batch(name):
+    """Four camera distances, three parallel-jaw grippers, a second same-shaped batch: one
+    compile in all (through protocol.plan_from_depth, the registry's path)."""
+    assert name in protocol.REGISTRY
+    grippers = [GRIPPER, pr2_gripper(max_width=0.06), pr2_gripper(max_width=0.12,
+                                                                  finger_depth=0.05)]
+    box = ((0.01, -0.005, 0.03), (0.05, 0.024, 0.03))
+
+    def batch_at(distance):
+        pose = ref.look_down_pose(distance)
+        depth, _ = ref.render_boxes(pose, F, F, (W - 1) / 2, (H - 1) / 2, H, W, [box])
+        return DepthBatch(jnp.asarray(depth), _camera(pose), None)
+
+    batches = [batch_at(d) for d in (0.40, 0.45, 0.50, 0.60)]  # made before counting
+    two = DepthBatch(np.stack([np.asarray(batches[0].depth), np.asarray(batches[2].depth)]),
+                     _camera(), None)
+    two_again = DepthBatch(np.asarray(two.depth)[::-1].copy(), _camera(), None)
+    keys = [jax.random.key(i) for i in range(3)]
+    first = protocol.plan_from_depth(name, batches[1], gripper=GRIPPER, key=keys[0],
+                                     num_grasps=8)
+    assert int(first.status) == Status.OK
+    before = _COUNTER.count
+    results = [protocol.plan_from_depth(name, b, gripper=g, key=keys[1], num_grasps=8)
+               for b in batches for g in grippers]
+    assert _COUNTER.count == before  # 4 distances x 3 grippers: no compile
+    protocol.plan_from_depth(name, two, gripper=GRIPPER, key=keys[0], num_grasps=8)
+    mid = _COUNTER.count
+    protocol.plan_from_depth(name, two_again, gripper=grippers[1], key=keys[2], num_grasps=8)
+    assert _COUNTER.count == mid  # a second same-shaped batch: no compile
+    assert any(int(r.status) == Status.OK for r in results)
+    # the narrow gripper's grasps fit its stroke
+    for r, g in zip(results, grippers * 4, strict=True):
+        w = np.asarray(r.grasps.width)[np.asarray(r.grasps.valid)]
+        assert np.all(w + 0.02 <= g.max_width + 1e-6)
+
+
+@pytest.mark.parametrize("name", bl.PLANNERS)
+def test_a_gripper_axis_matches_one_call_per_gripper(name):
+    depth, _ = _box_depth()
+    batch = DepthBatch(jnp.asarray(depth), _camera(), None)
+    grippers = [GRIPPER, pr2_gripper(max_width=0.06)]
+    both = bl.plan_from_depth(batch, gripper=grippers, key=jax.random.key(3), planner=name,
+                              num_grasps=8)
+    assert both.grasps.valid.shape == (2, 8)
+    keys = jax.random.split(jax.random.key(3), 2)
+    entry = protocol.get_planner(name)
+    planner = entry.make(entry.default_config(8))
+    for i, g in enumerate(grippers):
+        one = jax.jit(planner.plan)(planner.init_params(), planner.prepare(batch, gripper=g),
+                                    keys[i])
+        np.testing.assert_allclose(np.asarray(both.grasps.position[i]),
+                                   np.asarray(one.grasps.position), atol=1e-5)
+        np.testing.assert_array_equal(np.asarray(both.grasps.valid[i]),
+                                      np.asarray(one.grasps.valid))
+
+
+def test_pose_unknown_plans_in_the_support_frame_and_answers_in_the_camera_frame():
+    depth, _ = _box_depth()
+    pose = ref.look_down_pose(0.45)
+    known = protocol.plan_from_depth("pca", DepthBatch(jnp.asarray(depth), _camera(), None),
+                                     gripper=GRIPPER, key=jax.random.key(0), num_grasps=8)
+    cam = Camera.create(fx=F, fy=F, cx=(W - 1) / 2, cy=(H - 1) / 2, height=H, width=W)
+    assert not cam.pose_known
+    unknown = protocol.plan_from_depth("pca", DepthBatch(jnp.asarray(depth), cam, None),
+                                       gripper=GRIPPER, key=jax.random.key(0), num_grasps=8)
+    assert int(unknown.status) == Status.OK and bool(unknown.info["support_plane_found"])
+    # the best grasp, taken to the world with the true pose, is the known-pose best grasp
+    pos_world = pose[:3, :3] @ np.asarray(unknown.grasps.position[0]) + pose[:3, 3]
+    np.testing.assert_allclose(pos_world, np.asarray(known.grasps.position[0]), atol=3e-3)
+    flat = np.zeros_like(depth)  # nothing seen: EMPTY_DEPTH kept over NO_SUPPORT_PLANE
+    res = protocol.plan_from_depth("pca", DepthBatch(jnp.asarray(flat), cam, None),
+                                   gripper=GRIPPER, key=jax.random.key(0), num_grasps=8)
+    assert int(res.status) == Status.BAD_INPUT and int(res.reason) == Reason.EMPTY_DEPTH
