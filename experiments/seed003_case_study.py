@@ -32,9 +32,9 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from jaxgrasp.compose import labels as examples
 from jaxgrasp.compose.networks import GRIPPERS, train_and_score, train_networks
 from jaxgrasp.io import atomic_write_text
-from jaxgrasp.compose import labels as examples
 from jaxgrasp.planners.industrial import rbf
 from jaxgrasp.planners.industrial.planner import load_planner_config, rank_grasps
 from jaxgrasp.planners.industrial.surfaces import (

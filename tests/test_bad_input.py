@@ -17,9 +17,8 @@ from jaxgrasp import io
 from jaxgrasp.geometry import depth_to_pointcloud
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.perception import validate
-from jaxgrasp.planners import MAX_NUM_GRASPS, check_num_grasps, plan_from_depth
+from jaxgrasp.planners import MAX_NUM_GRASPS, check_num_grasps, plan_from_depth, protocol
 from jaxgrasp.planners import baselines as bl
-from jaxgrasp.planners import protocol
 from jaxgrasp.planners import planar_slices as ps
 from jaxgrasp.planners import template_library as tl
 from jaxgrasp.types import Camera, DepthBatch, Reason, Status

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from reference_industrial import axis_terms_np, slenderness_np
 
-from jaxgrasp.planners.industrial import features, rules
 from jaxgrasp.compose.labels import box_object
+from jaxgrasp.planners.industrial import features, rules
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from jaxgrasp.planners.industrial import rules, surfaces
 from jaxgrasp.compose.labels import box_object, valve_housing_mesh
+from jaxgrasp.planners.industrial import rules, surfaces
 from jaxgrasp.planners.industrial.surfaces import Surface
 
 
