@@ -1,4 +1,4 @@
-"""Tests of the tabletop segmentation (jaxgrasp.planners.segmentation)."""
+"""Tests of the tabletop segmentation (jaxgrasp.perception.segmentation)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from jaxgrasp.planners import segmentation as sg
+from jaxgrasp.perception import segmentation as sg
 
 
 def _scene(rng, tilt=0.0):

@@ -5,6 +5,8 @@
 - :mod:`~jaxgrasp.perception.frames`: without a camera pose, the gravity-aligned planning
   frame built on the support plane, and the wrapper that every depth planner's
   ``plan_from_depth`` goes through (:func:`plans_in_support_frame`).
+- :mod:`~jaxgrasp.perception.segmentation`: seed 004's tabletop segmentation (table plane,
+  object points, clusters), shared by the depth planners.
 - :mod:`~jaxgrasp.perception.validate`: the one rule for bad depth (:func:`check_depth` at the
   public boundary, :func:`depth_status` inside jit).
 """

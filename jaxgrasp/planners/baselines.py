@@ -53,7 +53,7 @@ plane found by a fixed-iteration RANSAC (explicit key) refined by least squares 
 object points are those more than ``above_table`` above it. With a segmentation the table
 points (id 0) are fitted by least squares (without table pixels: the plane facing the camera
 through the farthest point) and the object is the given id (default: the id with the most
-pixels). A fuller segmentation lives in ``planners/templates.py``.
+pixels). A fuller segmentation lives in ``perception/segmentation.py``.
 
 Gripper convention used for the collision checks: pads centred on the grasp origin along z,
 fingertips ``pad_height / 2`` beyond it, palm face ``finger_depth`` behind the fingertips.
