@@ -56,6 +56,7 @@ __all__ = [
     "load_gripper",
     "magnetic_plate",
     "open_hand_box",
+    "open_hand_corners",
     "pr2_gripper",
     "unused_fields",
     "vacuum_cup",
@@ -468,6 +469,8 @@ class GripperGeometry:
     palm_size: Float[Array, "*batch 3"]
     template_width: Float[Array, "*batch"]
     friction: Float[Array, "*batch"]
+    finger_length: Float[Array, "*batch"]
+    max_spread: Float[Array, "*batch"]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -511,3 +514,161 @@ def box_corners(lower: Float[Array, "*k 3"], upper: Float[Array, "*k 3"]
     """The 8 corners of axis-aligned boxes, x slowest, z fastest (sign order -, +)."""
     signs = np.array([[sx, sy, sz] for sx in (0, 1) for sy in (0, 1) for sz in (0, 1)], bool)
     return jnp.where(jnp.asarray(signs), upper[..., None, :], lower[..., None, :])
+
+
+# The open hand's boxes, posed as the rollout protocol poses them (jaxgrasp.sim.grippers_mjcf
+# builds the same boxes as MuJoCo geoms; its hand_corners is the reference in the tests).
+_BARRETT_BEND = math.radians(30.0)  # distal link bent inwards against the proximal one
+_BARRETT_OPEN = 0.8  # rad: how far a finger bends outwards past straight
+_NEWTON_STEPS = 30
+
+
+def _rot_z(angle: Array) -> Array:
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, -s, zero], -1), jnp.stack([s, c, zero], -1),
+                      jnp.stack([zero, zero, one], -1)], -2)
+
+
+def _rot_y(angle: Array) -> Array:
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, zero, s], -1), jnp.stack([zero, one, zero], -1),
+                      jnp.stack([-s, zero, c], -1)], -2)
+
+
+def _posed_box(centre: Array, rotation: Array, half: Array) -> Array:
+    """``[*k, 8, 3]`` corners of a box (centre ``[*k, 3]``, rotation ``[*k, 3, 3]``, half
+    sizes ``[*k, 3]``) in MuJoCo's corner order (x slowest, sign -, +)."""
+    signs = jnp.asarray([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)],
+                        jnp.float32)
+    local = jnp.reshape(signs, (1,) * (half.ndim - 1) + (8, 3)) * half[..., None, :]
+    return centre[..., None, :] + jnp.einsum("...ij,...mj->...mi", rotation, local)
+
+
+def _parallel_jaw_boxes(g: GripperGeometry, width: Array, clearance: float) -> Array:
+    """Palm and the two finger boxes of the open parallel jaw, ``[*k, 24, 3]``."""
+    shape = jnp.shape(width)
+    b = lambda x: jnp.broadcast_to(x, shape)
+    px, py, pz = (b(g.palm_size[..., i]) for i in range(3))
+    face_z = b(g.pad_height / 2 - g.finger_depth)
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (*shape, 3, 3))
+    boxes = [_posed_box(jnp.stack([b(0.0 * px), b(0.0 * px), face_z - pz / 2], -1), eye,
+                        jnp.stack([px / 2, py / 2, pz / 2], -1))]
+    q = jnp.maximum(jnp.minimum(width / 2 + clearance, g.max_width / 2), g.min_width / 2)
+    t = b(g.finger_thickness)
+    half = jnp.stack([t / 2, b(g.pad_width / 2), b(g.finger_depth / 2)], -1)
+    z = b(g.pad_height / 2 - g.finger_depth / 2)
+    for angle in (math.pi, 0.0):  # finger 1 at -x, finger 2 at +x
+        c, s = math.cos(angle), math.sin(angle)
+        radius = q + t / 2
+        centre = jnp.stack([radius * c, radius * s, z], -1)
+        boxes.append(_posed_box(centre, _rot_z(jnp.full(shape, angle, jnp.float32)), half))
+    return jnp.concatenate(boxes, -2)
+
+
+def _barrett_tip(theta: Array, reach: Array, side: Array) -> tuple[Array, Array]:
+    """Fingertip (x, z) from the hinge at flexion ``theta`` (finger along +z at 0)."""
+    return (reach * jnp.sin(theta) + side * jnp.cos(theta),
+            reach * jnp.cos(theta) - side * jnp.sin(theta))
+
+
+def _barrett_angle(half_opening: Array, base: Array, reach: Array, side: Array) -> Array:
+    """Flexion at which the fingertips stand ``2 half_opening`` apart (fixed Newton steps)."""
+    target = jnp.clip(base - half_opening, _barrett_tip(-_BARRETT_OPEN, reach, side)[0], reach)
+
+    def step(_, theta):
+        x, z = _barrett_tip(theta, reach, side)
+        return jnp.clip(theta - (x - target) / jnp.maximum(z, 1e-3), -_BARRETT_OPEN, 1.5)
+
+    return jax.lax.fori_loop(0, _NEWTON_STEPS, step, jnp.zeros_like(target))
+
+
+def _three_finger_boxes(g: GripperGeometry, width: Array, fingers: Array | None,
+                        clearance: float) -> tuple[Array, Array]:
+    """Palm, spread and finger boxes of the open Barrett-like hand ``[*k, 72, 3]``, and the
+    approach offset ``[*k]`` (the hand moves on until the fingertips reach the contacts)."""
+    shape = jnp.shape(width)
+    b = lambda x: jnp.broadcast_to(jnp.asarray(x, jnp.float32), shape)
+    px, py, pz = (b(g.palm_size[..., i]) for i in range(3))
+    length = b(jnp.where(g.finger_length > 0, g.finger_length, g.finger_depth))
+    base = b(jnp.minimum(0.75 * g.palm_size[..., 0] / 2, g.max_width / 2))
+    reach = 0.6 * length + 0.4 * length * math.cos(_BARRETT_BEND)
+    side = 0.4 * length * math.sin(_BARRETT_BEND)
+    theta_contact = _barrett_angle(width / 2, base, reach, side)
+    theta_open = jnp.maximum(_barrett_angle(width / 2 + clearance, base, reach, side),
+                             -_BARRETT_OPEN)
+    spread = (b(0.0) if fingers is None
+              else jnp.clip(fingers[..., 0], 0.0, b(g.max_spread)))
+    proximal, distal = 0.6 * length, 0.4 * length
+    t = b(g.finger_thickness)
+    pw = b(g.pad_width)
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=jnp.float32), (*shape, 3, 3))
+    zero = b(0.0)
+    apply = lambda rot, v: jnp.einsum("...ij,...j->...i", rot, v)
+    boxes = [_posed_box(jnp.stack([zero, zero, -pz / 2], -1), eye,
+                        jnp.stack([px / 2, py / 2, pz / 2], -1))]
+    y_off = py / 4
+    bend = _rot_y(jnp.full(shape, _BARRETT_BEND, jnp.float32))
+    distal_pos = jnp.stack([-t / 2 * math.cos(_BARRETT_BEND) + distal / 2 * math.sin(_BARRETT_BEND),
+                            zero, proximal + t / 2 * math.sin(_BARRETT_BEND)
+                            + distal / 2 * math.cos(_BARRETT_BEND)], -1)
+    placements = [(-base, -y_off, 0.0, 1.0), (-base, y_off, 0.0, -1.0), (base, zero, math.pi, 0.0)]
+    for x, y, yaw, spread_sign in placements:
+        hinge = jnp.stack([x, y, zero], -1)
+        parent = eye
+        if spread_sign:  # the two fingers on spread hinges (axis +-z), with a small box
+            parent = _rot_z(spread_sign * spread)
+            boxes.append(_posed_box(hinge + apply(parent, jnp.stack([zero, zero, b(-0.004)], -1)),
+                                    parent, jnp.stack([b(0.008), b(0.008), b(0.004)], -1)))
+        finger = parent @ _rot_z(jnp.full(shape, yaw, jnp.float32)) @ _rot_y(theta_open)
+        boxes.append(_posed_box(
+            hinge + apply(finger, jnp.stack([-t / 2, zero, proximal / 2], -1)), finger,
+            jnp.stack([t / 2, pw / 2, proximal / 2], -1)))
+        boxes.append(_posed_box(hinge + apply(finger, distal_pos), finger @ bend,
+                                jnp.stack([t / 2, pw / 2, distal / 2], -1)))
+    _, z_contact = _barrett_tip(theta_contact, reach, side)
+    return jnp.concatenate(boxes, -2), -z_contact
+
+
+def open_hand_corners(
+    geometry: GripperGeometry,
+    width: Float[Array, "*k"],
+    fingers: Float[Array, "*k F"] | None = None,
+    *,
+    kind: GripperKind | str,
+    finger_clearance: float,
+    pregrasp_offset: float,
+) -> tuple[Float[Array, "*k M 3"], Float[Array, "*k M 3"]]:
+    """Corners of every box of the open hand in the grasp frame, at the grasp and at the
+    pre-grasp (pure; traceable, so a new gripper of the same kind does not recompile).
+
+    The hand is posed as the rollout protocol poses it: fingers open for the opening plus
+    ``finger_clearance`` on each side, the hand at the end of the approach (for the
+    Barrett-like hand the fingertips at the contacts) and ``pregrasp_offset`` further back
+    along -z. The boxes are those the simulator builds (``jaxgrasp.sim.grippers_mjcf``, whose
+    ``hand_corners`` is the reference in the tests): palm and two fingers for the parallel
+    jaw (M = 24); palm, two spread knuckles and three bent two-link fingers for the
+    three-finger hand (M = 72).
+
+    Args:
+      geometry: the gripper's sizes, broadcast against ``width``.
+      width: ``[*k]`` opening at contact.
+      fingers: ``[*k, F]`` finger configuration (three-finger: spread angle first) or None.
+      kind: ``parallel_jaw`` or ``three_finger`` (static).
+      finger_clearance, pregrasp_offset: the protocol's values (static, metres).
+    Returns:
+      (at the grasp ``[*k, M, 3]``, at the pre-grasp ``[*k, M, 3]``).
+    """
+    kind = GripperKind(kind)
+    width = jnp.asarray(width, jnp.float32)
+    if kind == GripperKind.PARALLEL_JAW:
+        corners, approach = _parallel_jaw_boxes(geometry, width, finger_clearance), 0.0 * width
+    elif kind == GripperKind.THREE_FINGER:
+        corners, approach = _three_finger_boxes(geometry, width, fingers, finger_clearance)
+    else:
+        raise ValueError(f"kind: open-hand corners are modelled for parallel_jaw and "
+                         f"three_finger grippers, got {kind.value!r}")
+    up = jnp.reshape(jnp.asarray([0.0, 0.0, 1.0], jnp.float32), (1,) * (corners.ndim - 1) + (3,))
+    at_grasp = corners + approach[..., None, None] * up
+    return at_grasp, at_grasp - pregrasp_offset * up

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -344,12 +345,15 @@ def test_table_check_skips_grasps_whose_hand_enters_the_table():
                           max_objects=1).for_gripper(g), height_range=lib.height_range)
     params = tp.default_params(cfg.distance)
     lowest = {}
-    for name, grip, retreat in (("unchecked", None, 0.0), ("checked", g, 0.0),
-                                ("retreat", g, 0.05)):
-        c = dataclasses.replace(cfg, max_retreat=retreat)
+    # "unchecked": a clearance far below the table lets every hand through
+    for name, clearance, retreat in (("unchecked", -1.0, 0.0),
+                                     ("checked", cfg.table_clearance, 0.0),
+                                     ("retreat", cfg.table_clearance, 0.05)):
+        c = dataclasses.replace(cfg, max_retreat=retreat, table_clearance=clearance,
+                                num_grasps=24)
         inputs = tp.prepare_inputs(jax.random.key(0), cloud.points, cloud.valid, vp, lib,
-                                   config=c, gripper=grip)
-        res = tp._plan_jit(params, inputs, config=c, key=jax.random.key(0), num_grasps=24)
+                                   config=c, gripper=g)
+        res = jax.jit(functools.partial(tp.plan, config=c))(params, inputs, jax.random.key(0))
         valid = np.asarray(res.grasps.valid)
         rot = np.asarray(quat_to_matrix(res.grasps.quaternion))[valid]
         pos = np.asarray(res.grasps.position)[valid]

@@ -20,6 +20,9 @@ config:
   workspace_min: [-0.6, -0.6, -0.05]
   workspace_max: [0.6, 0.6, 0.8]
   chunk_size: null           # candidates per chunk of the |C| x |L| matrix (null = auto)
+  finger_clearance: 0.01     # metres: the rollout protocol's extra opening per side (SimConfig)
+  pregrasp_offset: 0.05      # metres: the rollout protocol's pre-grasp, along -z (SimConfig)
+  num_grasps: 16             # K, grasps per scene
 params:
   A:
     w1: 50.0                 # eq. 1: weight of surface-surface tiles

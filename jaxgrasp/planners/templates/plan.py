@@ -1,0 +1,545 @@
+"""The planner (paper sections 2.2-2.6 joined): prepare on the host, plan for one scene.
+
+:func:`prepare` is the one host-side step; :func:`plan` is pure and written for one scene
+(``jaxgrasp.planners.protocol.batched`` maps it over batches).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int
+
+from jaxgrasp.data import template_library_path
+from jaxgrasp.geometry import deproject, matrix_to_quat
+from jaxgrasp.grippers import GripperGeometry, GripperKind, GripperSpec, open_hand_corners
+from jaxgrasp.perception.frames import estimate_support_frame, invert_pose, transform_grasps
+from jaxgrasp.perception.segmentation import segment_scene, subsample
+from jaxgrasp.perception.validate import check_depth_batch, plan_status
+from jaxgrasp.planners.templates.config import TemplateConfig, TemplateParams
+from jaxgrasp.planners.templates.distances import match_costs
+from jaxgrasp.planners.templates.frames import candidate_frames, rotation_frames
+from jaxgrasp.planners.templates.heightmap import extract_heightmap
+from jaxgrasp.planners.templates.library import TemplateLibrary, compact_failures, load_library
+from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Reason, pytree_dataclass, static_field
+
+__all__ = [
+    "GRIPPER_KINDS",
+    "LibraryArrays",
+    "TemplateInputs",
+    "default_library_path",
+    "library_arrays",
+    "library_hand_corners",
+    "plan",
+    "prepare",
+    "prepare_inputs",
+]
+
+GRIPPER_KINDS = (GripperKind.PARALLEL_JAW.value, GripperKind.THREE_FINGER.value)
+_MIN_RETREAT_RISE = 0.3
+_MIN_LIBRARY_BUCKET = 8
+_SEGMENT_POINTS = 1024
+_PREPARE_KEY = 4  # the fixed key prepare uses when given none (RANSAC, subsampling)
+_DEFAULT_GRIPPER_OF_KIND = {GripperKind.PARALLEL_JAW: "pr2", GripperKind.THREE_FINGER: "barrett"}
+
+
+@pytree_dataclass
+class LibraryArrays:
+    """The arrays of a :class:`TemplateLibrary` the planner reads, entries padded to a bucket.
+
+    Attributes (``[*batch, ...]`` leading axes when part of :class:`TemplateInputs`):
+      heights, types, envelope: templates and hand envelopes ``[L, T]``.
+      template_from_grasp: ``[L, 4, 4]``; fingers ``[L, F]``; entry_valid ``[L]`` (False in
+        the padding: L is the next power of two >= 8 of the entry count, a documented
+        bucket, so a library of another size in the same bucket does not recompile).
+      failure_heights, failure_types: ``[P, T]``; failure_entry, failure_valid ``[P]`` (the
+        pool cut to its valid failures and padded to a power of two).
+    """
+
+    heights: Float[Array, "*b L T"]
+    types: Int[Array, "*b L T"]
+    envelope: Float[Array, "*b L T"]
+    template_from_grasp: Float[Array, "*b L 4 4"]
+    fingers: Float[Array, "*b L F"]
+    entry_valid: Bool[Array, "*b L"]
+    failure_heights: Float[Array, "*b P T"]
+    failure_types: Int[Array, "*b P T"]
+    failure_entry: Int[Array, "*b P"]
+    failure_valid: Bool[Array, "*b P"]
+
+
+def library_arrays(library: TemplateLibrary) -> LibraryArrays:
+    """The library's arrays for planning: failures compacted, entries padded (host side)."""
+    lib = compact_failures(library)
+    num = library.num_entries
+    size = max(_MIN_LIBRARY_BUCKET, 1 << max(num - 1, 0).bit_length())
+    take = np.r_[np.arange(num), np.zeros(size - num, np.int64)].astype(np.int32)
+    pick = lambda a: jnp.asarray(np.asarray(a)[take])
+    return LibraryArrays(
+        heights=pick(lib.heights), types=pick(lib.types), envelope=pick(lib.envelope),
+        template_from_grasp=pick(lib.template_from_grasp), fingers=pick(lib.fingers),
+        entry_valid=jnp.asarray(np.arange(size) < num),
+        failure_heights=lib.failure_heights, failure_types=lib.failure_types,
+        failure_entry=lib.failure_entry, failure_valid=lib.failure_valid,
+    )
+
+
+@pytree_dataclass
+class TemplateInputs:
+    """Everything :func:`plan` needs for one scene; every leaf has leading axes ``*b``.
+
+    Attributes:
+      object_points: ``[K, N, 3]`` planning-frame points of K object clusters;
+        object_valid ``[K, N]``. K is the cluster bucket: the next power of two of the
+        largest number of clusters with points in the batch (at most ``max_objects``).
+      frames: ``[F, 4, 4]`` planning-from-template facet frames (rotation 0), the valid ones
+        first; F = K * ``max_facets``. frame_object ``[F]`` int32 cluster of each frame;
+        frame_valid ``[F]``.
+      viewpoint: ``[3]`` camera centre; table_normal ``[3]`` (up); table_offset ``[]``.
+      library: :class:`LibraryArrays`.
+      template_width: ``[]`` heightmap side (metres); height_range ``[2]`` (low, high).
+      gripper: the gripper's :class:`~jaxgrasp.grippers.GripperGeometry`.
+      output_from_planning: ``[4, 4]`` pose that takes planning-frame grasps to the frame
+        they are returned in (identity with a known camera pose; camera-from-planning when
+        the planning frame was built on the support plane).
+      plane_found: ``[]`` False where no support plane was found (BAD_INPUT,
+        NO_SUPPORT_PLANE).
+      depth_reason: ``[]`` int32 Reason of the depth check (NONE or EMPTY_DEPTH).
+      gripper_kind: static, the gripper's kind (picks the hand model).
+    """
+
+    object_points: Float[Array, "*b K N 3"]
+    object_valid: Bool[Array, "*b K N"]
+    frames: Float[Array, "*b F 4 4"]
+    frame_object: Int[Array, "*b F"]
+    frame_valid: Bool[Array, "*b F"]
+    viewpoint: Float[Array, "*b 3"]
+    table_normal: Float[Array, "*b 3"]
+    table_offset: Float[Array, "*b"]
+    library: LibraryArrays
+    template_width: Float[Array, "*b"]
+    height_range: Float[Array, "*b 2"]
+    gripper: GripperGeometry
+    output_from_planning: Float[Array, "*b 4 4"]
+    plane_found: Bool[Array, "*b"]
+    depth_reason: Int[Array, "*b"]
+    gripper_kind: str = static_field(default=GripperKind.PARALLEL_JAW.value)
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return tuple(jnp.shape(self.table_offset))
+
+
+# ----------------------------------------------------------------------------- prepare (host)
+
+
+@functools.partial(jax.jit, static_argnames=("num_points", "max_clusters", "num_object_points"))
+def _segment_and_sample(key, points, valid, viewpoint, *, num_points, max_clusters,
+                        num_object_points):
+    """Segmentation plus a per-cluster subsample of ``num_object_points`` points."""
+    k_seg, k_sub = jax.random.split(key)
+    seg = segment_scene(k_seg, points, valid, viewpoint, num_points=num_points,
+                        max_clusters=max_clusters)
+    keys = jax.random.split(k_sub, max_clusters)
+
+    def per_cluster(kk, c):
+        idx, ok = subsample(kk, (seg.labels == c) & seg.valid, num_object_points)
+        return seg.points[idx], ok & seg.cluster_valid[c]
+
+    obj, ok = jax.vmap(per_cluster)(keys, jnp.arange(max_clusters))
+    return seg.table.normal, seg.table.offset, obj, ok
+
+
+def _frames_of_clusters(obj: np.ndarray, ok: np.ndarray, viewpoint: np.ndarray,
+                        num_clusters: int, config: TemplateConfig, width: float):
+    """Clusters with points first (``num_clusters`` of them) and their facet frames (scipy
+    hulls, one per cluster: the host part of candidate generation)."""
+    keep = np.flatnonzero(ok.any(1))[:num_clusters]
+    take = np.r_[keep, np.zeros(num_clusters - len(keep), np.int64)].astype(np.int32)
+    obj, ok = obj[take], ok[take] & (np.arange(num_clusters) < len(keep))[:, None]
+    size = num_clusters * config.max_facets
+    frames = np.tile(np.eye(4, dtype=np.float32), (size, 1, 1))
+    owner = np.zeros(size, np.int32)
+    valid = np.zeros(size, bool)
+    count = 0
+    for c in range(len(keep)):
+        f, v = candidate_frames(obj[c][ok[c]], viewpoint, max_facets=config.max_facets,
+                                tile=width / config.num_tiles)
+        n = int(v.sum())
+        frames[count:count + n], owner[count:count + n] = f[v], c
+        valid[count:count + n] = True
+        count += n
+    return obj, ok, frames, owner, valid
+
+
+def _example_inputs(seg, num_clusters, viewpoint, config, width):
+    """Host arrays of one scene from its segmentation (see :class:`TemplateInputs`)."""
+    normal, offset, obj, ok = seg
+    obj, ok, frames, owner, valid = _frames_of_clusters(
+        np.asarray(obj), np.asarray(ok), np.asarray(viewpoint, np.float64), num_clusters,
+        config, width)
+    return dict(object_points=obj, object_valid=ok, frames=frames, frame_object=owner,
+                frame_valid=valid, viewpoint=np.asarray(viewpoint, np.float32),
+                table_normal=np.asarray(normal), table_offset=np.asarray(offset))
+
+
+def _cluster_bucket(segs, config: TemplateConfig) -> int:
+    """K: the next power of two of the most clusters with points (at least 1, at most
+    ``max_objects``)."""
+    most = max([int(np.asarray(ok).any(1).sum()) for *_, ok in segs] + [1])
+    return min(1 << (most - 1).bit_length(), config.max_objects)
+
+
+def _segment(key, points, valid, viewpoint, config):
+    return _segment_and_sample(key, points, valid, viewpoint, num_points=_SEGMENT_POINTS,
+                               max_clusters=config.max_objects,
+                               num_object_points=config.num_object_points)
+
+
+def _check_gripper(gripper: Any) -> GripperSpec:
+    if not isinstance(gripper, GripperSpec):
+        raise TypeError(f"gripper must be a GripperSpec, got {type(gripper).__name__}")
+    if gripper.kind.value not in GRIPPER_KINDS:
+        raise ValueError(f"gripper: the template planner plans for {', '.join(GRIPPER_KINDS)} "
+                         f"grippers, got a {gripper.kind.value} gripper {gripper.name!r}")
+    return gripper
+
+
+def default_library_path(gripper: GripperSpec) -> Path:
+    """Where the planner looks for a library when none is given.
+
+    ``$JAXGRASP_TEMPLATE_LIBRARY`` if set, else the library shipped with the package for the
+    gripper (``jaxgrasp/data/templates/<gripper.name>.npz``, built by ``python -m
+    jaxgrasp.data.build``; see :func:`jaxgrasp.data.template_library_path`), else the one
+    shipped for the default gripper of its kind (``pr2`` for a parallel jaw, ``barrett`` for
+    a three-finger hand): a library is data, and serves any gripper of its kind with the
+    same template width.
+
+    Raises:
+      ValueError: no library is packaged for this gripper or its kind.
+    """
+    env = os.environ.get("JAXGRASP_TEMPLATE_LIBRARY")
+    if env:
+        return Path(env)
+    try:
+        return template_library_path(gripper.name)
+    except ValueError:
+        fallback = _DEFAULT_GRIPPER_OF_KIND.get(gripper.kind)
+        if fallback is None:
+            raise
+        return template_library_path(fallback)
+
+
+@functools.lru_cache(maxsize=8)
+def _load_cached(path: str, mtime_ns: int) -> TemplateLibrary:
+    del mtime_ns  # part of the key: an edited file is read again
+    return load_library(path)
+
+
+def _library(library: Any, gripper: GripperSpec, config: TemplateConfig) -> TemplateLibrary:
+    """The library to plan with, checked against the gripper and the config."""
+    if library is None:
+        path = default_library_path(gripper)
+        if not path.exists():
+            raise FileNotFoundError(
+                f"library: no template library given and none at {str(path)!r}; build one "
+                "with `python experiments/make_demos.py` (or `python -m jaxgrasp.data.build`)"
+                " or pass library=PATH (or set JAXGRASP_TEMPLATE_LIBRARY)")
+        library = _load_cached(str(path), path.stat().st_mtime_ns)
+    elif not isinstance(library, TemplateLibrary):
+        library = load_library(library)
+    if library.num_entries == 0:
+        raise ValueError("library: the template library has no entries")
+    width = config.for_gripper(gripper).width()
+    if library.num_tiles != config.num_tiles or abs(library.template_width - width) > 1e-9:
+        raise ValueError(
+            f"library: built for {library.num_tiles} tiles of width {library.template_width} m,"
+            f" but the planner uses {config.num_tiles} tiles of width {width} m")
+    return library
+
+
+def _broadcast(tree: Any, batch_shape: tuple[int, ...]) -> Any:
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, (*batch_shape, *jnp.shape(x))), tree)
+
+
+def prepare(
+    data: DepthBatch, *, gripper: GripperSpec, config: TemplateConfig,
+    library: TemplateLibrary | str | os.PathLike | None = None, key: Array | None = None,
+) -> TemplateInputs:
+    """THE host-side step of the template planner (impure: scipy, file reads; un-jitted).
+
+    Validates once (the shared depth and camera rule, the gripper kind, the library against
+    the gripper's template width); without a camera pose builds the planning frame on the
+    support plane (:func:`~jaxgrasp.perception.frames.estimate_support_frame`); segments
+    each scene (jitted, one compile per image size) and computes each object's convex hull
+    facets (scipy, a call per object; the buckets are the cluster count K, a power of two,
+    and the library size, see :class:`TemplateInputs` and :class:`LibraryArrays`).
+
+    Args:
+      data: a DepthBatch with any batch shape.
+      gripper: a parallel-jaw or three-finger GripperSpec (its sizes become arrays).
+      config: the planner's static config.
+      library: a TemplateLibrary, a path to one, or None for the packaged library
+        (:func:`default_library_path`; read once per process).
+      key: PRNG key of the RANSAC fits and the point subsampling (None: a fixed key, so
+        that preparing the same data twice gives the same inputs).
+    Returns:
+      :class:`TemplateInputs` with batch shape ``data.batch_shape``.
+    Raises:
+      ValueError naming the argument (the depth rule of
+      :mod:`jaxgrasp.perception.validate`, the gripper, the library).
+    """
+    if not isinstance(data, DepthBatch):
+        raise TypeError(f"data must be a DepthBatch, got {type(data).__name__}")
+    gripper = _check_gripper(gripper)
+    reason = np.asarray(check_depth_batch(data, name="data"), np.int32)
+    library = _library(library, gripper, config)
+    batch_shape = tuple(data.batch_shape)
+    n = math.prod(batch_shape)
+    key = jax.random.key(_PREPARE_KEY) if key is None else key
+    k_frame, k_seg = jax.random.split(key)
+    camera = data.camera
+    depth = jnp.reshape(jnp.asarray(data.depth, jnp.float32), (n, *data.depth.shape[-2:]))
+    if camera.pose_known:
+        world_from_camera = jnp.broadcast_to(camera.world_from_camera, (*batch_shape, 4, 4))
+        output = jnp.broadcast_to(jnp.eye(4, dtype=jnp.float32), (*batch_shape, 4, 4))
+        found = jnp.ones(batch_shape, bool)
+    else:
+        frame = estimate_support_frame(k_frame, data.depth, camera)
+        world_from_camera, found = frame.world_from_camera, frame.plane.found
+        output = invert_pose(world_from_camera)
+    poses = jnp.reshape(world_from_camera, (n, 4, 4))
+    intrinsics = {k: jnp.reshape(jnp.broadcast_to(getattr(camera, k), batch_shape), (n,))
+                  for k in ("fx", "fy", "cx", "cy")}
+    segs, viewpoints = [], []
+    for i, k in enumerate(jax.random.split(k_seg, n)):
+        cam = camera.replace(fx=intrinsics["fx"][i], fy=intrinsics["fy"][i],
+                             cx=intrinsics["cx"][i], cy=intrinsics["cy"][i],
+                             world_from_camera=poses[i], pose_known=True)
+        points, valid = _world_points(depth[i], cam)
+        viewpoints.append(np.asarray(poses[i][:3, 3]))
+        segs.append(_segment(k, points, valid, viewpoints[-1], config))
+    num_clusters = _cluster_bucket(segs, config)
+    width = float(library.template_width)
+    scenes = [_example_inputs(s, num_clusters, v, config, width)
+              for s, v in zip(segs, viewpoints)]
+    stacked = {name: jnp.asarray(np.stack([s[name] for s in scenes]).reshape(
+        (*batch_shape, *np.shape(scenes[0][name])))) for name in scenes[0]}
+    shared = dict(
+        library=library_arrays(library),
+        template_width=jnp.float32(width),
+        height_range=jnp.asarray(library.height_range, jnp.float32),
+        gripper=GripperGeometry.of(gripper),
+    )
+    return TemplateInputs(
+        **stacked, **_broadcast(shared, batch_shape),
+        output_from_planning=jnp.asarray(output, jnp.float32), plane_found=jnp.asarray(found),
+        depth_reason=jnp.asarray(reason.reshape(batch_shape)), gripper_kind=gripper.kind.value)
+
+
+@jax.jit
+def _world_points(depth, camera) -> tuple[Array, Array]:
+    """World points ``[H*W, 3]`` and validity of one depth image (no normals)."""
+    pts = deproject(depth, camera, world=True)
+    valid = jnp.isfinite(depth) & (depth > 0) & jnp.all(jnp.isfinite(pts), -1)
+    return pts.reshape(-1, 3), valid.reshape(-1)
+
+
+def prepare_inputs(
+    key: Array,
+    points: Float[Array, "N 3"],
+    valid: Bool[Array, " N"],
+    viewpoint: Float[Array, " 3"],
+    library: TemplateLibrary,
+    *,
+    config: TemplateConfig,
+    gripper: GripperSpec,
+) -> TemplateInputs:
+    """:class:`TemplateInputs` of one point cloud (world frame, pose known; host side).
+
+    Segmentation (jitted), hulls and facet frames (scipy), as :func:`prepare` does for each
+    depth map, from points instead of a depth map.
+    """
+    gripper = _check_gripper(gripper)
+    library = _library(library, gripper, config)
+    seg = _segment(key, jnp.asarray(points, jnp.float32), jnp.asarray(valid),
+                   jnp.asarray(viewpoint, jnp.float32), config)
+    scene = _example_inputs(seg, _cluster_bucket([seg], config), viewpoint, config,
+                            float(library.template_width))
+    return TemplateInputs(
+        **{k: jnp.asarray(v) for k, v in scene.items()}, library=library_arrays(library),
+        template_width=jnp.float32(library.template_width),
+        height_range=jnp.asarray(library.height_range, jnp.float32),
+        gripper=GripperGeometry.of(gripper), output_from_planning=jnp.eye(4),
+        plane_found=jnp.asarray(True), depth_reason=jnp.int32(Reason.NONE),
+        gripper_kind=gripper.kind.value)
+
+
+def library_hand_corners(library: TemplateLibrary | LibraryArrays, *, gripper: GripperSpec,
+                         config: TemplateConfig | None = None) -> Array:
+    """``[L, 2, M, 3]`` open-hand corners of every library entry (grasp frame).
+
+    Row 0 at the grasp, row 1 at the pre-grasp (:func:`jaxgrasp.grippers.open_hand_corners`
+    with the config's ``finger_clearance`` and ``pregrasp_offset``).
+
+    Raises:
+      ValueError: a TemplateLibrary built for another gripper (by name), or an empty one.
+    """
+    gripper = _check_gripper(gripper)
+    if isinstance(library, TemplateLibrary):
+        if gripper.name != library.gripper:
+            raise ValueError(f"gripper: the library was built for {library.gripper!r}, got "
+                             f"{gripper.name!r}")
+        if library.num_entries == 0:
+            raise ValueError("library: the template library has no entries")
+    config = config or TemplateConfig()
+    return _hand_corners(library.fingers, GripperGeometry.of(gripper), gripper.kind.value,
+                         config)
+
+
+def _hand_corners(fingers, geometry, kind, config: TemplateConfig) -> Array:
+    """``[L, 2, M, 3]`` open-hand corners of entries with finger configurations ``[L, F]``."""
+    at_grasp, at_pregrasp = open_hand_corners(
+        geometry, fingers[:, 0], fingers[:, 1:] if fingers.shape[1] > 1 else None, kind=kind,
+        finger_clearance=config.finger_clearance, pregrasp_offset=config.pregrasp_offset)
+    return jnp.stack([at_grasp, at_pregrasp], 1)
+
+
+# ----------------------------------------------------------------------------- plan (pure)
+
+
+def _candidate_heightmaps(inputs: TemplateInputs, config: TemplateConfig):
+    """Planning-from-template frames ``[C, 4, 4]``, validity ``[C]``, heightmaps ``[C, T]``."""
+    r = config.num_rotations
+    frames = jax.vmap(lambda f: rotation_frames(f, r))(inputs.frames)  # [F, R, 4, 4]
+    num_frames = frames.shape[0]
+    frames = frames.reshape(num_frames * r, 4, 4)
+    obj = jnp.repeat(inputs.frame_object, r)
+    valid = jnp.repeat(inputs.frame_valid, r)
+    k, n = inputs.object_valid.shape
+    flat_points = inputs.object_points.reshape(k * n, 3)
+    flat_valid = inputs.object_valid.reshape(k * n)
+    owner = jnp.repeat(jnp.arange(k), n)
+    height_range = (inputs.height_range[0], inputs.height_range[1])
+
+    def one(frame, o):
+        return extract_heightmap(
+            inputs.object_points[o], inputs.object_valid[o], frame, inputs.viewpoint,
+            inputs.table_normal, inputs.table_offset, num_tiles=config.num_tiles,
+            width=inputs.template_width, height_range=height_range,
+            occlusion_threshold=config.occlusion_threshold,
+            background_points=flat_points if k > 1 else None,
+            background_valid=flat_valid & (owner != o) if k > 1 else None,
+        )
+
+    hms = jax.lax.map(lambda a: one(*a), (frames, obj), batch_size=16)
+    return frames, valid, hms
+
+
+def plan(params: TemplateParams, inputs: TemplateInputs, key: Array, *,
+         config: TemplateConfig) -> PlanResult:
+    """Template-matching grasp planner for ONE scene (pure; ``config`` static).
+
+    Args:
+      params: :class:`TemplateParams`.
+      inputs: :class:`TemplateInputs` without batch axes.
+      key: PRNG key (unused: the planner is deterministic given its inputs).
+      config: :class:`TemplateConfig` (K = ``config.num_grasps``).
+    Returns:
+      PlanResult with K grasps, best (lowest matching cost m) first, score = -m, in the
+      frame the caller gave (``output_from_planning``); ``info`` holds per grasp ``entry``
+      (library index), ``candidate_heights`` and ``candidate_types`` (for
+      :func:`~jaxgrasp.planners.templates.library.record_failure`), ``matching_cost``,
+      ``sigma``, ``beta``, ``gamma`` and ``template_frame`` (planning frame), and the stage
+      counts ``num_candidates``, ``num_matched``, ``num_feasible`` and ``num_valid``.
+      Status BAD_INPUT with the depth's reason or NO_SUPPORT_PLANE; NO_GRASP_FOUND with
+      NO_CANDIDATES when there is no candidate heightmap, ALL_REJECTED when every one was
+      rejected.
+    """
+    del key
+    num_grasps = config.num_grasps
+    lib = inputs.library
+    frames, cand_valid, hms = _candidate_heightmaps(inputs, config)
+    m, sigma, beta, gamma = match_costs(
+        hms, lib, params, distance=config.distance, chunk_size=config.chunk_size)
+    m = jnp.where(lib.entry_valid[None, :], m, jnp.inf)
+    world_from_grasp = jnp.einsum("cij,ljk->clik", frames, lib.template_from_grasp)
+    approach = world_from_grasp[..., :3, 2]
+    pos = world_from_grasp[..., :3, 3]
+    up = inputs.table_normal[None, None, :]
+    rise = -jnp.sum(approach * up, -1)  # height gained per metre of retreat
+    from_below = -rise > config.max_approach_up
+    height = jnp.sum(pos * up, -1) - inputs.table_offset
+    # The open hand stays above the table: retreat along the approach until it clears it,
+    # by at most max_retreat; a grasp that would need more is infeasible.
+    corners = _hand_corners(lib.fingers, inputs.gripper, inputs.gripper_kind, config)
+    corners = corners.reshape(corners.shape[0], -1, 3)  # [L, M, 3]
+    n_rot = jnp.einsum("d,clde->cle", inputs.table_normal, world_from_grasp[..., :3, :3])
+    lowest = jnp.min(jnp.einsum("cle,lme->clm", n_rot, corners), -1) + height
+    need = config.table_clearance - lowest
+    steep = rise > _MIN_RETREAT_RISE
+    retreat = jnp.where((need > 0) & steep, need / jnp.where(steep, rise, 1.0), 0.0)
+    clear_table = (need <= 0) | (steep & (retreat <= config.max_retreat))
+    pos = pos - retreat[..., None] * approach
+    world_from_grasp = world_from_grasp.at[..., :3, 3].set(pos)
+    height = jnp.sum(pos * up, -1) - inputs.table_offset
+    lo = jnp.asarray(config.workspace_min, jnp.float32)
+    hi = jnp.asarray(config.workspace_max, jnp.float32)
+    in_box = jnp.all((pos >= lo[None, None, :]) & (pos <= hi[None, None, :]), -1)
+    feasible = (~from_below & (height >= config.min_grasp_height) & in_box
+                & cand_valid[:, None] & jnp.isfinite(m) & clear_table)
+    cost = jnp.where(feasible, m, jnp.inf)
+    best_entry = jnp.argmin(cost, 1)
+    best_cost = jnp.take_along_axis(cost, best_entry[:, None], 1)[:, 0]
+    k = min(num_grasps, best_cost.shape[0])
+    neg, order = jax.lax.top_k(-best_cost, k)
+    entry = best_entry[order]
+    pose = world_from_grasp[order, entry]
+    valid = jnp.isfinite(neg)
+    grasps = Grasps(
+        position=pose[:, :3, 3], quaternion=matrix_to_quat(pose[:, :3, :3]),
+        width=lib.fingers[entry, 0], score=jnp.where(valid, neg, -jnp.inf), valid=valid,
+        fingers=lib.fingers[entry, 1:])
+    if k < num_grasps:
+        pad = num_grasps - k
+        grasps = jax.tree_util.tree_map(
+            lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad, 0)]), grasps)
+        grasps = grasps.replace(valid=grasps.valid.at[k:].set(False))
+        order = jnp.concatenate([order, jnp.repeat(order[:1], pad)])
+        entry = jnp.concatenate([entry, jnp.repeat(entry[:1], pad)])
+    bad = inputs.depth_reason != Reason.NONE
+    ok = inputs.plane_found & ~bad
+    grasps = transform_grasps(grasps, inputs.output_from_planning)
+    grasps = grasps.replace(valid=grasps.valid & ok,
+                            score=jnp.where(ok, grasps.score, -jnp.inf)).sanitized()
+    count = lambda x: jnp.sum(x).astype(jnp.int32)
+    info = {
+        "entry": entry.astype(jnp.int32),
+        "candidate_heights": hms.heights[order],
+        "candidate_types": hms.types[order],
+        "template_frame": frames[order],
+        "matching_cost": m[order, entry],
+        "sigma": sigma[order, entry],
+        "beta": beta[order, entry],
+        "gamma": gamma[entry],
+        # stage counts: candidate heightmaps (facet frames x rotations), matched (a finite
+        # matching cost m with some entry), feasible (approach, table, workspace), kept
+        "num_candidates": count(cand_valid),
+        "num_matched": count(jnp.any(jnp.isfinite(m), 1) & cand_valid),
+        "num_feasible": count(jnp.any(feasible, 1)),
+        "num_valid": count(grasps.valid),
+    }
+    bad_input = bad | ~inputs.plane_found
+    bad_reason = jnp.where(bad, inputs.depth_reason, jnp.int32(Reason.NO_SUPPORT_PLANE))
+    status, reason = plan_status(bad_input, bad_reason, info["num_candidates"],
+                                 jnp.any(grasps.valid))
+    return PlanResult(grasps=grasps, status=status.astype(jnp.int32), info=info,
+                      reason=reason.astype(jnp.int32))
+
