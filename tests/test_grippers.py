@@ -204,3 +204,39 @@ def test_the_gripper_stored_in_a_grasps_file_reads_back(tmp_path):
     with pytest.raises(ValueError, match="grasps.json.*'gripper'.*missing required.*"
                                          "'finger_length'"):
         io.read_grasps_gripper(path)
+
+
+@pytest.mark.parametrize("name", ["pr2", "barrett"])
+def test_open_hand_corners_match_the_simulators_hand(name):
+    """The pure hand model (planners) against the MuJoCo gripper's geoms (sim), both kinds,
+    under jit and vmap over grippers."""
+    import jax
+
+    from jaxgrasp.grippers import GripperGeometry, open_hand_corners
+    from jaxgrasp.sim.config import SimConfig
+    from jaxgrasp.sim.grippers_mjcf import hand_corners
+
+    sim = SimConfig()
+    base = load_gripper(name)
+    other = dataclasses.replace(base, name=f"{name}_2", max_width=base.max_width * 0.9,
+                                finger_thickness=base.finger_thickness * 1.3)
+    width = np.array([0.0, 0.3, 0.6, 0.95]) * other.max_width
+    fingers = (None if base.kind == GripperKind.PARALLEL_JAW
+               else np.array([[0.0], [0.4], [1.2], [1.7]], np.float32))
+    fn = jax.jit(jax.vmap(
+        lambda geometry: open_hand_corners(geometry, width, fingers, kind=base.kind,
+                                           finger_clearance=sim.finger_clearance,
+                                           pregrasp_offset=sim.pregrasp_offset)))
+    at_grasp, at_pregrasp = fn(GripperGeometry.stack([base, other]))
+    for i, spec in enumerate((base, other)):
+        ref_grasp, ref_pregrasp = hand_corners(width, fingers, gripper=spec)
+        np.testing.assert_allclose(at_grasp[i], ref_grasp, atol=1e-6)
+        np.testing.assert_allclose(at_pregrasp[i], ref_pregrasp, atol=1e-6)
+
+
+def test_open_hand_corners_names_an_unmodelled_kind():
+    from jaxgrasp.grippers import GripperGeometry, open_hand_corners, vacuum_cup
+
+    with pytest.raises(ValueError, match="kind"):
+        open_hand_corners(GripperGeometry.of(vacuum_cup()), np.zeros(2), kind="vacuum",
+                          finger_clearance=0.01, pregrasp_offset=0.05)

@@ -389,3 +389,64 @@ def test_yaml_matches_dataclass_defaults():
         params = tp.default_params(distance)
         for name, value in doc["params"][distance].items():
             assert float(getattr(params, name)) == pytest.approx(value), (distance, name)
+
+
+def test_protocol_path_does_not_compile_again(box_plan):
+    """Four camera distances, two parallel jaws and a second same-shaped batch: one compile.
+
+    Also: the registry's plan_from_depth path (make, prepare, batched) gives the module
+    function's grasps, and a batch of two scenes plans each as alone.
+    """
+    from jaxgrasp.planners import protocol
+
+    _, g, lib, cfg, single = box_plan
+    entry = protocol.get_planner("templates")
+    config = dataclasses.replace(entry.default_config(4), **cfg)
+    planner = entry.make(config)
+    assert entry.make(config) is planner
+    run = protocol.batched(planner)
+    params = planner.init_params()
+    wide = pr2_gripper(name="pr2_wide", max_width=0.1, finger_thickness=0.012)
+    batches = [ref.box_scene_depth(height=60, width=80, pos=(0.0, -d, 0.45))[0]
+               for d in (0.3, 0.35, 0.4, 0.45)]
+    results, sizes = [], []
+    k_prep, _ = jax.random.split(jax.random.key(1))  # as box_plan's plan_from_depth splits
+    for gripper in (g, wide):
+        for batch in batches:
+            inputs = planner.prepare(batch, gripper=gripper, library=lib, key=k_prep)
+            results.append(run(params, inputs, jax.random.key(0)))
+            sizes.append(run._cache_size())
+    stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *batches[:2])
+    for _ in range(2):
+        inputs = planner.prepare(stacked, gripper=g, library=lib, key=k_prep)
+        both = run(params, inputs, jax.random.key(0))
+        sizes.append(run._cache_size())
+    assert sizes[1:8] == [sizes[0]] * 7  # no compile after the first scene
+    assert sizes[9] == sizes[8]  # the second same-shaped batch does not compile
+    assert all(int(r.status) == 0 for r in results)
+    np.testing.assert_allclose(results[1].grasps.position, single.grasps.position, atol=1e-5)
+    for i in range(2):  # each scene of the batch, planned alone
+        alone = run(params, jax.tree.map(lambda x: x[i], inputs), jax.random.key(0))
+        np.testing.assert_allclose(both.grasps.position[i], alone.grasps.position, atol=1e-5)
+        np.testing.assert_array_equal(both.grasps.valid[i], alone.grasps.valid)
+
+
+def test_prepare_names_bad_arguments(box_plan):
+    batch, g, lib, cfg, _ = box_plan
+    planner = tp.make_templates(tp.TemplateConfig(**cfg))
+    from jaxgrasp.grippers import vacuum_cup
+
+    with pytest.raises(ValueError, match="gripper"):
+        planner.prepare(batch, gripper=vacuum_cup(), library=lib)
+    with pytest.raises(ValueError, match="library"):
+        planner.prepare(batch, gripper=pr2_gripper(template_width=0.2), library=lib)
+    with pytest.raises(TypeError, match="data"):
+        planner.prepare(np.zeros((4, 4)), gripper=g, library=lib)
+
+
+def test_hand_pose_settings_are_the_rollout_protocols():
+    from jaxgrasp.sim.config import SimConfig
+
+    sim, cfg = SimConfig(), tp.TemplateConfig()
+    assert (cfg.finger_clearance, cfg.pregrasp_offset) == (sim.finger_clearance,
+                                                           sim.pregrasp_offset)
