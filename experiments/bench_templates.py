@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import platform
 import sys
@@ -93,8 +94,10 @@ def _bench_one(family, batch, key, library, lib, gripper, config, params, repeat
 
     inputs = prep()
 
+    plan_jit = jax.jit(functools.partial(tp.plan, config=config))
+
     def planner():
-        return tp._plan_jit(params, inputs, config=config, key=key, num_grasps=16)
+        return plan_jit(params, inputs, key)
 
     def total():
         return tp.plan_from_depth(batch, gripper=gripper, key=key, library=library)
