@@ -426,7 +426,7 @@ def test_protocol_path_does_not_compile_again(box_plan):
     assert all(int(r.status) == 0 for r in results)
     np.testing.assert_allclose(results[1].grasps.position, single.grasps.position, atol=1e-5)
     for i in range(2):  # each scene of the batch, planned alone
-        alone = run(params, jax.tree.map(lambda x: x[i], inputs), jax.random.key(0))
+        alone = run(params, jax.tree.map(lambda x, i=i: x[i], inputs), jax.random.key(0))
         np.testing.assert_allclose(both.grasps.position[i], alone.grasps.position, atol=1e-5)
         np.testing.assert_array_equal(both.grasps.valid[i], alone.grasps.valid)
 
