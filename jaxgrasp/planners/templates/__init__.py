@@ -33,8 +33,9 @@ Pipeline (paper section 2, Fig. 2):
    moved into the candidate frame (world ``Grasps``); approaches from below the table and
    hand positions outside the workspace box are infeasible; with the gripper known
    (:func:`jaxgrasp.grippers.open_hand_corners`), a hand that would enter the table is moved
-   back along its approach by up to ``max_retreat`` until every box of the open hand clears it, else infeasible (the
-   paper's robots executed "the best [grasp] that was reachable"); ``lax.top_k`` gives K.
+   back along its approach by up to ``max_retreat`` until every box of the open hand clears
+   it, else infeasible (the paper's robots executed "the best [grasp] that was reachable");
+   ``lax.top_k`` gives K.
 
 Reconstructions (the extracted text lost or left open these; see also the module report):
 
