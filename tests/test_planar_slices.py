@@ -14,8 +14,10 @@ import yaml
 import tests.reference_planar_slices as ref
 from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper, vacuum_cup
-from jaxgrasp.planners import depth_fill
+from jaxgrasp.perception import depth_fill
 from jaxgrasp.planners import planar_slices as ps
+from jaxgrasp.planners import protocol
+from jaxgrasp.planners.planar_slices import views
 from jaxgrasp.types import Camera, DepthBatch, Status
 
 # ----------------------------------------------------------------------------- scenes
@@ -77,7 +79,7 @@ def small_config(**kw):
     # the kernel tests search the camera view with the paper's approach u (the reference
     # works in the camera frame); the top view and vertical approach are tested below
     base = dict(band=24, planar_per_angle=48, num_samples=96, nms_pool=32, num_grasps=8,
-                view="camera", approach="contacts")
+                view="camera", approach="contacts", downsample=1)
     base.update(kw)
     return ps.PlanarSlicesConfig(**base)
 
@@ -90,8 +92,8 @@ PARAMS = ps.PlanarSlicesParams.create()
 
 
 def canvas_of(depth, cfg=CFG, camera=CAM):
-    dense, points, normals, contact, measured, _ = ps.prepare(jnp.asarray(depth), camera,
-                                                              config=cfg)
+    dense, points, normals, contact, measured, _ = ps.camera_view(jnp.asarray(depth), camera,
+                                                                  config=cfg)
     return ps.rotate_maps(dense, points, normals, contact, measured, config=cfg)
 
 
@@ -319,10 +321,11 @@ def test_jit_vmap_batch_shapes_and_no_recompile(plan_jit):
         assert abs(rot[:, 0] @ short) > np.cos(np.deg2rad(25))
     assert np.asarray(many.grasps.valid)[1, 0].any()
     # No recompilation on a second same-shaped call.
-    size = plan_jit._cache_size()
+    run = protocol.batched(ps.make_planar_slices(CFG))
+    size = run._cache_size()
     again = plan_jit(PARAMS, batch_of(CAM, stack + 0.001), config=CFG, key=jax.random.key(8))
     jax.block_until_ready(again)
-    assert plan_jit._cache_size() == size
+    assert run._cache_size() == size
 
 
 def test_same_key_same_grasps(plan_jit):
@@ -415,8 +418,8 @@ def test_fill_lowest_matches_reference_jit_vmap():
     rng = np.random.default_rng(5)
     depth = rng.uniform(0.1, 0.3, (3, 9, 11)).astype(np.float32)
     known = rng.uniform(size=(3, 9, 11)) < 0.3
-    fill = jax.jit(ps._fill_lowest, static_argnums=2)
-    batched = jax.vmap(lambda d, k: ps._fill_lowest(d, k, 2))(jnp.asarray(depth),
+    fill = jax.jit(views._fill_lowest, static_argnums=2)
+    batched = jax.vmap(lambda d, k: views._fill_lowest(d, k, 2))(jnp.asarray(depth),
                                                               jnp.asarray(known))
     for b in range(3):
         r_d, r_k = ref.fill_lowest(depth[b], known[b], 2)

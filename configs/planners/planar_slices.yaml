@@ -8,9 +8,9 @@ config:
   view: top                # virtual top-down depth map of the scene ("camera": the camera's own)
   approach: vertical       # +z = world down; "contacts": normal of the contacts' plane (u)
   grid_size: 128           # top view: cells per side
-  grid_resolution: 0.006   # top view: metres per cell (plan_from_depth derives it)
-  band: 32                 # B: largest pixel separation along a column (plan_from_depth derives it)
-  downsample: 1            # block size before searching (plan_from_depth: ~160 px wide)
+  grid_resolution: 0.006   # top view: metres per cell (prepare chooses it per scene, as an array)
+  band: 32                 # B_max: static bucket of the band B (prepare chooses B <= B_max per scene)
+  downsample: 0            # camera view block size; 0 = round(W / 160) from the image width
   fill_iterations: 16      # hole filling by neighbour averaging
   smooth_sigma: 1.0        # Gaussian smoothing (pixels)
   smooth_radius: 2

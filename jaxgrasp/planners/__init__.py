@@ -88,3 +88,7 @@ def plan_from_depth(name: str, batch, **kwargs):
     if "num_grasps" in kwargs:
         check_num_grasps(kwargs["num_grasps"])
     return get_depth_planner(name)(batch, **kwargs)
+
+
+# Planner packages converted to the protocol register themselves on import.
+from jaxgrasp.planners import planar_slices  # noqa: E402, F401

@@ -1,0 +1,193 @@
+"""Stages 1-2 of seed 002: the dense depth map and its rotated slices (one scene).
+
+Klingbeil et al. 2011, section III-A: the depth map is made dense (downsample, fill, smooth:
+:func:`jaxgrasp.perception.depth_fill.dense_depth`), deprojected with normals, and resampled
+on one square canvas per search angle (:func:`rotate_maps`). :func:`camera_view` prepares the
+camera's own map; :func:`top_view` a virtual top-down orthographic map of the scene (the
+default view, see the package docstring). Every function works on one scene.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float
+
+from jaxgrasp.geometry import deproject, normals_from_depth, safe_normalize
+from jaxgrasp.perception.depth_fill import dense_depth, working_camera
+from jaxgrasp.planners.planar_slices.config import PlanarSlicesConfig
+from jaxgrasp.types import Camera
+
+__all__ = [
+    "Canvas",
+    "camera_view",
+    "canvas_size",
+    "downsample_factor",
+    "rotate_maps",
+    "top_view",
+]
+
+
+class Canvas(NamedTuple):
+    """Rotated maps of one scene: one square canvas per search angle.
+
+    depth ``[A, D, D]`` (dense, smoothed), points/normals ``[A, D, D, 3]`` (camera frame),
+    contact ``[A, D, D]`` (a contact may go there: measured, normal valid, inside the image),
+    hole ``[A, D, D]`` (inside the image but not measured).
+    """
+
+    depth: Float[Array, "A D D"]
+    points: Float[Array, "A D D 3"]
+    normals: Float[Array, "A D D 3"]
+    contact: Bool[Array, "A D D"]
+    hole: Bool[Array, "A D D"]
+
+
+
+# ----------------------------------------------------------------------------- stage 1-2
+
+
+def canvas_size(height: int, width: int) -> int:
+    """Side of the square canvas that holds any rotation of an ``height x width`` image."""
+    return int(math.ceil(math.hypot(height, width)))
+
+
+def downsample_factor(config: PlanarSlicesConfig, width: int) -> int:
+    """The camera view's block size: ``config.downsample``, or ``max(1, round(W / 160))`` for 0."""
+    return config.downsample or max(1, int(round(width / 160)))
+
+
+def camera_view(depth: Float[Array, "H W"], camera: Camera, *, config: PlanarSlicesConfig):
+    """Dense depth, points, normals and masks of one scene at the working resolution.
+
+    Returns:
+      (dense ``[h, w]``, points ``[h, w, 3]``, normals ``[h, w, 3]`` (camera frame, towards the
+      camera), contact mask ``[h, w]``, measured mask ``[h, w]``, working camera).
+    """
+    factor = downsample_factor(config, depth.shape[-1])
+    dense, measured, known = dense_depth(
+        depth, factor=factor, iterations=config.fill_iterations,
+        sigma=config.smooth_sigma, radius=config.smooth_radius)
+    h, w = dense.shape
+    cam = working_camera(camera, factor, h, w)
+    dense = jnp.where(known, dense, jnp.max(dense))
+    points = deproject(dense, cam)
+    normals, normal_ok = normals_from_depth(dense, cam)
+    contact = measured & normal_ok
+    return dense, points, normals, contact, measured, cam
+
+
+def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[Array, ""], *,
+             config: PlanarSlicesConfig):
+    """:func:`camera_view` for the top view: a virtual orthographic camera looking down.
+
+    ``grid_resolution`` (metres per cell) is traced: a new camera distance reuses the compiled
+    planner; the grid's side ``config.grid_size`` is static.
+
+    The world points are binned on the grid (highest point per cell; cells without a point
+    are holes), then filled and smoothed like a depth map. The virtual camera frame has
+    x_v = world x, y_v = -world y, z_v = depth below a plane above the highest point, so the
+    planner's "depth" is height measured downwards.
+
+    Returns:
+      (dense ``[G, G]``, points ``[G, G, 3]`` and normals (virtual frame, normals up),
+      contact mask, measured mask, world-from-virtual pose ``[4, 4]``).
+    """
+    size, res = config.grid_size, grid_resolution
+    valid = jnp.isfinite(depth) & (depth > 0)
+    pts = deproject(jnp.where(valid, depth, 0.0), camera, world=True)
+    weight = valid.astype(pts.dtype)
+    count = jnp.maximum(jnp.sum(weight), 1.0)
+    centre_x = jnp.sum(weight * pts[..., 0]) / count
+    centre_y = jnp.sum(weight * pts[..., 1]) / count
+    x0 = centre_x - 0.5 * size * res
+    y_top = centre_y + 0.5 * size * res
+    col = jnp.floor((pts[..., 0] - x0) / res).astype(jnp.int32)
+    row = jnp.floor((y_top - pts[..., 1]) / res).astype(jnp.int32)
+    inside = valid & (row >= 0) & (row < size) & (col >= 0) & (col < size)
+    flat = jnp.where(inside, row * size + col, size * size)
+    height = jnp.full(size * size + 1, -jnp.inf).at[flat.reshape(-1)].max(
+        jnp.where(inside, pts[..., 2], -jnp.inf).reshape(-1))[:-1].reshape(size, size)
+    measured = jnp.isfinite(height)
+    top = jnp.max(jnp.where(measured, height, -1e3)) + 0.1
+    raw = jnp.where(measured, top - height, 0.0)
+    if config.top_fill == "lowest":
+        raw, filled = _fill_lowest(raw, measured, config.fill_iterations)
+        raw = jnp.where(filled, raw, 0.0)
+    dense, _, known = dense_depth(raw, factor=1, iterations=config.fill_iterations,
+                                  sigma=config.smooth_sigma, radius=config.smooth_radius)
+    dense = jnp.where(known, dense, jnp.max(dense))
+    rows, cols = jnp.meshgrid(jnp.arange(size), jnp.arange(size), indexing="ij")
+    xv = x0 + (cols.astype(jnp.float32) + 0.5) * res
+    yv = -(y_top - (rows.astype(jnp.float32) + 0.5) * res)
+    points = jnp.stack([xv, yv, dense], -1)
+    pad = jnp.pad(points, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    du = pad[1:-1, 2:] - pad[1:-1, :-2]
+    dv = pad[2:, 1:-1] - pad[:-2, 1:-1]
+    normal = jnp.cross(du, dv)
+    normal = jnp.where(normal[..., 2:] > 0, -normal, normal)  # towards the virtual camera
+    normal = safe_normalize(normal)
+    border = (rows > 0) & (rows < size - 1) & (cols > 0) & (cols < size - 1)
+    normal_ok = border & known & (jnp.sum(normal * normal, -1) > 0.5)
+    normal = jnp.where(normal_ok[..., None], normal, 0.0)
+    pose = jnp.array([[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0],
+                      [0.0, 0.0, 0.0, 1.0]], jnp.float32).at[2, 3].set(top)
+    return dense, points, normal, measured & normal_ok, measured, pose
+
+
+def _fill_lowest(depth, known, iterations: int):
+    """Fills unknown cells with the deepest (lowest) known 3x3 neighbour, ``iterations`` times.
+
+    Unseen cells of the top view (inside cavities, behind silhouettes) are taken to be as low
+    as their lowest seen neighbour instead of an average that bridges walls and floor.
+    """
+
+    def step(carry, _):
+        d, k = carry
+        pad_d = jnp.pad(jnp.where(k, d, -jnp.inf), 1, constant_values=-jnp.inf)
+        h, w = d.shape
+        nb = jnp.stack([pad_d[r:r + h, c:c + w] for r in range(3) for c in range(3)], 0)
+        deepest = jnp.max(nb, 0)
+        fill = ~k & jnp.isfinite(deepest)
+        return (jnp.where(fill, deepest, d), k | fill), None
+
+    (d, k), _ = jax.lax.scan(step, (depth, known), None, length=max(iterations, 1))
+    return d, k
+
+
+def _rotation_indices(height: int, width: int, angle_deg: float, size: int):
+    """Nearest source pixel (row, col) and inside-mask of every canvas pixel (NumPy, static)."""
+    a = math.radians(angle_deg)
+    centre = 0.5 * (size - 1)
+    dr, dq = np.meshgrid(np.arange(size) - centre, np.arange(size) - centre, indexing="ij")
+    rows = 0.5 * (height - 1) + math.cos(a) * dr - math.sin(a) * dq
+    cols = 0.5 * (width - 1) + math.sin(a) * dr + math.cos(a) * dq
+    ri = np.floor(rows + 0.5).astype(np.int32)
+    ci = np.floor(cols + 0.5).astype(np.int32)
+    inside = (ri >= 0) & (ri < height) & (ci >= 0) & (ci < width)
+    return np.clip(ri, 0, height - 1), np.clip(ci, 0, width - 1), inside
+
+
+def rotate_maps(dense, points, normals, contact, measured, *, config: PlanarSlicesConfig):
+    """Resamples the maps of one scene on one square canvas per search angle (nearest).
+
+    Returns:
+      :class:`Canvas` with arrays ``[A, D, D, ...]``, D = :func:`canvas_size`.
+    """
+    h, w = dense.shape
+    size = canvas_size(h, w)
+    idx = [_rotation_indices(h, w, a, size) for a in config.angles]
+    rows = jnp.asarray(np.stack([i[0] for i in idx]))
+    cols = jnp.asarray(np.stack([i[1] for i in idx]))
+    inside = jnp.asarray(np.stack([i[2] for i in idx]))
+    return Canvas(
+        depth=jnp.where(inside, dense[rows, cols], 0.0),
+        points=jnp.where(inside[..., None], points[rows, cols], 0.0),
+        normals=jnp.where(inside[..., None], normals[rows, cols], 0.0),
+        contact=inside & contact[rows, cols],
+        hole=inside & ~measured[rows, cols],
+    )
