@@ -1,5 +1,12 @@
 """Benchmark of the seed 002 planner (planar_slices): latency, throughput, NumPy speed-up.
 
+``--whole`` times the whole ``plan_from_depth`` (validation, prepare, batched plan) on a
+640x480 scene, warm (median after a warm-up call, ``block_until_ready``), and the first call
+(compile) in a fresh process, for this tree and for ``--before`` (another checkout, e.g. the
+main branch) in the same run, each in its own subprocess:
+
+    python experiments/bench_planar_slices.py --whole --before /work/main
+
 Scenes: analytic depth maps of boxes on a table seen from 0.55 m (640x480 and 320x240, with
 noise and dropouts), so the benchmark needs no renderer. Per-scene latency is the warm
 ``plan`` call on one scene (median of ``--repeats``); batched throughput is scenes per second
@@ -96,7 +103,7 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def config_for(batch: DepthBatch) -> ps.PlanarSlicesConfig:
-    """The config plan_from_depth would build (same defaults), for calling ``plan`` directly."""
+    """A camera-view config (the kernel stages the NumPy reference also runs)."""
     gripper = pr2_gripper()
     width = batch.depth.shape[-1]
     downsample = max(1, int(round(width / 160)))
@@ -104,8 +111,48 @@ def config_for(batch: DepthBatch) -> ps.PlanarSlicesConfig:
     band = ps.auto_band(gripper.max_width, focal, 0.4)
     config, _ = ps.load_config(max_spread=gripper.max_width, max_grasp_depth=gripper.finger_depth,
                                pad_width=gripper.pad_width, pad_standoff=gripper.pad_height / 2,
-                               downsample=downsample, band=band)
+                               downsample=downsample, band=band, view="camera")
     return config
+
+
+def whole(repeats: int) -> dict:
+    """Cold first call and warm median of ``jaxgrasp.planners.plan_from_depth`` (this process)."""
+    from jaxgrasp.planners import plan_from_depth
+
+    rng = np.random.default_rng(0)
+    cam = camera(480, 640)
+    depths = [scene_depth(cam, rng) for _ in range(4)]
+    gripper = pr2_gripper()
+    key = jax.random.key(0)
+
+    def call(i):
+        batch = DepthBatch(depth=depths[i % len(depths)], camera=cam)
+        return plan_from_depth("planar_slices", batch, gripper=gripper, key=key, num_grasps=16)
+
+    t0 = time.perf_counter()
+    jax.block_until_ready(call(0))
+    first = time.perf_counter() - t0
+    times = []
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        result = jax.block_until_ready(call(i + 1))
+        times.append(time.perf_counter() - t0)
+    return dict(first_call_s=first, warm_ms_median=1e3 * float(np.median(times)),
+                warm_ms_min=1e3 * float(np.min(times)),
+                num_valid=int(np.sum(np.asarray(result.grasps.valid))))
+
+
+def whole_in(tree: Path, repeats: int) -> dict:
+    """:func:`whole` in a fresh subprocess with ``tree`` first on the path."""
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=str(tree), JAXGRASP_NO_COMPILE_CACHE="1")
+    code = ("import sys, json, jaxgrasp.planners, tests.reference_planar_slices; "
+            f"sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+            f"import bench_planar_slices as b; print(json.dumps(b.whole({repeats})))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True, cwd=str(tree))
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def bench_size(height, width, *, batch_size, repeats, ref_repeats, rng):
@@ -127,7 +174,7 @@ def bench_size(height, width, *, batch_size, repeats, ref_repeats, rng):
 
     @jax.jit
     def stages(depth):
-        dense, points, normals, contact, measured, _ = ps.prepare(depth, cam, config=config)
+        dense, points, normals, contact, measured, _ = ps.camera_view(depth, cam, config=config)
         canvas = ps.rotate_maps(dense, points, normals, contact, measured, config=config)
         return ps.planar_search(params, canvas, config=config)
 
@@ -163,8 +210,28 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="small batch, few repeats")
     parser.add_argument("--batch", type=int, default=None, help="scenes per batched call")
     parser.add_argument("--repeats", type=int, default=None)
+    parser.add_argument("--whole", action="store_true",
+                        help="only the whole plan_from_depth at 640x480, this tree and --before")
+    parser.add_argument("--before", default=None, help="another checkout to time first")
     args = parser.parse_args(argv)
     backend = jax.default_backend()
+    if args.whole:
+        repeats = args.repeats or 20
+        here = Path(__file__).resolve().parent.parent
+        trees = ([("before", Path(args.before))] if args.before else []) + [("after", here)]
+        rows = {}
+        for name, tree in trees + trees[:1] * bool(args.before):  # before, after, before again
+            row = whole_in(tree, repeats)
+            rows.setdefault(name, []).append(row)
+            print(f"{name} ({tree}): first call {row['first_call_s']:.1f} s, warm "
+                  f"{row['warm_ms_median']:.1f} ms (min {row['warm_ms_min']:.1f}), "
+                  f"{row['num_valid']} valid", flush=True)
+        out = dict(format_version=FORMAT_VERSION, benchmark="planar_slices_whole",
+                   backend=backend, cpu_count=os.cpu_count(), platform=platform.platform(),
+                   jax_version=jax.__version__, runs=rows,
+                   targets=dict(cpu_640x480_ms=150, first_compile_s=20))
+        write_atomic(Path(args.out), json.dumps(out, indent=1))
+        return 0
     if args.batch is None:
         args.batch = 4 if args.quick else (8 if backend == "cpu" else 256)
     if args.repeats is None:

@@ -447,3 +447,32 @@ def test_enclose_placement_fingers_reach_below_the_top(plan_jit):
         small_config(placement="deep")
     with pytest.raises(ValueError, match="top_fill"):
         small_config(top_fill="median")
+
+
+def test_no_recompile_across_distances_grippers_and_calls():
+    """The registry path compiles once: four camera distances (other grid resolutions and
+    bands), three parallel jaws and a second same-shaped call reuse one executable."""
+    planner = protocol.get_planner("planar_slices")
+    run = protocol.batched(planner.make(planner.default_config(4)))
+    grippers = [pr2_gripper(), pr2_gripper(name="narrow", max_width=0.07),
+                pr2_gripper(name="wide", max_width=0.12, pad_width=0.03, finger_depth=0.06)]
+    sizes, results = [], []
+    for cam_height in (0.5, 0.8, 1.1, 1.4):
+        cam = top_camera(60, 80, cam_height=cam_height)
+        batch = batch_of(cam, box_depth(cam, [BOX]))
+        for gripper in grippers:
+            prepared = ps.make_planar_slices(planner.default_config(4)).prepare(
+                batch, gripper=gripper)
+            sizes.append((float(prepared.sizes.grid_resolution), int(prepared.sizes.band)))
+            results.append(protocol.plan_from_depth("planar_slices", batch, gripper=gripper,
+                                                    key=jax.random.key(0), num_grasps=4))
+            if len(results) == 1:
+                compiled = run._cache_size()
+    again = protocol.plan_from_depth("planar_slices", batch, gripper=grippers[0],
+                                     key=jax.random.key(1), num_grasps=4)
+    jax.block_until_ready(again)
+    assert run._cache_size() == compiled == 1
+    # the sizes really changed (else the test would prove nothing)
+    assert len({s[0] for s in sizes}) >= 3 and len({s[1] for s in sizes}) >= 3
+    assert all(int(r.status) in (Status.OK, Status.NO_GRASP_FOUND) for r in results)
+    assert int(results[0].status) == Status.OK

@@ -10,6 +10,7 @@ are kept (:func:`top_planar`). The band B and the gripper's limits are traced
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -87,19 +88,61 @@ def planar_search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarS
                   sizes: Sizes | None = None):
     """Banded column search: the best partner j = i + k (1 <= k <= B) of every start pixel.
 
-    A loop over the B offsets (``sizes.band``, traced: a ``fori_loop`` with a traced trip
-    count, at most the static ``config.band``); each step scores the pairs (i, i + k) of all
-    canvas pixels at once and keeps the best feasible J_g per start pixel. Any number of
-    canvases ``[C, D, D]`` (the angles of a scene) are searched at once. No gradient flows
-    through the search (its results are indices and a selection score).
+    A ``lax.scan`` over the static bucket's offsets 1..``config.band`` (B_max); offsets past
+    the scene's band B (``sizes.band``, traced) are masked. Each step scores the pairs
+    (i, i + k) of all canvas pixels at once and keeps the best feasible J_g per start pixel.
+    The canvases ``[C, D, D]`` (the angles of one scene) are searched at once; under ``vmap``
+    the scenes' canvases are flattened into one ``[n C, D, D]`` stack (a custom batching
+    rule), because XLA on CPU ran the vmapped scan 4-5x slower than the flat one (measured
+    on the 640x480 benchmark scene). A traced trip count (``fori_loop`` to B) was slower
+    still under ``vmap``: its counter becomes a batched index and every shifted slice a
+    gather. No gradient flows through the search (its results are indices and a selection
+    score).
 
     Returns:
       (best J_g ``[C, D, D]`` (-inf where no feasible partner), best offset k ``[C, D, D]``).
     """
     sizes = Sizes.of_config(config) if sizes is None else sizes
-    params = jax.lax.stop_gradient(params)
+    num = canvas.depth.shape[0]
+    per_canvas = jax.tree.map(lambda x: jnp.broadcast_to(x, (num,)), sizes)
+    return _search_fn(config)(jax.lax.stop_gradient(params), canvas, per_canvas)
+
+
+@functools.cache
+def _search_fn(config: PlanarSlicesConfig):
+    """The search of canvases ``[C, D, D]`` with sizes ``[C]``, flattening vmapped scenes."""
+
+    @jax.custom_batching.custom_vmap
+    def search(params, canvas, sizes):
+        return _search_canvases(params, canvas, sizes, config)
+
+    @search.def_vmap
+    def search_batched(axis_size, in_batched, params, canvas, sizes):
+        params_batched, canvas_batched, sizes_batched = in_batched
+        if any(jax.tree.leaves(params_batched)):  # weights per scene: no flat stack
+            batched_axes = jax.tree.map(lambda b: 0 if b else None, tuple(in_batched))
+            out = jax.vmap(search, in_axes=batched_axes)(params, canvas, sizes)
+            return out, (True, True)
+
+        def flat(x, batched):
+            x = x if batched else jnp.broadcast_to(x, (axis_size, *x.shape))
+            return x.reshape(-1, *x.shape[2:])
+
+        canvas = jax.tree.map(flat, canvas, canvas_batched)
+        sizes = jax.tree.map(flat, sizes, sizes_batched)
+        best, best_k = search(params, canvas, sizes)
+        unflat = lambda x: x.reshape(axis_size, -1, *x.shape[1:])
+        return (unflat(best), unflat(best_k)), (True, True)
+
+    return search
+
+
+def _search_canvases(params: PlanarSlicesParams, canvas: Canvas, sizes: Sizes,
+                     config: PlanarSlicesConfig):
+    """:func:`planar_search` on canvases ``[C, D, D]``, sizes ``[C]`` (one per canvas)."""
     band = config.band
     num_angles, size, _ = canvas.depth.shape
+    sizes = jax.tree.map(lambda x: x[:, None, None], sizes)  # [C, 1, 1] against [C, D, D]
     pad3 = ((0, 0), (0, band), (0, 0), (0, 0))
     pad2 = ((0, 0), (0, band), (0, 0))
     points = jnp.pad(canvas.points, pad3)
@@ -111,7 +154,9 @@ def planar_search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarS
     def shifted(x, k):
         return jax.lax.dynamic_slice_in_dim(x, k, size, axis=1)
 
-    def step(k, carry):
+    limit = jnp.minimum(sizes.band, band)
+
+    def step(carry, k):
         interior_min, holes, best, best_k = carry
         grow = k >= 2
         interior_min = jnp.where(grow, jnp.minimum(interior_min, shifted(depth, k - 1)),
@@ -121,16 +166,15 @@ def planar_search(params: PlanarSlicesParams, canvas: Canvas, *, config: PlanarS
         _, score, _, _, _, _, feasible = _features(
             params, config, sizes, canvas.points, canvas.normals, shifted(points, k),
             shifted(normals, k), interior_min, holes, k, ok)
-        better = feasible & (score > best)
+        better = feasible & (score > best) & (k <= limit)
         best = jnp.where(better, score, best)
         best_k = jnp.where(better, k, best_k)
-        return interior_min, holes, best, best_k
+        return (interior_min, holes, best, best_k), None
 
     shape = (num_angles, size, size)
     init = (jnp.full(shape, jnp.inf), jnp.zeros(shape), jnp.full(shape, -jnp.inf),
             jnp.zeros(shape, jnp.int32))
-    trips = jnp.clip(sizes.band, 1, band).astype(jnp.int32)
-    _, _, best, best_k = jax.lax.fori_loop(1, trips + 1, step, init)
+    (_, _, best, best_k), _ = jax.lax.scan(step, init, jnp.arange(1, band + 1))
     return best, best_k
 
 
