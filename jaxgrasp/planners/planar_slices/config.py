@@ -82,7 +82,7 @@ class PlanarSlicesConfig:
         s_max: at the grid resolution in the top view, at the nearest valid depth in the
         camera view), is an ARRAY chosen in ``prepare`` and clipped to B_max; the search
         loop runs B steps (a traced trip count) and pairs beyond B are masked. The default
-        32 holds s_max up to 0.16 m at the top view's 5 mm cells.
+        24 holds s_max up to 0.12 m at the top view's 5 mm cells (the search costs B_max steps).
       downsample: integer block size applied to the depth map before searching (camera
         view); 0 (default) picks ``max(1, round(W / 160))`` from the image's static width.
       fill_iterations: hole-filling passes (neighbour averaging).
@@ -138,7 +138,7 @@ class PlanarSlicesConfig:
     approach: str = "vertical"
     grid_size: int = 128
     grid_resolution: float = 0.006
-    band: int = 32
+    band: int = 24
     downsample: int = 0
     fill_iterations: int = 16
     smooth_sigma: float = 1.0
