@@ -14,8 +14,10 @@ import yaml
 import tests.reference_planar_slices as ref
 from jaxgrasp.geometry import quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper, vacuum_cup
-from jaxgrasp.planners import depth_fill
+from jaxgrasp.perception import depth_fill
 from jaxgrasp.planners import planar_slices as ps
+from jaxgrasp.planners import protocol
+from jaxgrasp.planners.planar_slices import views
 from jaxgrasp.types import Camera, DepthBatch, Status
 
 # ----------------------------------------------------------------------------- scenes
@@ -77,7 +79,7 @@ def small_config(**kw):
     # the kernel tests search the camera view with the paper's approach u (the reference
     # works in the camera frame); the top view and vertical approach are tested below
     base = dict(band=24, planar_per_angle=48, num_samples=96, nms_pool=32, num_grasps=8,
-                view="camera", approach="contacts")
+                view="camera", approach="contacts", downsample=1)
     base.update(kw)
     return ps.PlanarSlicesConfig(**base)
 
@@ -90,8 +92,8 @@ PARAMS = ps.PlanarSlicesParams.create()
 
 
 def canvas_of(depth, cfg=CFG, camera=CAM):
-    dense, points, normals, contact, measured, _ = ps.prepare(jnp.asarray(depth), camera,
-                                                              config=cfg)
+    dense, points, normals, contact, measured, _ = ps.camera_view(jnp.asarray(depth), camera,
+                                                                  config=cfg)
     return ps.rotate_maps(dense, points, normals, contact, measured, config=cfg)
 
 
@@ -319,10 +321,11 @@ def test_jit_vmap_batch_shapes_and_no_recompile(plan_jit):
         assert abs(rot[:, 0] @ short) > np.cos(np.deg2rad(25))
     assert np.asarray(many.grasps.valid)[1, 0].any()
     # No recompilation on a second same-shaped call.
-    size = plan_jit._cache_size()
+    run = protocol.batched(ps.make_planar_slices(CFG))
+    size = run._cache_size()
     again = plan_jit(PARAMS, batch_of(CAM, stack + 0.001), config=CFG, key=jax.random.key(8))
     jax.block_until_ready(again)
-    assert plan_jit._cache_size() == size
+    assert run._cache_size() == size
 
 
 def test_same_key_same_grasps(plan_jit):
@@ -415,8 +418,8 @@ def test_fill_lowest_matches_reference_jit_vmap():
     rng = np.random.default_rng(5)
     depth = rng.uniform(0.1, 0.3, (3, 9, 11)).astype(np.float32)
     known = rng.uniform(size=(3, 9, 11)) < 0.3
-    fill = jax.jit(ps._fill_lowest, static_argnums=2)
-    batched = jax.vmap(lambda d, k: ps._fill_lowest(d, k, 2))(jnp.asarray(depth),
+    fill = jax.jit(views._fill_lowest, static_argnums=2)
+    batched = jax.vmap(lambda d, k: views._fill_lowest(d, k, 2))(jnp.asarray(depth),
                                                               jnp.asarray(known))
     for b in range(3):
         r_d, r_k = ref.fill_lowest(depth[b], known[b], 2)
@@ -444,3 +447,32 @@ def test_enclose_placement_fingers_reach_below_the_top(plan_jit):
         small_config(placement="deep")
     with pytest.raises(ValueError, match="top_fill"):
         small_config(top_fill="median")
+
+
+def test_no_recompile_across_distances_grippers_and_calls():
+    """The registry path compiles once: four camera distances (other grid resolutions and
+    bands), three parallel jaws and a second same-shaped call reuse one executable."""
+    planner = protocol.get_planner("planar_slices")
+    run = protocol.batched(planner.make(planner.default_config(4)))
+    grippers = [pr2_gripper(), pr2_gripper(name="narrow", max_width=0.07),
+                pr2_gripper(name="wide", max_width=0.12, pad_width=0.03, finger_depth=0.06)]
+    sizes, results = [], []
+    for cam_height in (0.5, 0.8, 1.1, 1.4):
+        cam = top_camera(60, 80, cam_height=cam_height)
+        batch = batch_of(cam, box_depth(cam, [BOX]))
+        for gripper in grippers:
+            prepared = ps.make_planar_slices(planner.default_config(4)).prepare(
+                batch, gripper=gripper)
+            sizes.append((float(prepared.sizes.grid_resolution), int(prepared.sizes.band)))
+            results.append(protocol.plan_from_depth("planar_slices", batch, gripper=gripper,
+                                                    key=jax.random.key(0), num_grasps=4))
+            if len(results) == 1:
+                compiled = run._cache_size()
+    again = protocol.plan_from_depth("planar_slices", batch, gripper=grippers[0],
+                                     key=jax.random.key(1), num_grasps=4)
+    jax.block_until_ready(again)
+    assert run._cache_size() == compiled == 1
+    # the sizes really changed (else the test would prove nothing)
+    assert len({s[0] for s in sizes}) >= 3 and len({s[1] for s in sizes}) >= 3
+    assert all(int(r.status) in (Status.OK, Status.NO_GRASP_FOUND) for r in results)
+    assert int(results[0].status) == Status.OK
