@@ -10,9 +10,9 @@ written for one depth map:
 1. Dense depth (:func:`jaxgrasp.perception.depth_fill.dense_depth`, ``views.py``): downsample
    by ``config.downsample``, fill holes by neighbour averaging, Gaussian smoothing. The mask of
    measured pixels is kept; contacts are only ever placed on measured pixels.
-2. Rotated slices (:func:`rotate_maps`, ``views.py``): for each search angle the dense depth, its 3D points
-   and normals (camera frame, computed once on the unrotated map) are resampled (nearest
-   neighbour) on a square canvas of side ``ceil(hypot(h, w))`` that holds any rotation of the
+2. Rotated slices (:func:`rotate_maps`, ``views.py``): for each search angle the dense depth,
+   its 3D points and normals (camera frame, computed once on the unrotated map) are resampled
+   (nearest neighbour) on a square canvas of side ``ceil(hypot(h, w))`` that holds any rotation of the
    image. Canvas column direction at angle a is (cos a, sin a) in (row, column) of the image,
    so 0 degrees searches down the image columns and 90 degrees along the rows, as in Fig. 5.
 3. Planar grasps (:func:`planar_search`, ``planar.py``): along every canvas column, every
@@ -20,8 +20,9 @@ written for one depth map:
    ``prepare``, at most the static bucket ``config.band``), is scored with the paper's
    f = [min(-n_i.c, n_j.c), min(delta/delta_des, delta_des/delta), min(s/s_des, s_des/s)] and
    J_g = theta.f subject to delta <= delta_max and s <= s_max. The search is a loop over
-   the B offsets (a traced trip count) of whole [A, D, D] canvases and keeps, for every start pixel i, its best
-   partner j. The top ``planar_per_angle`` start pixels per angle are kept (fixed n, mask).
+   the B offsets (a traced trip count) of whole [A, D, D] canvases and keeps, for every start
+   pixel i, its best partner j. The top ``planar_per_angle`` start pixels per angle are kept
+   (fixed n, mask).
 4. Robust grasps (:func:`sample_pairs`, :func:`score_pairs`, ``pairs.py``): ``num_samples`` pairs
    (g^mu, g^eta) are drawn with ``jax.random.categorical``: g^mu from all planar grasps with
    probability proportional to J_g, g^eta from the planar grasps of the same search angle that
