@@ -11,6 +11,10 @@ contact_timeconst: 0.02
 contact_dmin: 0.95
 settle_steps: 150
 pregrasp_offset: 0.05
+# The papers' approach: the hand stops when the contact force on it exceeds the limit (the
+# PR2's fingertip pressure pads and the WAM's strain gauges stopped the approach on contact).
+compliant_approach: true
+approach_force_limit: 10.0
 approach_steps: 25
 close_steps: 30
 lift_steps: 60

@@ -345,11 +345,27 @@ class PlanResult:
 
 @pytree_dataclass
 class Outcomes:
-    """Simulated outcome per rollout.
+    """Simulated outcome per rollout, under two success rules reported side by side.
+
+    - the papers' rule (``success_paper``): the object was lifted (at least
+      ``SimConfig.min_lift_fraction`` of the 15 cm lift) and held through the hold phase on a
+      feasible, stable rollout; a touch during the (compliant) approach and slip in the hand
+      are allowed, as the papers counted a lift and hold;
+    - the strict rule (``success_strict``): the same, and no gripper geom touched anything
+      during the approach and the object moved at most ``SimConfig.slip_tolerance`` in the
+      hand.
+
+    A strict success is always a paper success. There is deliberately no plain ``success``
+    field: a caller says which rule it reports.
 
     Attributes:
-      success: ``[*batch]`` bool; never True when the state was unstable.
-      failure: ``[*batch]`` int32 :class:`Failure` code (NONE for a success).
+      success_paper: ``[*batch]`` bool, the papers' rule; never True when unstable.
+      success_strict: ``[*batch]`` bool, the strict rule; never True when unstable.
+      failure: ``[*batch]`` int32 :class:`Failure` code under the strict rule (NONE exactly
+        when ``success_strict``; PREMATURE_CONTACT and SLIP are strict-only classes).
+      failure_paper: ``[*batch]`` int32 :class:`Failure` code under the papers' rule (NONE
+        exactly when ``success_paper``; one of INFEASIBLE, SIM_UNSTABLE, NO_CONTACT, DROPPED
+        otherwise).
       lift_height: how far the object rose, ``[*batch]`` metres.
       slip: displacement of the object relative to the gripper between grasp closure and the
         end of the hold, ``[*batch]`` metres.
@@ -357,12 +373,14 @@ class Outcomes:
         (more than 1 in clutter means a double pick).
     """
 
-    success: Bool[Array, "*batch"]
+    success_paper: Bool[Array, "*batch"]
+    success_strict: Bool[Array, "*batch"]
     failure: Int[Array, "*batch"]
+    failure_paper: Int[Array, "*batch"]
     lift_height: Float[Array, "*batch"]
     slip: Float[Array, "*batch"]
     num_lifted: Int[Array, "*batch"]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
-        return jnp.shape(self.success)
+        return jnp.shape(self.success_strict)

@@ -68,8 +68,10 @@ def test_types_pass_through_jit_vmap_without_recompiling():
 
 def test_outcomes_and_enums():
     o = Outcomes(
-        success=jnp.array([True, False]),
+        success_paper=jnp.array([True, True]),
+        success_strict=jnp.array([True, False]),
         failure=jnp.array([Failure.NONE, Failure.SLIP], jnp.int32),
+        failure_paper=jnp.array([Failure.NONE, Failure.NONE], jnp.int32),
         lift_height=jnp.array([0.15, 0.0]),
         slip=jnp.array([0.0, 0.05]),
         num_lifted=jnp.array([1, 0], jnp.int32),

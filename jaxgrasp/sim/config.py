@@ -22,9 +22,12 @@ class SimConfig:
     Phases, in steps of ``timestep``: the scene is settled once (``settle_steps``, objects
     only, gripper parked far above); each rollout then starts with the gripper open at the
     pre-grasp pose (``pregrasp_offset`` along -z of the grasp frame), approaches
-    (``approach_steps``), closes with the force limit (``close_steps``), lifts
-    ``lift_height`` along world +z with a cosine ramp (``lift_steps``), holds (``hold_steps``)
-    and optionally shakes along world y (``shake_steps``).
+    (``approach_steps``; compliant when ``compliant_approach``: the approach target freezes
+    at the hand's position once the contact force on the hand exceeds
+    ``approach_force_limit``, as the PR2's and the WAM's hands stopped on contact), closes
+    with the force limit (``close_steps``), lifts ``lift_height`` along world +z with a
+    cosine ramp (``lift_steps``), holds (``hold_steps``) and optionally shakes along world y
+    (``shake_steps``). Every rollout is classified under two rules (``protocol.classify``).
 
     Attributes:
       timestep: integration step (s); the same for both backends.
@@ -40,6 +43,12 @@ class SimConfig:
         to 1 means harder contacts and less frictional creep.
       settle_steps: steps to let the objects come to rest before the gripper moves.
       pregrasp_offset: start of the approach, along -z of the grasp frame (m).
+      compliant_approach: the papers' force-limited approach (True) or a stiff one that
+        drives the hand to the grasp pose whatever it meets (False, the protocol before
+        issue 13).
+      approach_force_limit: contact force on the hand (N; the norm of the constraint force on
+        the three hand slides, what a wrist force sensor reads) above which a compliant
+        approach stops.
       approach_steps, close_steps, lift_steps, hold_steps, shake_steps: phase lengths.
       shake_amplitude: shake amplitude along world y (m).
       shake_frequency: shake frequency (Hz).
@@ -57,7 +66,8 @@ class SimConfig:
       min_lift_fraction: the object must rise this fraction of ``lift_height`` to count
         as lifted.
       slip_tolerance: largest motion of a lifted object relative to the hand between closure
-        and the end of the rollout for a success (m).
+        and the end of the rollout for a success under the strict rule (m; the papers' rule
+        allows any slip that leaves the object lifted).
       max_speed: any joint speed above this (m/s or rad/s) is an unstable simulation.
       max_approach_elevation: largest upward component of the approach direction (+z of the
         grasp frame) that a robot above the table can reach.
@@ -73,6 +83,8 @@ class SimConfig:
     contact_dmin: float = 0.95
     settle_steps: int = 150
     pregrasp_offset: float = 0.05
+    compliant_approach: bool = True
+    approach_force_limit: float = 10.0
     approach_steps: int = 25
     close_steps: int = 30
     lift_steps: int = 60
@@ -109,6 +121,9 @@ class SimConfig:
                              f"{self.integrator!r}")
         if self.solver_iterations < 1 or self.ls_iterations < 1:
             raise ValueError("SimConfig.solver_iterations and ls_iterations must be >= 1")
+        if not (self.approach_force_limit > 0):
+            raise ValueError(f"SimConfig.approach_force_limit must be > 0, got "
+                             f"{self.approach_force_limit!r}")
         if self.num_threads < 1:
             raise ValueError(f"SimConfig.num_threads must be >= 1, got {self.num_threads!r}")
 

@@ -1,7 +1,8 @@
 """The protocol in MJX: ``lax.scan`` over ``mjx.step``, vmapped over grasps and scenes.
 
 A rollout is two scans over ``mjx.step`` whose per-step servo targets come from the step
-index (:func:`jaxgrasp.sim.protocol.step_targets`): the approach, then (after the seal test
+index (:func:`jaxgrasp.sim.protocol.compliant_targets`; the carry holds where a compliant
+approach stopped, read from ``Data.qfrc_constraint`` after each step): the approach, then (after the seal test
 of a vacuum/magnetic gripper, nine ``mjx.ray`` casts) the close, lift, hold and shake phases.
 Contact bookkeeping reads the contacts of ``Data`` directly (penetration ``dist < 0``), the
 same criterion as the C path's contact sensors. The rollout is vmapped over grasps and, for
@@ -27,7 +28,14 @@ from jaxgrasp.sim import attraction
 from jaxgrasp.sim.config import SimConfig, default_config
 from jaxgrasp.sim.model import SimModel, get_sim_model, topology_key
 from jaxgrasp.sim.prepare import Prepared, prepare
-from jaxgrasp.sim.protocol import Plan, Summary, classify, phase_steps, step_targets
+from jaxgrasp.sim.protocol import (
+    Plan,
+    Summary,
+    approach_force,
+    classify,
+    compliant_targets,
+    phase_steps,
+)
 from jaxgrasp.types import Grasps, Outcomes, pytree_dataclass
 
 mjx = import_mjx()  # mujoco.mjx, without its "Failed to import warp" lines on stdout
@@ -65,6 +73,7 @@ class _Tables:
         self.obj_qadr = jnp.asarray(sim.obj_qadr, jnp.int32)
         self.obj_body = jnp.asarray(sim.obj_body, jnp.int32)
         self.arm_qadr = jnp.asarray(sim.arm_qadr, jnp.int32)
+        self.arm_dofadr = jnp.asarray(sim.arm_dofadr, jnp.int32)
         self.ferromagnetic = jnp.asarray(sim.ferromagnetic)
         self.hand_body = int(sim.hand_body)
         self.mocap_body = int(sim.model.body("gripper_mocap").id)
@@ -155,29 +164,35 @@ def _rollout_one(m: mjx.Model, inp: RolloutInput, *, t: _Tables, config: SimConf
     nq = inp.qpos0.shape[0]
 
     def body(carry, s):
-        d, touched, unstable, fingers_close, qpos_close, sealed = carry
-        ctrl, on = step_targets(s, inp.plan, config=config)
+        d, touched, unstable, fingers_close, qpos_close, sealed, stop_z, stopped = carry
+        ctrl, on = compliant_targets(s, inp.plan, stop_z, stopped, config=config)
         d = d.replace(ctrl=ctrl)
         if params is not None:
             d = d.replace(xfrc_applied=_attraction_force(t, d, inp, sealed, on, params))
         d = mjx.step(m, d)
         touch, fingers = _contact_flags(t, d)
         touched = touched | ((s < a1) & touch)
+        if config.compliant_approach:
+            force = approach_force(d.qfrc_constraint[t.arm_dofadr])
+            stop_now = (s < a1) & ~stopped & (force > config.approach_force_limit)
+            stop_z = jnp.where(stop_now, d.qpos[t.arm_qadr[2]], stop_z)
+            stopped = stopped | stop_now
         at_close = s == close_end
         fingers_close = jnp.where(at_close, fingers, fingers_close)
         qpos_close = jnp.where(at_close, d.qpos, qpos_close)
         bad = (~jnp.all(jnp.isfinite(d.qpos)) | ~jnp.all(jnp.isfinite(d.qvel))
                | (jnp.max(jnp.abs(d.qvel)) > config.max_speed))
-        return (d, touched, unstable | bad, fingers_close, qpos_close, sealed), None
+        carry = (d, touched, unstable | bad, fingers_close, qpos_close, sealed, stop_z, stopped)
+        return carry, None
 
     carry = (d, jnp.array(False), jnp.array(False),
              jnp.zeros((t.num_fingers, t.num_objects), bool), jnp.zeros(nq, d.qpos.dtype),
-             jnp.array(-1, jnp.int32))
+             jnp.array(-1, jnp.int32), jnp.zeros((), d.qpos.dtype), jnp.array(False))
     carry, _ = jax.lax.scan(body, carry, jnp.arange(0, a1, dtype=jnp.int32))
     if params is not None:
-        carry = carry[:5] + (_seal(t, m, carry[0], inp, params),)
+        carry = carry[:5] + (_seal(t, m, carry[0], inp, params),) + carry[6:]
     carry, _ = jax.lax.scan(body, carry, jnp.arange(a1, config.num_steps, dtype=jnp.int32))
-    d, touched, unstable, fingers_close, qpos_close, _ = carry
+    d, touched, unstable, fingers_close, qpos_close = carry[:5]
     return Summary(
         feasible=inp.feasible,
         unstable=unstable,

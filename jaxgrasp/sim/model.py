@@ -36,6 +36,8 @@ class SimModel:
       obj_dofadr: ``[n]`` dof address of each object's free joint.
       obj_body: ``[n]`` body id of each object.
       arm_qadr: ``[3]`` qpos addresses of the hand slides.
+      arm_dofadr: ``[3]`` dof addresses of the hand slides (the compliant approach reads
+        ``qfrc_constraint`` there).
       finger_qadr: ``[J]`` qpos addresses of ``layout.finger_joints``.
       hand_body: body id of the hand.
       geom_object: ``[ngeom]`` object index of a geom or -1.
@@ -57,6 +59,7 @@ class SimModel:
     obj_dofadr: np.ndarray
     obj_body: np.ndarray
     arm_qadr: np.ndarray
+    arm_dofadr: np.ndarray
     finger_qadr: np.ndarray
     hand_body: int
     geom_object: np.ndarray
@@ -146,6 +149,8 @@ def _build(scene: SceneSpec, gripper: GripperSpec, config: SimConfig, *, sensors
     obj_body = np.array([name(mujoco.mjtObj.mjOBJ_BODY, f"object{i}") for i in range(n)],
                         np.int64)
     arm_qadr = np.array([model.jnt_qposadr[name(jnt, j)] for j in layout.arm_joints], np.int64)
+    arm_dofadr = np.array([model.jnt_dofadr[name(jnt, j)] for j in layout.arm_joints],
+                          np.int64)
     finger_qadr = np.array([model.jnt_qposadr[name(jnt, j)] for j in layout.finger_joints],
                            np.int64)
     hand_body = name(mujoco.mjtObj.mjOBJ_BODY, "gripper_hand")
@@ -188,7 +193,8 @@ def _build(scene: SceneSpec, gripper: GripperSpec, config: SimConfig, *, sensors
     ferro = np.array([p.spec.ferromagnetic for p in scene.objects], bool)
     return SimModel(
         model=model, layout=layout, num_objects=n, obj_qadr=obj_qadr, obj_dofadr=obj_dofadr,
-        obj_body=obj_body, arm_qadr=arm_qadr, finger_qadr=finger_qadr, hand_body=hand_body,
+        obj_body=obj_body, arm_qadr=arm_qadr, arm_dofadr=arm_dofadr, finger_qadr=finger_qadr,
+        hand_body=hand_body,
         geom_object=geom_object, geom_finger=geom_finger, geom_gripper=geom_gripper,
         geom_table=geom_table, ferromagnetic=ferro, init_qpos=init_qpos,
         num_fingers=num_fingers, sensor_hand=sensor_hand, sensor_finger=sensor_finger,

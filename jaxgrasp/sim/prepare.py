@@ -16,7 +16,7 @@ from jaxgrasp.scene.spec import SceneSpec
 from jaxgrasp.sim.config import SimConfig
 from jaxgrasp.sim.grippers_mjcf import finger_controls
 from jaxgrasp.sim.model import SimModel
-from jaxgrasp.sim.protocol import Plan, step_targets
+from jaxgrasp.sim.protocol import Plan, compliant_targets
 from jaxgrasp.types import Grasps
 
 __all__ = ["Infeasible", "Prepared", "feasibility", "grasp_arrays", "infeasibility", "prepare",
@@ -149,13 +149,22 @@ def prepare(sim: SimModel, scene: SceneSpec, grasps: Grasps, *, gripper: Gripper
 
 
 @functools.partial(jax.jit, static_argnames=("config",))
-def _table(plan: Plan, config: SimConfig):
+def _table(plan: Plan, stop_z, stopped, config: SimConfig):
     steps = jnp.arange(config.num_steps, dtype=jnp.int32)
-    per_step = jax.vmap(lambda s, p: step_targets(s, p, config=config), in_axes=(0, None))
-    return jax.vmap(lambda p: per_step(steps, p))(plan)
+    per_step = jax.vmap(lambda s, p, z, st: compliant_targets(s, p, z, st, config=config),
+                        in_axes=(0, None, None, None))
+    return jax.vmap(lambda p, z, st: per_step(steps, p, z, st))(plan, stop_z, stopped)
 
 
-def target_table(plan: Plan, *, config: SimConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Targets of every step for K plans: (ctrl ``[K, T, 3 + A]``, attraction ``[K, T]``)."""
-    ctrl, attract = _table(plan, config=config)
+def target_table(plan: Plan, *, config: SimConfig, stop_z=None,
+                 stopped=None) -> tuple[np.ndarray, np.ndarray]:
+    """Targets of every step for K plans: (ctrl ``[K, T, 3 + A]``, attraction ``[K, T]``).
+
+    ``stop_z`` / ``stopped`` ``[K]``: where a compliant approach stopped
+    (:func:`jaxgrasp.sim.protocol.compliant_targets`); None: it did not stop.
+    """
+    k = plan.approach_z.shape[0]
+    stop_z = jnp.zeros(k, jnp.float32) if stop_z is None else jnp.asarray(stop_z, jnp.float32)
+    stopped = jnp.zeros(k, bool) if stopped is None else jnp.asarray(stopped, bool)
+    ctrl, attract = _table(plan, stop_z, stopped, config=config)
     return np.asarray(ctrl, np.float64), np.asarray(attract, bool)

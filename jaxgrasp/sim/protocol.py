@@ -11,26 +11,43 @@ Timeline of one rollout (steps of ``SimConfig.timestep``; control applied at ste
   hold      next hold_steps:      hand still at the top
   shake     next shake_steps:     hand oscillates along world y (optional)
 
-Classification (first match wins): infeasible (checked before simulation), premature_contact
-(any gripper geom touched an object or the table during the approach: a failure whatever
-happens next, and what happens next, a gripper crushing an object, is where float32 MJX and
-float64 C most often part), sim_unstable (NaN or a joint speed above ``max_speed`` at any
-step; never a success), no_contact (no finger / cup touched the
-object at the end of the close phase), dropped (the object rose less than
-``min_lift_fraction * lift_height``), slip (lifted, but it moved more than ``slip_tolerance``
-relative to the hand between the end of closing and the end of the rollout), else success.
+Compliant approach (``SimConfig.compliant_approach``, the papers' protocol): after every
+approach step the contact force on the hand is measured, as a wrist force sensor would: the
+norm of the constraint force on the three hand slides (``qfrc_constraint`` at their dofs;
+every contact on the palm or a finger reaches the slides through the kinematic tree, and no
+other constraint acts on them). Once it exceeds ``approach_force_limit`` the approach target
+freezes at the hand's z slide position of that step: the hand stops where it met the object
+(or the table), and the close, lift and hold phases then run from there
+(:func:`compliant_targets`; both backends use it). With ``compliant_approach=False`` the hand
+is driven to the grasp pose whatever it meets (the protocol before issue 13).
+
+Two success rules, both computed from every rollout (:func:`classify`):
+  strict (``Outcomes.success_strict``, ``Outcomes.failure``; first match wins): infeasible
+    (checked before simulation), premature_contact (any gripper geom touched an object or
+    the table during the approach), sim_unstable (NaN or a joint speed above ``max_speed``
+    at any step; never a success), no_contact (no finger / cup touched the object at the end
+    of the close phase), dropped (the object rose less than ``min_lift_fraction *
+    lift_height``), slip (lifted, but it moved more than ``slip_tolerance`` relative to the
+    hand between the end of closing and the end of the rollout), else success.
+  the papers' (``Outcomes.success_paper``, ``Outcomes.failure_paper``): lifted and held:
+    infeasible, sim_unstable, no_contact, dropped as above, else success; a touch during
+    the approach and slip in the hand are allowed.
+A strict success is a paper success; the strict rule was this simulator's only rule before
+issue 13 (where it read a seed 002 rate of 16.7 % against the papers' lift-and-hold count).
 """
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from jaxgrasp.sim.config import SimConfig
 from jaxgrasp.types import Failure, Outcomes, pytree_dataclass
 
-__all__ = ["Plan", "Summary", "classify", "phase_steps", "step_targets"]
+__all__ = ["Plan", "Summary", "approach_force", "classify", "compliant_targets", "phase_steps",
+           "step_targets"]
 
 
 def phase_steps(config: SimConfig) -> dict[str, tuple[int, int]]:
@@ -96,6 +113,36 @@ def step_targets(step: Array, plan: Plan, *, config: SimConfig) -> tuple[Array, 
     return jnp.concatenate([arm, fingers]), closing
 
 
+def compliant_targets(step: Array, plan: Plan, stop_z: Array, stopped: Array, *,
+                      config: SimConfig) -> tuple[Array, Array]:
+    """:func:`step_targets` of a compliant approach that may have stopped (pure).
+
+    Args:
+      step: int32 step index ``[]``.
+      plan: the grasp's :class:`Plan`.
+      stop_z: z slide position where the approach stopped ``[]`` (read only if stopped).
+      stopped: ``[]`` bool, the contact force exceeded ``approach_force_limit`` at an
+        earlier approach step.
+    Returns:
+      (ctrl ``[3 + A]``, attraction_on ``[]``) as :func:`step_targets`: while stopped the z
+      target stays at ``stop_z`` for the rest of the approach, and the later phases run
+      from ``stop_z`` instead of ``plan.approach_z``.
+    """
+    stop_z = jnp.asarray(stop_z, jnp.float32)
+    moved = plan.replace(approach_z=jnp.where(stopped, stop_z, plan.approach_z))
+    ctrl, on = step_targets(step, moved, config=config)
+    in_approach = step < config.approach_steps
+    z = jnp.where(stopped & in_approach, stop_z, ctrl[2])
+    return ctrl.at[2].set(z), on
+
+
+def approach_force(qfrc_constraint_arm):
+    """Contact force on the hand (N) from the constraint force on its three slides ``[..., 3]``
+    (NumPy or jnp): the norm, what a wrist force sensor reads."""
+    xp = jnp if isinstance(qfrc_constraint_arm, jax.Array) else np
+    return xp.linalg.norm(qfrc_constraint_arm, axis=-1)
+
+
 @pytree_dataclass
 class Summary:
     """What a rollout records for classification (one rollout; n objects, F fingers).
@@ -158,10 +205,17 @@ def _classify_one(summary: Summary, config: SimConfig, target: int | None) -> Ou
         ],
         Failure.NONE,
     ).astype(jnp.int32)
+    paper_failure = jnp.select(
+        [~summary.feasible, summary.unstable, ~touched_main, ~lifted[main]],
+        [Failure.INFEASIBLE, Failure.SIM_UNSTABLE, Failure.NO_CONTACT, Failure.DROPPED],
+        Failure.NONE,
+    ).astype(jnp.int32)
     ok = summary.feasible & ~summary.unstable
     return Outcomes(
-        success=failure == Failure.NONE,
+        success_paper=paper_failure == Failure.NONE,
+        success_strict=failure == Failure.NONE,
         failure=failure,
+        failure_paper=paper_failure,
         lift_height=jnp.where(ok, lift_main, 0.0),
         slip=jnp.where(ok & jnp.isfinite(slip_main), slip_main, 0.0),
         num_lifted=jnp.where(ok, jnp.sum(lifted).astype(jnp.int32), 0),
