@@ -200,7 +200,8 @@ def physical(params, *, num_parts: int, seed: int = 0) -> dict:
     origin = pp.image_origin(shape, res)
     per_family: dict[str, list[int]] = {}
     failures: dict[str, int] = {}
-    successes = 0
+    successes = 0  # strict rule (Outcomes.success_strict)
+    successes_paper = 0  # the papers' rule (Outcomes.success_paper)
     planned = 0
     for i, part in progress(enumerate(parts), total=len(parts), desc="physical", unit="part"):
         sub = jax.tree_util.tree_map(lambda x, i=i: x[i], result)
@@ -215,17 +216,20 @@ def physical(params, *, num_parts: int, seed: int = 0) -> dict:
         planned += valid
         if valid:
             outcome = sim.evaluate(scene, grasps, gripper=gripper, backend="mujoco")
-            ok = bool(outcome.success[0])
+            ok = bool(outcome.success_strict[0])
+            ok_paper = bool(outcome.success_paper[0])
             kind = sim_failure_name(int(outcome.failure[0]))
         else:
-            ok, kind = False, "no_grasp_planned"
+            ok, ok_paper, kind = False, False, "no_grasp_planned"
         successes += ok
+        successes_paper += ok_paper
         failures[kind] = failures.get(kind, 0) + 1
         per_family.setdefault(part.family, [0, 0])
         per_family[part.family][0] += ok
         per_family[part.family][1] += 1
     return dict(num_parts=num_parts, planned=planned, successes=successes,
-                success_rate=successes / num_parts,
+                success_rate=successes / num_parts, successes_paper=successes_paper,
+                success_rate_paper=successes_paper / num_parts,
                 success_rate_of_planned=successes / max(planned, 1),
                 outcomes=failures, per_family={k: dict(success=v[0], parts=v[1])
                                                for k, v in sorted(per_family.items())},
@@ -275,11 +279,12 @@ def main(argv=None) -> int:
     phys = physical(params, num_parts=parts)
     print(f"\nPhysical check (MuJoCo C, {parts} random extruded parts): "
           f"{phys['successes']}/{parts} lifted = {100 * phys['success_rate']:.1f} % "
+          f"(strict rule; papers' rule {phys['successes_paper']}/{parts}) "
           f"({phys['planned']} planned; {100 * phys['success_rate_of_planned']:.1f} % of "
           "planned)")
-    print("  outcomes:", phys["outcomes"])
+    print("  outcomes (strict rule):", phys["outcomes"])
     for fam, v in phys["per_family"].items():
-        print(f"  {fam:18} {v['success']:3d}/{v['parts']:3d}")
+        print(f"  {fam:18} {v['success']:3d}/{v['parts']:3d} (strict rule)")
 
     results = dict(format_version=FORMAT_VERSION, backend=jax.default_backend(),
                    device=str(jax.devices()[0]), fig4=fig, table1=tab, physical=phys)

@@ -6,7 +6,12 @@ sensor noise; the top grasp of each planner (planar_slices, the PCA planner and 
 sampler, on the same scenes) is executed in the simulator (MuJoCo C). Also cluttered scenes
 (3-6 objects): success of the top grasp and how often more than one object is lifted.
 
-Writes ``OUT/table1.json`` (format_version 1) and ``OUT/table1.md``.
+Success is reported under both of the simulator's rules side by side (``Outcomes``): the
+papers' (lifted and held; touch on the compliant approach and slip allowed) and the strict
+one (no touch on the approach, no slip). ``--compare-stiff`` also executes the same grasps
+with the stiff approach of the protocol before issue 13 (``compliant_approach=False``).
+
+Writes ``OUT/table1.json`` (format_version 2) and ``OUT/table1.md``.
 
     python experiments/seed002_table1.py --out out/seed002            # 20 trials per object
     python experiments/seed002_table1.py --quick --out out/seed002     # 4 trials, 4 clutter
@@ -31,10 +36,10 @@ from jaxgrasp.runtime import enable_compilation_cache
 from jaxgrasp.scene.noise import SensorNoise
 from jaxgrasp.scene.render import render_scene
 from jaxgrasp.scene.sampler import sample_scene
-from jaxgrasp.sim import evaluate
+from jaxgrasp.sim import SimConfig, evaluate
 from jaxgrasp.types import Failure, Grasps
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: success under both rules (success_paper, success_strict)
 OBJECTS = ("mug", "dome", "link", "foam_block", "cup", "bowl")
 PAPER_NAMES = {"mug": "Mug", "dome": "Helmet", "link": "Robot arm", "foam_block": "Foam",
                "cup": "Cup", "bowl": "Bowl"}
@@ -43,6 +48,7 @@ PLANNERS = ("planar_slices", "pca", "antipodal")
 
 
 PLANAR_OPTIONS: dict = {}
+COMPARE_STIFF: list[bool] = [False]
 
 
 def plan_top(name: str, batch, gripper, key) -> Grasps:
@@ -73,38 +79,57 @@ def run_scene(scene, key, gripper, noise):
         times.append(time.perf_counter() - t0)
         tops.append(g)
         statuses.append(status)
-    outcomes = evaluate(scene, concat(tops), gripper=gripper, backend="mujoco")
+    grasps = concat(tops)
+    outcomes = evaluate(scene, grasps, gripper=gripper, backend="mujoco")
+    stiff = None
+    if COMPARE_STIFF[0]:
+        stiff = evaluate(scene, grasps, gripper=gripper, backend="mujoco",
+                         config=SimConfig.from_yaml(compliant_approach=False))
     rows = {}
     for i, name in enumerate(PLANNERS):
         rows[name] = dict(
-            success=bool(outcomes.success[i]),
-            failure=Failure(int(outcomes.failure[i])).name.lower(),
+            success_paper=bool(outcomes.success_paper[i]),
+            success_strict=bool(outcomes.success_strict[i]),
+            failure=Failure(int(outcomes.failure[i])).name.lower(),  # strict rule's class
             num_lifted=int(outcomes.num_lifted[i]),
             found=bool(tops[i].valid[0]),
             status=statuses[i],
             plan_seconds=times[i],
         )
+        if stiff is not None:
+            rows[name]["stiff"] = dict(success_paper=bool(stiff.success_paper[i]),
+                                       success_strict=bool(stiff.success_strict[i]),
+                                       failure=Failure(int(stiff.failure[i])).name.lower())
     return rows
 
 
 def summarise(rows: list[dict]) -> dict:
     out = {}
+    rate = lambda v: float(v.mean()) if len(v) else float("nan")  # noqa: E731
     for name in PLANNERS:
-        s = np.array([r[name]["success"] for r in rows], float)
+        paper = np.array([r[name]["success_paper"] for r in rows], float)
+        strict = np.array([r[name]["success_strict"] for r in rows], float)
         lifted = np.array([r[name]["num_lifted"] for r in rows])
-        fails: dict[str, int] = {}
+        fails: dict[str, int] = {}  # strict rule's failure classes
         for r in rows:
-            if not r[name]["success"]:
+            if not r[name]["success_strict"]:
                 fails[r[name]["failure"]] = fails.get(r[name]["failure"], 0) + 1
-        out[name] = dict(success_rate=float(s.mean()) if len(s) else float("nan"),
-                         successes=int(s.sum()), trials=len(s),
-                         double_picks=int((lifted > 1).sum()), failures=fails)
+        out[name] = dict(success_rate_paper=rate(paper), successes_paper=int(paper.sum()),
+                         success_rate_strict=rate(strict), successes_strict=int(strict.sum()),
+                         trials=len(paper), double_picks=int((lifted > 1).sum()),
+                         failures_strict=fails)
+        if rows and "stiff" in rows[0][name]:
+            sp = np.array([r[name]["stiff"]["success_paper"] for r in rows], float)
+            ss = np.array([r[name]["stiff"]["success_strict"] for r in rows], float)
+            out[name]["stiff"] = dict(success_rate_paper=rate(sp), success_rate_strict=rate(ss))
     return out
 
 
 def markdown(result: dict) -> str:
     lines = ["# Seed 002 Table I in simulation (top grasp executed, MuJoCo C)", "",
-             f"{result['trials']} trials per object, PR2-like gripper, sensor noise on.", "",
+             f"{result['trials']} trials per object, PR2-like gripper, sensor noise on. Each "
+             "cell: success under the papers' rule (lifted and held) / the strict rule (no "
+             "touch on the approach, no slip).", "",
              "| object | paper (Klingbeil 2011) | planar_slices | PCA | antipodal |",
              "|---|---|---|---|---|"]
     means = {p: [] for p in PLANNERS}
@@ -114,33 +139,52 @@ def markdown(result: dict) -> str:
         s = result["objects"][obj]
         cells = []
         for p in PLANNERS:
-            rate = 100 * s[p]["success_rate"]
+            rate = 100 * s[p]["success_rate_paper"]
             means[p].append(rate)
-            cells.append(f"{rate:.0f}% ({s[p]['successes']}/{s[p]['trials']})")
+            cells.append(f"{rate:.0f}% / {100 * s[p]['success_rate_strict']:.0f}% "
+                         f"({s[p]['successes_paper']}/{s[p]['successes_strict']} of "
+                         f"{s[p]['trials']})")
         lines.append(f"| {obj} ({PAPER_NAMES[obj]}) | {PAPER[obj]}% | " + " | ".join(cells)
                      + " |")
     paper = np.array([PAPER[o] for o in OBJECTS if o in result["objects"]], float)
     if len(paper) > 1:  # (a clutter-only run has no single-object rows)
-        cells = [f"{np.mean(means[p]):.1f} +- {np.std(means[p], ddof=1):.1f}" for p in PLANNERS]
+        cells = [f"{np.mean(means[p]):.1f} +- {np.std(means[p], ddof=1):.1f} (papers' rule)"
+                 for p in PLANNERS]
         lines.append(f"| mean +- std | {paper.mean():.1f} +- {paper.std(ddof=1):.1f} | "
                      + " | ".join(cells) + " |")
     if result.get("clutter"):
         c = result["clutter"]
         lines += ["", f"Cluttered scenes (3-6 objects of the six kinds), {c['trials']} scenes:",
-                  "", "| planner | top-grasp success | two or more objects lifted |",
-                  "|---|---|---|"]
+                  "", "| planner | top-grasp success, papers' / strict rule | two or more "
+                  "objects lifted |", "|---|---|---|"]
         for p in PLANNERS:
-            lines.append(f"| {p} | {100 * c['summary'][p]['success_rate']:.0f}% "
-                         f"({c['summary'][p]['successes']}/{c['trials']}) | "
-                         f"{c['summary'][p]['double_picks']} |")
-    lines += ["", "Failure kinds per planner (single-object trials):", ""]
+            cs = c["summary"][p]
+            lines.append(f"| {p} | {100 * cs['success_rate_paper']:.0f}% / "
+                         f"{100 * cs['success_rate_strict']:.0f}% ({cs['successes_paper']}/"
+                         f"{cs['successes_strict']} of {c['trials']}) | "
+                         f"{cs['double_picks']} |")
+    if any("stiff" in o[p] for o in result["objects"].values() for p in PLANNERS):
+        lines += ["", "Same grasps with the stiff approach (before issue 13), papers' / strict "
+                  "rule:", ""]
+        for obj, s in result["objects"].items():
+            lines.append(f"- {obj}: " + ", ".join(
+                f"{p} {100 * s[p]['stiff']['success_rate_paper']:.0f}% / "
+                f"{100 * s[p]['stiff']['success_rate_strict']:.0f}%" for p in PLANNERS))
+    lines += ["", "Failure kinds per planner (single-object trials, strict rule):", ""]
     for p in PLANNERS:
         total: dict[str, int] = {}
         for obj in result["objects"].values():
-            for k, v in obj[p]["failures"].items():
+            for k, v in obj[p]["failures_strict"].items():
                 total[k] = total.get(k, 0) + v
         lines.append(f"- {p}: {total or 'none'}")
     return "\n".join(lines) + "\n"
+
+
+def _verdict(row: dict) -> str:
+    """'ok' (both rules), 'ok(paper)/<strict failure>' or the failure."""
+    if row["success_strict"]:
+        return "ok"
+    return f"ok(paper)/{row['failure']}" if row["success_paper"] else row["failure"]
 
 
 def main(argv=None) -> int:
@@ -153,7 +197,10 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="4 trials and 4 cluttered scenes")
     parser.add_argument("--planar-options", default="{}",
                         help='JSON options for planar_slices, e.g. \'{"approach": "vertical"}\'')
+    parser.add_argument("--compare-stiff", action="store_true",
+                        help="also execute each grasp with the stiff approach (before issue 13)")
     args = parser.parse_args(argv)
+    COMPARE_STIFF[0] = args.compare_stiff
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     PLANAR_OPTIONS.update(json.loads(args.planar_options))
     if args.quick:
@@ -179,8 +226,7 @@ def main(argv=None) -> int:
             scene = sample_scene(k_scene, layout="single", families=[obj])
             rows.append(run_scene(scene, k_run, gripper, noise))
             print(f"[{time.time() - t_start:7.1f}s] {obj} trial {t}: "
-                  + ", ".join(f"{p}={'ok' if rows[-1][p]['success'] else rows[-1][p]['failure']}"
-                              for p in PLANNERS), flush=True)
+                  + ", ".join(f"{p}={_verdict(rows[-1][p])}" for p in PLANNERS), flush=True)
         result["objects"][obj] = summarise(rows)
         result["per_trial"][obj] = rows
         atomic_write_text(out / "table1.json", json.dumps(result, indent=1))
@@ -192,8 +238,8 @@ def main(argv=None) -> int:
             scene = sample_scene(k_scene, layout="cluttered", families=list(OBJECTS))
             rows.append(run_scene(scene, k_run, gripper, noise))
             print(f"[{time.time() - t_start:7.1f}s] clutter {t} ({len(scene.objects)} objects): "
-                  + ", ".join(f"{p}={'ok' if rows[-1][p]['success'] else rows[-1][p]['failure']}"
-                              f"/lifted {rows[-1][p]['num_lifted']}" for p in PLANNERS),
+                  + ", ".join(f"{p}={_verdict(rows[-1][p])}/lifted {rows[-1][p]['num_lifted']}"
+                              for p in PLANNERS),
                   flush=True)
         result["clutter"] = dict(trials=len(rows), summary=summarise(rows), per_trial=rows)
     result["wall_seconds"] = time.time() - t_start

@@ -66,8 +66,15 @@ def test_families() -> list[str]:
     return [f for f in sorted(FAMILIES) if f not in PR2_TRAINING]
 
 
+SUCCESS_RULE = ["paper"]  # which Outcomes rule counts as a success: "paper" or "strict"
+
+
 def attempt(scene, batch, planner, gripper, key):
-    """Plans on one image and simulates the best grasp: ('success'|'fail'|'infeasible', res)."""
+    """Plans on one image and simulates the best grasp: ('success'|'fail'|'infeasible', res).
+
+    A success is ``Outcomes.success_paper`` (the papers' lift and hold) or, with
+    ``--rule strict``, ``Outcomes.success_strict``; the log keeps both.
+    """
     from jaxgrasp.sim import evaluate
 
     res = planner(batch, gripper=gripper, key=key)
@@ -76,8 +83,10 @@ def attempt(scene, batch, planner, gripper, key):
         return "infeasible", res
     best = jax.tree.map(lambda x: x[:1] if x is not None else None, res.grasps)
     out = evaluate(scene, best, gripper=gripper, backend="mujoco", target=0)
-    res = res.replace(info={**(res.info or {}), "sim_failure": Failure(int(out.failure[0])).name})
-    if bool(out.success[0]):
+    res = res.replace(info={**(res.info or {}), "sim_failure": Failure(int(out.failure[0])).name,
+                            "success_paper": bool(out.success_paper[0]),
+                            "success_strict": bool(out.success_strict[0])})
+    if bool(getattr(out, f"success_{SUCCESS_RULE[0]}")[0]):
         return "success", res
     if int(out.failure[0]) == Failure.INFEASIBLE:
         return "infeasible", res
@@ -164,7 +173,11 @@ def main(argv=None) -> int:
     parser.add_argument("--libraries", default="out/templates")
     parser.add_argument("--out", default="out/seed004/table1.json")
     parser.add_argument("--seed", type=int, default=4000)
+    parser.add_argument("--rule", choices=("paper", "strict"), default="paper",
+                        help="success rule: the papers' lift and hold, or the strict one")
     args = parser.parse_args(argv)
+    SUCCESS_RULE[0] = args.rule
+    print(f"success rule: {args.rule}", flush=True)
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     lib_dir = Path(args.libraries)
     pr2, barrett = pr2_gripper(), barrett_hand()
@@ -217,6 +230,7 @@ def main(argv=None) -> int:
         out = Path(args.out)  # written after every row
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({"rows": rows, "logs": logs, "quick": args.quick,
+                                   "success_rule": args.rule,
                                    "backend": jax.default_backend()}, indent=1))
     return 0
 

@@ -17,8 +17,10 @@ The grasps picture (:func:`draw_grasps_png`), laid out for a reader who has not 
     shapes and colours.
 Colours come from the Okabe-Ito palette, readable with the common colour-vision deficiencies:
 without simulation the colour tells the grasps apart (by rank, the rank number is printed
-too); with simulation it is the outcome: sky blue for a success, vermillion for a failure
-(its class printed in the label), white for a grasp that was not simulated. Never red
+too); with simulation it is the outcome under the strict rule (the ``failure`` codes are
+``Outcomes.failure``; the papers' rule, ``Outcomes.success_paper``, is not drawn): sky blue
+for a success, vermillion for a failure (its class printed in the label), white for a grasp
+that was not simulated. Never red
 against green alone.
 
 GLB scene (:func:`write_scene_glb`): the objects of a :class:`~jaxgrasp.scene.spec.SceneSpec`
@@ -306,7 +308,8 @@ def key_lines(*, simulated: bool) -> list[str]:
              "ring + tick: grasp centre, approach", "  comes from the tick's end",
              "number: rank (1 = best score)"]
     if simulated:
-        lines += ["colour: sky blue = success,", "  vermillion = failure (class named),",
+        lines += ["colour (strict rule): sky blue", "  = success, vermillion = failure",
+                  "  (class named),",
                   "  white = not simulated"]
     else:
         lines += ["colour: one per grasp (by rank)"]

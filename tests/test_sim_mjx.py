@@ -62,7 +62,7 @@ def test_mjx_agrees_with_c(box_scene, grasps, config, mjx_out):
 
 def test_bad_grasps_infeasible_in_mjx(mjx_out):
     assert np.asarray(mjx_out.failure)[-2:].tolist() == [Failure.INFEASIBLE] * 2
-    assert not np.any(np.asarray(mjx_out.success)[-2:])
+    assert not np.any(np.asarray(mjx_out.success_strict)[-2:])
 
 
 def test_second_call_does_not_recompile(evaluator, grasps, mjx_out, box_scene, config):

@@ -84,7 +84,7 @@ def test_centred_grasp_lifts_box_and_basic_failures(box, config):
     failure = np.asarray(out.failure)
     assert failure.tolist() == [Failure.NONE, Failure.NO_CONTACT, Failure.INFEASIBLE,
                                 Failure.PREMATURE_CONTACT, Failure.INFEASIBLE]
-    assert bool(out.success[0]) and not np.any(np.asarray(out.success[1:]))
+    assert bool(out.success_strict[0]) and not np.any(np.asarray(out.success_strict[1:]))
     assert float(out.lift_height[0]) > 0.9 * config.lift_height
     assert float(out.slip[0]) < config.slip_tolerance
     assert int(out.num_lifted[0]) == 1 and int(out.num_lifted[1]) == 0
@@ -115,7 +115,7 @@ def test_zero_friction_is_not_a_success(config):
     scene = _box_scene(friction=0.0)
     out = evaluate(scene, _grasps([0, 0, 0.05], 0.05), gripper=pr2_gripper(friction=0.0),
                    config=config)
-    assert not bool(out.success[0])
+    assert not bool(out.success_strict[0]) and not bool(out.success_paper[0])
     assert int(out.failure[0]) in (Failure.SLIP, Failure.DROPPED)
 
 
@@ -131,14 +131,14 @@ def test_bad_grasps_are_infeasible_without_crashing(box, config):
     out = evaluate(box, grasps, gripper=pr2_gripper(), config=config)
     # last: the identity quaternion approaches from below (grasp z = world +z): unreachable
     assert np.asarray(out.failure).tolist() == [Failure.INFEASIBLE] * 5
-    assert not np.any(np.asarray(out.success))
+    assert not np.any(np.asarray(out.success_strict) | np.asarray(out.success_paper))
 
 
 def test_unstable_simulation_is_reported_never_success(box):
     wild = SimConfig(arm_stiffness=1e7, arm_force_limit=1e6)  # a servo far too stiff for dt
     out = evaluate(box, _grasps([0, 0, 0.05], 0.05), gripper=pr2_gripper(), config=wild)
     assert int(out.failure[0]) == Failure.SIM_UNSTABLE
-    assert not bool(out.success[0])
+    assert not bool(out.success_strict[0]) and not bool(out.success_paper[0])
 
 
 def test_classify_unstable_overrides_success():
@@ -153,7 +153,7 @@ def test_classify_unstable_overrides_success():
     )
     out = classify(base, config=SimConfig())
     assert np.asarray(out.failure).tolist() == [Failure.NONE, Failure.SIM_UNSTABLE]
-    assert np.asarray(out.success).tolist() == [True, False]
+    assert np.asarray(out.success_strict).tolist() == [True, False]
     slipped = base.replace(obj_end=base.obj_end.at[0, 0, 2].set(0.12))
     assert int(classify(slipped, config=SimConfig()).failure[0]) == Failure.SLIP
 
@@ -169,15 +169,16 @@ def test_vacuum_holds_flat_light_box_and_fails_on_sphere(config):
                         mass=0.1)
     scene = SceneSpec(objects=(PlacedObject(sphere, (0.0, 0.0, 0.03)),))
     out = evaluate(scene, _grasps([[0, 0, 0.06]], 0.0), gripper=vacuum_cup(), config=config)
-    assert not bool(out.success[0])
+    assert not bool(out.success_strict[0]) and not bool(out.success_paper[0])
 
 
 def test_magnetic_needs_a_ferromagnetic_object(config):
     plain = _box_scene(half=(0.04, 0.04, 0.03), ferro=False)
     iron = _box_scene(half=(0.04, 0.04, 0.03), ferro=True)
     g = _grasps([[0, 0, 0.06]], 0.0)
-    assert not bool(evaluate(plain, g, gripper=magnetic_plate(), config=config).success[0])
-    assert bool(evaluate(iron, g, gripper=magnetic_plate(), config=config).success[0])
+    on_plain = evaluate(plain, g, gripper=magnetic_plate(), config=config)
+    assert not bool(on_plain.success_strict[0]) and not bool(on_plain.success_paper[0])
+    assert bool(evaluate(iron, g, gripper=magnetic_plate(), config=config).success_strict[0])
 
 
 def test_barrett_hand_lifts_box(config):
@@ -212,7 +213,8 @@ def test_target_and_double_pick(config):
     scene = SceneSpec(objects=(PlacedObject(a, (0.0, 0.0, 0.03)),
                                PlacedObject(a, (0.25, 0.0, 0.03))))
     g = _grasps([[0, 0, 0.04]], 0.04)
-    assert bool(evaluate(scene, g, gripper=pr2_gripper(), config=config, target=0).success[0])
+    out = evaluate(scene, g, gripper=pr2_gripper(), config=config, target=0)
+    assert bool(out.success_strict[0])
     out = evaluate(scene, g, gripper=pr2_gripper(), config=config, target=1)
     assert int(out.failure[0]) == Failure.NO_CONTACT
     assert int(out.num_lifted[0]) == 1

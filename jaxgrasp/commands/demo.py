@@ -86,7 +86,8 @@ def run(args) -> int:
     status = Status(int(np.asarray(result.status)))
     valid = np.asarray(result.grasps.valid)
     reason = None if result.reason is None else int(np.asarray(result.reason))
-    outcome_rows = []
+    outcome_rows: list[str] = []
+    paper_rows: list[str] = []
     failure = None
     if not args.no_sim and valid.any():
         from jaxgrasp.sim import evaluate
@@ -100,10 +101,16 @@ def run(args) -> int:
         timings["simulate top grasps (MuJoCo C)"] = time.perf_counter() - t
         failure = np.full(valid.shape, viz.NOT_SIMULATED, np.int64)
         failure[order] = np.asarray(outcomes.failure)
+        # outcome_rows: the strict rule (drawn in grasps.png); paper_rows: the papers' rule
         for i in range(top):
             outcome_rows.append(
                 Failure(int(np.asarray(outcomes.failure)[i])).name.lower()
-                if not bool(np.asarray(outcomes.success)[i])
+                if not bool(np.asarray(outcomes.success_strict)[i])
+                else "success"
+            )
+            paper_rows.append(
+                Failure(int(np.asarray(outcomes.failure_paper)[i])).name.lower()
+                if not bool(np.asarray(outcomes.success_paper)[i])
                 else "success"
             )
 
@@ -135,7 +142,9 @@ def run(args) -> int:
         + (f", best score {scores[valid].max():.3f}" if valid.any() else "")
     )
     if outcome_rows:
-        print(f"  simulated top {len(outcome_rows)}: {', '.join(outcome_rows)}")
+        print(f"  simulated top {len(outcome_rows)}, strict rule: {', '.join(outcome_rows)}")
+        print(f"  simulated top {len(paper_rows)}, papers' rule (lifted and held): "
+              f"{', '.join(paper_rows)}")
     for k, v in timings.items():
         print(f"  {k:34s} {v:8.3f} s")
     print(f"  wrote {out / 'grasps.png'}, {out / 'grasps.json'}, {out / 'scene.glb'}")
@@ -149,6 +158,7 @@ def run(args) -> int:
                 "status": status.name,
                 "valid": int(valid.sum()),
                 "simulated": outcome_rows,
+                "simulated_paper_rule": paper_rows,
                 "timings_s": timings,
             },
             indent=2,

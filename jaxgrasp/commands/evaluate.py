@@ -12,15 +12,15 @@ The gripper is the one stored in the grasps file (the one the grasps were planne
 it is required when the file stores none (a plain list).
 
 Only the grasps marked valid are simulated, best score first. One row per simulated grasp:
-rank (1 = best score), index in the file, score, width, outcome, failure class, lift, slip,
-objects lifted, and for an infeasible grasp why it was not simulated (width beyond the
-stroke, NaN pose, approach from below, below the table...). The summary line counts valid
-grasps and successes under each success rule:
-  - ``strict``: the simulator's ``Outcomes.success`` (lifted and held, no touch on the
-    approach, no slip in the hand);
-  - ``lifted and held`` (the papers' rule): the object is still up at the end of the hold
-    (lift at least ``min_lift_fraction * lift_height``), whatever touched on the approach or
-    slipped, on a feasible and stable rollout.
+rank (1 = best score), index in the file, score, width, outcome under the strict rule,
+outcome under the papers' rule, failure class (strict rule), lift, slip, objects lifted,
+and for an infeasible grasp why it was not simulated (width beyond the stroke, NaN pose,
+approach from below, below the table...). The summary line counts valid grasps and
+successes under each of the simulator's two success rules (``jaxgrasp.types.Outcomes``):
+  - ``strict``: ``Outcomes.success_strict`` (lifted and held, no touch on the approach, no
+    slip in the hand);
+  - ``lifted and held`` (the papers' rule): ``Outcomes.success_paper`` (the object is still
+    up at the end of the hold, whatever touched on the compliant approach or slipped).
 """
 
 from __future__ import annotations
@@ -157,14 +157,11 @@ def explain_infeasible(code: int, *, width: float, position: Any, approach: Any,
             f"{pre_z:.3f} m, table {table_height:.3f} m)")
 
 
-def success_rules(outcomes, config) -> dict[str, np.ndarray]:
-    """``[K]`` bool per success rule: ``strict`` (the simulator's) and ``lifted and held``."""
-    from jaxgrasp.types import Failure
-
-    failure = np.asarray(outcomes.failure)
-    stable = (failure != Failure.INFEASIBLE) & (failure != Failure.SIM_UNSTABLE)
-    lifted = np.asarray(outcomes.lift_height) >= config.min_lift_fraction * config.lift_height
-    return {"strict": np.asarray(outcomes.success, bool), "lifted and held": stable & lifted}
+def success_rules(outcomes) -> dict[str, np.ndarray]:
+    """``[K]`` bool per success rule, as the simulator classified them: ``strict``
+    (``Outcomes.success_strict``) and ``lifted and held`` (``Outcomes.success_paper``)."""
+    return {"strict": np.asarray(outcomes.success_strict, bool),
+            "lifted and held": np.asarray(outcomes.success_paper, bool)}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -202,20 +199,21 @@ def run(args: argparse.Namespace) -> int:
     has_orientation = np.all(np.isfinite(quat), -1, keepdims=True) & (norm > 1e-6)
     safe_quat = np.where(has_orientation, quat / np.maximum(norm, 1e-12), [1.0, 0.0, 0.0, 0.0])
     approach = quat_to_matrix(np.asarray(safe_quat, np.float64))[:, :, 2]
-    rules = success_rules(out, config)
+    rules = success_rules(out)
     failure = np.asarray(out.failure)
-    print(f"{'rank':>4} {'grasp':>5} {'score':>8} {'width_m':>7} {'outcome':<8} "
+    print(f"{'rank':>4} {'grasp':>5} {'score':>8} {'width_m':>7} {'strict':<8} {'paper':<8} "
           f"{'failure':<17} {'lift_m':>6} {'slip_m':>6} {'lifted':>6}  why infeasible")
     for r in range(n):
         name = Failure(int(failure[r])).name.lower()
         outcome = "success" if rules["strict"][r] else "failure"
+        paper = "success" if rules["lifted and held"][r] else "failure"
         why = ""
         if failure[r] == Failure.INFEASIBLE:
             why = explain_infeasible(int(reasons[r]), width=float(width[r]), position=pos[r],
                                      approach=approach[r], gripper=gripper, config=config,
                                      table_height=scene.table_height)
         print(f"{r + 1:>4} {int(order[r]):>5} {score[order[r]]:8.3f} {width[r]:7.3f} "
-              f"{outcome:<8} {'-' if name == 'none' else name:<17} "
+              f"{outcome:<8} {paper:<8} {'-' if name == 'none' else name:<17} "
               f"{float(out.lift_height[r]):6.3f} {float(out.slip[r]):6.3f} "
               f"{int(out.num_lifted[r]):6d}  {why}".rstrip())
     infeasible = int(np.sum(failure == Failure.INFEASIBLE))

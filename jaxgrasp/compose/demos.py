@@ -220,9 +220,10 @@ def make_library(gripper: GripperSpec, training: dict[str, int], *, seed: int,
             props = propose(pts, cam, gripper=gripper, table_height=scene.table_height)
             out = simulate(scene, [p[1] for p in props], [p[2] for p in props],
                            [p[3] for p in props], gripper=gripper)
-            success = np.asarray(out.success)
+            success = np.asarray(out.success_strict)  # demos keep the strict rule's grasps
             record = {"family": family, "attempt": attempt, "proposals": [p[0] for p in props],
-                      "success": success.tolist(), "failure": np.asarray(out.failure).tolist()}
+                      "success": success.tolist(), "failure": np.asarray(out.failure).tolist(),
+                      "success_paper": np.asarray(out.success_paper).tolist()}
             if not success.any():
                 log.append({**record, "kept": None})
                 continue

@@ -94,6 +94,8 @@ def evaluate(
       :class:`jaxgrasp.types.Outcomes` ``[K]`` or ``[B, K]``; ``num_lifted`` counts every
       object lifted (double picks).
     """
+    if isinstance(scene, list):
+        scene = tuple(scene)  # hashable for the cached check
     config = _check(scene, gripper, config, backend, target)
     target = None if target is None else int(target)
     batched = isinstance(scene, (list, tuple))
