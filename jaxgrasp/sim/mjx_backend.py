@@ -2,8 +2,9 @@
 
 A rollout is two scans over ``mjx.step`` whose per-step servo targets come from the step
 index (:func:`jaxgrasp.sim.protocol.compliant_targets`; the carry holds where a compliant
-approach stopped, read from ``Data.qfrc_constraint`` after each step): the approach, then (after the seal test
-of a vacuum/magnetic gripper, nine ``mjx.ray`` casts) the close, lift, hold and shake phases.
+approach stopped, read from ``Data.qfrc_constraint`` after each step): the approach, then
+(after the seal test of a vacuum/magnetic gripper, nine ``mjx.ray`` casts) the close, lift,
+hold and shake phases.
 Contact bookkeeping reads the contacts of ``Data`` directly (penetration ``dist < 0``), the
 same criterion as the C path's contact sensors. The rollout is vmapped over grasps and, for
 lists of scenes of one topology, over scenes with the model fields that differ between them
