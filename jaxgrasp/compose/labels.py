@@ -621,7 +621,7 @@ def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
         grasps = _perturbed_grasps(ex, obj, gripper, _example_rng(seed, ex.example_id),
                                    num_perturbations, position_noise, rotation_noise_deg)
         outcomes = sim.evaluate(scene, grasps, gripper=gripper, backend=backend, target=0)
-        rate = float(np.mean(np.asarray(outcomes.success)))
+        rate = float(np.mean(np.asarray(outcomes.success_strict)))
         levels[(ex.example_id, ex.gripper)] = judgement_level(bin_success_rate(rate))
         rates[(ex.example_id, ex.gripper)] = rate
         if progress is not None:

@@ -12,8 +12,8 @@ written for one depth map:
    measured pixels is kept; contacts are only ever placed on measured pixels.
 2. Rotated slices (:func:`rotate_maps`, ``views.py``): for each search angle the dense depth,
    its 3D points and normals (camera frame, computed once on the unrotated map) are resampled
-   (nearest neighbour) on a square canvas of side ``ceil(hypot(h, w))`` that holds any rotation of the
-   image. Canvas column direction at angle a is (cos a, sin a) in (row, column) of the image,
+   (nearest neighbour) on a square canvas of side ``ceil(hypot(h, w))`` that holds any
+   rotation of the image. Canvas column direction at angle a is (cos a, sin a) in (row, column) of the image,
    so 0 degrees searches down the image columns and 90 degrees along the rows, as in Fig. 5.
 3. Planar grasps (:func:`planar_search`, ``planar.py``): along every canvas column, every
    pixel pair (i, j = i + k), 1 <= k <= B (the band, an array chosen per scene in

@@ -299,7 +299,8 @@ def prepare(
     if not isinstance(data, DepthBatch):
         raise TypeError(f"data must be a DepthBatch, got {type(data).__name__}")
     gripper = _check_gripper(gripper)
-    reason = np.asarray(check_depth_batch(data)  # named "batch", as plan_from_depth names it, np.int32)
+    # the shared rule; named "batch" (batch.depth), as plan_from_depth names the argument
+    reason = np.asarray(check_depth_batch(data), np.int32)
     library = _library(library, gripper, config)
     batch_shape = tuple(data.batch_shape)
     n = math.prod(batch_shape)
