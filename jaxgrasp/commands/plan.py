@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import time
 from pathlib import Path
@@ -21,7 +22,7 @@ def register(subparsers) -> None:
     p.add_argument("--camera-pose", default=None,
                    help="4x4 world_from_camera (OpenCV axes; .json or .yaml). Without it the "
                         "planner finds the table and grasps.json is in the camera frame")
-    p.add_argument("--planner", default="planar_slices", choices=sorted(DEPTH_PLANNERS))
+    p.add_argument("--planner", default="planar_slices", choices=DEPTH_PLANNERS)
     p.add_argument("--gripper", default="pr2", help="gripper name or YAML path")
     p.add_argument("--library", default=None,
                    help="templates planner: template library .npz (default: the packaged "
@@ -40,7 +41,7 @@ def run(args) -> int:
 
     from jaxgrasp import io, viz
     from jaxgrasp.grippers import load_gripper
-    from jaxgrasp.planners import MAX_NUM_GRASPS, get_depth_planner
+    from jaxgrasp.planners import MAX_NUM_GRASPS, plan_from_depth, templates
     from jaxgrasp.types import Reason, Status
 
     if not 1 <= args.num_grasps <= MAX_NUM_GRASPS:
@@ -48,8 +49,10 @@ def run(args) -> int:
     if args.library is not None and args.planner != "templates":
         raise ValueError(f"--library: only the templates planner takes a library, not "
                          f"{args.planner!r}")
-    library_kwargs = {} if args.library is None else {"library": args.library}
-    planner = get_depth_planner(args.planner)
+    if args.library is None:  # the registry's planner with its paper defaults
+        planner = functools.partial(plan_from_depth, args.planner)
+    else:  # a library of the user's: the templates module's own entry point takes it
+        planner = functools.partial(templates.plan_from_depth, library=args.library)
     gripper = load_gripper(args.gripper)
     camera = io.read_intrinsics(args.intrinsics)
     if args.camera_pose is not None:
@@ -61,10 +64,8 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
-    result = planner(
-        batch, gripper=gripper, key=jax.random.key(args.seed), num_grasps=args.num_grasps,
-        **library_kwargs,
-    )
+    result = planner(batch, gripper=gripper, key=jax.random.key(args.seed),
+                     num_grasps=args.num_grasps)
     jax.block_until_ready(result)
     seconds = time.perf_counter() - t0
     status = Status(int(np.asarray(result.status)))

@@ -1,90 +1,126 @@
-"""Grasp planners. Each depth-based planner module exposes ``plan_from_depth``.
+"""Grasp planners, one package per paper, each a :class:`~protocol.Planner` value.
 
-``plan_from_depth(name, batch, *, gripper, key, num_grasps)`` dispatches by name; the
-planner modules are imported on first use so that importing jaxgrasp stays cheap.
+Importing ``jaxgrasp.planners`` imports every planner package, and each registers itself in
+:data:`protocol.REGISTRY`; :func:`plan_from_depth` (``protocol.plan_from_depth``) plans with
+any registered depth planner by name:
 
-Frames: every module-level ``plan_from_depth`` is wrapped once by
-:func:`jaxgrasp.perception.frames.plans_in_support_frame`, so this dispatcher and the module
-functions behave the same: with a camera pose (``batch.camera.pose_known``) grasps come back
-in the world frame; without one the planner plans in a gravity-aligned frame built on the
-support plane found in the depth and grasps come back in the camera frame (status BAD_INPUT,
-reason NO_SUPPORT_PLANE where no plane is found).
+    result = plan_from_depth("planar_slices", batch, gripper=gripper, key=key, num_grasps=16)
+
+Frames: with a camera pose (``batch.camera.pose_known``) grasps come back in the world frame;
+without one the planner's ``prepare`` finds the support plane and builds a gravity-aligned
+planning frame on it, and grasps come back in the camera frame (status BAD_INPUT, reason
+NO_SUPPORT_PLANE where no plane is found).
+
+``DEPTH_PLANNERS`` and ``get_depth_planner`` are kept for older callers, over the registry.
 """
 
 from __future__ import annotations
 
-import importlib
+import dataclasses
 from typing import Any
 
-import numpy as np
+from jaxgrasp.planners import protocol
 
-__all__ = ["DEPTH_PLANNERS", "MAX_NUM_GRASPS", "check_num_grasps", "get_depth_planner",
-           "plan_from_depth"]
+# Defined before the planner packages are imported: they import these from here.
+from jaxgrasp.planners.protocol import (
+    MAX_NUM_GRASPS,
+    REGISTRY,
+    InputKind,
+    Planner,
+    PlannerEntry,
+    batched,
+    check_num_grasps,
+    get_planner,
+)
 
-MAX_NUM_GRASPS = 4096
-"""The most grasps (K) any planner's public entry point returns per scene.
+# Each planner package registers its entries when imported (the registry is full after this).
+from jaxgrasp.planners import baselines  # noqa: E402, F401, I001
+from jaxgrasp.planners import industrial  # noqa: E402, F401
+from jaxgrasp.planners import planar_slices  # noqa: E402, F401
+from jaxgrasp.planners import quadtree  # noqa: E402, F401
+from jaxgrasp.planners import templates  # noqa: E402, F401
 
-Checked (:func:`check_num_grasps`) before anything is allocated, by every ``plan_from_depth``,
-the dispatcher and ``jaxgrasp plan --num-grasps``. Chosen from the memory that the biggest
-planner needs at 640x480, measured with XLA's compiled memory analysis (the planner is
-compiled, not run; ``experiments/bench_num_grasps_memory.py``, CPU backend, one scene):
+__all__ = [
+    "DEPTH_PLANNERS",
+    "MAX_NUM_GRASPS",
+    "REGISTRY",
+    "InputKind",
+    "Planner",
+    "PlannerEntry",
+    "batched",
+    "check_num_grasps",
+    "get_depth_planner",
+    "get_planner",
+    "plan_from_depth",
+    "protocol",
+]
 
-- planar_slices grows with K squared (its NMS pool holds 4 K pairs and compares every two):
-  30 MB at K = 256, 236 MB at 1024, 941 MB at 2048, 3.76 GB at 4096, about 226 K^2 bytes;
-  K = 100000 would need about 2.3 TB (the RESOURCE_EXHAUSTED this limit replaces);
-- antipodal and pca grow by about 420 and 27 bytes per grasp (19-21 MB up to K = 4096);
-  quadtree keeps K grasps per level and templates at most one per candidate heightmap.
-
-4096 keeps the biggest planner's single 640x480 scene under 4 GB, which a laptop or one GPU
-holds with room for a batch; more grasps than that per scene are better had by batching
-scenes or keys.
-"""
-
-
-def check_num_grasps(num_grasps: Any) -> int:
-    """``num_grasps`` as an int in [1, MAX_NUM_GRASPS], else ValueError naming it."""
-    if isinstance(num_grasps, bool) or not isinstance(num_grasps, int | np.integer):
-        raise ValueError(f"num_grasps must be an integer in [1, {MAX_NUM_GRASPS}], got "
-                         f"{num_grasps!r}")
-    if not 1 <= num_grasps <= MAX_NUM_GRASPS:
-        raise ValueError(f"num_grasps must be in [1, {MAX_NUM_GRASPS}] (MAX_NUM_GRASPS), got "
-                         f"{num_grasps}")
-    return int(num_grasps)
-
-# name -> (module, fixed keyword arguments)
-DEPTH_PLANNERS: dict[str, tuple[str, dict[str, Any]]] = {
-    "planar_slices": ("jaxgrasp.planners.planar_slices", {}),
-    "templates": ("jaxgrasp.planners.templates", {}),
-    "quadtree": ("jaxgrasp.planners.quadtree", {}),
-    "pca": ("jaxgrasp.planners.baselines", {"planner": "pca"}),
-    "antipodal": ("jaxgrasp.planners.baselines", {"planner": "antipodal"}),
+# Transitional (issue 12): the depth planners whose packages do not register yet keep their
+# module-level ``plan_from_depth``. A name leaves this table as soon as its package registers
+# (the registry wins), so once all five are converted it is empty and can be deleted.
+_UNCONVERTED: dict[str, tuple[Any, dict[str, Any]]] = {
+    name: (module, fixed)
+    for name, (module, fixed) in {
+        "planar_slices": (planar_slices, {}),
+        "templates": (templates, {}),
+        "quadtree": (quadtree, {}),
+        "pca": (baselines, {"planner": "pca"}),
+        "antipodal": (baselines, {"planner": "antipodal"}),
+    }.items()
+    if name not in REGISTRY
 }
 
-
-def get_depth_planner(name: str):
-    """The ``plan_from_depth`` function of planner ``name`` (fixed options bound)."""
-    if name not in DEPTH_PLANNERS:
-        raise ValueError(
-            f"planner: unknown planner {name!r}; known: {', '.join(sorted(DEPTH_PLANNERS))}"
-        )
-    module_name, fixed = DEPTH_PLANNERS[name]
-    module = importlib.import_module(module_name)
-
-    def planner(batch, **kwargs):
-        return module.plan_from_depth(batch, **fixed, **kwargs)
-
-    planner.__name__ = f"plan_from_depth[{name}]"
-    return planner
+DEPTH_PLANNERS: tuple[str, ...] = tuple(sorted(
+    {name for name, entry in REGISTRY.items() if entry.input_kind == InputKind.DEPTH}
+    | set(_UNCONVERTED)))
+"""Names of the planners :func:`plan_from_depth` takes (registered DEPTH entries)."""
 
 
-def plan_from_depth(name: str, batch, **kwargs):
-    """Plans with planner ``name``: ``plan_from_depth(batch, gripper=, key=, num_grasps=)``.
+def plan_from_depth(name: str, batch: Any, *, gripper: Any, key: Any, num_grasps: int = 16,
+                    **config_overrides: Any) -> Any:
+    """Plans with planner ``name``: :func:`protocol.plan_from_depth` over the registry.
 
     Every planner applies the same rule to bad depth (:mod:`jaxgrasp.perception.validate`):
     +-inf, negative or not-metres depth and a bad camera raise the same ValueError; a depth
     map with no reading returns ``Status.BAD_INPUT`` with ``Reason.EMPTY_DEPTH``.
-    ``num_grasps`` must be in [1, :data:`MAX_NUM_GRASPS`].
+    ``num_grasps`` must be in [1, :data:`MAX_NUM_GRASPS`] (checked before any allocation).
+
+    ``config_overrides`` (keyword options, e.g. a smaller grid in tests) replace fields of
+    the entry's default config (``dataclasses.replace``; an unknown field is a ValueError
+    naming it); without them this is exactly ``protocol.plan_from_depth``.
     """
-    if "num_grasps" in kwargs:
-        check_num_grasps(kwargs["num_grasps"])
-    return get_depth_planner(name)(batch, **kwargs)
+    if name in _UNCONVERTED and name not in REGISTRY:
+        num_grasps = check_num_grasps(num_grasps)
+        module, fixed = _UNCONVERTED[name]
+        return module.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=num_grasps,
+                                      **fixed, **config_overrides)
+    if not config_overrides:
+        return protocol.plan_from_depth(name, batch, gripper=gripper, key=key,
+                                        num_grasps=num_grasps)
+    entry = get_planner(name)
+    num_grasps = check_num_grasps(num_grasps)
+    config = entry.default_config(num_grasps)
+    fields = {f.name for f in dataclasses.fields(config)} if dataclasses.is_dataclass(
+        config) else set()
+    unknown = sorted(set(config_overrides) - fields)
+    if unknown:
+        raise ValueError(f"{unknown[0]}: not a field of {name}'s config "
+                         f"({type(config).__name__}); fields: {', '.join(sorted(fields))}")
+    planner = entry.make(dataclasses.replace(config, **config_overrides))
+    inputs = planner.prepare(batch, gripper=gripper)
+    return batched(planner)(planner.init_params(), inputs, key)
+
+
+def get_depth_planner(name: str):
+    """``plan_from_depth`` bound to planner ``name`` (older callers; ValueError if unknown)."""
+    if name not in DEPTH_PLANNERS:
+        raise ValueError(
+            f"planner: unknown planner {name!r}; known: {', '.join(DEPTH_PLANNERS)}")
+
+    def planner(batch: Any, *, gripper: Any, key: Any, num_grasps: int = 16,
+                **config_overrides: Any) -> Any:
+        return plan_from_depth(name, batch, gripper=gripper, key=key, num_grasps=num_grasps,
+                               **config_overrides)
+
+    planner.__name__ = f"plan_from_depth[{name}]"
+    return planner

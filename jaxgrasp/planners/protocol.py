@@ -32,18 +32,52 @@ from typing import Any, NamedTuple, Protocol
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxgrasp.types import PlanResult
 
 __all__ = [
+    "MAX_NUM_GRASPS",
     "REGISTRY",
     "InputKind",
     "Planner",
     "PlannerEntry",
     "batched",
+    "check_num_grasps",
     "get_planner",
+    "plan_from_depth",
     "register",
 ]
+
+MAX_NUM_GRASPS = 4096
+"""The most grasps (K) any planner's public entry point returns per scene.
+
+Checked (:func:`check_num_grasps`) before anything is allocated, by :func:`plan_from_depth`,
+every planner's config and ``jaxgrasp plan --num-grasps``. Chosen from the memory that the
+biggest planner needs at 640x480, measured with XLA's compiled memory analysis (the planner
+is compiled, not run; ``experiments/bench_num_grasps_memory.py``, CPU backend, one scene):
+
+- planar_slices grows with K squared (its NMS pool holds 4 K pairs and compares every two):
+  30 MB at K = 256, 236 MB at 1024, 941 MB at 2048, 3.76 GB at 4096, about 226 K^2 bytes;
+  K = 100000 would need about 2.3 TB (the RESOURCE_EXHAUSTED this limit replaces);
+- antipodal and pca grow by about 420 and 27 bytes per grasp (19-21 MB up to K = 4096);
+  quadtree keeps K grasps per level and templates at most one per candidate heightmap.
+
+4096 keeps the biggest planner's single 640x480 scene under 4 GB, which a laptop or one GPU
+holds with room for a batch; more grasps than that per scene are better had by batching
+scenes or keys.
+"""
+
+
+def check_num_grasps(num_grasps: Any) -> int:
+    """``num_grasps`` as an int in [1, MAX_NUM_GRASPS], else ValueError naming it."""
+    if isinstance(num_grasps, bool) or not isinstance(num_grasps, int | np.integer):
+        raise ValueError(f"num_grasps must be an integer in [1, {MAX_NUM_GRASPS}], got "
+                         f"{num_grasps!r}")
+    if not 1 <= num_grasps <= MAX_NUM_GRASPS:
+        raise ValueError(f"num_grasps must be in [1, {MAX_NUM_GRASPS}] (MAX_NUM_GRASPS), got "
+                         f"{num_grasps}")
+    return int(num_grasps)
 
 
 class Inputs(Protocol):
@@ -143,3 +177,37 @@ def batched(planner: Planner) -> Callable[[Any, Any, jax.Array], PlanResult]:
 
     run.__name__ = f"batched[{planner.name}]"
     return jax.jit(run)
+
+
+def plan_from_depth(name: str, batch: Any, *, gripper: Any, key: jax.Array,
+                    num_grasps: int = 16) -> PlanResult:
+    """Plans ``num_grasps`` grasps per scene with the registered planner ``name``.
+
+    The one generic entry point: ``entry.make(entry.default_config(num_grasps))`` (cached,
+    so the same ``num_grasps`` gives the same planner value), ``planner.prepare`` on the host
+    (validation, support frame, data-derived sizes as arrays), then :func:`batched` with the
+    paper's weights. A new camera distance, a new gripper of the same kind or another batch
+    of the same shape reuses the compiled function.
+
+    Args:
+      name: a registered planner (:data:`REGISTRY`) whose input kind is ``DEPTH``.
+      batch: ``DepthBatch`` with depth ``[*b, H, W]`` (metres; 0 or NaN = no reading).
+      gripper: the ``GripperSpec`` (one of the entry's ``gripper_kinds``).
+      key: PRNG key, split over the scenes.
+      num_grasps: K, grasps per scene, in [1, :data:`MAX_NUM_GRASPS`].
+
+    Returns:
+      ``PlanResult`` with grasps ``[*b, K]`` and ``status``/``reason`` ``[*b]`` int32.
+
+    Raises:
+      ValueError: unknown ``name`` (or not a depth planner), ``num_grasps`` out of range
+        (checked before anything is allocated), or what ``prepare`` rejects (named).
+    """
+    entry = get_planner(name)
+    if entry.input_kind != InputKind.DEPTH:
+        raise ValueError(f"name: planner {name!r} plans on {entry.input_kind.value}, not on "
+                         "depth; call its prepare and batched() directly")
+    num_grasps = check_num_grasps(num_grasps)
+    planner = entry.make(entry.default_config(num_grasps))
+    inputs = planner.prepare(batch, gripper=gripper)
+    return batched(planner)(planner.init_params(), inputs, key)
