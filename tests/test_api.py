@@ -378,3 +378,29 @@ def test_the_checker_rejects_a_broken_planner(mistake):
 def test_every_input_kind_has_a_sample():
     assert set(SAMPLES) == set(protocol.InputKind)
     assert math.prod(_depth_sample((3, 2)).depth.shape[:2]) == 6
+
+
+def test_plan_from_depth_checks_kind_and_num_grasps_before_making_anything():
+    def make_fails(config):
+        raise AssertionError("make called before the arguments were checked")
+
+    image_entry = dataclasses.replace(TOY_DEPTH, name="toy_image", make=make_fails,
+                                      input_kind=protocol.InputKind.BINARY_IMAGE)
+    depth_entry = dataclasses.replace(TOY_DEPTH, name="toy_unmade", make=make_fails)
+    gripper = GRIPPERS_OF_KIND["parallel_jaw"]()[0]
+    try:
+        for entry in (image_entry, depth_entry):
+            protocol.register(entry)
+        with pytest.raises(ValueError, match="name: planner 'toy_image' plans on binary"):
+            protocol.plan_from_depth("toy_image", tabletop(0.6), gripper=gripper,
+                                     key=jax.random.key(0))
+        with pytest.raises(ValueError, match="name: planner 'toy_unmade' plans on depth"):
+            protocol.plan_images("toy_unmade", _binary_image_sample(()), gripper=gripper,
+                                 pixel_size=0.001, key=jax.random.key(0))
+        for bad in (0, protocol.MAX_NUM_GRASPS + 1, 2.0, True):
+            with pytest.raises(ValueError, match="num_grasps"):
+                protocol.plan_from_depth("toy_unmade", tabletop(0.6), gripper=gripper,
+                                         key=jax.random.key(0), num_grasps=bad)
+    finally:
+        for entry in (image_entry, depth_entry):
+            protocol.REGISTRY.pop(entry.name, None)

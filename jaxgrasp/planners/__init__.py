@@ -31,6 +31,7 @@ from jaxgrasp.planners.protocol import (
     batched,
     check_num_grasps,
     get_planner,
+    plan_images,
 )
 
 # Each planner package registers its entries when imported (the registry is full after this).
@@ -52,6 +53,7 @@ __all__ = [
     "get_depth_planner",
     "get_planner",
     "plan_from_depth",
+    "plan_images",
     "protocol",
 ]
 

@@ -46,6 +46,7 @@ __all__ = [
     "check_num_grasps",
     "get_planner",
     "plan_from_depth",
+    "plan_images",
     "register",
 ]
 
@@ -210,4 +211,32 @@ def plan_from_depth(name: str, batch: Any, *, gripper: Any, key: jax.Array,
     num_grasps = check_num_grasps(num_grasps)
     planner = entry.make(entry.default_config(num_grasps))
     inputs = planner.prepare(batch, gripper=gripper)
+    return batched(planner)(planner.init_params(), inputs, key)
+
+
+def plan_images(name: str, images: Any, *, gripper: Any, pixel_size: Any, key: jax.Array,
+                num_grasps: int = 16) -> PlanResult:
+    """Plans with the registered binary-image planner ``name`` (e.g. ``quadtree_image``).
+
+    The same path as :func:`plan_from_depth` for ``InputKind.BINARY_IMAGE`` planners, whose
+    ``prepare(images, *, gripper, pixel_size)`` also takes the image's scale.
+
+    Args:
+      name: a registered planner whose input kind is ``BINARY_IMAGE``.
+      images: ``[*b, H, W]`` uint8 (object where bright) or bool.
+      gripper: the ``GripperSpec``.
+      pixel_size: metres per pixel, a scalar or ``[*b]`` (an array input: no recompile).
+      key: PRNG key, split over the images.
+      num_grasps: K, in [1, :data:`MAX_NUM_GRASPS`].
+
+    Returns:
+      ``PlanResult`` with grasps ``[*b, K]`` and ``status``/``reason`` ``[*b]`` int32.
+    """
+    entry = get_planner(name)
+    if entry.input_kind != InputKind.BINARY_IMAGE:
+        raise ValueError(f"name: planner {name!r} plans on {entry.input_kind.value}, not on "
+                         "binary images")
+    num_grasps = check_num_grasps(num_grasps)
+    planner = entry.make(entry.default_config(num_grasps))
+    inputs = planner.prepare(images, gripper=gripper, pixel_size=pixel_size)
     return batched(planner)(planner.init_params(), inputs, key)
