@@ -56,9 +56,29 @@ def pytree_dataclass(cls: type[T]) -> type[T]:
     """
     cls = dataclasses.dataclass(frozen=True, eq=False)(cls)
     fields = dataclasses.fields(cls)
-    meta = [f.name for f in fields if f.metadata.get("static", False)]
-    data = [f.name for f in fields if not f.metadata.get("static", False)]
-    jax.tree_util.register_dataclass(cls, data_fields=data, meta_fields=meta)
+    meta = tuple(f.name for f in fields if f.metadata.get("static", False))
+    data = tuple(f.name for f in fields if not f.metadata.get("static", False))
+    keys = tuple(jax.tree_util.GetAttrKey(name) for name in data)
+
+    def flatten_with_keys(obj):
+        return (tuple(zip(keys, (getattr(obj, n) for n in data))),
+                tuple(getattr(obj, n) for n in meta))
+
+    def flatten(obj):
+        return tuple(getattr(obj, n) for n in data), tuple(getattr(obj, n) for n in meta)
+
+    def unflatten(static, leaves):
+        # Not through __init__: transformations rebuild the type with leaves that are not
+        # arrays (tracers' avals, None, vmap axes), which the runtime type checks of the test
+        # suite (jaxtyping, tests/conftest.py) would reject. Constructing one checks its fields.
+        obj = object.__new__(cls)
+        for name, value in zip(data, leaves):
+            object.__setattr__(obj, name, value)
+        for name, value in zip(meta, static):
+            object.__setattr__(obj, name, value)
+        return obj
+
+    jax.tree_util.register_pytree_with_keys(cls, flatten_with_keys, unflatten, flatten)
 
     def replace(self, **changes):
         return dataclasses.replace(self, **changes)
