@@ -6,11 +6,17 @@ normalisations use the double ``jnp.where`` so that gradients stay finite at sin
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Float
 
 from jaxgrasp.types import Camera, DepthBatch, PointCloud
+
+XArray = Array | np.ndarray
+"""The array types these functions take and give: each works on NumPy (host) or JAX arrays
+(``_xp``); arguments may also be nested sequences (a quaternion tuple), read as NumPy."""
 
 __all__ = [
     "axis_angle_to_quat",
@@ -44,7 +50,9 @@ def _xp(*arrays):
     return np if host else jnp
 
 
-def safe_norm(x: Float[Array, "*b n"], *, axis: int = -1, keepdims: bool = False) -> Array:
+def safe_norm(
+    x: Float[XArray, "*b n"] | Sequence, *, axis: int = -1, keepdims: bool = False
+) -> XArray:
     """Euclidean norm with a finite gradient at 0 (double where)."""
     xp = _xp(x)
     x = xp.asarray(x)
@@ -53,7 +61,7 @@ def safe_norm(x: Float[Array, "*b n"], *, axis: int = -1, keepdims: bool = False
     return xp.where(nonzero, xp.sqrt(xp.where(nonzero, sq, 1.0)), 0.0)
 
 
-def safe_normalize(x: Float[Array, "*b n"], *, axis: int = -1) -> Float[Array, "*b n"]:
+def safe_normalize(x: Float[XArray, "*b n"] | Sequence, *, axis: int = -1) -> Float[XArray, "*b n"]:
     """x / |x|, returning 0 for a zero vector, with finite gradients."""
     xp = _xp(x)
     x = xp.asarray(x)
@@ -68,7 +76,7 @@ def _identity_quat_like(q):
     return xp.concatenate([xp.ones_like(q[..., :1]), xp.zeros_like(q[..., 1:])], -1)
 
 
-def quat_normalize(q: Float[Array, "*b 4"]) -> Float[Array, "*b 4"]:
+def quat_normalize(q: Float[XArray, "*b 4"] | Sequence) -> Float[XArray, "*b 4"]:
     """Unit quaternion; a zero quaternion becomes the identity."""
     xp = _xp(q)
     q = xp.asarray(q)
@@ -77,14 +85,16 @@ def quat_normalize(q: Float[Array, "*b 4"]) -> Float[Array, "*b 4"]:
     return xp.where(is_zero, _identity_quat_like(q), unit)
 
 
-def quat_conjugate(q: Float[Array, "*b 4"]) -> Float[Array, "*b 4"]:
+def quat_conjugate(q: Float[XArray, "*b 4"] | Sequence) -> Float[XArray, "*b 4"]:
     """Conjugate (the inverse of a unit quaternion)."""
     xp = _xp(q)
     q = xp.asarray(q)
     return q * xp.asarray([1.0, -1.0, -1.0, -1.0], q.dtype)
 
 
-def quat_multiply(a: Float[Array, "*b 4"], b: Float[Array, "*b 4"]) -> Float[Array, "*b 4"]:
+def quat_multiply(
+    a: Float[XArray, "*b 4"] | Sequence, b: Float[XArray, "*b 4"] | Sequence
+) -> Float[XArray, "*b 4"]:
     """Hamilton product a * b (apply b first, then a)."""
     xp = _xp(a, b)
     aw, ax, ay, az = xp.moveaxis(xp.asarray(a), -1, 0)
@@ -100,7 +110,7 @@ def quat_multiply(a: Float[Array, "*b 4"], b: Float[Array, "*b 4"]) -> Float[Arr
     )
 
 
-def quat_to_matrix(q: Float[Array, "*b 4"]) -> Float[Array, "*b 3 3"]:
+def quat_to_matrix(q: Float[XArray, "*b 4"] | Sequence) -> Float[XArray, "*b 3 3"]:
     """Rotation matrix of a (not necessarily unit) quaternion; normalised first."""
     xp = _xp(q)
     w, x, y, z = xp.moveaxis(quat_normalize(q), -1, 0)
@@ -114,7 +124,7 @@ def quat_to_matrix(q: Float[Array, "*b 4"]) -> Float[Array, "*b 3 3"]:
     )
 
 
-def matrix_to_quat(r: Float[Array, "*b 3 3"]) -> Float[Array, "*b 4"]:
+def matrix_to_quat(r: Float[XArray, "*b 3 3"] | Sequence) -> Float[XArray, "*b 4"]:
     """Unit quaternion (w >= 0) of a rotation matrix (Shepperd's method, branch-free)."""
     xp = _xp(r)
     r = xp.asarray(r)
@@ -168,13 +178,17 @@ def matrix_to_quat(r: Float[Array, "*b 3 3"]) -> Float[Array, "*b 4"]:
     return xp.where(q[..., :1] < 0, -q, q)
 
 
-def quat_rotate(q: Float[Array, "*b 4"], v: Float[Array, "*b 3"]) -> Float[Array, "*b 3"]:
+def quat_rotate(
+    q: Float[XArray, "*b 4"] | Sequence, v: Float[XArray, "*b 3"] | Sequence
+) -> Float[XArray, "*b 3"]:
     """Rotates vector(s) v by quaternion q."""
     xp = _xp(q, v)
     return xp.einsum("...ij,...j->...i", quat_to_matrix(q), xp.asarray(v))
 
 
-def axis_angle_to_quat(axis: Float[Array, "*b 3"], angle: Float[Array, "*b"]) -> Array:
+def axis_angle_to_quat(
+    axis: Float[XArray, "*b 3"] | Sequence, angle: Float[XArray, "*b"] | Sequence
+) -> XArray:
     """Quaternion of a rotation by ``angle`` (radians) about ``axis`` (normalised here)."""
     xp = _xp(axis, angle)
     axis = safe_normalize(xp.asarray(axis, dtype=float) if xp is np else axis)
@@ -182,14 +196,16 @@ def axis_angle_to_quat(axis: Float[Array, "*b 3"], angle: Float[Array, "*b"]) ->
     return xp.concatenate([xp.cos(half)[..., None], xp.sin(half)[..., None] * axis], -1)
 
 
-def rotation_about_axis(axis: Float[Array, "*b 3"], angle: Float[Array, "*b"]) -> Array:
+def rotation_about_axis(
+    axis: Float[XArray, "*b 3"] | Sequence, angle: Float[XArray, "*b"] | Sequence
+) -> XArray:
     """3x3 rotation by ``angle`` about ``axis``."""
     return quat_to_matrix(axis_angle_to_quat(axis, angle))
 
 
 def grasp_frame(
-    approach: Float[Array, "*b 3"], closing: Float[Array, "*b 3"]
-) -> Float[Array, "*b 3 3"]:
+    approach: Float[XArray, "*b 3"] | Sequence, closing: Float[XArray, "*b 3"] | Sequence
+) -> Float[XArray, "*b 3 3"]:
     """World-from-grasp rotation whose columns are (x, y, z) of the grasp frame.
 
     z is the approach direction; x is the closing axis made orthogonal to z (Gram-Schmidt);
@@ -215,7 +231,9 @@ def grasp_frame(
     return jnp.stack([x, y, z], -1)
 
 
-def transform_points(pose: Float[Array, "*b 4 4"], points: Float[Array, "*b N 3"]) -> Array:
+def transform_points(
+    pose: Float[XArray, "*b 4 4"] | Sequence, points: Float[XArray, "*b N 3"] | Sequence
+) -> XArray:
     """Applies a homogeneous pose to points ``[*b, N, 3]``."""
     rot = pose[..., None, :3, :3]
     return jnp.einsum("...ij,...j->...i", rot, points) + pose[..., None, :3, 3]
@@ -227,8 +245,8 @@ def _pixel_grid(height: int, width: int) -> tuple[Array, Array]:
 
 
 def deproject(
-    depth: Float[Array, "*b H W"], camera: Camera, *, world: bool = False
-) -> Float[Array, "*b H W 3"]:
+    depth: Float[XArray, "*b H W"] | Sequence, camera: Camera, *, world: bool = False
+) -> Float[XArray, "*b H W 3"]:
     """3D point of every pixel (camera frame, or world frame with ``world=True``).
 
     Pixels without a reading (0 or NaN) give the point at depth 0 (the camera centre);
@@ -253,14 +271,14 @@ def deproject(
     return pts
 
 
-def depth_valid(depth: Float[Array, "*b H W"]) -> Bool[Array, "*b H W"]:
+def depth_valid(depth: Float[XArray, "*b H W"] | Sequence) -> Bool[XArray, "*b H W"]:
     """Pixels with a reading: finite and > 0."""
     return jnp.isfinite(depth) & (depth > 0)
 
 
 def normals_from_depth(
-    depth: Float[Array, "*b H W"], camera: Camera, *, world: bool = False
-) -> tuple[Float[Array, "*b H W 3"], Bool[Array, "*b H W"]]:
+    depth: Float[XArray, "*b H W"] | Sequence, camera: Camera, *, world: bool = False
+) -> tuple[Float[XArray, "*b H W 3"], Bool[XArray, "*b H W"]]:
     """Unit surface normals from central differences of the deprojected points.
 
     n = (P[v, u+1] - P[v, u-1]) x (P[v+1, u] - P[v-1, u]), oriented towards the camera.

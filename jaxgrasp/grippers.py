@@ -488,7 +488,7 @@ class GripperGeometry:
         return jax.tree.map(lambda *xs: jnp.stack(xs), *[cls.of(spec) for spec in specs])
 
 
-def open_hand_box(geometry: GripperGeometry, opening: Float[Array, "*k"]
+def open_hand_box(geometry: GripperGeometry, opening: Float[Array | np.ndarray, "*k"]
                   ) -> tuple[Float[Array, "*k 3"], Float[Array, "*k 3"]]:
     """The open parallel hand's bounding box in the grasp frame, as (lower, upper) corners.
 

@@ -22,8 +22,16 @@ import numpy as np
 
 from jaxgrasp.grippers import GripperGeometry, GripperKind, GripperSpec, barrett_hand, pr2_gripper
 from jaxgrasp.planners import protocol
-from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, Reason, Status, \
-    pytree_dataclass, static_field
+from jaxgrasp.types import (
+    Camera,
+    DepthBatch,
+    Grasps,
+    PlanResult,
+    Reason,
+    Status,
+    pytree_dataclass,
+    static_field,
+)
 
 BACKEND_COMPILE_EVENT = "/jax/core/compile/backend_compile_duration"
 

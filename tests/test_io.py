@@ -4,6 +4,7 @@ import json
 import os
 
 import cv2
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -233,8 +234,9 @@ def test_make_depth_batch_validates_against_camera():
         (dict(segmentation=np.zeros((6, 8), np.float32)), TypeError, "segmentation"),
         (dict(camera=cam.replace(fx=jnp.asarray(0.0))), ValueError, "fx"),
         (dict(camera="cam"), TypeError, "camera"),
-        (dict(camera=cam.replace(fx=jnp.ones(3), fy=jnp.ones(3), cx=jnp.ones(3),
-                                 cy=jnp.ones(3))), ValueError, "camera"),
+        # intrinsics [3] with a pose [4, 4] (tree.map: Camera's own type check would refuse it)
+        (dict(camera=jax.tree.map(lambda x: jnp.ones(3) if x.ndim == 0 else x, cam)),
+         ValueError, "camera"),
     ]
     for kw, err, match in bad:
         args = dict(depth=depth, camera=cam, segmentation=None)

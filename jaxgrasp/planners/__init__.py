@@ -34,12 +34,9 @@ from jaxgrasp.planners.protocol import (
     plan_images,
 )
 
+# isort: split
 # Each planner package registers its entries when imported (the registry is full after this).
-from jaxgrasp.planners import baselines  # noqa: E402, F401, I001
-from jaxgrasp.planners import industrial  # noqa: E402, F401
-from jaxgrasp.planners import planar_slices  # noqa: E402, F401
-from jaxgrasp.planners import quadtree  # noqa: E402, F401
-from jaxgrasp.planners import templates  # noqa: E402, F401
+from jaxgrasp.planners import baselines, industrial, planar_slices, quadtree, templates  # noqa: F401
 
 __all__ = [
     "DEPTH_PLANNERS",

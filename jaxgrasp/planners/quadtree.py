@@ -292,7 +292,7 @@ class ImageRepresentation:
     converged: Bool[Array, "*batch"]
 
 
-def _check_images(images: Any, name: str = "images") -> jax.Array:
+def _check_images(images: Any, name: str = "images") -> jax.Array | np.ndarray:
     """Validates an image argument (uint8 or bool, ``[*batch, H, W]``, non-empty)."""
     if images is None:
         raise TypeError(f"{name} must be an array of shape [*batch, H, W], got None")
