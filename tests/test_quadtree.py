@@ -10,18 +10,32 @@ import pytest
 import reference_quadtree as ref
 
 from jaxgrasp.geometry import quat_to_matrix
+from jaxgrasp.grippers import barrett_hand as qt_barrett
 from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.grippers import GripperGeometry
+from jaxgrasp.planners import protocol
 from jaxgrasp.planners import quadtree as qt
+from jaxgrasp.planners.quadtree import search as qs
 from jaxgrasp.types import Camera, DepthBatch, PlanResult, Reason, Status
 
-CFG = qt.QuadtreeConfig(max_opening_px=40, finger_thickness_px=4, pad_width_px=8,
-                        finger_clearance_px=2,
-                        collision_candidates=512, max_nodes=256, max_cost=0.2, num_grasps=4)
-_tables = jax.jit(qt._tables)
-_expand = jax.jit(qt._expand, static_argnums=4)
-_candidates = jax.jit(qt._candidates, static_argnums=5)
-_collides = jax.jit(qt._collides, static_argnums=5)
+CFG = qt.QuadtreeConfig(finger_clearance_px=2, collision_candidates=512, max_nodes=256,
+                        max_cost=0.2, num_grasps=4)
+PS = 0.0005  # metres per pixel of the test images
+# a gripper of 40 px stroke, 4 px fingers and 8 px pads at PS (the pixel sizes are traced)
+HAND = pr2_gripper(max_width=40.5 * PS, finger_thickness=3.5 * PS, pad_width=7.5 * PS)
+HAND_PX = qs.hand_pixels(GripperGeometry.of(HAND), jnp.float32(PS), CFG)
+_tables = jax.jit(qs._tables)
+_expand = jax.jit(qs._expand, static_argnums=4)
+_candidates = jax.jit(qs._candidates, static_argnums=6)
+_collides = jax.jit(qs._collides, static_argnums=6)
 REF_KW = dict(max_opening_px=40, finger_thickness_px=4, pad_width_px=8, finger_clearance_px=2)
+
+
+def plan(params, images, **kwargs):
+    """The binary-image planner with the test config and gripper."""
+    kwargs.setdefault("config", CFG)
+    kwargs.setdefault("gripper", HAND)
+    return qt.plan(params, images, pixel_size=PS, **kwargs)
 
 
 def random_image(rng, n=64):
@@ -148,7 +162,7 @@ def _jax_level(params, tables, level_nodes, level):
     if level_nodes:
         nodes = nodes.at[: len(level_nodes)].set(jnp.asarray(level_nodes, jnp.int32))
         valid = valid.at[: len(level_nodes)].set(True)
-    cand = _candidates(params, tables, nodes, valid, jnp.int32(level), CFG)
+    cand = _candidates(params, tables, nodes, valid, jnp.int32(level), HAND_PX, CFG)
     return {k: np.asarray(v) for k, v in cand.items()}
 
 
@@ -206,7 +220,7 @@ def test_collision_matches_reference(images):
                 pairs.append((int(rows[k]), int(cols[k]), opp[0], opp[1]))
         pairs = (pairs + pairs[:1] * 80)[:80]  # fixed length: one compile
         r1, c1, r2, c2 = (jnp.asarray(v, jnp.int32) for v in zip(*pairs))
-        got = np.asarray(_collides(tables, r1, c1, r2, c2, CFG))
+        got = np.asarray(_collides(tables, r1, c1, r2, c2, HAND_PX, CFG))
         want = [r.collides(*pair) for pair in pairs]
         np.testing.assert_array_equal(got, want)
         hits += want
@@ -215,7 +229,7 @@ def test_collision_matches_reference(images):
 
 def test_plan_matches_reference(images, params):
     batch = np.stack(images)
-    result = qt.plan(params, batch, config=CFG)
+    result = plan(params, batch, config=CFG)
     stops = []
     for i, img in enumerate(images):
         best, stats = ref.plan_reference(img, a=float(params.a), b=float(params.b),
@@ -244,7 +258,7 @@ def test_plan_matches_reference(images, params):
 
 @pytest.fixture(scope="module")
 def square_result(params):
-    return qt.plan(params, square(), config=CFG)
+    return plan(params, square(), config=CFG)
 
 
 def test_square_grasp_passes_near_centre(square_result):
@@ -260,8 +274,8 @@ def test_square_grasp_passes_near_centre(square_result):
     assert float(res.info["opening_px"][0]) == pytest.approx(32, abs=1.01)
     # Image-plane frame: origin between the contacts, +x from contact 1 to 2, +z into image.
     pos = np.asarray(res.grasps.position[0])
-    np.testing.assert_allclose(pos[:2], [(c1 + c2) / 2 * CFG.pixel_size,
-                                         (r1 + r2) / 2 * CFG.pixel_size], atol=1e-7)
+    np.testing.assert_allclose(pos[:2], [(c1 + c2) / 2 * PS,
+                                         (r1 + r2) / 2 * PS], atol=1e-7)
     rot = np.asarray(quat_to_matrix(res.grasps.quaternion[0]))
     np.testing.assert_allclose(rot[:, 2], [0, 0, 1], atol=1e-6)
     closing = np.array([c2 - c1, r2 - r1, 0.0])
@@ -270,7 +284,7 @@ def test_square_grasp_passes_near_centre(square_result):
 
 
 def test_empty_image_is_bad_image(params):
-    res = qt.plan(params, np.zeros((64, 64), np.uint8), config=CFG)
+    res = plan(params, np.zeros((64, 64), np.uint8), config=CFG)
     assert int(res.status) == Status.BAD_INPUT
     assert int(res.reason) == Reason.BAD_IMAGE
     assert not bool(jnp.any(res.grasps.valid))
@@ -280,7 +294,7 @@ def test_empty_image_is_bad_image(params):
 def test_part_wider_than_stroke_has_no_valid_grasp(params):
     img = np.zeros((64, 64), np.uint8)
     img[8:56, 8:56] = 255  # 48 px everywhere > 40 px stroke
-    res = qt.plan(params, img, config=CFG)
+    res = plan(params, img, config=CFG)
     assert int(res.status) == Status.NO_GRASP_FOUND
     assert not bool(jnp.any(res.grasps.valid))
     assert int(np.sum(res.info["feasible"])) == 0
@@ -290,38 +304,40 @@ def test_part_wider_than_stroke_has_no_valid_grasp(params):
 def test_batch_shapes_and_vmap(images, params, square_result):
     """[*batch, H, W] inputs: the batch is flattened and vmapped under one jit."""
     batch = np.stack([square()] + images[:7]).reshape(2, 4, 64, 64)
-    res = qt.plan(params, batch, config=CFG)  # B = 8: the program of test_plan_matches_reference
+    res = plan(params, batch, config=CFG)  # B = 8: the program of test_plan_matches_reference
     assert res.grasps.position.shape == (2, 4, 4, 3)
     assert res.status.shape == (2, 4)
     assert res.info["nodes"].shape == (2, 4, CFG.max_levels)
     np.testing.assert_array_equal(np.asarray(res.info["contacts"][0, 0]),
                                   np.asarray(square_result.info["contacts"]))
-    one = qt.plan(params, batch[:1, :1], config=CFG)
+    one = plan(params, batch[:1, :1], config=CFG)
     assert one.grasps.position.shape == (1, 1, 4, 3)
     np.testing.assert_array_equal(np.asarray(one.info["contacts"][0, 0]),
                                   np.asarray(square_result.info["contacts"]))
 
 
 def test_under_callers_jit_and_vmap(images, params):
-    """On CPU a batch runs as a sequential lax.map; the caller's vmap batches the kernels."""
+    """The one-example ``plan`` of the protocol under the caller's own jit and vmap."""
     batch = jnp.asarray(np.stack(images[:2]))
-    res = jax.jit(jax.vmap(lambda im: qt.plan(params, im, config=CFG)))(batch)
-    want = qt.plan(params, np.stack(images[:2]), config=CFG)
+    planner = qt.make_quadtree_image(CFG)
+    inputs = planner.prepare(batch, gripper=HAND, pixel_size=PS)
+    res = jax.jit(jax.vmap(lambda x: planner.plan(params, x, None)))(inputs)
+    want = plan(params, np.stack(images[:2]), config=CFG)
     np.testing.assert_array_equal(np.asarray(res.info["contacts"]),
                                   np.asarray(want.info["contacts"]))
     np.testing.assert_array_equal(np.asarray(res.info["nodes"]), np.asarray(want.info["nodes"]))
     np.testing.assert_allclose(np.asarray(res.info["cost"]), np.asarray(want.info["cost"]),
                                rtol=1e-6)
-    reps = jax.vmap(lambda im: qt.represent(im, config=CFG).final)(batch)
+    reps = jax.jit(jax.vmap(lambda im: qt.represent(im, config=CFG).final))(batch)
     np.testing.assert_array_equal(np.asarray(reps), np.asarray(
         qt.represent(np.stack(images[:2]), config=CFG).final))
 
 
 def test_deterministic_and_bool_input(params, square_result):
-    res = qt.plan(params, square(), config=CFG, key=jax.random.key(3))
+    res = plan(params, square(), config=CFG, key=jax.random.key(3))
     np.testing.assert_array_equal(np.asarray(res.info["contacts"]),
                                   np.asarray(square_result.info["contacts"]))
-    res_bool = qt.plan(params, square() > 0, config=CFG)  # bool input: same program
+    res_bool = plan(params, square() > 0, config=CFG)  # bool input: same program
     np.testing.assert_array_equal(np.asarray(res_bool.info["contacts"]),
                                   np.asarray(square_result.info["contacts"]))
 
@@ -349,15 +365,19 @@ def test_friction_cone_weight():
 
 def test_bad_input_errors(params):
     with pytest.raises(TypeError, match="images"):
-        qt.plan(params, np.zeros((64, 64), np.float32), config=CFG)
+        plan(params, np.zeros((64, 64), np.float32), config=CFG)
     with pytest.raises(ValueError, match="images"):
-        qt.plan(params, np.zeros((64,), np.uint8), config=CFG)
+        plan(params, np.zeros((64,), np.uint8), config=CFG)
     with pytest.raises(ValueError, match="images"):
-        qt.plan(params, np.zeros((0, 64, 64), np.uint8), config=CFG)
+        plan(params, np.zeros((0, 64, 64), np.uint8), config=CFG)
     with pytest.raises(TypeError, match="images"):
-        qt.plan(params, None, config=CFG)
+        plan(params, None, config=CFG)
     with pytest.raises(TypeError, match="config"):
-        qt.plan(params, square(), config={"max_levels": 3})
+        plan(params, square(), config={"max_levels": 3})
+    with pytest.raises(ValueError, match="pixel_size"):
+        qt.plan(params, square(), pixel_size=0.0)
+    with pytest.raises(ValueError, match="gripper"):
+        qt.plan(params, square(), gripper=qt_barrett())
     with pytest.raises(ValueError, match="max_nodes"):
         qt.QuadtreeConfig(max_nodes=0)
     with pytest.raises(ValueError, match="mu"):

@@ -1,6 +1,7 @@
 # Seed 000: quadtree planar grasp planner on binary images (jaxgrasp.planners.quadtree).
 # The paper gives no numeric values; these defaults (also the QuadtreeConfig / default_params
-# defaults) fit a PR2-like gripper (9 cm stroke, 1 cm fingers, 2.2 cm pads) at 0.5 mm/pixel.
+# defaults) fit a PR2-like gripper (9 cm stroke, 1 cm fingers, 2.2 cm pads) at 0.35 mm/pixel
+# or coarser.
 format_version: 1
 config:
   threshold: 127            # uint8 object pixels: value > threshold
@@ -10,11 +11,11 @@ config:
   max_cost: 0.3             # the paper's user-specified maximum cost (stop criterion)
   mu: 0.5                   # friction coefficient: cone half-angle atan(mu)
   cone_margin: 0.05         # b = (1 + cone_margin) / atan(mu)
-  pixel_size: 0.0005        # metres per pixel
-  max_opening_px: 180       # the paper's maximum grip length (stroke), pixels
-  min_opening_px: 0
-  finger_thickness_px: 20   # finger size along the closing axis, pixels
-  pad_width_px: 44          # pad size across the closing axis, pixels
+  # The gripper's sizes come from its geometry and the pixel size (arrays, no recompile);
+  # these maxima size the static loops (a PR2's 9 cm stroke down to 0.35 mm per pixel).
+  max_stroke_px: 256        # longest stroke (the paper's maximum grip length), pixels
+  max_finger_thickness_px: 32  # thickest finger along the closing axis, pixels
+  max_pad_width_px: 64      # widest pad across the closing axis, pixels
   finger_clearance_px: 6    # gap between contact and finger rectangle (shell, pad tilt)
   collision_candidates: 64  # cheapest feasible candidates per level checked for collision
   probe_steps: 6            # one-pixel probe steps deciding the inward sense of a normal

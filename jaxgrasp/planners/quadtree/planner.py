@@ -1,0 +1,360 @@
+"""The quadtree planner as protocol values: inputs, the host-side prepare, the pure plan.
+
+Two entries share the kernels: binary images (:class:`ImageInputs`, the paper's setting) and
+depth maps of a top-down camera (:class:`DepthInputs`: ``prepare`` builds the binary top view).
+``plan`` is written for one example; :func:`jaxgrasp.planners.protocol.batched` maps it over
+any leading axes (scenes, grippers). Pixel size, gripper geometry and camera are arrays of the
+inputs, so new camera distances and new parallel-jaw grippers reuse the compiled program.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Bool, Float, Int, UInt8
+
+from jaxgrasp.grippers import GripperGeometry, GripperSpec
+from jaxgrasp.perception.frames import estimate_support_frame, invert_pose, transform_grasps
+from jaxgrasp.perception.validate import check_depth_batch, plan_status
+from jaxgrasp.planners.quadtree.config import QuadtreeConfig, QuadtreeParams
+from jaxgrasp.planners.quadtree.lift import camera_grasps, image_plane_grasps
+from jaxgrasp.planners.quadtree.represent import (
+    ImageRepresentation,
+    as_uint8,
+    check_images,
+    represent_one,
+)
+from jaxgrasp.planners.quadtree.search import hand_pixels, search
+from jaxgrasp.types import DepthBatch, PlanResult, Reason, pytree_dataclass
+
+__all__ = ["DEFAULT_PIXEL_SIZE", "DepthInputs", "ImageInputs", "RepresentationInputs",
+           "plan_depth", "plan_image", "plan_representation", "prepare_depth",
+           "prepare_image", "prepare_representation"]
+
+DEFAULT_PIXEL_SIZE = 0.0005
+"""Metres per pixel of a binary image when the caller gives none (the YAML's old default)."""
+_FRAME_KEY = 0x5F2A  # fixed key of the support-plane RANSAC in prepare (the planner has none)
+
+
+@pytree_dataclass
+class ImageInputs:
+    """Prepared binary images.
+
+    Attributes:
+      image: ``[*batch, H, W]`` uint8, object where ``> config.threshold``.
+      pixel_size: ``[*batch]`` metres per pixel.
+      gripper: :class:`GripperGeometry` with batch shape ``*batch``.
+    """
+
+    image: UInt8[Array, "*batch H W"]
+    pixel_size: Float[Array, "*batch"]
+    gripper: GripperGeometry
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return tuple(self.pixel_size.shape)
+
+
+@pytree_dataclass
+class RepresentationInputs:
+    """Prepared final images (stages 2-4 only: the paper's planning time).
+
+    Attributes:
+      final: ``[*batch, H, W]`` uint8 final image; solid: ``[*batch, H, W]`` bool.
+      pixel_size: ``[*batch]``; gripper: :class:`GripperGeometry` ``[*batch]``.
+    """
+
+    final: UInt8[Array, "*batch H W"]
+    solid: Bool[Array, "*batch H W"]
+    pixel_size: Float[Array, "*batch"]
+    gripper: GripperGeometry
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return tuple(self.pixel_size.shape)
+
+
+@pytree_dataclass
+class DepthInputs:
+    """Prepared depth maps: the binary top view and what lifts its grasps to 3D.
+
+    Attributes:
+      image: ``[*batch, H, W]`` uint8 top view, 255 where the surface stands more than
+        ``min_height`` above the table.
+      pixel_size: ``[*batch]`` metric size of a pixel at the parts' top face.
+      gripper: :class:`GripperGeometry` ``[*batch]``.
+      fx, fy, cx, cy: ``[*batch]`` intrinsics.
+      world_from_camera: ``[*batch, 4, 4]`` the camera in the planning world (given, or the
+        support-plane frame when the pose is unknown).
+      mid_depth: ``[*batch]`` camera depth of the parts' mid-height (where grasps are placed).
+      thickness: ``[*batch]`` median height of the object pixels above the table.
+      depth_reason: ``[*batch]`` int32, ``Reason.EMPTY_DEPTH`` for a map without reading.
+      in_camera_frame: ``[*batch]`` bool, grasps go back to the camera frame (no pose given).
+      plane_found: ``[*batch]`` bool, the support plane was found (True with a pose).
+    """
+
+    image: UInt8[Array, "*batch H W"]
+    pixel_size: Float[Array, "*batch"]
+    gripper: GripperGeometry
+    fx: Float[Array, "*batch"]
+    fy: Float[Array, "*batch"]
+    cx: Float[Array, "*batch"]
+    cy: Float[Array, "*batch"]
+    world_from_camera: Float[Array, "*batch 4 4"]
+    mid_depth: Float[Array, "*batch"]
+    thickness: Float[Array, "*batch"]
+    depth_reason: Int[Array, "*batch"]
+    in_camera_frame: Bool[Array, "*batch"]
+    plane_found: Bool[Array, "*batch"]
+
+    @property
+    def batch_shape(self) -> tuple[int, ...]:
+        return tuple(self.pixel_size.shape)
+
+
+# ------------------------------------------------------------------ prepare (host side)
+
+
+def _geometry(gripper: Any, batch_shape: tuple[int, ...]) -> GripperGeometry:
+    """A parallel-jaw gripper's geometry broadcast to the data's ``batch_shape``.
+
+    A spec gives batch shape ``()``; a list of specs or a ``GripperGeometry`` with leading
+    axes (e.g. ``[G]``) must broadcast to ``batch_shape`` (the data carries the gripper axis).
+    """
+    if isinstance(gripper, GripperSpec):
+        if gripper.num_fingers != 2:
+            raise ValueError(f"gripper must be a parallel-jaw gripper, got kind "
+                             f"{gripper.kind}")
+        gripper = GripperGeometry.of(gripper)
+    elif isinstance(gripper, list | tuple) and gripper and all(
+            isinstance(g, GripperSpec) for g in gripper):
+        for g in gripper:
+            _geometry(g, ())
+        gripper = GripperGeometry.stack(list(gripper))
+    if not isinstance(gripper, GripperGeometry):
+        raise TypeError(f"gripper must be a GripperSpec or GripperGeometry, got "
+                        f"{type(gripper).__name__}")
+    try:
+        shape = jnp.broadcast_shapes(gripper.batch_shape, batch_shape)
+    except ValueError:
+        raise ValueError(f"gripper: batch shape {gripper.batch_shape} does not broadcast with "
+                         f"the data's {batch_shape}") from None
+    if shape != tuple(batch_shape):
+        raise ValueError(f"gripper: batch shape {gripper.batch_shape} must broadcast to the "
+                         f"data's {batch_shape} (add the gripper axis to the data)")
+    return jax.tree.map(
+        lambda x: jnp.broadcast_to(jnp.asarray(x, jnp.float32), (*shape, *x.shape[len(
+            gripper.batch_shape):])), gripper)
+
+
+def _pixel_sizes(pixel_size: Any, batch_shape: tuple[int, ...]) -> jax.Array:
+    """``pixel_size`` as float32 ``[*batch]``, each > 0, else ValueError naming it."""
+    value = np.asarray(pixel_size, np.float64)
+    if not (np.all(np.isfinite(value)) and np.all(value > 0)):
+        raise ValueError(f"pixel_size must be finite and > 0, got {pixel_size!r}")
+    try:
+        return jnp.asarray(np.broadcast_to(value, batch_shape), jnp.float32)
+    except ValueError:
+        raise ValueError(f"pixel_size: shape {value.shape} does not broadcast to the batch "
+                         f"shape {batch_shape}") from None
+
+
+def prepare_image(images: Any, *, gripper: Any, pixel_size: Any = DEFAULT_PIXEL_SIZE
+                  ) -> ImageInputs:
+    """The one host-side step of the binary-image planner: validation, arrays.
+
+    Args:
+      images: ``[*batch, H, W]`` uint8 or bool (bool becomes 0 / 255).
+      gripper: a parallel-jaw ``GripperSpec``, a list of them (a ``[G]`` axis that must be
+        the data's last batch axis) or a ``GripperGeometry`` broadcasting to ``*batch``.
+      pixel_size: metres per pixel, scalar or ``[*batch]``.
+    Raises:
+      TypeError / ValueError naming ``images``, ``gripper`` or ``pixel_size``.
+    """
+    images = check_images(images)
+    batch_shape = tuple(images.shape[:-2])
+    return ImageInputs(image=as_uint8(images), pixel_size=_pixel_sizes(pixel_size, batch_shape),
+                       gripper=_geometry(gripper, batch_shape))
+
+
+def prepare_representation(rep: ImageRepresentation, *, gripper: Any,
+                           pixel_size: Any = DEFAULT_PIXEL_SIZE) -> RepresentationInputs:
+    """The host-side step of stages 2-4 alone: a :func:`represent` output plus arrays."""
+    if not isinstance(rep, ImageRepresentation):
+        raise TypeError(f"rep must be an ImageRepresentation, got {type(rep).__name__}")
+    batch_shape = tuple(rep.final.shape[:-2])
+    return RepresentationInputs(final=jnp.asarray(rep.final), solid=jnp.asarray(rep.solid),
+                                pixel_size=_pixel_sizes(pixel_size, batch_shape),
+                                gripper=_geometry(gripper, batch_shape))
+
+
+def _median(values: np.ndarray, default: float) -> float:
+    return float(np.median(values)) if values.size else default
+
+
+def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None = None,
+                  min_height: float = 0.005) -> DepthInputs:
+    """The one host-side step of the depth planner: validation, support frame, top view.
+
+    Assumes the camera looks straight down on the table (optical axis ~ world -z), so the
+    depth image is an orthographic-enough top view of prismatic parts. Per scene: with a pose
+    (``camera.pose_known``) the world is the caller's; without, the support plane is found
+    (:func:`jaxgrasp.perception.frames.estimate_support_frame`, a fixed key: the planner is
+    deterministic) and plays the world. The table height is the median world z of the valid
+    pixels (or ``table_height``); the binary image is the pixels more than ``min_height``
+    above it; the pixel size is the median object depth over fx (an array: no recompile),
+    the thickness the median height of the object pixels.
+
+    Raises:
+      TypeError / ValueError naming ``batch`` (the shared depth rule of
+      :mod:`jaxgrasp.perception.validate`: inf, negative, not-metres depth, bad camera) or
+      ``gripper`` (not a parallel jaw).
+    """
+    if not isinstance(batch, DepthBatch):
+        raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
+    if batch.depth.ndim < 2 or batch.depth.size == 0:
+        raise ValueError(f"batch.depth must be [*batch, H, W] and non-empty, got "
+                         f"{batch.depth.shape}")
+    if not min_height >= 0:
+        raise ValueError(f"min_height must be >= 0, got {min_height!r}")
+    reason = check_depth_batch(batch)  # the shared rule: raises, or NONE / EMPTY_DEPTH
+    depth = np.asarray(batch.depth, np.float32)
+    batch_shape = depth.shape[:-2]
+    height, width = depth.shape[-2:]
+    cam = batch.camera
+    intr = {k: np.broadcast_to(np.asarray(getattr(cam, k), np.float32), batch_shape)
+            for k in ("fx", "fy", "cx", "cy")}
+    if cam.pose_known:
+        pose = np.broadcast_to(np.asarray(cam.world_from_camera, np.float32),
+                               (*batch_shape, 4, 4))
+        found = np.ones(batch_shape, bool)
+    else:
+        frame = estimate_support_frame(jax.random.key(_FRAME_KEY), jnp.asarray(depth), cam)
+        pose = np.asarray(frame.world_from_camera, np.float32)
+        found = np.asarray(frame.plane.found, bool)
+    valid = np.isfinite(depth) & (depth > 0)
+    d = np.where(valid, depth, 0.0)
+    rows = np.arange(height, dtype=np.float32)[:, None]
+    cols = np.arange(width, dtype=np.float32)[None, :]
+    flat = lambda a: a.reshape(-1, *a.shape[len(batch_shape):])  # noqa: E731
+    image = np.zeros((int(np.prod(batch_shape)), height, width), np.uint8)
+    stats = np.zeros((image.shape[0], 3), np.float32)  # pixel size, mid depth, thickness
+    for i, (di, vi, pi, fx, fy, cx, cy) in enumerate(zip(
+            flat(d), flat(valid), flat(pose), *(flat(intr[k]) for k in ("fx", "fy", "cx", "cy")),
+            strict=True)):
+        # world z of every pixel: the third row of the pose applied to the camera point
+        r = pi[2]
+        z = di * (r[0] * (cols - cx) / fx + r[1] * (rows - cy) / fy + r[2]) + r[3]
+        table = (float(table_height) if table_height is not None
+                 else _median(z[vi], 0.0))  # no reading at all: any height (EMPTY_DEPTH)
+        above = vi & (z > table + min_height)
+        if above.any():
+            top_depth = _median(di[above], 1.0)
+            thickness = _median(z[above] - table, min_height)
+        else:
+            top_depth = _median(di[vi], 1.0)
+            thickness = min_height
+        image[i] = np.where(above, np.uint8(255), np.uint8(0))
+        stats[i] = (top_depth / float(fx), top_depth + 0.5 * thickness, thickness)
+    unflat = lambda a: jnp.asarray(a.reshape((*batch_shape, *a.shape[1:])))  # noqa: E731
+    return DepthInputs(
+        image=unflat(image), pixel_size=unflat(stats[:, 0]),
+        gripper=_geometry(gripper, batch_shape),
+        **{k: jnp.asarray(v, jnp.float32) for k, v in intr.items()},
+        world_from_camera=jnp.asarray(pose), mid_depth=unflat(stats[:, 1]),
+        thickness=unflat(stats[:, 2]),
+        depth_reason=jnp.asarray(np.broadcast_to(reason, batch_shape), jnp.int32),
+        in_camera_frame=jnp.full(batch_shape, not cam.pose_known, bool),
+        plane_found=jnp.asarray(found))
+
+
+# ------------------------------------------------------------------ plan (pure, one example)
+
+
+def _plan_final(params: QuadtreeParams, final, solid, pixel_size, gripper,
+                config: QuadtreeConfig) -> PlanResult:
+    """Stages 2-4 of one image: image-plane grasps, status, reason and info."""
+    hand = hand_pixels(gripper, pixel_size, config)
+    best, valid, info = search(params, final, solid, hand, config)
+    grasps = image_plane_grasps(info["contacts"], info["cost"], valid, pixel_size)
+    info["opening_m"] = info["opening_px"] * pixel_size
+    # an image with no object pixel is BAD_IMAGE (the contract of jaxgrasp.types.Reason)
+    status, reason = plan_status(info["area"] == 0, Reason.BAD_IMAGE,
+                                 info["num_boundary_points"], jnp.any(grasps.valid))
+    return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
+
+
+def plan_image(params: QuadtreeParams, inputs: ImageInputs, key: Array, *,
+               config: QuadtreeConfig) -> PlanResult:
+    """Plans planar parallel-jaw grasps on one binary image (seed 000; ``key`` unused).
+
+    Returns:
+      PlanResult with K grasps (K = ``config.num_grasps``, best first) in the image-plane
+      frame (:mod:`.lift`), ``status`` and ``reason`` (BAD_INPUT with BAD_IMAGE for an image
+      without object pixels; NO_GRASP_FOUND with NO_CANDIDATES when no boundary point was
+      sampled, else ALL_REJECTED), ``info``: the stage counts ``num_boundary_points``,
+      ``num_pairs``, ``num_feasible``, ``num_collision_free``, ``num_valid``; per level
+      ``nodes``, ``points``, ``opposite_found``, ``feasible``, ``collision_free``,
+      ``best_cost`` ``[max_levels]`` (inf / 0 for levels not run); ``stop_level``,
+      ``truncated``, ``stroke_clipped``, ``cc_converged``, ``bbox`` (row0, col0, height,
+      width), ``centre`` (row, col), ``area``; per grasp ``contacts`` ``[K, 2, 2]`` ((row,
+      col) of contact 1 and 2), ``axis_angle`` (radians, atan2(d_row, d_col)),
+      ``opening_px``, ``opening_m``, ``cost``, ``sigma_g``, ``theta_n``, ``d_cm``,
+      ``grasp_level``.
+    """
+    del key
+    rep = represent_one(inputs.image, config)
+    result = _plan_final(params, rep.final, rep.solid, inputs.pixel_size, inputs.gripper,
+                         config)
+    result.info["cc_converged"] = rep.converged
+    return result
+
+
+def plan_representation(params: QuadtreeParams, inputs: RepresentationInputs, key: Array, *,
+                        config: QuadtreeConfig) -> PlanResult:
+    """Stages 2-4 of one final image (as :func:`plan_image`, without ``cc_converged``)."""
+    del key
+    return _plan_final(params, inputs.final, inputs.solid, inputs.pixel_size, inputs.gripper,
+                       config)
+
+
+def plan_depth(params: QuadtreeParams, inputs: DepthInputs, key: Array, *,
+               config: QuadtreeConfig) -> PlanResult:
+    """Plans top-down grasps on one prepared depth map (``key`` unused).
+
+    Returns:
+      PlanResult with K grasps in the world frame (approach world -z), or in the camera frame
+      when no pose was given (``inputs.in_camera_frame``; the planning frame is the support
+      plane's). Status and reason: BAD_INPUT with EMPTY_DEPTH for a map without any reading,
+      with NO_SUPPORT_PLANE where no plane was found; NO_GRASP_FOUND with NO_CANDIDATES when
+      nothing stands above the table; else as :func:`plan_image`. ``info`` as
+      :func:`plan_image` plus ``pixel_size``, ``thickness``, ``world_from_camera`` and
+      ``support_plane_found``.
+    """
+    del key
+    result = plan_image(params, ImageInputs(image=inputs.image, pixel_size=inputs.pixel_size,
+                                            gripper=inputs.gripper), None, config=config)
+    info = dict(result.info)
+    grasps = camera_grasps(info["contacts"], info["cost"], result.grasps.valid,
+                           fx=inputs.fx, fy=inputs.fy, cx=inputs.cx, cy=inputs.cy,
+                           world_from_camera=inputs.world_from_camera,
+                           mid_depth=inputs.mid_depth)
+    in_camera = transform_grasps(grasps, invert_pose(inputs.world_from_camera))
+    grasps = jax.tree.map(lambda c, w: jnp.where(inputs.in_camera_frame, c, w), in_camera,
+                          grasps)
+    bad_depth = inputs.depth_reason != Reason.NONE
+    no_plane = ~inputs.plane_found & ~bad_depth
+    bad = bad_depth | no_plane
+    grasps = grasps.replace(valid=grasps.valid & ~bad,
+                            score=jnp.where(bad, -jnp.inf, grasps.score)).sanitized()
+    status, reason = plan_status(bad, jnp.where(bad_depth, inputs.depth_reason,
+                                                Reason.NO_SUPPORT_PLANE),
+                                 info["num_boundary_points"], jnp.any(grasps.valid))
+    info.update(pixel_size=inputs.pixel_size, thickness=inputs.thickness,
+                num_valid=jnp.sum(grasps.valid).astype(jnp.int32),
+                world_from_camera=inputs.world_from_camera,
+                support_plane_found=inputs.plane_found)
+    return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
