@@ -445,3 +445,50 @@ def test_plan_from_depth_top_down_camera():
     # 44 px is beyond the 40 px stroke: the grasp spans the 18 px side (world y).
     assert abs(rot[1, 0]) == pytest.approx(1.0, abs=1e-5)
     assert float(g.width[0]) == pytest.approx(18 * 0.49 / f, abs=1.5 * 0.49 / f)
+
+
+def test_no_recompile_over_distances_grippers_and_batches(params):
+    """New camera distances, new parallel-jaw grippers and a same-shaped batch reuse the
+    compiled program of the depth entry (pixel sizes and gripper sizes are traced)."""
+    planner = qt.make_quadtree(CFG)
+    assert qt.make_quadtree(CFG) is planner
+    run = protocol.batched(planner)
+    size, f = 48, 200.0
+
+    def batch(distance, count=None):
+        pose = np.eye(4)
+        pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking straight down
+        pose[2, 3] = distance
+        camera = Camera.create(fx=f, fy=f, cx=23.5, cy=23.5, height=size, width=size,
+                               world_from_camera=pose)
+        depth = np.full((size, size), distance, np.float32)
+        depth[20:28, 10:40] = distance - 0.02  # 8 px across: within every stroke here
+        if count is not None:
+            depth = np.stack([depth] * count)
+        return DepthBatch(depth=jnp.asarray(depth), camera=camera)
+
+    grippers = [HAND, pr2_gripper(max_width=0.03, finger_thickness=0.002, pad_width=0.004),
+                pr2_gripper(max_width=0.05, finger_thickness=0.004, pad_width=0.01)]
+    first = run(params, planner.prepare(batch(0.4), gripper=HAND), jax.random.key(0))
+    assert int(first.status) == Status.OK
+    compiled = run._cache_size()
+    pixel_sizes = set()
+    for distance in (0.3, 0.4, 0.5, 0.6):
+        for gripper in grippers:
+            res = run(params, planner.prepare(batch(distance), gripper=gripper),
+                      jax.random.key(1))
+            pixel_sizes.add(round(float(res.info["pixel_size"]), 7))
+    assert run._cache_size() == compiled
+    assert len(pixel_sizes) == 4  # the pixel size did change with the distance
+    # a batch over two grippers: one program per batch shape, whichever the grippers
+    out = run(params, planner.prepare(batch(0.4, 2), gripper=GripperGeometry.stack(
+        grippers[:2])), jax.random.key(2))
+    compiled = run._cache_size()
+    out2 = run(params, planner.prepare(batch(0.5, 2), gripper=GripperGeometry.stack(
+        grippers[1:])), jax.random.key(3))
+    assert run._cache_size() == compiled
+    assert out.status.shape == out2.status.shape == (2,)
+    # the per-gripper answers of the batch are those of one gripper at a time
+    single = run(params, planner.prepare(batch(0.4), gripper=grippers[1]), jax.random.key(0))
+    np.testing.assert_array_equal(np.asarray(out.info["contacts"][1]),
+                                  np.asarray(single.info["contacts"]))

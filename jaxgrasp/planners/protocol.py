@@ -42,6 +42,7 @@ __all__ = [
     "PlannerEntry",
     "batched",
     "get_planner",
+    "plan_from_depth",
     "register",
 ]
 
@@ -143,3 +144,12 @@ def batched(planner: Planner) -> Callable[[Any, Any, jax.Array], PlanResult]:
 
     run.__name__ = f"batched[{planner.name}]"
     return jax.jit(run)
+
+
+def plan_from_depth(name: str, batch, *, gripper, key: jax.Array, num_grasps: int = 16
+                    ) -> PlanResult:
+    """Plans with registered planner ``name`` on a DepthBatch: make, prepare, batched plan."""
+    entry = get_planner(name)
+    planner = entry.make(entry.default_config(num_grasps))
+    inputs = planner.prepare(batch, gripper=gripper)
+    return batched(planner)(planner.init_params(), inputs, key)

@@ -53,7 +53,7 @@ def camera_grasps(contacts: Int[Array, "K 2 2"], cost: Float[Array, " K"], valid
     yc = (v - cy) * mid_depth / fy
     pc = jnp.stack([xc, yc, jnp.broadcast_to(mid_depth, xc.shape)], -1)  # [K, 2, 3]
     pose = jnp.asarray(world_from_camera, jnp.float32)
-    pw = pc @ pose[:3, :3].T + pose[:3, 3]
+    pw = pc @ pose[:3, :3].T + pose[None, None, :3, 3]
     approach = jnp.broadcast_to(jnp.array([0.0, 0.0, -1.0], jnp.float32), pw[..., 0, :].shape)
     return grasps_from_contacts(pw[..., 0, :], pw[..., 1, :], approach, cost, valid)
 
