@@ -28,7 +28,7 @@ from jaxgrasp.planners.quadtree.represent import (
     represent_one,
 )
 from jaxgrasp.planners.quadtree.search import hand_pixels, search
-from jaxgrasp.types import DepthBatch, PlanResult, Reason, pytree_dataclass
+from jaxgrasp.types import DepthBatch, PlanResult, Reason, pytree_dataclass, static_field
 
 __all__ = ["DEFAULT_PIXEL_SIZE", "DepthInputs", "ImageInputs", "RepresentationInputs",
            "plan_depth", "plan_image", "plan_representation", "prepare_depth",
@@ -92,8 +92,11 @@ class DepthInputs:
       mid_depth: ``[*batch]`` camera depth of the parts' mid-height (where grasps are placed).
       thickness: ``[*batch]`` median height of the object pixels above the table.
       depth_reason: ``[*batch]`` int32, ``Reason.EMPTY_DEPTH`` for a map without reading.
-      in_camera_frame: ``[*batch]`` bool, grasps go back to the camera frame (no pose given).
       plane_found: ``[*batch]`` bool, the support plane was found (True with a pose).
+      plane_normal, plane_offset, plane_inlier_fraction: the support plane in the camera
+        frame (``[*batch, 3]``, ``[*batch]``, ``[*batch]``; zeros with a pose).
+      pose_known: static, the camera's ``pose_known``: without a pose grasps go back to the
+        camera frame and ``info`` reports the support plane (one program per value).
     """
 
     image: UInt8[Array, "*batch H W"]
@@ -107,8 +110,11 @@ class DepthInputs:
     mid_depth: Float[Array, "*batch"]
     thickness: Float[Array, "*batch"]
     depth_reason: Int[Array, "*batch"]
-    in_camera_frame: Bool[Array, "*batch"]
     plane_found: Bool[Array, "*batch"]
+    plane_normal: Float[Array, "*batch 3"]
+    plane_offset: Float[Array, "*batch"]
+    plane_inlier_fraction: Float[Array, "*batch"]
+    pose_known: bool = static_field()
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -231,10 +237,14 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
         pose = np.broadcast_to(np.asarray(cam.world_from_camera, np.float32),
                                (*batch_shape, 4, 4))
         found = np.ones(batch_shape, bool)
+        normal = np.zeros((*batch_shape, 3), np.float32)
+        offset = fraction = np.zeros(batch_shape, np.float32)
     else:
         frame = estimate_support_frame(jax.random.key(_FRAME_KEY), jnp.asarray(depth), cam)
         pose = np.asarray(frame.world_from_camera, np.float32)
         found = np.asarray(frame.plane.found, bool)
+        normal, offset, fraction = (np.asarray(a, np.float32) for a in (
+            frame.plane.normal, frame.plane.offset, frame.plane.inlier_fraction))
     valid = np.isfinite(depth) & (depth > 0)
     d = np.where(valid, depth, 0.0)
     rows = np.arange(height, dtype=np.float32)[:, None]
@@ -267,8 +277,9 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
         world_from_camera=jnp.asarray(pose), mid_depth=unflat(stats[:, 1]),
         thickness=unflat(stats[:, 2]),
         depth_reason=jnp.asarray(np.broadcast_to(reason, batch_shape), jnp.int32),
-        in_camera_frame=jnp.full(batch_shape, not cam.pose_known, bool),
-        plane_found=jnp.asarray(found))
+        plane_found=jnp.asarray(found), plane_normal=jnp.asarray(normal),
+        plane_offset=jnp.asarray(offset), plane_inlier_fraction=jnp.asarray(fraction),
+        pose_known=bool(cam.pose_known))
 
 
 # ------------------------------------------------------------------ plan (pure, one example)
@@ -331,8 +342,10 @@ def plan_depth(params: QuadtreeParams, inputs: DepthInputs, key: Array, *,
       plane's). Status and reason: BAD_INPUT with EMPTY_DEPTH for a map without any reading,
       with NO_SUPPORT_PLANE where no plane was found; NO_GRASP_FOUND with NO_CANDIDATES when
       nothing stands above the table; else as :func:`plan_image`. ``info`` as
-      :func:`plan_image` plus ``pixel_size``, ``thickness``, ``world_from_camera`` and
-      ``support_plane_found``.
+      :func:`plan_image` plus ``pixel_size`` and ``thickness``; without a pose also
+      ``world_from_camera`` (the estimated pose), ``support_plane_found``,
+      ``support_plane_normal``, ``support_plane_offset`` and ``support_plane_inlier_fraction``
+      (camera frame), as :func:`jaxgrasp.perception.frames.result_in_camera_frame`.
     """
     del key
     result = plan_image(params, ImageInputs(image=inputs.image, pixel_size=inputs.pixel_size,
@@ -342,9 +355,8 @@ def plan_depth(params: QuadtreeParams, inputs: DepthInputs, key: Array, *,
                            fx=inputs.fx, fy=inputs.fy, cx=inputs.cx, cy=inputs.cy,
                            world_from_camera=inputs.world_from_camera,
                            mid_depth=inputs.mid_depth)
-    in_camera = transform_grasps(grasps, invert_pose(inputs.world_from_camera))
-    grasps = jax.tree.map(lambda c, w: jnp.where(inputs.in_camera_frame, c, w), in_camera,
-                          grasps)
+    if not inputs.pose_known:  # static: grasps go back to the frame the caller gave
+        grasps = transform_grasps(grasps, invert_pose(inputs.world_from_camera))
     bad_depth = inputs.depth_reason != Reason.NONE
     no_plane = ~inputs.plane_found & ~bad_depth
     bad = bad_depth | no_plane
@@ -354,7 +366,11 @@ def plan_depth(params: QuadtreeParams, inputs: DepthInputs, key: Array, *,
                                                 Reason.NO_SUPPORT_PLANE),
                                  info["num_boundary_points"], jnp.any(grasps.valid))
     info.update(pixel_size=inputs.pixel_size, thickness=inputs.thickness,
-                num_valid=jnp.sum(grasps.valid).astype(jnp.int32),
-                world_from_camera=inputs.world_from_camera,
-                support_plane_found=inputs.plane_found)
+                num_valid=jnp.sum(grasps.valid).astype(jnp.int32))
+    if not inputs.pose_known:
+        info.update(world_from_camera=inputs.world_from_camera,
+                    support_plane_found=inputs.plane_found,
+                    support_plane_normal=inputs.plane_normal,
+                    support_plane_offset=inputs.plane_offset,
+                    support_plane_inlier_fraction=inputs.plane_inlier_fraction)
     return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
