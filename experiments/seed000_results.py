@@ -16,6 +16,7 @@ maximum width less that clearance on both sides.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -40,33 +41,42 @@ def atomic_write(path: Path, data: bytes) -> None:
     atomic_write_bytes(path, data)
 
 
-def planner_config(resolution: float, **overrides) -> qt.QuadtreeConfig:
-    """The PR2 gripper in pixels, with the simulator's pre-grasp clearance folded in."""
+def planner_config(resolution: float, **overrides):
+    """The PR2 gripper with the simulator's pre-grasp clearance folded in, at ``resolution``.
+
+    Returns (config, gripper, hand): the QuadtreeConfig (its static maxima cover this gripper
+    at this resolution), the GripperSpec the planner gets, and the hand's sizes in pixels
+    (what the planner computes from them inside ``plan``) for drawing and checking.
+    """
     from jaxgrasp.sim import SimConfig
 
-    gripper = pr2_gripper()
+    pr2 = pr2_gripper()
     clearance = SimConfig.from_yaml().finger_clearance
     # The rectangle spans [clearance / 2, clearance + thickness] outside each contact: the
     # finger's footprint at the pre-grasp with a margin, not the band the pad closes through.
-    base = dict(
-        max_opening_px=int(math.floor((gripper.max_width - 2 * clearance) / resolution)),
-        finger_clearance_px=int(math.floor(0.5 * clearance / resolution)),
-        finger_thickness_px=int(math.ceil((gripper.finger_thickness + 0.5 * clearance)
-                                          / resolution)),
-    )
+    gripper = dataclasses.replace(pr2, max_width=pr2.max_width - 2 * clearance,
+                                  finger_thickness=pr2.finger_thickness + 0.5 * clearance)
+    hand = dict(max_opening_px=int(math.floor(gripper.max_width / resolution)),
+                finger_clearance_px=int(math.floor(0.5 * clearance / resolution)),
+                finger_thickness_px=int(math.ceil(gripper.finger_thickness / resolution)),
+                pad_width_px=int(math.ceil(gripper.pad_width / resolution)))
+    base = dict(finger_clearance_px=hand["finger_clearance_px"],
+                max_stroke_px=max(256, hand["max_opening_px"] + 1),
+                max_finger_thickness_px=max(32, hand["finger_thickness_px"] + 1),
+                max_pad_width_px=max(64, hand["pad_width_px"] + 1))
     base.update(overrides)
-    return qt.QuadtreeConfig.from_gripper(gripper, pixel_size=resolution, **base)
+    return qt.QuadtreeConfig(**base), gripper, hand
 
 
-def finger_rectangles(c1, c2, config: qt.QuadtreeConfig) -> list[np.ndarray]:
+def finger_rectangles(c1, c2, hand: dict) -> list[np.ndarray]:
     """Corners (col, row) of the two finger rectangles of the linear finger model."""
     p1 = np.array([c1[1], c1[0]], float)
     p2 = np.array([c2[1], c2[0]], float)
     u = (p2 - p1) / max(np.linalg.norm(p2 - p1), 1e-9)
     v = np.array([-u[1], u[0]])
-    a0 = config.finger_clearance_px
-    a1 = a0 + config.finger_thickness_px
-    h = config.pad_width_px / 2
+    a0 = hand["finger_clearance_px"]
+    a1 = a0 + hand["finger_thickness_px"]
+    h = hand["pad_width_px"] / 2
     rects = []
     for p, s in ((p1, -1.0), (p2, 1.0)):
         rects.append(np.array([p + s * a0 * u + h * v, p + s * a1 * u + h * v,
@@ -82,7 +92,7 @@ def rectangles_free(solid: np.ndarray, rects) -> bool:
     return not bool(np.any(mask.astype(bool) & solid))
 
 
-def draw(rep_final: np.ndarray, info: dict, config: qt.QuadtreeConfig, title: str) -> np.ndarray:
+def draw(rep_final: np.ndarray, info: dict, hand: dict, title: str) -> np.ndarray:
     """The final image (shell coloured by orientation) with the grasp drawn on it."""
     final = rep_final
     shell = (final >= 1) & (final <= 254)
@@ -93,7 +103,7 @@ def draw(rep_final: np.ndarray, info: dict, config: qt.QuadtreeConfig, title: st
     img = np.where(shell[..., None], colour, img)
     img = np.where(final[..., None] == 255, np.array([200, 200, 200], np.uint8), img)
     c1, c2 = np.asarray(info["contacts"][0]).tolist()
-    for rect in finger_rectangles(c1, c2, config):
+    for rect in finger_rectangles(c1, c2, hand):
         cv2.polylines(img, [np.round(rect).astype(np.int32)], True, (255, 0, 0), 2)
     cv2.line(img, (c1[1], c1[0]), (c2[1], c2[0]), (0, 160, 0), 2)
     for c in (c1, c2):
@@ -107,14 +117,14 @@ def draw(rep_final: np.ndarray, info: dict, config: qt.QuadtreeConfig, title: st
 def fig4(out: Path, params) -> dict:
     """Square (straight convex), L bracket (straight concave), peanut (curved concave)."""
     res = 0.00025
-    config = planner_config(res)
+    config, gripper, hand = planner_config(res)
     parts = {"square": pp.square(side=0.05),
              "bracket": pp.l_bracket(length=0.08, height=0.06, arm=0.02),
              "curved": pp.peanut(radius=0.02, spacing=0.03)}
     images = np.stack([pp.rasterize(p, resolution=res, shape=(480, 640), yaw=0.3)
                        for p in parts.values()])
     rep = qt.represent(images, config=config)
-    result = qt.plan(params, images, config=config)
+    result = qt.plan(params, images, config=config, gripper=gripper, pixel_size=res)
     rows = {}
     cone = math.atan(config.mu)
     for i, name in enumerate(parts):
@@ -132,13 +142,13 @@ def fig4(out: Path, params) -> dict:
             theta_n=float(info["theta_n"][0]), d_cm=float(info["d_cm"][0]),
             stop_level=int(info["stop_level"]), nodes=info["nodes"].tolist(),
             in_friction_cone=bool(info["theta_n"][0] <= cone),
-            collision_free=rectangles_free(solid, finger_rectangles(c1, c2, config)),
-            within_stroke=bool(info["opening_px"][0] <= config.max_opening_px),
+            collision_free=rectangles_free(solid, finger_rectangles(c1, c2, hand)),
+            within_stroke=bool(info["opening_px"][0] <= hand["max_opening_px"]),
             line_to_centre_px=line_offset_px,
         )
         if name == "square":
             row["passes_near_centre"] = bool(line_offset_px <= 0.1 * side_px)
-        png = draw(np.asarray(rep.final[i]), info, config, f"{name}: cost {row['cost']:.3f}")
+        png = draw(np.asarray(rep.final[i]), info, hand, f"{name}: cost {row['cost']:.3f}")
         ok, buf = cv2.imencode(".png", png)
         atomic_write(out / f"fig4_{name}.png", buf.tobytes())
         rows[name] = row
@@ -153,20 +163,22 @@ def table1(params, *, num_parts: int, repeats: int) -> list[dict]:
     parts = [pp.sample_part(rng, family=families[i % len(families)]) for i in range(num_parts)]
     images = np.stack([pp.rasterize(p, resolution=res, shape=(480, 640),
                                     yaw=float(rng.uniform(0, np.pi))) for p in parts])
-    base = planner_config(res)
+    base, gripper, _ = planner_config(res)
     reps = qt.represent(images, config=base)
     one = [jax.tree_util.tree_map(lambda x, i=i: x[i], reps) for i in range(num_parts)]
     rows = []
     for level in range(1, 6):
         # max_cost below any cost: the search runs to this level on every part.
         config = qt.QuadtreeConfig(**{**base.__dict__, "max_levels": level, "max_cost": -1.0})
-        jax.block_until_ready(qt.plan_on_representation(params, one[0], config=config))
+        jax.block_until_ready(qt.plan_on_representation(params, one[0], config=config,
+                                                         gripper=gripper, pixel_size=res))
         times, nodes, points = [], [], []
         for rep in one:
             best = math.inf
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                r = jax.block_until_ready(qt.plan_on_representation(params, rep, config=config))
+                r = jax.block_until_ready(qt.plan_on_representation(
+                    params, rep, config=config, gripper=gripper, pixel_size=res))
                 best = min(best, time.perf_counter() - t0)
             times.append(best)
             nodes.append(int(np.sum(r.info["nodes"])))
@@ -185,7 +197,7 @@ def physical(params, *, num_parts: int, seed: int = 0) -> dict:
 
     res, shape = 0.0005, (288, 288)
     gripper = pr2_gripper()
-    config = planner_config(res)
+    config, planner_gripper, _ = planner_config(res)
     rng = np.random.default_rng(seed)
     parts, yaws, thick = [], [], []
     for _ in range(num_parts):
@@ -195,7 +207,8 @@ def physical(params, *, num_parts: int, seed: int = 0) -> dict:
     images = np.stack([pp.rasterize(p, resolution=res, shape=shape, yaw=y)
                        for p, y in zip(parts, yaws)])
     t0 = time.perf_counter()
-    result = jax.block_until_ready(qt.plan(params, images, config=config))
+    result = jax.block_until_ready(qt.plan(params, images, config=config,
+                                           gripper=planner_gripper, pixel_size=res))
     plan_s = time.perf_counter() - t0
     origin = pp.image_origin(shape, res)
     per_family: dict[str, list[int]] = {}

@@ -10,9 +10,8 @@ import pytest
 import reference_quadtree as ref
 
 from jaxgrasp.geometry import quat_to_matrix
+from jaxgrasp.grippers import GripperGeometry, pr2_gripper
 from jaxgrasp.grippers import barrett_hand as qt_barrett
-from jaxgrasp.grippers import pr2_gripper
-from jaxgrasp.grippers import GripperGeometry
 from jaxgrasp.planners import protocol
 from jaxgrasp.planners import quadtree as qt
 from jaxgrasp.planners.quadtree import search as qs
