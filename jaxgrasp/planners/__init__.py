@@ -54,24 +54,8 @@ __all__ = [
     "protocol",
 ]
 
-# Transitional (issue 12): the depth planners whose packages do not register yet keep their
-# module-level ``plan_from_depth``. A name leaves this table as soon as its package registers
-# (the registry wins), so once all five are converted it is empty and can be deleted.
-_UNCONVERTED: dict[str, tuple[Any, dict[str, Any]]] = {
-    name: (module, fixed)
-    for name, (module, fixed) in {
-        "planar_slices": (planar_slices, {}),
-        "templates": (templates, {}),
-        "quadtree": (quadtree, {}),
-        "pca": (baselines, {"planner": "pca"}),
-        "antipodal": (baselines, {"planner": "antipodal"}),
-    }.items()
-    if name not in REGISTRY
-}
-
 DEPTH_PLANNERS: tuple[str, ...] = tuple(sorted(
-    {name for name, entry in REGISTRY.items() if entry.input_kind == InputKind.DEPTH}
-    | set(_UNCONVERTED)))
+    name for name, entry in REGISTRY.items() if entry.input_kind == InputKind.DEPTH))
 """Names of the planners :func:`plan_from_depth` takes (registered DEPTH entries)."""
 
 
@@ -89,11 +73,6 @@ def plan_from_depth(name: str, batch: Any, *, gripper: Any, key: Any, num_grasps
     ``prepare`` (e.g. ``library=`` for templates), which names any it does not take. Without
     options this is exactly ``protocol.plan_from_depth``.
     """
-    if name in _UNCONVERTED and name not in REGISTRY:
-        num_grasps = check_num_grasps(num_grasps)
-        module, fixed = _UNCONVERTED[name]
-        return module.plan_from_depth(batch, gripper=gripper, key=key, num_grasps=num_grasps,
-                                      **fixed, **options)
     if not options:
         return protocol.plan_from_depth(name, batch, gripper=gripper, key=key,
                                         num_grasps=num_grasps)
