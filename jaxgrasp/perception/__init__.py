@@ -3,8 +3,8 @@
 - :mod:`~jaxgrasp.perception.plane`: the one support-plane RANSAC (:func:`fit_plane`,
   :class:`Plane`) and the least-squares plane fit.
 - :mod:`~jaxgrasp.perception.frames`: without a camera pose, the gravity-aligned planning
-  frame built on the support plane, and the wrapper that every depth planner's
-  ``plan_from_depth`` goes through (:func:`plans_in_support_frame`).
+  frame built on the support plane, found in a planner's ``prepare`` and applied at the end
+  of its ``plan``.
 - :mod:`~jaxgrasp.perception.segmentation`: seed 004's tabletop segmentation (table plane,
   object points, clusters), shared by the depth planners.
 - :mod:`~jaxgrasp.perception.validate`: the one rule for bad depth (:func:`check_depth` at the
@@ -15,7 +15,6 @@ from jaxgrasp.perception.frames import (
     SupportFrame,
     estimate_support_frame,
     invert_pose,
-    plans_in_support_frame,
     result_in_camera_frame,
     transform_grasps,
 )
@@ -28,7 +27,6 @@ __all__ = [
     "fit_plane",
     "invert_pose",
     "least_squares_plane",
-    "plans_in_support_frame",
     "ransac_samples",
     "result_in_camera_frame",
     "transform_grasps",

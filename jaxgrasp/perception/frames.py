@@ -21,16 +21,15 @@ camera's far side"). Instead:
    caller gave); where no plane was found the status is ``BAD_INPUT`` with
    ``Reason.NO_SUPPORT_PLANE`` and no grasp is valid.
 
-:func:`plans_in_support_frame` wraps a planner's public ``plan_from_depth`` with the three
-steps; every depth planner's module-level ``plan_from_depth`` is wrapped once, and the
-dispatcher :func:`jaxgrasp.planners.plan_from_depth` goes through those. With a pose
-(``camera.pose_known``) the wrapper does nothing and grasps come back in the world frame.
+Each depth planner runs step 1 in its ``prepare`` (host side, once) and step 3 at the end of
+its pure ``plan``; :class:`PlanningFrame` (:func:`prepare_planning_frame`,
+:func:`result_in_output_frame`) packages the two for a planner's inputs. With a pose
+(``camera.pose_known``) grasps come back in the world frame.
 """
 
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -47,7 +46,6 @@ __all__ = [
     "SupportFrame",
     "estimate_support_frame",
     "invert_pose",
-    "plans_in_support_frame",
     "prepare_planning_frame",
     "result_in_camera_frame",
     "result_in_output_frame",
@@ -230,36 +228,6 @@ def _checkable(batch: Any) -> bool:
     return (hasattr(depth, "shape") and len(depth.shape) >= 2 and depth.size > 0
             and jnp.issubdtype(depth.dtype, jnp.floating)
             and tuple(depth.shape[-2:]) == (batch.camera.height, batch.camera.width))
-
-
-def plans_in_support_frame(plan_from_depth: Callable[..., PlanResult]) -> Callable[..., PlanResult]:
-    """Wraps a planner's ``plan_from_depth(batch, *, key, ...)`` with the support frame.
-
-    With ``batch.camera.pose_known`` the call passes through (grasps in the world frame).
-    Without, the planning frame is estimated (key: ``fold_in(key, tag)``, or a fixed key
-    when the planner takes ``key=None``), the planner runs in it, and the grasps come back in
-    the camera frame (:func:`result_in_camera_frame`). A batch the planner would reject
-    (wrong type or shape) goes straight to the planner, which names the bad argument.
-    """
-
-    @functools.wraps(plan_from_depth)
-    def wrapped(batch, *args, **kwargs):
-        if not _checkable(batch) or batch.camera.pose_known:
-            return plan_from_depth(batch, *args, **kwargs)
-        key = kwargs.get("key")
-        frame_key = (jax.random.key(_FRAME_KEY_TAG) if key is None
-                     else jax.random.fold_in(key, _FRAME_KEY_TAG))
-        frame = estimate_support_frame(frame_key, batch.depth, batch.camera)
-        camera = batch.camera.replace(world_from_camera=frame.world_from_camera,
-                                      pose_known=True)
-        result = plan_from_depth(batch.replace(camera=camera), *args, **kwargs)
-        return result_in_camera_frame(result, frame)
-
-    return wrapped
-
-
-# ---------------------------------------------------------------------------------------------
-# The planner protocol's half: the frame chosen once in ``prepare``, applied inside ``plan``
 
 
 @pytree_dataclass

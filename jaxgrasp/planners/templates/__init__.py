@@ -86,7 +86,6 @@ import jax
 from jaxgrasp.config import config_dir, load_yaml, split_config
 from jaxgrasp.data import DATA_DIR
 from jaxgrasp.grippers import GripperSpec
-from jaxgrasp.perception.frames import plans_in_support_frame
 from jaxgrasp.planners import check_num_grasps, protocol
 from jaxgrasp.planners.templates.config import TemplateConfig, TemplateParams, default_params
 from jaxgrasp.planners.templates.distances import (
@@ -212,7 +211,6 @@ protocol.register(protocol.PlannerEntry(
     paper="Herzog et al. 2014, Template-based learning of grasp selection (seed 004)"))
 
 
-@plans_in_support_frame
 def plan_from_depth(
     batch: DepthBatch,
     *,
