@@ -36,7 +36,8 @@ from jaxgrasp.compose import labels as examples
 from jaxgrasp.compose.networks import GRIPPERS, train_and_score, train_networks
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners.industrial import rbf
-from jaxgrasp.planners.industrial.planner import load_planner_config, rank_grasps
+from jaxgrasp.planners.industrial.config import load_planner_config
+from jaxgrasp.planners.industrial.planner import rank_grasps
 from jaxgrasp.planners.industrial.surfaces import (
     load_object_yaml,
     match_surfaces,

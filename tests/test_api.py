@@ -61,7 +61,7 @@ def test_key_comes_before_data(name):
             p.name for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
         ]
         if "key" in positional:
-            allowed = {"key", "params"}
+            allowed = {"key", "params", "inputs"}  # the protocol's plan(params, inputs, key)
             before = positional[: positional.index("key")]
             assert set(before) <= allowed, f"{name}.{fname}: key must come before data"
 

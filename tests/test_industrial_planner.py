@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 from jaxgrasp.compose import labels as examples
-from jaxgrasp.planners.industrial import features, planner, rbf, rules, surfaces
+from jaxgrasp.grippers import pr2_gripper
+from jaxgrasp.planners import industrial as package
+from jaxgrasp.planners import protocol
+from jaxgrasp.planners.industrial import config, planner, rbf, rules, surfaces
 from jaxgrasp.types import Status
 
 YAML = "configs/objects/valve_housing.yaml"
@@ -41,25 +44,93 @@ def test_high_precision_weights_reorder(valve):
 
 
 def test_plan_jit_fixed_shapes_and_status(valve):
-    grasps = rules.potential_grasps(valve)
     nets = {"two_jaw": constant_net(0), "magnetic": constant_net(4)}
-    params = planner.make_params(nets, task="none")
-    inputs = planner.PlannerInputs(features.pack_grasps(grasps, num_grasps=64),
-                                   features.object_context(valve))
-    cfg = planner.PlannerConfig(num_grasps=16)
-    plan = jax.jit(planner.plan, static_argnames="config")
-    result = plan(params, inputs, config=cfg, key=jax.random.key(0))
+    params = config.make_params(nets, task="none")
+    cfg = config.IndustrialConfig(num_grasps=16)
+    industrial = planner.make_industrial(cfg)
+    inputs = industrial.prepare(valve, gripper=None)
+    assert inputs.batch_shape == () and inputs.executable.shape == (64,)  # 41 -> bucket 64
+    plan = jax.jit(industrial.plan)
+    result = plan(params, inputs, jax.random.key(0))
     assert result.grasps.score.shape == (16,) and int(result.status) == Status.OK
-    scores = np.asarray(result.grasps.score)[np.asarray(result.grasps.valid)]
+    judged = np.asarray(result.info["judged"])
+    scores = np.asarray(result.grasps.score)[judged]
     assert np.all(np.diff(scores) <= 1e-7)
-    kinds = np.asarray(result.info["gripper"])[np.asarray(result.grasps.valid)]
+    kinds = np.asarray(result.info["gripper"])[judged]
     assert set(kinds.tolist()) <= {0, 2}  # only classes with a network
     assert int(np.asarray(result.info["level"])[0]) == 8
+    # valid = judged and executable; the grasp is the hand pose of prepare
+    valid = np.asarray(result.grasps.valid)
+    np.testing.assert_array_equal(valid, judged & np.asarray(result.info["executable"]))
+    idx = np.asarray(result.info["index"])
+    np.testing.assert_allclose(result.grasps.position[valid],
+                               np.asarray(inputs.pose_position)[idx][valid])
     empty = params._replace(has_network=jnp.zeros(5, bool))  # same shapes: no recompile
-    none = plan(empty, inputs, config=cfg, key=jax.random.key(0))
+    none = plan(empty, inputs, jax.random.key(0))
     assert int(none.status) == Status.NO_GRASP_FOUND and not np.any(none.grasps.valid)
+    assert plan._cache_size() == 1
     with pytest.raises(ValueError, match="task"):
-        planner.make_params(nets, task="fast")
+        config.make_params(nets, task="fast")
+
+
+def test_planner_protocol_batches_and_does_not_recompile(valve):
+    """A same-shaped batch, a new hand of the same kind, new params: one compile each shape."""
+    industrial = planner.make_industrial(config.IndustrialConfig(num_grasps=8))
+    assert planner.make_industrial(config.IndustrialConfig(num_grasps=8)) is industrial
+    params = config.make_params({c: constant_net(1) for c in rules.GRIPPER_CLASSES})
+    run = protocol.batched(industrial)
+    key = jax.random.key(1)
+    one = run(params, industrial.prepare(valve, gripper=None), key)
+    batch = industrial.prepare([valve, valve], gripper=None)
+    assert batch.batch_shape == (2,)
+    both = run(params, batch, key)
+    for i in range(2):  # the batch equals the single call
+        np.testing.assert_allclose(both.grasps.position[i], one.grasps.position, atol=1e-6)
+        np.testing.assert_array_equal(both.grasps.valid[i], one.grasps.valid)
+    run(params, industrial.prepare([valve, valve], gripper=pr2_gripper()), key)
+    size = run._cache_size()  # two shapes: all classes (bucket 64), two-jaw only (32)
+    run(params, industrial.prepare([valve, valve], gripper=None), key)  # same shapes
+    wide = pr2_gripper(name="pr2_long", max_width=0.2, finger_depth=0.1)  # same kind, new hand
+    pr2_only = run(params, industrial.prepare([valve, valve], gripper=wide), key)
+    run(params._replace(task_weights=params.task_weights * 0.5), batch, key)
+    assert run._cache_size() == size == 3  # and the single part of the first call
+    # a parallel jaw only: two-jaw grasps only; the wide hand performs the 114 mm grasp
+    # 3-15 across the flange (deep in, from above) that the PR2 (90 mm, 45 mm fingers) cannot
+    assert set(np.asarray(pr2_only.info["gripper"])[np.asarray(pr2_only.info["judged"])]
+               .tolist()) == {0}
+    nets = {"two_jaw": constant_net(0)}
+    by_hand = {h: {r.surfaces: r.pose.executable for r in planner.rank_grasps(
+        valve, nets, gripper=h)} for h in (None, wide)}
+    assert by_hand[None]["3-15"] is False and by_hand[wide]["3-15"] is True
+
+
+def test_plan_is_differentiable_in_the_weights(valve):
+    industrial = planner.make_industrial(config.IndustrialConfig(num_grasps=8))
+    inputs = industrial.prepare(valve, gripper=None)
+    params = config.packaged_params(task="high_precision")
+
+    def total(p):
+        r = industrial.plan(p, inputs, jax.random.key(0))
+        return jnp.sum(jnp.where(r.grasps.valid, r.grasps.score, 0.0))
+
+    grad = jax.jit(jax.grad(total, allow_int=True))(params)  # the masks are bool leaves
+    leaves = [g for g in jax.tree.leaves(grad) if jnp.issubdtype(g.dtype, jnp.floating)]
+    assert len(leaves) == 5 * 4 + 1 and all(np.all(np.isfinite(np.asarray(g))) for g in leaves)
+    assert float(jnp.abs(grad.task_weights).sum()) > 0
+    assert float(jnp.abs(grad.networks[0].weights).sum()) > 0  # two-jaw network
+
+
+def test_plan_part_and_prepare_errors(valve):
+    result = package.plan_part("industrial", valve, gripper=None, key=jax.random.key(0),
+                               num_grasps=4)
+    assert result.grasps.valid.shape == (4,) and int(result.status) == Status.OK
+    industrial = planner.make_industrial(config.IndustrialConfig())
+    with pytest.raises(ValueError, match="part"):
+        industrial.prepare("valve", gripper=None)
+    with pytest.raises(ValueError, match="gripper"):
+        industrial.prepare(valve, gripper="pr2")
+    with pytest.raises(ValueError, match="name"):
+        package.plan_part("pca", valve, gripper=None, key=jax.random.key(0))
 
 
 def test_cli_prints_ranked_list(tmp_path, capsys):
@@ -130,10 +201,10 @@ def test_example_families_counts():
 
 
 def test_yaml_defaults_match_dataclasses():
-    cfg = planner.load_planner_config("configs/planners/industrial.yaml")
+    cfg = config.load_planner_config("configs/planners/industrial.yaml")
     assert cfg["rules"] == rules.RuleConfig()
     for task, weights in cfg["task_weights"].items():
-        assert tuple(weights[c] for c in rules.GRIPPER_CLASSES) == planner.TASK_WEIGHTS[task]
+        assert tuple(weights[c] for c in rules.GRIPPER_CLASSES) == config.TASK_WEIGHTS[task]
     common = cfg["training"]["common"]
     defaults = rbf.TrainConfig()
     assert all(getattr(defaults, k) == v for k, v in common.items())

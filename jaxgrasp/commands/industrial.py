@@ -9,7 +9,9 @@ the RBF networks (default: those packaged in ``jaxgrasp/data/industrial``, built
 ``python -m jaxgrasp.data.build``; ``--networks DIR`` for others, e.g. the output of
 ``experiments/seed003_case_study.py``; or trained on the spot from ``--labels CSV``) and
 prints the ranked list with each grasp's executable hand pose (object frame; see
-``jaxgrasp.planners.industrial.poses``). The poses go to ``OUT/grasps_<class>.json`` (one
+``jaxgrasp.planners.industrial.poses``), planned through the planner protocol
+(``make_industrial``: the host-side ``prepare``, then ``protocol.batched``). The poses go
+to ``OUT/grasps_<class>.json`` (one
 file per gripper class and simulator gripper, in the format of ``jaxgrasp plan``; a grasp
 the gripper cannot perform is written with ``valid: false``), which ``jaxgrasp evaluate
 --gripper NAME`` reads.
@@ -84,7 +86,7 @@ def _train_from_csv(path: Path, seed: int) -> dict:
 
 def run(args) -> int:
     """Prints the ranked list; returns the exit code."""
-    from jaxgrasp.planners.industrial.planner import TASK_WEIGHTS, rank_grasps
+    from jaxgrasp.planners.industrial import TASK_WEIGHTS, rank_grasps
     from jaxgrasp.planners.industrial.surfaces import load_object_yaml, surfaces_from_mesh
 
     if args.task not in TASK_WEIGHTS:

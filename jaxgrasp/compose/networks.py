@@ -22,7 +22,7 @@ import numpy as np
 
 from jaxgrasp.compose import labels as examples
 from jaxgrasp.planners.industrial import rbf
-from jaxgrasp.planners.industrial.planner import load_planner_config
+from jaxgrasp.planners.industrial.config import load_planner_config
 
 __all__ = ["DEFAULT_CONFIG", "GRIPPERS", "PAPER_TABLE5", "TrainedNetworks", "train_and_score",
            "train_networks"]

@@ -92,4 +92,4 @@ def plan_from_depth(name: str, batch, **kwargs):
 
 # The planner packages register themselves (protocol.REGISTRY) when imported; imported last,
 # since they use check_num_grasps above.
-from jaxgrasp.planners import baselines  # noqa: E402, F401
+from jaxgrasp.planners import baselines, industrial  # noqa: E402, F401

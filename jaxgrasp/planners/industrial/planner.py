@@ -5,105 +5,54 @@ multiplied by the task's weight for that class (section 3 (d): for high-precisio
 1.0 for two- and three-jaw grippers, 0.8 for expandable, 0.5 for magnetic and vacuum) and the
 grasps are sorted: the first is the system's best solution, the others alternatives.
 
-:func:`plan` is the jitted planner ``plan(params, inputs, *, config, key) -> PlanResult``
-(K candidates with a valid mask, ``lax.top_k``); :func:`rank_grasps` is the un-jitted
-convenience that goes from an :class:`ObjectDescription` to the list of
-:class:`RankedGrasp` (gripper type, surfaces, judgement, score).
+:func:`make_industrial` is the planner as a :class:`~jaxgrasp.planners.protocol.Planner`:
+``prepare`` (:func:`~jaxgrasp.planners.industrial.prepare.prepare_part`, host side: rules,
+poses, the bucket), ``plan`` (:func:`plan`: pure, one part, K candidates with a valid mask,
+``lax.top_k``) and ``init_params`` (the packaged networks, the task's class weights).
+:func:`rank_grasps` is the convenience that goes from an :class:`ObjectDescription` to the
+list of :class:`RankedGrasp` (gripper type, surfaces, judgement, score, pose) through that
+same planner.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
-from typing import NamedTuple
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-import yaml
 
-from jaxgrasp.geometry import grasp_frame, matrix_to_quat
 from jaxgrasp.perception.validate import plan_status
-from jaxgrasp.planners.industrial.features import (
-    GraspArrays,
-    ObjectContext,
-    grasp_parameters,
-    object_context,
-    pack_grasps,
-    padded_size,
+from jaxgrasp.planners import protocol
+from jaxgrasp.planners.industrial.config import (
+    TASK_WEIGHTS,
+    IndustrialConfig,
+    PlannerParams,
+    make_params,
+    packaged_params,
 )
-from jaxgrasp.planners.industrial.poses import GraspPose, grasp_pose
-from jaxgrasp.planners.industrial.rbf import (
-    JUDGEMENTS,
-    NUM_OUTPUTS,
-    RBFParams,
-    _quality,
-    decode,
-    rbf_forward,
+from jaxgrasp.planners.industrial.features import grasp_parameters
+from jaxgrasp.planners.industrial.poses import GraspPose
+from jaxgrasp.planners.industrial.prepare import (
+    PartInputs,
+    candidate_bucket,
+    candidates_and_poses,
+    part_inputs,
+    prepare_part,
+    resolve_hands,
 )
-from jaxgrasp.planners.industrial.rules import (
-    GRIPPER_CLASSES,
-    PotentialGrasp,
-    RuleConfig,
-    potential_grasps,
-)
+from jaxgrasp.planners.industrial.rbf import JUDGEMENTS, RBFParams, _quality, decode, rbf_forward
+from jaxgrasp.planners.industrial.rules import RuleConfig
 from jaxgrasp.planners.industrial.surfaces import ObjectDescription
 from jaxgrasp.types import Grasps, PlanResult, Reason
 
 __all__ = [
-    "TASK_WEIGHTS",
-    "PlannerConfig",
-    "PlannerInputs",
-    "PlannerParams",
     "RankedGrasp",
-    "load_planner_config",
-    "make_params",
+    "make_industrial",
     "plan",
     "rank_grasps",
 ]
-
-# Section 3 (d): post-processing weights per task, in GRIPPER_CLASSES order
-# (two_jaw, three_jaw, magnetic, vacuum, expandable). The paper gives only high precision;
-# "none" is its case study ("no particular constraint concerning the accuracy").
-TASK_WEIGHTS = {
-    "none": (1.0, 1.0, 1.0, 1.0, 1.0),
-    "high_precision": (1.0, 1.0, 0.5, 0.5, 0.8),
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class PlannerConfig:
-    """Static configuration of :func:`plan`.
-
-    Attributes:
-      num_grasps: K, the number of ranked candidates returned.
-      threshold: an output counts as active at or above this value (two adjacent active
-        outputs give the intermediate judgement).
-    """
-
-    num_grasps: int = 32
-    threshold: float = 0.5
-
-
-class PlannerParams(NamedTuple):
-    """Differentiable parameters: one network per gripper class and the task weights.
-
-    Fields:
-      networks: tuple of 5 :class:`RBFParams` in ``GRIPPER_CLASSES`` order.
-      has_network: bool [5], classes with a trained network (others are never valid).
-      task_weights: float32 [5], post-processing weight per class.
-    """
-
-    networks: tuple[RBFParams, ...]
-    has_network: jax.Array
-    task_weights: jax.Array
-
-
-class PlannerInputs(NamedTuple):
-    """One object's potential grasps (padded) and its task context."""
-
-    grasps: GraspArrays
-    context: ObjectContext
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,50 +81,32 @@ class RankedGrasp:
     pose: GraspPose | None = None
 
 
-def make_params(networks: dict[str, RBFParams], *, task: str = "none",
-                num_inputs: int = 12) -> PlannerParams:
-    """PlannerParams from a dict ``{gripper class: network}`` and a task name.
-
-    Raises:
-      ValueError: unknown task or gripper class.
-    """
-    if task not in TASK_WEIGHTS:
-        raise ValueError(f"task: unknown task {task!r}; known: {sorted(TASK_WEIGHTS)}")
-    unknown = sorted(set(networks) - set(GRIPPER_CLASSES))
-    if unknown:
-        raise ValueError(f"networks: unknown gripper classes {unknown}")
-    empty = RBFParams(jnp.zeros((1, num_inputs)), jnp.zeros((1,)),
-                      jnp.zeros((1, NUM_OUTPUTS)), jnp.zeros((NUM_OUTPUTS,)),
-                      jnp.zeros((1,), bool))
-    nets = tuple(networks.get(c, empty) for c in GRIPPER_CLASSES)
-    has = jnp.asarray([c in networks for c in GRIPPER_CLASSES])
-    return PlannerParams(nets, has, jnp.asarray(TASK_WEIGHTS[task], jnp.float32))
-
-
 def _forward_all(networks, x, gripper):
     """Outputs [K, 5] of each grasp's own class network."""
     outs = jnp.stack([jax.vmap(rbf_forward, in_axes=(None, 0))(net, x) for net in networks])
     return jnp.take_along_axis(outs, gripper[None, :, None], axis=0)[0]
 
 
-def plan(params: PlannerParams, inputs: PlannerInputs, *, config: PlannerConfig,
-         key: jax.Array | None = None) -> PlanResult:
-    """Judges, weights and ranks one object's potential grasps (pure, jittable).
+def plan(params: PlannerParams, inputs: PartInputs, key: jax.Array, *,
+         config: IndustrialConfig) -> PlanResult:
+    """Judges, weights and ranks ONE part's potential grasps (pure, no batch axes).
 
     Args:
-      params: networks and task weights.
-      inputs: K0 padded potential grasps and the object context.
-      config: static ``num_grasps`` (K) and output threshold.
+      params: networks and task weights (the differentiable leaves).
+      inputs: one part's K0 padded potential grasps, their poses and the part's context.
       key: unused (the planner is deterministic); accepted for the common signature.
+      config: static ``num_grasps`` (K) and output threshold.
     Returns:
-      :class:`PlanResult` with K grasps best first: position = the grasp centre point GCP,
-      +x the closing axis q, +z the approach, width = u; ``score`` = weighted score.
-      ``info`` holds ``index`` (row in ``inputs``), ``level`` (0..8), ``gripper``,
-      ``raw_score`` and ``parameters`` [K, 12], and the stage counts ``num_candidates``
-      (potential grasps), ``num_judged`` (a network for the class and a finite score) and
-      ``num_valid``. Status and reason: BAD_INPUT with BAD_SURFACES when a potential grasp
-      has non-finite geometry; NO_GRASP_FOUND with NO_CANDIDATES when there is no potential
-      grasp, ALL_REJECTED when none could be judged.
+      :class:`PlanResult` with K grasps best first by weighted score: the executable hand
+      pose (part frame; +z the approach, +x the closing axis q), width the opening,
+      ``score`` the weighted score, ``valid`` judged and executable. ``info`` holds
+      ``index`` (row in ``inputs``), ``level`` (0..8), ``gripper``, ``raw_score``,
+      ``parameters`` [K, 12], ``judged`` and ``executable`` [K], ``centre`` [K, 3] (the grasp
+      centre point GCP), and the stage counts ``num_candidates`` (potential grasps),
+      ``num_judged`` (a network for the class and a finite score) and ``num_valid``. Status
+      and reason: BAD_INPUT with BAD_SURFACES when a potential grasp has non-finite
+      geometry; NO_GRASP_FOUND with NO_CANDIDATES when there is no potential grasp,
+      ALL_REJECTED when none could be judged and performed.
     """
     del key
     g = inputs.grasps
@@ -184,44 +115,63 @@ def plan(params: PlannerParams, inputs: PlannerInputs, *, config: PlannerConfig,
     level = jax.vmap(lambda o: decode(o, threshold=config.threshold))(outputs)
     raw = level.astype(jnp.float32) / 8.0 + 0.01 * jax.vmap(_quality)(outputs)
     weighted = raw * params.task_weights[g.gripper]
-    valid = g.valid & params.has_network[g.gripper] & jnp.isfinite(weighted)
-    k = min(config.num_grasps, g.valid.shape[0])
-    top, idx = jax.lax.top_k(jnp.where(valid, weighted, -jnp.inf), k)
-    centre = 0.5 * (g.contact_1 + g.contact_2)
-    rot = grasp_frame(g.approach, g.closing)
-    width = jnp.linalg.norm(g.contact_2 - g.contact_1, axis=-1)
-    grasps = Grasps(position=centre[idx], quaternion=matrix_to_quat(rot)[idx],
-                    width=width[idx], score=jnp.where(valid[idx], top, -jnp.inf),
-                    valid=valid[idx]).sanitized()
-    if k < config.num_grasps:  # fewer rows than K: pad with invalid grasps
-        pad = Grasps.empty(config.num_grasps - k)
-        grasps = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), grasps, pad)
-        idx = jnp.concatenate([idx, jnp.zeros((config.num_grasps - k,), idx.dtype)])
+    judged = g.valid & params.has_network[g.gripper] & jnp.isfinite(weighted)
+    rows = g.valid.shape[0]
+    k = min(config.num_grasps, rows)
+    top, idx = jax.lax.top_k(jnp.where(judged, weighted, -jnp.inf), k)
+    if k < config.num_grasps:  # fewer rows than K: pad with invalid rows (index 0, masked)
+        pad = config.num_grasps - k
+        top = jnp.concatenate([top, jnp.full((pad,), -jnp.inf, top.dtype)])
+        idx = jnp.concatenate([idx, jnp.zeros((pad,), idx.dtype)])
+    real = jnp.arange(config.num_grasps) < k
+    judged_k = judged[idx] & real
+    executable_k = inputs.executable[idx] & real
     # a potential grasp whose geometry is not finite: the description has no usable surface
     geometry = (g.contact_1, g.contact_2, g.normal_1, g.normal_2, g.closing, g.approach)
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(a), -1) for a in geometry]), 0)
     bad = jnp.any(g.valid & ~finite)
-    grasps = grasps.replace(valid=grasps.valid & ~bad)
+    valid = judged_k & executable_k & ~bad
+    grasps = Grasps(position=inputs.pose_position[idx], quaternion=inputs.pose_quaternion[idx],
+                    width=inputs.pose_width[idx], score=jnp.where(judged_k, top, -jnp.inf),
+                    valid=valid).sanitized()
     count = lambda a: jnp.sum(a).astype(jnp.int32)
     info = {"index": idx, "level": level[idx], "gripper": g.gripper[idx], "raw_score": raw[idx],
-            "parameters": x[idx],
+            "parameters": x[idx], "judged": judged_k & ~bad, "executable": executable_k,
+            "centre": 0.5 * (g.contact_1 + g.contact_2)[idx],
             # stage counts: potential grasps (passed the rule filters), judged (a trained
             # network for their class and a finite weighted score), returned
             "num_candidates": count(g.valid),
-            "num_judged": count(valid),
+            "num_judged": count(judged),
             "num_valid": count(grasps.valid)}
     status, reason = plan_status(bad, Reason.BAD_SURFACES, info["num_candidates"],
                                  jnp.any(grasps.valid))
     return PlanResult(grasps=grasps, status=status, info=info, reason=reason)
 
 
-_plan_jit = jax.jit(plan, static_argnames=("config",))
+@functools.cache
+def make_industrial(config: IndustrialConfig) -> protocol.Planner:
+    """Seed 003's industrial planner as a :class:`~jaxgrasp.planners.protocol.Planner`.
+
+    ``prepare(part, *, gripper)`` is :func:`~jaxgrasp.planners.industrial.prepare.prepare_part`
+    (host side), ``plan`` :func:`plan`, ``init_params`` the packaged networks with the class
+    weights of ``config.task``. Cached on the config: the same config gives the same value
+    (and one compile per input shape in ``batched``).
+    """
+    if not isinstance(config, IndustrialConfig):
+        raise TypeError(f"config must be an IndustrialConfig, got {type(config).__name__}")
+    return protocol.Planner(
+        name="industrial", init_params=functools.partial(packaged_params, task=config.task),
+        prepare=functools.partial(prepare_part, config=config),
+        plan=functools.partial(plan, config=config), config=config)
 
 
 def rank_grasps(obj: ObjectDescription, networks: dict[str, RBFParams], *, task: str = "none",
-                rules: RuleConfig | None = None, grippers: tuple[str, ...] | None = None
-                ) -> list[RankedGrasp]:
+                rules: RuleConfig | None = None, grippers: tuple[str, ...] | None = None,
+                gripper=None) -> list[RankedGrasp]:
     """The final ranked list of an object's grasps (section 3 (e), Table 6).
+
+    Goes through the planner protocol: the host-side rules and poses of ``prepare``, then
+    ``batched(make_industrial(config))`` with ``networks`` as the params.
 
     Args:
       obj: the object description (YAML or mesh extraction).
@@ -229,58 +179,40 @@ def rank_grasps(obj: ObjectDescription, networks: dict[str, RBFParams], *, task:
       task: post-processing task (``TASK_WEIGHTS``).
       rules: thresholds of the potential-grasp rules.
       grippers: classes to consider (default: those with a network).
+      gripper: the hands (``prepare``'s ``gripper``: None for the simulator's hand of each
+        class).
     Returns:
-      Every potential grasp of the considered classes, best first, each with its
-      executable hand pose (``RankedGrasp.pose``).
+      Every potential grasp of the considered classes that has a network, best first, each
+      with its executable hand pose (``RankedGrasp.pose``).
     """
     if not isinstance(obj, ObjectDescription):
         raise TypeError(f"obj must be an ObjectDescription, got {type(obj).__name__}")
-    classes = tuple(networks) if grippers is None else tuple(grippers)
+    if task not in TASK_WEIGHTS:
+        raise ValueError(f"task: unknown task {task!r}; known: {sorted(TASK_WEIGHTS)}")
+    classes = set(networks) if grippers is None else set(grippers)
     rules = RuleConfig() if rules is None else rules
-    candidates: list[PotentialGrasp] = potential_grasps(obj, config=rules, grippers=tuple(
-        c for c in GRIPPER_CLASSES if c in classes))
-    candidates = [c for c in candidates if c.gripper in networks]
+    hands = {c: h for c, h in resolve_hands(gripper).items()
+             if (c if c != "two_jaw_internal" else "two_jaw") in classes & set(networks)}
+    candidates, poses = candidates_and_poses(obj, rules=rules, hands=hands)
     if not candidates:
         return []
-    size = padded_size(len(candidates))
-    params = make_params(networks, task=task)
-    inputs = PlannerInputs(pack_grasps(candidates, num_grasps=size), object_context(obj))
-    result = _plan_jit(params, inputs, config=PlannerConfig(num_grasps=size))
-    valid = np.asarray(result.grasps.valid)
+    size = candidate_bucket(len(candidates))
+    planner = make_industrial(IndustrialConfig(num_grasps=size, task=task, rules=rules))
+    inputs = part_inputs(obj, candidates, poses, size=size)
+    result = protocol.batched(planner)(make_params(networks, task=task), inputs,
+                                       jax.random.key(0))
+    judged = np.asarray(result.info["judged"])
     idx = np.asarray(result.info["index"])
     level = np.asarray(result.info["level"])
     raw = np.asarray(result.info["raw_score"])
     weighted = np.asarray(result.grasps.score)
     x = np.asarray(result.info["parameters"])
     out = []
-    for row in range(len(valid)):
-        if not valid[row]:
-            continue
-        c = candidates[int(idx[row])]
+    for row in np.flatnonzero(judged):
+        i = int(idx[row])
+        c = candidates[i]
         out.append(RankedGrasp(rank=len(out) + 1, gripper=c.gripper, surfaces=c.label,
                                judgement=JUDGEMENTS[int(level[row])], score=float(raw[row]),
                                weighted_score=float(weighted[row]),
-                               parameters=tuple(float(v) for v in x[row]),
-                               pose=grasp_pose(c, obj)))
+                               parameters=tuple(float(v) for v in x[row]), pose=poses[i]))
     return out
-
-
-def load_planner_config(path: str | Path) -> dict:
-    """Reads ``configs/planners/industrial.yaml`` (rules, training and task weights).
-
-    Returns:
-      ``{"rules": RuleConfig, "training": {class: dict}, "task_weights": dict}``.
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"planner config: no such file {str(path)!r}")
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"planner config: {str(path)!r} must hold a mapping")
-    known = {f.name for f in dataclasses.fields(RuleConfig)}
-    rules = data.get("rules", {}) or {}
-    unknown = sorted(set(rules) - known)
-    if unknown:
-        raise ValueError(f"planner config: {str(path)!r} rules has unknown keys {unknown}")
-    return {"rules": RuleConfig(**rules), "training": data.get("training", {}) or {},
-            "task_weights": data.get("task_weights", {}) or {}}
