@@ -28,6 +28,7 @@ import numpy as np
 
 from jaxgrasp import geometry
 from jaxgrasp.scene.spec import GeomSpec, ObjectSpec
+from jaxgrasp.scene.valve_housing import valve_housing_geoms
 
 __all__ = [
     "FAMILIES",
@@ -60,6 +61,8 @@ class Family:
       build: (params, rng) -> geoms in the body frame.
       description: one line.
       friction: sliding friction of the family's surface.
+      sampled: drawn in scenes sampled from "all families" (False for fixed industrial parts
+        such as the valve housing, placed only when named).
     """
 
     name: str
@@ -69,6 +72,7 @@ class Family:
     build: Builder = dataclasses.field(repr=False, compare=False)
     description: str = ""
     friction: float = 0.9
+    sampled: bool = True
 
 
 # ----------------------------------------------------------------------------- geometry helpers
@@ -525,8 +529,13 @@ def recentre(geoms: tuple[GeomSpec, ...]) -> tuple[GeomSpec, ...]:
     return tuple(dataclasses.replace(g, pos=tuple(np.asarray(g.pos) - com)) for g in geoms)
 
 
-def _f(name, sizes, mass, build, description, ferromagnetic=False, friction=0.9) -> Family:
-    return Family(name, dict(sizes), mass, ferromagnetic, build, description, friction)
+def _f(name, sizes, mass, build, description, ferromagnetic=False, friction=0.9,
+       sampled=True) -> Family:
+    return Family(name, dict(sizes), mass, ferromagnetic, build, description, friction, sampled)
+
+
+def _b_valve_housing(p, rng):
+    return valve_housing_geoms()
 
 
 _FAMILY_LIST = [
@@ -638,6 +647,10 @@ _FAMILY_LIST = [
        (0.08, 0.35), _b_gear, "disc with 6 box teeth", ferromagnetic=True, friction=0.6),
     _f("remote", {"hx": (0.06, 0.08), "hy": (0.02, 0.028), "hz": (0.008, 0.012)},
        (0.08, 0.2), _b_remote, "remote control: box with rounded ends"),
+    # seed 003's case study: fixed dimensions, cast iron (7200 kg/m^3 x 218 cm^3 = 1.7 kg)
+    _f("valve_housing", {}, (1.7, 1.7), _b_valve_housing,
+       "seed 003's valve housing: flange, bored body, two ports (12 convex pieces)",
+       ferromagnetic=True, friction=0.6, sampled=False),
 ]
 
 FAMILIES: dict[str, Family] = {f.name: f for f in _FAMILY_LIST}

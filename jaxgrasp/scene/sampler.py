@@ -347,7 +347,7 @@ def settle(
 
 def _check_families(families) -> tuple[str, ...]:
     if families is None:
-        return tuple(FAMILIES)
+        return tuple(name for name, fam in FAMILIES.items() if fam.sampled)
     if isinstance(families, str):
         families = (families,)
     families = tuple(families)
