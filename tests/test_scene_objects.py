@@ -35,7 +35,10 @@ def test_family_catalogue():
     assert set(REQUIRED) <= set(FAMILIES)
     assert family_names() == tuple(sorted(FAMILIES))
     for name, fam in FAMILIES.items():
-        assert fam.name == name and fam.sizes
+        assert fam.name == name
+        if not fam.sampled:  # fixed industrial parts (the 1.7 kg valve housing): no sizes
+            continue
+        assert fam.sizes
         assert all(0 < lo <= hi for lo, hi in fam.sizes.values()), name
         assert 0.02 <= fam.mass[0] <= fam.mass[1] <= 0.5, name
     for metal in ("l_bracket", "flat_plate", "metal_box", "can"):

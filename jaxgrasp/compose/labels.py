@@ -58,8 +58,7 @@ from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
-import shapely
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Polygon
 
 import jaxgrasp.sim as sim
 from jaxgrasp.geometry import grasp_frame, matrix_to_quat
