@@ -125,8 +125,9 @@ def _key_problems(module) -> list[str]:
         positional = [
             p.name for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)
         ]
+        # the protocol's plan(params, inputs, key) is the one allowed exception
         if "key" in positional and not set(positional[: positional.index("key")]) <= {
-                "key", "params"}:
+                "key", "params", "inputs"}:
             problems.append(f"{fname}: key must come before data")
     return problems
 

@@ -58,8 +58,7 @@ from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
-import shapely
-from shapely.geometry import Point, Polygon
+from shapely.geometry import Polygon
 
 import jaxgrasp.sim as sim
 from jaxgrasp.geometry import grasp_frame, matrix_to_quat
@@ -76,6 +75,7 @@ from jaxgrasp.planners.industrial.rbf import JUDGEMENTS, judgement_level
 from jaxgrasp.planners.industrial.rules import GRIPPER_CLASSES, PotentialGrasp, potential_grasps
 from jaxgrasp.planners.industrial.surfaces import ObjectDescription, Regularity, Surface
 from jaxgrasp.scene.spec import GeomSpec, ObjectSpec, PlacedObject, SceneSpec
+from jaxgrasp.scene.valve_housing import extrude_layers, valve_housing_mesh
 from jaxgrasp.types import Grasps
 
 __all__ = [
@@ -651,125 +651,3 @@ def cached_labels(examples: list[Example], objects: list[ExampleObject], *,
         write_labels_csv(path, labels, extra=rates)
     return {k: v for k, v in labels.items()
             if k in {(e.example_id, e.gripper) for e in examples}}
-
-
-# ------------------------------------------------------------------------ mesh building
-
-def extrude_layers(layers: list[tuple[float, float, Polygon]]):
-    """A closed triangle mesh of stacked extrusions along z.
-
-    Args:
-      layers: ``(z0, z1, polygon)`` with increasing, touching z ranges; ``polygon`` a shapely
-        Polygon (holes allowed) extruded from z0 to z1. Horizontal faces between layers are
-        the differences of consecutive sections.
-    Returns:
-      ``trimesh.Trimesh`` (vertices merged, outward normals).
-    """
-    import trimesh
-
-    if not layers:
-        raise ValueError("layers must not be empty")
-    verts: list[np.ndarray] = []
-    faces: list[list[int]] = []
-
-    def add_tri(a, b, c):
-        base = len(verts)
-        verts.extend([a, b, c])
-        faces.append([base, base + 1, base + 2])
-
-    def side(ring, z0, z1):
-        coords = np.asarray(ring.coords)[:-1]
-        for i in range(len(coords)):
-            p, q = coords[i], coords[(i + 1) % len(coords)]
-            a, b = np.array([*p, z0]), np.array([*q, z0])
-            c, d = np.array([*q, z1]), np.array([*p, z1])
-            add_tri(a, b, c)
-            add_tri(a, c, d)
-
-    def cap(poly, z, up):
-        if poly.is_empty or poly.area < 1e-12:
-            return
-        tris = shapely.constrained_delaunay_triangles(poly)
-        for t in tris.geoms:
-            c = np.asarray(t.exterior.coords)[:3]
-            ccw = (c[1, 0] - c[0, 0]) * (c[2, 1] - c[0, 1]) - (c[1, 1] - c[0, 1]) * (
-                c[2, 0] - c[0, 0]) > 0
-            if ccw != up:
-                c = c[::-1]
-            add_tri(*(np.array([*p, z]) for p in c))
-
-    prev = Polygon()
-    last_z = None
-    for z0, z1, poly in layers:
-        if not z1 > z0:
-            raise ValueError(f"layer z range must increase, got ({z0}, {z1})")
-        if last_z is not None and abs(z0 - last_z) > 1e-12:
-            raise ValueError(f"layers must touch: {last_z} then {z0}")
-        poly = shapely.geometry.polygon.orient(poly, 1.0)
-        pieces = [poly] if poly.geom_type == "Polygon" else list(poly.geoms)
-        for piece in pieces:
-            side(piece.exterior, z0, z1)
-            for ring in piece.interiors:
-                side(ring, z0, z1)
-        up = prev.difference(poly)
-        down = poly.difference(prev)
-        for geom, is_up in ((up, True), (down, False)):
-            for piece in ([geom] if geom.geom_type == "Polygon" else list(geom.geoms)):
-                if piece.geom_type == "Polygon":
-                    cap(shapely.geometry.polygon.orient(piece, 1.0), z0, is_up)
-        prev, last_z = poly, z1
-    cap(prev, last_z, True)
-    mesh = trimesh.Trimesh(np.asarray(verts), np.asarray(faces), process=True)
-    mesh.merge_vertices()
-    return mesh
-
-
-def valve_housing_mesh(*, segments: int = 16):
-    """The case-study valve housing (Fig. 8) as a mesh, metres, resting on z = 0.
-
-    Fig. 8 is not in the extracted text; the part is built so that its surfaces play the roles
-    Table 6 gives them (see ``configs/objects/valve_housing.yaml`` for the numbering): a
-    stadium-shaped flange (flat sides 8, 12; convex curved ends 3, 15; top faces 10, 14 either
-    side of the body), a cylindrical body (1) with a top face (2) around the bore (5), two
-    rectangular ports on the body (sides 7, 9 and 11, 13; tops 4, 16), the bottom (6) on the
-    workbench.
-
-    Args:
-      segments: segments per quarter circle (``quad_segs`` of shapely buffers).
-    Returns:
-      ``trimesh.Trimesh``.
-    """
-    from shapely.geometry import box as shp_box
-
-    geom = VALVE_HOUSING
-    bore = Point(0, 0).buffer(geom["bore_radius"], quad_segs=segments)
-    a, w = geom["flange_half_length"], geom["flange_half_width"]
-    flange = shapely.unary_union([
-        shp_box(-a, -w, a, w),
-        Point(a, 0).buffer(w, quad_segs=segments),
-        Point(-a, 0).buffer(w, quad_segs=segments)])
-    body = Point(0, 0).buffer(geom["body_radius"], quad_segs=segments)
-    bx, by = geom["port_half_width"], geom["port_reach"]
-    ports = shapely.unary_union([body, shp_box(-bx, -by, bx, by)])
-    t, z0, z1, top = geom["flange_thickness"], geom["port_z0"], geom["port_z1"], geom["height"]
-    return extrude_layers([
-        (0.0, t, flange.difference(bore)),
-        (t, z0, body.difference(bore)),
-        (z0, z1, ports.difference(bore)),
-        (z1, top, body.difference(bore)),
-    ])
-
-
-# Dimensions of the case-study part (metres).
-VALVE_HOUSING = {
-    "bore_radius": 0.012,
-    "body_radius": 0.030,
-    "flange_half_length": 0.035,
-    "flange_half_width": 0.022,
-    "flange_thickness": 0.012,
-    "port_half_width": 0.010,
-    "port_reach": 0.042,
-    "port_z0": 0.045,
-    "port_z1": 0.060,
-    "height": 0.080,
-}
