@@ -224,7 +224,7 @@ def test_open_hand_corners_match_the_simulators_hand(name):
     fingers = (None if base.kind == GripperKind.PARALLEL_JAW
                else np.array([[0.0], [0.4], [1.2], [1.7]], np.float32))
     fn = jax.jit(jax.vmap(
-        lambda geometry: open_hand_corners(geometry, width, fingers, kind=base.kind,
+        lambda geometry: open_hand_corners(geometry, width, fingers=fingers, kind=base.kind,
                                            finger_clearance=sim.finger_clearance,
                                            pregrasp_offset=sim.pregrasp_offset)))
     at_grasp, at_pregrasp = fn(GripperGeometry.stack([base, other]))

@@ -408,7 +408,8 @@ def library_hand_corners(library: TemplateLibrary | LibraryArrays, *, gripper: G
 def _hand_corners(fingers, geometry, kind, config: TemplateConfig) -> Array:
     """``[L, 2, M, 3]`` open-hand corners of entries with finger configurations ``[L, F]``."""
     at_grasp, at_pregrasp = open_hand_corners(
-        geometry, fingers[:, 0], fingers[:, 1:] if fingers.shape[1] > 1 else None, kind=kind,
+        geometry, fingers[:, 0], fingers=fingers[:, 1:] if fingers.shape[1] > 1 else None,
+        kind=kind,
         finger_clearance=config.finger_clearance, pregrasp_offset=config.pregrasp_offset)
     return jnp.stack([at_grasp, at_pregrasp], 1)
 
