@@ -23,7 +23,11 @@ from typing import Any, TypeVar
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Bool, Float, Int
+
+# Fields hold jax arrays inside transformations and NumPy arrays on the host: both are valid
+# leaves (the jaxtyping annotations below are checked at runtime under pytest).
+Array = jax.Array | np.ndarray
 
 __all__ = [
     "Camera",

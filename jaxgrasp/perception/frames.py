@@ -186,38 +186,9 @@ def transform_grasps(grasps: Grasps, pose: Float[Array, "*batch 4 4"]) -> Grasps
 
 @jax.jit
 def result_in_camera_frame(result: PlanResult, frame: SupportFrame) -> PlanResult:
-    """A planning-frame PlanResult in the camera frame; BAD_INPUT where no plane was found.
-
-    Where no plane was found the status is BAD_INPUT with reason NO_SUPPORT_PLANE, unless the
-    planner already reported a problem with the depth or the camera (EMPTY_DEPTH,
-    NON_FINITE_DEPTH, NEGATIVE_DEPTH, DEPTH_NOT_METRES, BAD_CAMERA), which is kept.
-
-    ``info`` gains ``world_from_camera`` (the estimated pose: planning frame from camera),
-    ``support_plane_found``, ``support_plane_normal`` and ``support_plane_offset`` (camera
-    frame) and ``support_plane_inlier_fraction``; the planner's own ``info`` arrays stay in
-    the planning frame.
-    """
-    status = jnp.asarray(result.status, jnp.int32)
-    found = jnp.broadcast_to(frame.plane.found, status.shape)
-    reason = (jnp.zeros_like(status) if result.reason is None
-              else jnp.asarray(result.reason, jnp.int32))
-    # a problem with the depth or the camera itself says more than the missing plane
-    depth_problem = (status == Status.BAD_INPUT) & jnp.isin(reason, jnp.asarray(
-        [int(r) for r in _INPUT_REASONS], jnp.int32))
-    no_plane = ~found & ~depth_problem
-    grasps = transform_grasps(result.grasps, invert_pose(frame.world_from_camera))
-    grasps = grasps.replace(valid=grasps.valid & found[..., None],
-                            score=jnp.where(found[..., None], grasps.score, -jnp.inf))
-    info = dict(result.info or {})
-    info.update(world_from_camera=frame.world_from_camera, support_plane_found=found,
-                support_plane_normal=frame.plane.normal, support_plane_offset=frame.plane.offset,
-                support_plane_inlier_fraction=frame.plane.inlier_fraction)
-    return result.replace(
-        grasps=grasps.sanitized(),
-        status=jnp.where(no_plane, jnp.int32(Status.BAD_INPUT), status),
-        reason=jnp.where(no_plane, jnp.int32(Reason.NO_SUPPORT_PLANE), reason),
-        info=info,
-    )
+    """A planning-frame PlanResult in the camera frame (:func:`result_in_output_frame` of the
+    :class:`PlanningFrame` of ``frame``); BAD_INPUT where no plane was found."""
+    return result_in_output_frame(result, PlanningFrame.from_support(frame))
 
 
 def _checkable(batch: Any) -> bool:
@@ -242,14 +213,39 @@ class PlanningFrame:
         the world frame), the camera from the estimated planning frame without one.
       found: ``[*batch]`` bool; False where no support plane was found (the planner's answer
         becomes BAD_INPUT with NO_SUPPORT_PLANE, unless the depth itself was bad).
+      planning_from_camera: ``[*batch, 4, 4]``, the camera pose the planner used (the given
+        one, or the estimated one in the planning frame).
+      plane: the support plane in the camera frame (zero normal with a known pose: not
+        looked for).
     """
 
     output_from_planning: Float[Array, "*batch 4 4"]
     found: Bool[Array, "*batch"]
+    planning_from_camera: Float[Array, "*batch 4 4"]
+    plane: Plane
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
         return jnp.shape(self.found)
+
+    @classmethod
+    def from_support(cls, frame: SupportFrame) -> PlanningFrame:
+        """The frame of an estimated support plane: camera frame out."""
+        return cls(output_from_planning=invert_pose(frame.world_from_camera),
+                   found=frame.plane.found, planning_from_camera=frame.world_from_camera,
+                   plane=frame.plane)
+
+    @classmethod
+    def identity(cls, world_from_camera: Float[Array, "*batch 4 4"]) -> PlanningFrame:
+        """The frame of a known camera pose: world frame out, no plane looked for."""
+        shape = jnp.shape(world_from_camera)[:-2]
+        zeros = jnp.zeros(shape, jnp.float32)
+        return cls(output_from_planning=jnp.broadcast_to(jnp.eye(4, dtype=jnp.float32),
+                                                         (*shape, 4, 4)),
+                   found=jnp.ones(shape, bool),
+                   planning_from_camera=jnp.asarray(world_from_camera, jnp.float32),
+                   plane=Plane(normal=jnp.zeros((*shape, 3), jnp.float32), offset=zeros,
+                               inlier_fraction=zeros, found=jnp.ones(shape, bool)))
 
 
 def prepare_planning_frame(batch: DepthBatch) -> tuple[Camera, PlanningFrame]:
@@ -265,13 +261,12 @@ def prepare_planning_frame(batch: DepthBatch) -> tuple[Camera, PlanningFrame]:
     camera = batch.camera
     batch_shape = tuple(jnp.shape(batch.depth)[:-2])
     if camera.pose_known:
-        eye = jnp.broadcast_to(jnp.eye(4, dtype=jnp.float32), (*batch_shape, 4, 4))
-        return camera, PlanningFrame(output_from_planning=eye,
-                                     found=jnp.ones(batch_shape, bool))
+        pose = jnp.broadcast_to(jnp.asarray(camera.world_from_camera, jnp.float32),
+                                (*batch_shape, 4, 4))
+        return camera, PlanningFrame.identity(pose)
     frame = estimate_support_frame(jax.random.key(_FRAME_KEY_TAG), batch.depth, camera)
     camera = camera.replace(world_from_camera=frame.world_from_camera, pose_known=True)
-    return camera, PlanningFrame(output_from_planning=invert_pose(frame.world_from_camera),
-                                 found=frame.plane.found)
+    return camera, PlanningFrame.from_support(frame)
 
 
 def result_in_output_frame(result: PlanResult, frame: PlanningFrame) -> PlanResult:
@@ -279,9 +274,13 @@ def result_in_output_frame(result: PlanResult, frame: PlanningFrame) -> PlanResu
 
     Grasps go through ``frame.output_from_planning``; where ``frame.found`` is False no grasp
     is valid and the status is BAD_INPUT with NO_SUPPORT_PLANE, unless the planner already
-    reported a problem with the depth or the camera (as :func:`result_in_camera_frame`).
-    ``info`` gains ``support_plane_found``; the planner's own ``info`` arrays stay in the
-    planning frame.
+    reported a problem with the depth or the camera (EMPTY_DEPTH, NON_FINITE_DEPTH,
+    NEGATIVE_DEPTH, DEPTH_NOT_METRES, BAD_CAMERA), which is kept.
+
+    ``info`` gains ``world_from_camera`` (the pose used: planning frame from camera),
+    ``support_plane_found``, ``support_plane_normal`` and ``support_plane_offset`` (camera
+    frame) and ``support_plane_inlier_fraction``; the planner's own ``info`` arrays stay in
+    the planning frame.
     """
     status = jnp.asarray(result.status, jnp.int32)
     found = jnp.broadcast_to(frame.found, status.shape)
@@ -294,7 +293,9 @@ def result_in_output_frame(result: PlanResult, frame: PlanningFrame) -> PlanResu
     grasps = grasps.replace(valid=grasps.valid & found[..., None],
                             score=jnp.where(found[..., None], grasps.score, -jnp.inf))
     info = dict(result.info or {})
-    info["support_plane_found"] = found
+    info.update(world_from_camera=frame.planning_from_camera, support_plane_found=found,
+                support_plane_normal=frame.plane.normal, support_plane_offset=frame.plane.offset,
+                support_plane_inlier_fraction=frame.plane.inlier_fraction)
     if "num_valid" in info:
         info["num_valid"] = jnp.sum(grasps.valid, -1).astype(jnp.int32)
     return result.replace(

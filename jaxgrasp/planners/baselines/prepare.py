@@ -115,8 +115,14 @@ def _geometry_batch(geometry: GripperGeometry) -> tuple[int, ...]:
     return tuple(jnp.shape(geometry.max_width))
 
 
+def _ranks(tree: Any, **trailing: int) -> Any:
+    """``tree`` with each leaf replaced by its trailing rank: 0, or ``trailing[field name]``."""
+    return jax.tree_util.tree_map_with_path(
+        lambda path, _: trailing.get(getattr(path[-1], "name", None), 0), tree)
+
+
 def _geometry_ranks(geometry: GripperGeometry) -> GripperGeometry:
-    return jax.tree.map(lambda _: 0, geometry).replace(palm_size=1)
+    return _ranks(geometry, palm_size=1)
 
 
 def prepare_depth(batch: DepthBatch, *, gripper: Any) -> DepthInputs:
@@ -174,9 +180,8 @@ def depth_inputs(batch: DepthBatch, *, gripper: Any) -> DepthInputs:
     camera = Camera(fx=f32(camera.fx), fy=f32(camera.fy), cx=f32(camera.cx), cy=f32(camera.cy),
                     world_from_camera=f32(camera.world_from_camera), height=camera.height,
                     width=camera.width, pose_known=True)
-    camera = _broadcast(camera, Camera(fx=0, fy=0, cx=0, cy=0, world_from_camera=2,
-                                       height=camera.height, width=camera.width), batch_shape)
-    frame = _broadcast(frame, PlanningFrame(output_from_planning=2, found=0), batch_shape)
+    camera = _broadcast(camera, _ranks(camera, world_from_camera=2), batch_shape)
+    frame = _broadcast(frame, _ranks(frame, output_from_planning=2), batch_shape)
     seg = batch.segmentation
     return DepthInputs(
         depth=jnp.broadcast_to(depth, (*batch_shape, *depth.shape[-2:])),
