@@ -181,7 +181,8 @@ def depth_inputs(batch: DepthBatch, *, gripper: Any) -> DepthInputs:
                     world_from_camera=f32(camera.world_from_camera), height=camera.height,
                     width=camera.width, pose_known=True)
     camera = _broadcast(camera, _ranks(camera, world_from_camera=2), batch_shape)
-    frame = _broadcast(frame, _ranks(frame, output_from_planning=2), batch_shape)
+    frame = _broadcast(frame, _ranks(frame, output_from_planning=2, planning_from_camera=2,
+                                     normal=1), batch_shape)
     seg = batch.segmentation
     return DepthInputs(
         depth=jnp.broadcast_to(depth, (*batch_shape, *depth.shape[-2:])),
