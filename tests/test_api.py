@@ -102,6 +102,8 @@ def _option_problems(module) -> list[str]:
     for fname, func in _public_functions(module):
         for i, p in enumerate(inspect.signature(func).parameters.values()):
             keyword_only = p.kind in (p.KEYWORD_ONLY, p.VAR_KEYWORD)
+            if fname == "default_config" or fname.startswith("make_"):
+                continue  # the protocol's factories take their config positionally (optax)
             if p.default is not inspect.Parameter.empty and not keyword_only:
                 problems.append(f"{fname}: option {p.name!r} should be keyword-only")
             is_config = p.name == "config" or (
@@ -194,6 +196,10 @@ def _is_float_array(x) -> bool:
     return isinstance(x, jax.Array | np.ndarray) and jnp.issubdtype(x.dtype, jnp.floating)
 
 
+def _is_bool_array(x) -> bool:
+    return isinstance(x, jax.Array | np.ndarray) and x.dtype == jnp.bool_
+
+
 def _broadcast(inputs, batch_shape):
     """``inputs`` of batch shape () given the leading axes ``batch_shape``."""
     return jax.tree.map(lambda x: jnp.broadcast_to(x, (*batch_shape, *jnp.shape(x))), inputs)
@@ -258,13 +264,18 @@ def protocol_problems(entry: protocol.PlannerEntry) -> list[str]:
             gripper_param = sig.parameters.get("gripper")
             if gripper_param is None or gripper_param.kind != gripper_param.KEYWORD_ONLY:
                 p.append("prepare: gripper must be keyword-only")
-        elif len(sig.parameters) != 3:
-            p.append(f"plan{sig}: must take (params, inputs, key)")
+        else:  # (params, inputs, key); anything else bound already (a partial's keywords)
+            required = [q for q in sig.parameters.values()
+                        if q.kind != q.KEYWORD_ONLY or q.default is inspect.Parameter.empty]
+            if [q.kind for q in required] != [inspect.Parameter.POSITIONAL_OR_KEYWORD] * 3:
+                p.append(f"plan{sig}: must take (params, inputs, key)")
 
     params = planner.init_params()
     leaves = jax.tree.leaves(params)
-    if not all(_is_float_array(x) for x in leaves):
-        p.append(f"init_params(): leaves must be float arrays, got "
+    # float leaves are the differentiable weights; bool leaves may mark which exist (masks)
+    if not leaves or not any(_is_float_array(x) for x in leaves) or not all(
+            _is_float_array(x) or _is_bool_array(x) for x in leaves):
+        p.append(f"init_params(): leaves must be float arrays (and bool masks), got "
                  f"{[getattr(x, 'dtype', type(x).__name__) for x in leaves]}")
 
     gripper = _gripper(entry)

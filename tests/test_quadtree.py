@@ -22,7 +22,7 @@ CFG = qt.QuadtreeConfig(finger_clearance_px=2, collision_candidates=512, max_nod
 PS = 0.0005  # metres per pixel of the test images
 # a gripper of 40 px stroke, 4 px fingers and 8 px pads at PS (the pixel sizes are traced)
 HAND = pr2_gripper(max_width=40.5 * PS, finger_thickness=3.5 * PS, pad_width=7.5 * PS)
-HAND_PX = qs.hand_pixels(GripperGeometry.of(HAND), jnp.float32(PS), CFG)
+HAND_PX = qs.hand_pixels(GripperGeometry.of(HAND), jnp.float32(PS), config=CFG)
 _tables = jax.jit(qs._tables)
 _expand = jax.jit(qs._expand, static_argnums=4)
 _candidates = jax.jit(qs._candidates, static_argnums=6)

@@ -288,8 +288,8 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
 def _plan_final(params: QuadtreeParams, final, solid, pixel_size, gripper,
                 config: QuadtreeConfig) -> PlanResult:
     """Stages 2-4 of one image: image-plane grasps, status, reason and info."""
-    hand = hand_pixels(gripper, pixel_size, config)
-    best, valid, info = search(params, final, solid, hand, config)
+    hand = hand_pixels(gripper, pixel_size, config=config)
+    best, valid, info = search(params, final, solid, hand, config=config)
     grasps = image_plane_grasps(info["contacts"], info["cost"], valid, pixel_size)
     info["opening_m"] = info["opening_px"] * pixel_size
     # an image with no object pixel is BAD_IMAGE (the contract of jaxgrasp.types.Reason)
@@ -317,7 +317,7 @@ def plan_image(params: QuadtreeParams, inputs: ImageInputs, key: Array, *,
       ``grasp_level``.
     """
     del key
-    rep = represent_one(inputs.image, config)
+    rep = represent_one(inputs.image, config=config)
     result = _plan_final(params, rep.final, rep.solid, inputs.pixel_size, inputs.gripper,
                          config)
     result.info["cc_converged"] = rep.converged

@@ -75,7 +75,7 @@ class ImageRepresentation:
     converged: Bool[Array, "*batch"]
 
 
-def check_images(images: Any, name: str = "images") -> jax.Array | np.ndarray:
+def check_images(images: Any, *, name: str = "images") -> jax.Array | np.ndarray:
     """Validates an image argument (uint8 or bool, ``[*batch, H, W]``, non-empty)."""
     if images is None:
         raise TypeError(f"{name} must be an array of shape [*batch, H, W], got None")
@@ -204,7 +204,7 @@ def largest_component(mask: Bool[Array, "*batch H W"], *, max_iterations: int = 
       (blob ``[*batch, H, W]`` bool, converged ``[*batch]`` bool). Ties between components of
       equal area go to the one whose largest row-major pixel index is smallest.
     """
-    mask = check_images(mask, "mask")
+    mask = check_images(mask, name="mask")
     return _leading(_largest_component_one, jnp.asarray(mask, bool), max_iterations)
 
 
@@ -222,7 +222,7 @@ def fill_holes(blob: Bool[Array, "*batch H W"], *, max_iterations: int = 256):
     Returns:
       (solid ``[*batch, H, W]`` bool, converged ``[*batch]`` bool).
     """
-    blob = check_images(blob, "blob")
+    blob = check_images(blob, name="blob")
     return _leading(_fill_holes_one, jnp.asarray(blob, bool), max_iterations)
 
 
@@ -257,7 +257,7 @@ def sobel(solid: Bool[Array, "*batch H W"]):
       binomial-smoothed image (OpenCV's ``GaussianBlur(ksize=3)`` then ``Sobel(ksize=3)``,
       border BORDER_REFLECT_101).
     """
-    solid = check_images(solid, "solid")
+    solid = check_images(solid, name="solid")
     return _leading(lambda s: _sobel_one(_smooth_one(s)), jnp.asarray(solid, bool))
 
 
@@ -270,7 +270,7 @@ def _orientation(gx, gy):
     return jnp.where(theta >= jnp.float32(np.pi), theta - jnp.float32(np.pi), theta)
 
 
-def represent_one(image: UInt8[Array, "H W"], config: QuadtreeConfig) -> ImageRepresentation:
+def represent_one(image: UInt8[Array, "H W"], *, config: QuadtreeConfig) -> ImageRepresentation:
     """Stage 1 on one uint8 image (object where ``> config.threshold``)."""
     mask = binarize(image, threshold=config.threshold)
     blob, ok1 = _largest_component_one(mask, config.cc_max_iterations)
@@ -302,4 +302,4 @@ def represent(images: Any, *, config: QuadtreeConfig | None = None) -> ImageRepr
     """
     images = check_images(images)
     config = QuadtreeConfig() if config is None else config
-    return _leading(represent_one, as_uint8(images), config)
+    return _leading(lambda image: represent_one(image, config=config), as_uint8(images))

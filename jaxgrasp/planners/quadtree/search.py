@@ -56,7 +56,7 @@ class HandPixels:
     clipped: Array
 
 
-def hand_pixels(gripper: GripperGeometry, pixel_size: Float[Array, ""],
+def hand_pixels(gripper: GripperGeometry, pixel_size: Float[Array, ""], *,
                 config: QuadtreeConfig) -> HandPixels:
     """The gripper's stroke, finger and pad sizes in pixels (traced; one image).
 
@@ -383,7 +383,7 @@ def grasp_cost(params: QuadtreeParams, sigma_g, theta_n, d_cm):
     return params.a * sigma_g + params.b * theta_n + params.c * d_cm
 
 
-def search(params: QuadtreeParams, final: Array, solid: Array, hand: HandPixels,
+def search(params: QuadtreeParams, final: Array, solid: Array, hand: HandPixels, *,
            config: QuadtreeConfig) -> tuple[dict, Array, dict]:
     """Stages 2-3 on one final image: the quadtree search (the paper's planning time).
 
