@@ -270,7 +270,10 @@ def test_with_pose_grasps_are_in_the_world_frame(rendered, library, name, view):
     result = _plan(name, r["depth"], Camera.create(world_from_camera=r["pose"],
                                                    **r["intrinsics"]), library)
     assert int(result.status) == Status.OK
-    assert "support_plane_found" not in (result.info or {})
+    info = result.info or {}
+    if "support_plane_normal" in info:  # one compile for both cases: no plane was looked for
+        np.testing.assert_allclose(np.asarray(info["support_plane_normal"]), 0.0)
+        np.testing.assert_allclose(np.asarray(info["world_from_camera"]), r["pose"], atol=1e-5)
     pos, approach = _world_grasps(result, None)
     _assert_from_above_on_object(pos, approach, r["object"], side_grasps=name == "pca")
 

@@ -20,7 +20,11 @@ from jaxtyping import Array, Bool, Float, Int
 from jaxgrasp.data import template_library_path
 from jaxgrasp.geometry import deproject, matrix_to_quat
 from jaxgrasp.grippers import GripperGeometry, GripperKind, GripperSpec, open_hand_corners
-from jaxgrasp.perception.frames import estimate_support_frame, invert_pose, transform_grasps
+from jaxgrasp.perception.frames import (
+    PlanningFrame,
+    estimate_support_frame,
+    result_in_output_frame,
+)
 from jaxgrasp.perception.segmentation import segment_scene, subsample
 from jaxgrasp.perception.validate import check_depth_batch, plan_status
 from jaxgrasp.planners.templates.config import TemplateConfig, TemplateParams
@@ -106,11 +110,10 @@ class TemplateInputs:
       library: :class:`LibraryArrays`.
       template_width: ``[]`` heightmap side (metres); height_range ``[2]`` (low, high).
       gripper: the gripper's :class:`~jaxgrasp.grippers.GripperGeometry`.
-      output_from_planning: ``[4, 4]`` pose that takes planning-frame grasps to the frame
-        they are returned in (identity with a known camera pose; camera-from-planning when
-        the planning frame was built on the support plane).
-      plane_found: ``[]`` False where no support plane was found (BAD_INPUT,
-        NO_SUPPORT_PLANE).
+      frame: the :class:`~jaxgrasp.perception.frames.PlanningFrame` that takes
+        planning-frame grasps to the frame they are returned in (world with a known camera
+        pose; camera when the planning frame was built on the support plane, BAD_INPUT with
+        NO_SUPPORT_PLANE where none was found).
       depth_reason: ``[]`` int32 Reason of the depth check (NONE or EMPTY_DEPTH).
       gripper_kind: static, the gripper's kind (picks the hand model).
     """
@@ -127,8 +130,7 @@ class TemplateInputs:
     template_width: Float[Array, "*b"]
     height_range: Float[Array, "*b 2"]
     gripper: GripperGeometry
-    output_from_planning: Float[Array, "*b 4 4"]
-    plane_found: Bool[Array, "*b"]
+    frame: PlanningFrame
     depth_reason: Int[Array, "*b"]
     gripper_kind: str = static_field(default=GripperKind.PARALLEL_JAW.value)
 
@@ -309,13 +311,13 @@ def prepare(
     camera = data.camera
     depth = jnp.reshape(jnp.asarray(data.depth, jnp.float32), (n, *data.depth.shape[-2:]))
     if camera.pose_known:
-        world_from_camera = jnp.broadcast_to(camera.world_from_camera, (*batch_shape, 4, 4))
-        output = jnp.broadcast_to(jnp.eye(4, dtype=jnp.float32), (*batch_shape, 4, 4))
-        found = jnp.ones(batch_shape, bool)
+        world_from_camera = jnp.broadcast_to(jnp.asarray(camera.world_from_camera, jnp.float32),
+                                             (*batch_shape, 4, 4))
+        frame = PlanningFrame.identity(world_from_camera)
     else:
-        frame = estimate_support_frame(k_frame, data.depth, camera)
-        world_from_camera, found = frame.world_from_camera, frame.plane.found
-        output = invert_pose(world_from_camera)
+        support = estimate_support_frame(k_frame, data.depth, camera)
+        world_from_camera = support.world_from_camera
+        frame = PlanningFrame.from_support(support)
     poses = jnp.reshape(world_from_camera, (n, 4, 4))
     intrinsics = {k: jnp.reshape(jnp.broadcast_to(getattr(camera, k), batch_shape), (n,))
                   for k in ("fx", "fy", "cx", "cy")}
@@ -341,8 +343,8 @@ def prepare(
     )
     return TemplateInputs(
         **stacked, **_broadcast(shared, batch_shape),
-        output_from_planning=jnp.asarray(output, jnp.float32), plane_found=jnp.asarray(found),
-        depth_reason=jnp.asarray(reason.reshape(batch_shape)), gripper_kind=gripper.kind.value)
+        frame=frame, depth_reason=jnp.asarray(reason.reshape(batch_shape)),
+        gripper_kind=gripper.kind.value)
 
 
 @jax.jit
@@ -378,8 +380,10 @@ def prepare_inputs(
         **{k: jnp.asarray(v) for k, v in scene.items()}, library=library_arrays(library),
         template_width=jnp.float32(library.template_width),
         height_range=jnp.asarray(library.height_range, jnp.float32),
-        gripper=GripperGeometry.of(gripper), output_from_planning=jnp.eye(4),
-        plane_found=jnp.asarray(True), depth_reason=jnp.int32(Reason.NONE),
+        gripper=GripperGeometry.of(gripper),
+        # a world-frame cloud: grasps stay in the world; the camera is only its viewpoint
+        frame=PlanningFrame.identity(jnp.eye(4).at[:3, 3].set(jnp.asarray(viewpoint))),
+        depth_reason=jnp.int32(Reason.NONE),
         gripper_kind=gripper.kind.value)
 
 
@@ -517,10 +521,8 @@ def plan(params: TemplateParams, inputs: TemplateInputs, key: Array, *,
         order = jnp.concatenate([order, jnp.repeat(order[:1], pad)])
         entry = jnp.concatenate([entry, jnp.repeat(entry[:1], pad)])
     bad = inputs.depth_reason != Reason.NONE
-    ok = inputs.plane_found & ~bad
-    grasps = transform_grasps(grasps, inputs.output_from_planning)
-    grasps = grasps.replace(valid=grasps.valid & ok,
-                            score=jnp.where(ok, grasps.score, -jnp.inf)).sanitized()
+    grasps = grasps.replace(valid=grasps.valid & ~bad,
+                            score=jnp.where(~bad, grasps.score, -jnp.inf)).sanitized()
     count = lambda x: jnp.sum(x).astype(jnp.int32)
     info = {
         "entry": entry.astype(jnp.int32),
@@ -538,10 +540,9 @@ def plan(params: TemplateParams, inputs: TemplateInputs, key: Array, *,
         "num_feasible": count(jnp.any(feasible, 1)),
         "num_valid": count(grasps.valid),
     }
-    bad_input = bad | ~inputs.plane_found
-    bad_reason = jnp.where(bad, inputs.depth_reason, jnp.int32(Reason.NO_SUPPORT_PLANE))
-    status, reason = plan_status(bad_input, bad_reason, info["num_candidates"],
+    status, reason = plan_status(bad, inputs.depth_reason, info["num_candidates"],
                                  jnp.any(grasps.valid))
-    return PlanResult(grasps=grasps, status=status.astype(jnp.int32), info=info,
-                      reason=reason.astype(jnp.int32))
+    result = PlanResult(grasps=grasps, status=status.astype(jnp.int32), info=info,
+                        reason=reason.astype(jnp.int32))
+    return result_in_output_frame(result, inputs.frame)  # the caller's frame; NO_SUPPORT_PLANE
 
