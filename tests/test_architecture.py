@@ -44,3 +44,19 @@ def test_library_and_experiments_never_import_tests(folder):
                           if n.split(".")[0] in ("tests", "conftest")
                           or n.split(".")[0].startswith("reference_")]
     assert not offenders
+
+
+def test_jaxtyping_checks_are_active_on_the_checked_modules():
+    """tests/conftest.py's import hook: a wrong shape at a checked function fails loudly."""
+    import os
+
+    import jaxtyping
+    import numpy as np
+
+    from jaxgrasp.perception import plane
+
+    if os.environ.get("JAXGRASP_NO_JAXTYPING") == "1":
+        pytest.skip("runtime shape checks turned off (JAXGRASP_NO_JAXTYPING=1)")
+    points = np.zeros((10, 2), np.float32)  # [N, 3] expected
+    with pytest.raises(jaxtyping.TypeCheckError):
+        plane.least_squares_plane(points, np.ones(10, np.float32))
