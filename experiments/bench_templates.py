@@ -38,8 +38,8 @@ from make_demos import PR2_TRAINING, render_depth  # noqa: E402
 
 from jaxgrasp.geometry import depth_to_pointcloud  # noqa: E402
 from jaxgrasp.grippers import pr2_gripper  # noqa: E402
-from jaxgrasp.planners import template_library as tl  # noqa: E402
 from jaxgrasp.planners import templates as tp  # noqa: E402
+from jaxgrasp.planners.templates import library as tl  # noqa: E402
 from jaxgrasp.scene.sampler import sample_scene  # noqa: E402
 
 FAMILIES = ["marker", "can", "remote", "hammer", "gear", "cup", "book", "rock"]

@@ -28,7 +28,7 @@ from jaxgrasp.compose.demos import (  # noqa: F401
 )
 from jaxgrasp.grippers import barrett_hand, pr2_gripper
 from jaxgrasp.io import atomic_write_text
-from jaxgrasp.planners import template_library as tl
+from jaxgrasp.planners.templates import library as tl
 from jaxgrasp.runtime import enable_compilation_cache
 
 

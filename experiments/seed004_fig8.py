@@ -29,8 +29,8 @@ from make_demos import render_depth  # noqa: E402
 from seed004_table1 import attempt, template_planner  # noqa: E402
 
 from jaxgrasp.grippers import barrett_hand, pr2_gripper  # noqa: E402
-from jaxgrasp.planners import template_library as tl  # noqa: E402
 from jaxgrasp.planners import templates as tp  # noqa: E402
+from jaxgrasp.planners.templates import library as tl  # noqa: E402
 from jaxgrasp.runtime import enable_compilation_cache, progress  # noqa: E402
 from jaxgrasp.scene.sampler import sample_scene  # noqa: E402
 

@@ -40,8 +40,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from make_demos import PR2_TRAINING, render_depth  # noqa: E402
 
 from jaxgrasp.grippers import barrett_hand, pr2_gripper  # noqa: E402
-from jaxgrasp.planners import template_library as tl  # noqa: E402
 from jaxgrasp.planners import templates as tp  # noqa: E402
+from jaxgrasp.planners.templates import library as tl  # noqa: E402
 from jaxgrasp.runtime import enable_compilation_cache, progress  # noqa: E402
 from jaxgrasp.scene.objects import FAMILIES  # noqa: E402
 from jaxgrasp.scene.sampler import sample_scene  # noqa: E402

@@ -20,7 +20,7 @@ from jaxgrasp.perception import validate
 from jaxgrasp.planners import MAX_NUM_GRASPS, check_num_grasps, plan_from_depth, protocol
 from jaxgrasp.planners import baselines as bl
 from jaxgrasp.planners import planar_slices as ps
-from jaxgrasp.planners import template_library as tl
+from jaxgrasp.planners.templates import library as tl
 from jaxgrasp.types import Camera, DepthBatch, Reason, Status
 
 H, W = 96, 128

@@ -28,7 +28,7 @@ from jaxgrasp.perception import (
     transform_grasps,
 )
 from jaxgrasp.planners import plan_from_depth
-from jaxgrasp.planners import template_library as tl
+from jaxgrasp.planners.templates import library as tl
 from jaxgrasp.scene.build import build_model
 from jaxgrasp.scene.sampler import sample_scene
 from jaxgrasp.scene.spec import CameraSpec

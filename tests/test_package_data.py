@@ -8,9 +8,9 @@ import pytest
 
 from jaxgrasp import data
 from jaxgrasp.grippers import barrett_hand, pr2_gripper, vacuum_cup
-from jaxgrasp.planners import template_library as tl
 from jaxgrasp.planners import templates as tp
 from jaxgrasp.planners.industrial import rbf
+from jaxgrasp.planners.templates import library as tl
 
 
 def test_default_libraries_load_for_pr2_and_barrett(monkeypatch):

@@ -1,4 +1,4 @@
-"""Tests of the persistent template library (jaxgrasp.planners.template_library)."""
+"""Tests of the persistent template library (jaxgrasp.planners.templates.library)."""
 
 from __future__ import annotations
 
@@ -16,9 +16,9 @@ import pytest
 import reference_templates as ref
 
 from jaxgrasp.grippers import barrett_hand, pr2_gripper
-from jaxgrasp.planners import template_library as tl
 from jaxgrasp.planners import templates as tp
 from jaxgrasp.planners.templates import Heightmap
+from jaxgrasp.planners.templates import library as tl
 
 N = 6
 
@@ -58,7 +58,7 @@ _SAVER = """
 import sys
 import numpy as np
 from jaxgrasp.grippers import pr2_gripper
-from jaxgrasp.planners import template_library as tl
+from jaxgrasp.planners.templates import library as tl
 from jaxgrasp.planners.templates import Heightmap
 lib = tl.new_library(pr2_gripper(), num_tiles=6)
 lib = tl.add_entry(lib, Heightmap(np.zeros(36), np.zeros(36, int)), np.eye(4), [0.05],

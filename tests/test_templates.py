@@ -13,9 +13,9 @@ import reference_templates as ref
 
 from jaxgrasp.geometry import depth_to_pointcloud, quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper
-from jaxgrasp.planners import template_library as tl
 from jaxgrasp.planners import templates as tp
 from jaxgrasp.planners.templates import Heightmap, TileType
+from jaxgrasp.planners.templates import library as tl
 
 N_TILES, WIDTH, HRANGE = 8, 0.08, (-0.08, 0.04)
 S, V, O, B = (int(t) for t in TileType)

@@ -41,8 +41,8 @@ def register(subparsers) -> None:
 
 def _library(args, gripper):
     """(library, what it is) from the optional LIBRARY argument or the packaged default."""
-    from jaxgrasp.planners.template_library import load_library
     from jaxgrasp.planners.templates import default_library_path
+    from jaxgrasp.planners.templates.library import load_library
 
     path = Path(args.library) if args.library is not None else default_library_path(gripper)
     return load_library(path), str(path)
@@ -50,7 +50,7 @@ def _library(args, gripper):
 
 def run_info(args) -> int:
     from jaxgrasp.grippers import load_gripper
-    from jaxgrasp.planners.template_library import library_summary
+    from jaxgrasp.planners.templates.library import library_summary
 
     library, path = _library(args, load_gripper(args.gripper))
     print(json.dumps({"library": path, **library_summary(library)}, indent=2))

@@ -26,7 +26,7 @@ Proposals, in order of preference:
 The opening is the gripper's maximum aperture for the parallel jaw (as in the paper's PR2
 demonstrations); for the 3-finger hand the object's extent across the closing axis plus 2 cm
 (6 cm for rim grasps), with spread 0 and, as a further proposal, 0.5 rad.
-The demonstration is then extracted with :func:`~jaxgrasp.planners.template_library.
+The demonstration is then extracted with :func:`~jaxgrasp.planners.templates.library.
 add_demonstration` from the object's points (the renderer's segmentation, as a person knows
 which object they grasp), the camera centre and the table plane.
 
@@ -47,7 +47,7 @@ import numpy as np
 
 from jaxgrasp.geometry import deproject, grasp_frame, matrix_to_quat
 from jaxgrasp.grippers import GripperKind, GripperSpec
-from jaxgrasp.planners import template_library as tl
+from jaxgrasp.planners.templates import library as tl
 from jaxgrasp.runtime import progress
 from jaxgrasp.scene.build import build_model, camera_from_spec
 from jaxgrasp.scene.sampler import sample_scene

@@ -60,8 +60,8 @@ def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = Fal
     from jaxgrasp.compose.networks import train_networks
     from jaxgrasp.grippers import barrett_hand, pr2_gripper
     from jaxgrasp.io import atomic_write_text
-    from jaxgrasp.planners import template_library as tl
     from jaxgrasp.planners.industrial import rbf
+    from jaxgrasp.planners.templates import library as tl
 
     out = Path(out)
     files: dict[str, dict] = {}

@@ -160,7 +160,7 @@ def match_costs(
 
     Args:
       candidates: ``[C, T]`` heightmaps.
-      library: a :class:`~jaxgrasp.planners.template_library.TemplateLibrary` with L entries
+      library: a :class:`~jaxgrasp.planners.templates.library.TemplateLibrary` with L entries
         and a failure pool of P slots (``failure_entry`` names the owning entry).
       params: weights; distance: "A" or "B" (static); chunk_size: candidates per chunk
         (static; None: chunks of about 2^25 tile pairs).
