@@ -72,7 +72,8 @@ def test_plan_templates_barrett_default_and_no_default_for_vacuum(depth_files, t
     assert doc["gripper"]["name"] == "barrett"
     assert _plan(depth_files, tmp_path / "v", "--gripper", "vacuum") == 2
     err = capsys.readouterr().err
-    assert "no default template library for 'vacuum'" in err and "pr2, barrett" in err
+    # a vacuum cup is not a hand the template planner plans for (checked before any library)
+    assert "gripper:" in err and "vacuum" in err and "parallel_jaw, three_finger" in err
 
 
 def test_templates_plan_prints_only_json_and_writes_grasps_json(depth_files, tmp_path, capsys):

@@ -41,7 +41,7 @@ def run(args) -> int:
 
     from jaxgrasp import io, viz
     from jaxgrasp.grippers import load_gripper
-    from jaxgrasp.planners import MAX_NUM_GRASPS, plan_from_depth, templates
+    from jaxgrasp.planners import MAX_NUM_GRASPS, plan_from_depth
     from jaxgrasp.types import Reason, Status
 
     if not 1 <= args.num_grasps <= MAX_NUM_GRASPS:
@@ -49,10 +49,9 @@ def run(args) -> int:
     if args.library is not None and args.planner != "templates":
         raise ValueError(f"--library: only the templates planner takes a library, not "
                          f"{args.planner!r}")
-    if args.library is None:  # the registry's planner with its paper defaults
-        planner = functools.partial(plan_from_depth, args.planner)
-    else:  # a library of the user's: the templates module's own entry point takes it
-        planner = functools.partial(templates.plan_from_depth, library=args.library)
+    # the registry's planner with its paper defaults; a user's library goes to its prepare
+    options = {} if args.library is None else {"library": args.library}
+    planner = functools.partial(plan_from_depth, args.planner, **options)
     gripper = load_gripper(args.gripper)
     camera = io.read_intrinsics(args.intrinsics)
     if args.camera_pose is not None:
@@ -69,12 +68,17 @@ def run(args) -> int:
     jax.block_until_ready(result)
     seconds = time.perf_counter() - t0
     status = Status(int(np.asarray(result.status)))
+    metadata = {"planner": args.planner, "seed": args.seed}
+    if args.planner == "templates":  # which library the grasps come from
+        from jaxgrasp.planners.templates import default_library_path
+
+        metadata["library"] = str(args.library or default_library_path(gripper))
     io.write_grasps_json(
         out / "grasps.json",
         result.grasps,
         gripper=gripper,
         status=status,
-        metadata={"planner": args.planner, "seed": args.seed},
+        metadata=metadata,
         frame="world" if camera.pose_known else "camera",
         world_from_camera=(np.asarray(camera.world_from_camera) if camera.pose_known
                            else np.asarray(result.info["world_from_camera"])),
