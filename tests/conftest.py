@@ -42,3 +42,18 @@ jax.config.update("jax_numpy_rank_promotion", "raise")
 @pytest.fixture(scope="session")
 def rng_key():
     return jax.random.key(0)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _release_compiled_programs():
+    """Drops JAX's compiled programs after each test module.
+
+    A whole-suite run otherwise keeps every executable of ~800 tests alive (the process grew
+    past 5 GB, and one CI run died in an XLA compile late in the suite); module fixtures
+    compile again where a later module needs the same function.
+    """
+    yield
+    import gc
+
+    jax.clear_caches()
+    gc.collect()
