@@ -51,6 +51,15 @@ from jaxgrasp.types import PlanResult, Reason
 __all__ = ["depth_edges", "make_antipodal", "make_antipodal_cloud", "plan_cloud", "plan_depth"]
 
 
+def _friction_cone(n1: Array, n2: Array, line: Array, alpha: float) -> tuple[Array, Array]:
+    """Both contacts inside the friction cone of half-angle ``alpha`` (gqcnn's force_closure),
+    and the margin ``(alpha - max angle) / alpha``, for unit normals and the unit line from
+    contact 2 to contact 1."""
+    beta1 = jnp.arccos(jnp.clip(jnp.sum(n1 * line, -1), -1.0 + 1e-6, 1.0 - 1e-6))
+    beta2 = jnp.arccos(jnp.clip(-jnp.sum(n2 * line, -1), -1.0 + 1e-6, 1.0 - 1e-6))
+    return (beta1 <= alpha) & (beta2 <= alpha), (alpha - jnp.maximum(beta1, beta2)) / alpha
+
+
 def depth_edges(
     depth: Array, *, threshold: float, normal_window: int = 2
 ) -> tuple[Array, Array, Array]:
@@ -142,13 +151,7 @@ def _sample_depth(params, depth, seg, fx, fy, cx, cy, pose, key, *, config: Anti
     # Friction cone in the image plane (gqcnn's force_closure).
     line = jnp.stack([(v1 - v2).astype(depth.dtype), (u1 - u2).astype(depth.dtype)], -1)
     line = safe_normalize(line)
-    cos1 = jnp.sum(n1 * line, -1)
-    cos2 = -jnp.sum(n2 * line, -1)
-    alpha = config.cone_half_angle
-    beta1 = jnp.arccos(jnp.clip(cos1, -1.0 + 1e-6, 1.0 - 1e-6))
-    beta2 = jnp.arccos(jnp.clip(cos2, -1.0 + 1e-6, 1.0 - 1e-6))
-    in_cone = (beta1 <= alpha) & (beta2 <= alpha)
-    margin = (alpha - jnp.maximum(beta1, beta2)) / alpha
+    in_cone, margin = _friction_cone(n1, n2, line, config.cone_half_angle)
 
     # 3D contacts in the camera frame; approach = optical axis.
     def point(v, u, dd):
@@ -229,13 +232,7 @@ def _sample_cloud(params, points, normals, valid, key, *, config: AntipodalConfi
     n2 = nrm[idx2]
     closing = p2 - p1
     line = safe_normalize(p1 - p2)
-    cos1 = jnp.sum(n1 * line, -1)
-    cos2 = -jnp.sum(n2 * line, -1)
-    alpha = config.cone_half_angle
-    beta1 = jnp.arccos(jnp.clip(cos1, -1.0 + 1e-6, 1.0 - 1e-6))
-    beta2 = jnp.arccos(jnp.clip(cos2, -1.0 + 1e-6, 1.0 - 1e-6))
-    in_cone = (beta1 <= alpha) & (beta2 <= alpha)
-    margin = (alpha - jnp.maximum(beta1, beta2)) / alpha
+    in_cone, margin = _friction_cone(n1, n2, line, config.cone_half_angle)
     width = safe_norm(closing)
     approach = jnp.broadcast_to(jnp.asarray(config.approach, pts.dtype), closing.shape)
     # grasp_frame orthogonalises the closing axis against the approach; here the closing axis
