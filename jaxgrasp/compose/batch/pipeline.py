@@ -334,7 +334,7 @@ def compute_chunk(spec: BatchSpec, chunk: Chunk, *, prepared: ChunkScenes | None
                     scene_id=offset + chunk.start + s, layout=group.layout,
                     num_objects=len(scenes[s].objects),
                     object_family=scenes[s].objects[obj].spec.family, object_index=obj,
-                    planner=spec.planners[pi].name, gripper=grippers[gi].name,
+                    planner=spec.planners[pi].label, gripper=grippers[gi].name,
                     gripper_kind=grippers[gi].kind.value, rank=r,
                     plan_status=int(statuses[(pi, gi)][s]), valid=bool(g.valid[s, r]),
                     score=float(g.score[s, r]), pos_x=pos[0], pos_y=pos[1], pos_z=pos[2],

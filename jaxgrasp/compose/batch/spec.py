@@ -20,6 +20,7 @@ A spec (``configs/batch/*.yaml``) is a mapping:
         noise: {}                 # SensorNoise fields ({} = the defaults; null = no noise)
     planners:                     # jaxgrasp.planners.REGISTRY names (depth planners)
       - {name: planar_slices, num_grasps: 16, options: {}}   # options: config fields
+      - {name: templates, label: templates_A, options: {distance: A}}  # label: rows' name
     grippers: [pr2]               # names, configs/grippers/*.yaml or paths
     simulate:
       top_k: 4                    # best-scored grasps simulated per (scene, planner, gripper)
@@ -79,7 +80,7 @@ _TOP_KEYS = {"format_version", "name", "description", "seed", "chunk_size", "ren
              "planners", "grippers", "simulate", "execution"}
 _GROUP_KEYS = {"name", "layout", "families", "count", "num_objects", "settle_time", "camera",
                "noise", "table_height"}
-_PLANNER_KEYS = {"name", "num_grasps", "options"}
+_PLANNER_KEYS = {"name", "label", "num_grasps", "options"}
 _SIM_KEYS = {"top_k", "backend", "config"}
 _EXEC_KEYS = {"devices", "prefetch", "ray"}
 _RAY_KEYS = {"address", "num_cpus", "num_gpus", "max_retries"}
@@ -115,11 +116,13 @@ class SceneGroup:
 
 @dataclasses.dataclass(frozen=True)
 class PlannerSpec:
-    """One planner of a spec: registry name, K grasps per scene, config field overrides."""
+    """One planner of a spec: registry name, K grasps per scene, config field overrides, and
+    the label its rows carry (default: the name, with the options in brackets)."""
 
     name: str
     num_grasps: int
     options: tuple[tuple[str, Any], ...]
+    label: str = ""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -180,7 +183,7 @@ class BatchSpec:
                         "settle_time": g.settle_time, "camera": dict(g.camera),
                         "noise": None if g.noise is None else dict(g.noise),
                         "table_height": g.table_height} for g in self.scenes],
-            "planners": [{"name": p.name, "num_grasps": p.num_grasps,
+            "planners": [{"name": p.name, "label": p.label, "num_grasps": p.num_grasps,
                           "options": dict(p.options)} for p in self.planners],
             "grippers": list(self.grippers),
             "simulate": {"top_k": self.top_k, "backend": self.backend,
@@ -361,7 +364,13 @@ def _planner(raw: Any, where: str) -> PlannerSpec:
         dataclasses.replace(entry.default_config(num_grasps), **options)
     except (TypeError, ValueError) as e:
         raise ValueError(f"{where}.options: {e}") from e
-    return PlannerSpec(name, num_grasps, tuple(sorted(options.items())))
+    label = raw.get("label")
+    if label is None:
+        label = name + ("[" + ",".join(f"{k}={v}" for k, v in sorted(options.items())) + "]"
+                        if options else "")
+    if not isinstance(label, str) or not label:
+        raise ValueError(f"{where}.label: must be a non-empty string, got {label!r}")
+    return PlannerSpec(name, num_grasps, tuple(sorted(options.items())), label)
 
 
 def spec_from_mapping(raw: Any, *, source: str = "spec") -> BatchSpec:
@@ -402,8 +411,11 @@ def spec_from_mapping(raw: Any, *, source: str = "spec") -> BatchSpec:
     if not isinstance(planners_raw, list) or not planners_raw:
         raise ValueError("planners: must be a non-empty list of planners")
     planners = tuple(_planner(p, f"planners[{i}]") for i, p in enumerate(planners_raw))
-    if len({(p.name, p.num_grasps, p.options) for p in planners}) != len(planners):
-        raise ValueError("planners: the same planner and options are listed twice")
+    labels = [p.label for p in planners]
+    for i, label in enumerate(labels):
+        if labels.index(label) != i:
+            raise ValueError(f"planners[{i}].label: {label!r} is used by "
+                             f"planners[{labels.index(label)}] too")
 
     grippers_raw = raw.get("grippers", ["pr2"])
     if isinstance(grippers_raw, str):
