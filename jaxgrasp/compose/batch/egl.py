@@ -16,6 +16,7 @@ as :func:`jaxgrasp.scene.render.render_depth` labels it.
 
 from __future__ import annotations
 
+import atexit
 import os
 import threading
 from collections.abc import Sequence
@@ -30,6 +31,16 @@ __all__ = ["render_chunk_egl"]
 
 _FAR_AWAY = np.array([0.0, 0.0, -1000.0])
 _local = threading.local()
+_contexts: list = []  # every context made, freed at exit (before EGL itself is torn down)
+
+
+@atexit.register
+def _free_contexts() -> None:
+    while _contexts:
+        try:
+            _contexts.pop().free()
+        except Exception:  # noqa: BLE001 - best effort at interpreter exit
+            pass
 
 
 def _gl_context(width: int, height: int):
@@ -39,6 +50,7 @@ def _gl_context(width: int, height: int):
     if ctx is None or _local.size[0] < width or _local.size[1] < height:
         size = (max(width, 640), max(height, 480))
         ctx = mujoco.GLContext(*size)
+        _contexts.append(ctx)
         _local.gl, _local.size = ctx, size
     ctx.make_current()
     return ctx
