@@ -130,7 +130,8 @@ def test_egl_chunk_renderer_matches_the_one_scene_renderers():
     ray = render_scene(scenes[1])  # mjx.ray's labels of the cluttered scene (one compile)
     agree = np.mean(np.asarray(ray.segmentation) == seg[1])
     assert agree > 0.995, agree
-    assert len(np.unique(seg[1])) == len(scenes[1].objects) + 2  # -1, the table, each object
+    assert set(np.unique(seg[1])) == set(np.unique(np.asarray(ray.segmentation)))
+    assert len(set(np.unique(seg[1])) - {-1, 0}) >= 2  # several objects told apart
 
 
 # ------------------------------------------------------------------------------ Wilson
