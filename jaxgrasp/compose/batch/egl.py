@@ -34,7 +34,6 @@ _local = threading.local()
 _contexts: list = []  # every context made, freed at exit (before EGL itself is torn down)
 
 
-@atexit.register
 def _free_contexts() -> None:
     while _contexts:
         try:
@@ -50,6 +49,8 @@ def _gl_context(width: int, height: int):
     if ctx is None or _local.size[0] < width or _local.size[1] < height:
         size = (max(width, 640), max(height, 480))
         ctx = mujoco.GLContext(*size)
+        if not _contexts:  # registered after mujoco.egl's eglTerminate, so it runs before it
+            atexit.register(_free_contexts)
         _contexts.append(ctx)
         _local.gl, _local.size = ctx, size
     ctx.make_current()
