@@ -4,7 +4,8 @@ The stages, each timed (``ChunkResult.timings``):
 
 1. ``sample`` (host): scene i of group g comes from ``fold_in(fold_in(fold_in(root, 0), g),
    i)``, so a scene depends only on the spec's seed and its place, never on the chunking,
-   the devices or the machine that runs it.
+   the devices or the machine that runs it. A chunk's scenes are settled (MuJoCo C) on a
+   thread pool with one thread per core.
 2. ``render``: ``egl`` (:func:`~jaxgrasp.compose.batch.egl.render_chunk_egl`, one OpenGL
    model per chunk) or ``mjx`` (``mjx.ray`` through
    :func:`jaxgrasp.scene.render.render_scenes`, scenes of one topology batched), then the
@@ -31,6 +32,7 @@ object whose centre is nearest to the grasp (object 0 for a grasp without a fini
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from typing import Any
 
@@ -110,14 +112,17 @@ def prepare_scenes(spec: BatchSpec, chunk: Chunk) -> ChunkScenes:
     group = spec.scenes[chunk.group]
     camera_spec = group.camera_spec()
     t0 = time.perf_counter()
-    scenes, noise_keys = [], []
-    for i in range(chunk.start, chunk.stop):
-        k_scene, k_noise = jax.random.split(scene_key(spec, chunk.group, i))
-        scenes.append(sample_scene(k_scene, layout=group.layout, families=group.families,
-                                   camera=camera_spec, num_objects=group.num_objects,
-                                   table_height=group.table_height,
-                                   settle_time=group.settle_time))
-        noise_keys.append(k_noise)
+    keys = [jax.random.split(scene_key(spec, chunk.group, i)) for i in range(chunk.start,
+                                                                            chunk.stop)]
+    noise_keys = [k[1] for k in keys]
+
+    def sample(k):
+        return sample_scene(k[0], layout=group.layout, families=group.families,
+                            camera=camera_spec, num_objects=group.num_objects,
+                            table_height=group.table_height, settle_time=group.settle_time)
+
+    # settling is MuJoCo C, which releases the GIL: the chunk's scenes settle on all cores
+    scenes = list(_sampling_pool().map(sample, keys)) if len(keys) > 1 else [sample(keys[0])]
     t1 = time.perf_counter()
     if spec.render == "egl":
         from jaxgrasp.compose.batch.egl import render_chunk_egl
@@ -140,6 +145,19 @@ def prepare_scenes(spec: BatchSpec, chunk: Chunk) -> ChunkScenes:
                        segmentation=np.asarray(seg, np.int32))
     t2 = time.perf_counter()
     return ChunkScenes(chunk, scenes, batch, {"sample_s": t1 - t0, "render_s": t2 - t1})
+
+
+_POOL: list = []
+
+
+def _sampling_pool():
+    """One thread pool per process (as many threads as cores) for settling scenes."""
+    if not _POOL:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL.append(ThreadPoolExecutor(max_workers=os.cpu_count() or 1,
+                                        thread_name_prefix="jaxgrasp-sample"))
+    return _POOL[0]
 
 
 def _render_mjx(scenes: list) -> tuple[np.ndarray, np.ndarray]:
