@@ -281,3 +281,28 @@ def test_cli_bad_spec_is_a_clear_error(tmp_path, capsys):
     assert main(["batch", str(path), "--out", str(tmp_path)]) == 2
     assert "grippers[0]" in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not list(tmp_path.glob("x-*"))
+
+
+def test_grippers_of_one_kind_share_one_batch_and_keep_their_own_geometry(tmp_path):
+    """Two parallel jaws (pr2 and a narrow copy) are planned as one [G, S] batch: one
+    compile, and each gripper's grasps respect its own stroke."""
+    from jaxgrasp.planners import batched
+
+    narrow = tmp_path / "narrow.yaml"
+    narrow.write_text("name: narrow\nkind: parallel_jaw\nmax_width: 0.05\nfinger_depth: 0.045\n"
+                      "pad_width: 0.022\npad_height: 0.03\nfinger_thickness: 0.01\n"
+                      "palm_size: [0.12, 0.05, 0.04]\nmax_force: 30.0\nmass: 0.5\nfriction: 1.0\n")
+    spec = spec_from_mapping(_mapping(grippers=["pr2", str(narrow)],
+                                      scenes=[dict(TINY["scenes"][0], count=2)]))
+    chunk = next(iter(chunks(spec)))
+    prepared = pipeline.prepare_scenes(spec, chunk)
+    grippers = spec.gripper_specs()
+    _, planner = pipeline._planner_value(spec.planners[0])
+    jitted = batched(planner)
+    before = jitted._cache_size()
+    planned = pipeline.plan_chunk(spec, prepared, grippers)
+    assert jitted._cache_size() - before <= 1  # both grippers in one compiled call
+    assert set(planned) == {(0, 0), (0, 1)}
+    for (_, gi), (grasps, _) in planned.items():
+        width = np.asarray(grasps.width)[np.asarray(grasps.valid)]
+        assert np.all(width <= grippers[gi].max_width + 1e-6)
