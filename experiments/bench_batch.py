@@ -30,7 +30,6 @@ import os
 import platform
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 FORMAT_VERSION = 1

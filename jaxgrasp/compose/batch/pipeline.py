@@ -295,7 +295,7 @@ def _simulate(spec: BatchSpec, scenes: list, selected: dict, grippers: tuple, co
                     getattr(result, field.name)[np.asarray(members)] = getattr(out, field.name)
         k = spec.top_k
         for j, key in enumerate(keys):
-            outcomes[key] = jax.tree.map(lambda x, j=j: x[:, j * k:(j + 1) * k], result)
+            outcomes[key] = jax.tree.map(lambda x, j=j, k=k: x[:, j * k:(j + 1) * k], result)
     return outcomes
 
 
