@@ -194,7 +194,7 @@ def _run_ray(spec: BatchSpec, run: Path, todo: list[Chunk], bar, devices,
 def run_batch(spec: BatchSpec, *, root: str | Path = "out/batch", executor: str = "local",
               max_chunks: int | None = None, devices: int | None = None,
               ray_address: str | None = None, ray_workers: int | None = None) -> BatchRun:
-    """Runs (or resumes) a batch spec; results land in ``run_dir(spec, root)``.
+    """Runs (or resumes) a batch spec; results land in ``run_dir(spec, root=root)``.
 
     Args:
       spec: a validated :class:`BatchSpec` (``load_spec``).
@@ -220,7 +220,7 @@ def run_batch(spec: BatchSpec, *, root: str | Path = "out/batch", executor: str 
     if devices is not None and spec.chunk_size % devices:
         raise ValueError(f"devices: chunk_size {spec.chunk_size} is not a multiple of {devices}")
     start = time.perf_counter()
-    run = store.run_dir(spec, root)
+    run = store.run_dir(spec, root=root)
     store.write_spec(run, spec)
     digest = spec_hash(spec)
     good, corrupt = store.list_chunks(run, spec_digest=digest, remove_corrupt=True)

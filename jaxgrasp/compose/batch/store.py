@@ -38,12 +38,13 @@ class ChunkError(ValueError):
     """A chunk file that is truncated, unreadable, or whose metadata or rows do not check."""
 
 
-def run_dir(spec: BatchSpec, root: str | Path = "out/batch") -> Path:
+def run_dir(spec: BatchSpec, *, root: str | Path = "out/batch") -> Path:
     """``root/NAME-HASH12`` for the spec."""
     return Path(root) / f"{spec.name}-{spec_hash(spec)[:12]}"
 
 
 def chunk_path(run: str | Path, chunk: Chunk) -> Path:
+    """``RUN/chunks/NAME.parquet``: the one file a chunk is written to."""
     return Path(run) / "chunks" / f"{chunk.name}.parquet"
 
 
