@@ -160,7 +160,8 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
     else:
         position = centre - sizes.pad_standoff * rotation[..., :, 2]
     return dict(score=score, valid=valid, position=position, rotation=rotation, width=width,
-                raw_score=total)
+                raw_score=total,  # and J_G per model point, for planar_slices.tuning
+                model_features=nb.features, model_delta=diff, model_exists=ex)
 
 
 def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
