@@ -34,8 +34,8 @@ TUNED_FIELDS = ("task_weights",)
 class PostFeatures(NamedTuple):
     """K grasps' network score (``raw``, ``[K]``) and gripper class (``gripper``, ``[K]``)."""
 
-    raw: Float[Array, "K"]
-    gripper: Int[Array, "K"]
+    raw: Float[Array, "*b K"]
+    gripper: Int[Array, "*b K"]
 
 
 def tunable(params: PlannerParams) -> dict[str, Array]:
@@ -59,6 +59,6 @@ def features_of(result: PlanResult) -> PostFeatures:
     return PostFeatures(raw=info["raw_score"], gripper=info["gripper"].astype(jnp.int32))
 
 
-def candidate_scores(weights: dict[str, Array], features: PostFeatures) -> Float[Array, "K"]:
+def candidate_scores(weights: dict[str, Array], features: PostFeatures) -> Float[Array, "*b K"]:
     """The weighted score ``[K]`` for the class weights."""
     return features.raw * weights["task_weights"][features.gripper]

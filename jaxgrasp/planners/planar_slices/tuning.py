@@ -75,7 +75,7 @@ def project(weights: dict[str, Array]) -> dict[str, Array]:
                                                      _MIN_DISCOUNT_SCALE)}
 
 
-def candidate_scores(weights: dict[str, Array], features: PairFeatures) -> Float[Array, "K"]:
+def candidate_scores(weights: dict[str, Array], features: PairFeatures) -> Float[Array, "*b K"]:
     """J_G ``[K]`` of the candidates for the weights (any leading axes on the features)."""
     theta = weights["theta"]
     scale = jnp.maximum(weights["discount_scale"], 1e-6)

@@ -34,9 +34,9 @@ TUNED_FIELDS = ("a", "b", "c")
 class CostFeatures(NamedTuple):
     """The paper's features of K candidates, each ``[K]``: sigma_g, theta_n, d_cm."""
 
-    sigma_g: Float[Array, "K"]
-    theta_n: Float[Array, "K"]
-    d_cm: Float[Array, "K"]
+    sigma_g: Float[Array, "*b K"]
+    theta_n: Float[Array, "*b K"]
+    d_cm: Float[Array, "*b K"]
 
 
 def tunable(params: QuadtreeParams) -> dict[str, Array]:
@@ -60,7 +60,7 @@ def features_of(result: PlanResult) -> CostFeatures:
     return CostFeatures(sigma_g=info["sigma_g"], theta_n=info["theta_n"], d_cm=info["d_cm"])
 
 
-def candidate_scores(weights: dict[str, Array], features: CostFeatures) -> Float[Array, "K"]:
+def candidate_scores(weights: dict[str, Array], features: CostFeatures) -> Float[Array, "*b K"]:
     """-cost ``[K]`` for the weights."""
     params = QuadtreeParams(a=weights["a"], b=weights["b"], c=weights["c"])
     return -grasp_cost(params, features.sigma_g, features.theta_n, features.d_cm)

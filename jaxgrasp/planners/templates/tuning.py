@@ -145,7 +145,7 @@ def _min_distance(phi, owned, w):
 
 
 def candidate_scores(weights: dict[str, Array], features: MatchFeatures, *, distance: str
-                     ) -> Float[Array, "K"]:
+                     ) -> Float[Array, "*b K"]:
     """-m ``[K]`` for the weights (-inf where sigma is inf: no grasp)."""
     w = jnp.stack([weights[name] for name in DISTANCE_WEIGHTS[distance]])
     finite = jnp.all(jnp.isfinite(features.sigma), -1)
