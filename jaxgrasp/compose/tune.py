@@ -20,8 +20,9 @@ The objective, "the chosen grasp succeeds", made differentiable:
    fixes it) and a softmax at ``temperature`` gives the probability of choosing each one.
    The objective is the expected success ``E = sum_k p_k success_k``, averaged over the
    scenes (a scene without a valid candidate counts 0 and gives no gradient).
-4. Regulariser. The weights are optimised as ``u = (w - w_paper) / (|w_paper| + 0.1)``
-   (every weight on one footing: k0 = 500 and theta = 1 alike), and the loss is
+4. Regulariser. The weights are optimised as ``u = (w - w_paper) / |w_paper|`` (1 in
+   place of a zero weight; every weight on one footing: k0 = 500, theta = 1 and the
+   discount scale of 1 cm alike), and the loss is
    ``-mean(E) + regularization * mean(u^2)``, which keeps them near the paper's.
 
 :func:`tune` runs an optax optimiser (any ``GradientTransformation``; schedules through
@@ -87,7 +88,6 @@ FORMAT_VERSION = 1
 RULES = ("paper", "strict")
 """The success rule the objective counts: ``Outcomes.success_paper`` or ``success_strict``."""
 
-_REG_FLOOR = 0.1  # the regulariser's scale is |w_paper| + this
 _VAR_EPS = 1e-12
 
 
@@ -219,7 +219,8 @@ def scene_objective(scores: Float[Array, " K"], valid: Bool[Array, " K"],
 
 
 def _scale(anchor: dict) -> dict:
-    return {k: jnp.abs(v) + _REG_FLOOR for k, v in anchor.items()}
+    """|w_paper|, or 1 where the paper's weight is 0 (each weight in its own units)."""
+    return {k: jnp.where(jnp.abs(v) > 0, jnp.abs(v), 1.0) for k, v in anchor.items()}
 
 
 def _to_u(weights: dict, anchor: dict) -> dict:
