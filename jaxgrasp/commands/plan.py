@@ -30,6 +30,8 @@ def register(subparsers) -> None:
     p.add_argument("--num-grasps", type=int, default=16,
                    help=f"grasps per scene, 1 to {MAX_NUM_GRASPS} (jaxgrasp.planners."
                         "MAX_NUM_GRASPS: planar_slices needs about 3.8 GB at the maximum)")
+    p.add_argument("--params", default=None,
+                   help="tuned weights (weights.yaml from `jaxgrasp tune`) instead of the paper's")
     p.add_argument("--seed", type=int, default=0, help="PRNG seed (same seed, same grasps)")
     p.add_argument("--out", default="out/plan", help="output folder")
     p.set_defaults(func=run)
@@ -52,6 +54,10 @@ def run(args) -> int:
     # the registry's planner with its paper defaults; a user's library goes to its prepare
     options = {} if args.library is None else {"library": args.library}
     planner = functools.partial(plan_from_depth, args.planner, **options)
+    if args.params is not None:  # tuned weights: the same registry path with other params
+        from jaxgrasp.compose.tune import plan_with_weights
+
+        planner = functools.partial(plan_with_weights, args.planner, args.params, **options)
     gripper = load_gripper(args.gripper)
     camera = io.read_intrinsics(args.intrinsics)
     if args.camera_pose is not None:
@@ -69,6 +75,8 @@ def run(args) -> int:
     seconds = time.perf_counter() - t0
     status = Status(int(np.asarray(result.status)))
     metadata = {"planner": args.planner, "seed": args.seed}
+    if args.params is not None:
+        metadata["params"] = str(args.params)
     if args.planner == "templates":  # which library the grasps come from
         from jaxgrasp.planners.templates import default_library_path
 

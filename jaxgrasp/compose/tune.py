@@ -74,7 +74,11 @@ __all__ = [
     "load_weights",
     "make_refresher",
     "objective",
+    "parse_scene_spec",
+    "plan_with_weights",
+    "prepare_scenes",
     "save_weights",
+    "scene_set",
     "scene_objective",
     "simulate_candidates",
     "top_success",
@@ -683,3 +687,75 @@ def apply_weights(planner: protocol.Planner, params: Any, path: str | Path) -> A
             raise ValueError(f"params: weight {k!r} has shape {np.shape(weights[k])}, "
                              f"expected {np.shape(v)}")
     return spec.with_tunable(params, {k: jnp.asarray(v) for k, v in weights.items()})
+
+
+# ----------------------------------------------------------------------------- scene sets
+
+
+def parse_scene_spec(spec: str) -> tuple[Path | str, int]:
+    """``"PATH.yaml[:N]"`` or ``"LAYOUT[:N]"`` (a ``configs/scenes`` name) -> (source, N).
+
+    N (default 16) scenes are drawn from the scene config with seeds ``seed, seed + 1, ...``.
+    """
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"scenes: expected PATH.yaml[:N] or NAME[:N], got {spec!r}")
+    source, _, count = spec.rpartition(":") if ":" in spec else (spec, "", "16")
+    try:
+        num = int(count)
+    except ValueError:
+        raise ValueError(f"scenes: the count after ':' must be an integer, got {count!r}") from None
+    if num < 1:
+        raise ValueError(f"scenes: the count must be >= 1, got {num}")
+    return source, num
+
+
+def scene_set(spec: str, *, offset: int = 0) -> list[Any]:
+    """The settled scenes of a scene spec (:func:`parse_scene_spec`), seeds from ``offset``.
+
+    Held-out scenes are the same spec at another ``offset`` (seeds never used in tuning).
+    """
+    import yaml
+
+    from jaxgrasp.config import config_dir
+    from jaxgrasp.scene.sampler import scene_from_config
+
+    source, num = parse_scene_spec(spec)
+    path = Path(source)
+    if path.suffix not in (".yaml", ".yml"):
+        path = config_dir() / "scenes" / f"{source}.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"scenes: no scene config {str(path)!r}")
+    config = yaml.safe_load(path.read_text())
+    if not isinstance(config, dict) or "layout" not in config:
+        raise ValueError(f"scenes: {path} must be a sampled scene config (with 'layout')")
+    seed = int(config.get("seed", 0))
+    return [scene_from_config({**config, "seed": seed + offset + i}) for i in range(num)]
+
+
+def prepare_scenes(planner: protocol.Planner, scenes: Sequence[Any], *, gripper: Any) -> Any:
+    """Renders each scene (``mjx.ray``) and runs the planner's ``prepare`` on the stack.
+
+    Returns the planner's inputs with batch shape ``[S]`` (depth planners only).
+    """
+    from jaxgrasp.scene.render import render_scene
+
+    batches = [render_scene(s) for s in scenes]
+    shapes = {tuple(np.shape(b.depth)) for b in batches}
+    if len(shapes) != 1:
+        raise ValueError(f"scenes: every scene must have the same camera size, got {shapes}")
+    batch = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *batches)
+    return planner.prepare(batch, gripper=gripper)
+
+
+def plan_with_weights(name: str, path: str | Path, batch: Any, *, gripper: Any, key: Array,
+                      num_grasps: int = 16, **options: Any) -> PlanResult:
+    """:func:`jaxgrasp.planners.plan_from_depth` with the tuned weights of the YAML ``path``.
+
+    The registry's planner for ``num_grasps`` (``options`` go to its ``prepare``, e.g.
+    ``library=`` for templates), its params with :func:`apply_weights`, then ``batched``.
+    """
+    entry = protocol.get_planner(name)
+    planner = entry.make(entry.default_config(protocol.check_num_grasps(num_grasps)))
+    params = apply_weights(planner, planner.init_params(), path)
+    inputs = planner.prepare(batch, gripper=gripper, **options)
+    return protocol.batched(planner)(params, inputs, key)
