@@ -186,7 +186,7 @@ def test_objective_gradient_matches_central_differences(name):
         for i in range(flat.size):
             h = 1e-3 * max(abs(flat[i]), 1.0)
 
-            def at(x, i=i, k=k):
+            def at(x, i=i, k=k, flat=flat, v=v):
                 arr = flat.copy()
                 arr[i] = x
                 return float(loss({**weights, k: jnp.asarray(arr.reshape(np.shape(v)),
