@@ -200,11 +200,11 @@ def main() -> int:
     parser.add_argument("--rule", default="paper", choices=["paper", "strict"])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--smoke", action="store_true",
-                        help="planar_slices only, 2 train + 1 held-out scene, 3 steps")
+                        help="planar_slices only, 1 train + 1 held-out scene, 3 steps")
     parser.add_argument("--out", default="out/tune_weights")
     args = parser.parse_args()
     if args.smoke:
-        args.runs, args.train, args.test, args.steps = ["planar_slices/pr2"], 2, 1, 3
+        args.runs, args.train, args.test, args.steps = ["planar_slices/pr2"], 1, 1, 3
         args.refresh_every, args.eval_every, args.num_grasps = 2, 1, 4
     out = Path(args.out)
     results = []
