@@ -85,7 +85,7 @@ def top_grasps(candidates: tn.CandidateSet) -> Grasps:
 
 def held_out_success(planner, params, inputs, scenes, gripper, key, cache):
     """(paper rule, strict rule) success ``[S]`` of each held-out scene's top grasp."""
-    candidates, _ = tn.collect_candidates(planner, params, inputs, key)
+    candidates, _ = tn.collect_candidates(planner, params, inputs, key=key)
     top = top_grasps(candidates)
     one = tn.CandidateSet(features=None, valid=top.valid, grasps=top)
     paper, strict = tn.simulate_candidates(scenes, one, gripper=gripper, cache=cache)

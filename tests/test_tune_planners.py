@@ -36,7 +36,7 @@ def test_planar_features_rescore_the_planners_grasps(planar_case):
     planner, inputs = planar_case
     params = planner.init_params()
     key = jax.random.key(0)
-    candidates, result = tn.collect_candidates(planner, params, inputs, key)
+    candidates, result = tn.collect_candidates(planner, params, inputs, key=key)
     plain = ps_plan.plan(params, inputs, config=CFG, key=key)  # the planner's own path
     valid = np.asarray(result.grasps.valid)
     assert valid.sum() >= 2
@@ -62,7 +62,7 @@ def test_quadtree_features_rescore_the_planners_grasps():
     params = planner.init_params()
     images = jnp.asarray(np.stack([square(), square(lo=12, hi=44)]))
     inputs = planner.prepare(images, gripper=QT_HAND, pixel_size=QT_PS)
-    candidates, result = tn.collect_candidates(planner, params, inputs, jax.random.key(0))
+    candidates, result = tn.collect_candidates(planner, params, inputs, key=jax.random.key(0))
     valid = np.asarray(result.grasps.valid)
     assert valid.any()
     spec = tn.tuning_spec(planner)

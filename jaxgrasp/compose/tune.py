@@ -504,7 +504,7 @@ def _batched_features(spec: TuningSpec):
     return jax.jit(run)
 
 
-def collect_candidates(planner: protocol.Planner, params: Any, inputs: Any, key: Array
+def collect_candidates(planner: protocol.Planner, params: Any, inputs: Any, *, key: Array
                        ) -> tuple[CandidateSet, PlanResult]:
     """Plans every scene of ``inputs`` (batch shape ``[S]``) and gathers the features.
 
@@ -606,7 +606,7 @@ def make_refresher(planner: protocol.Planner, inputs: Any, scenes: Sequence[Any]
     cache = OutcomeCache() if cache is None else cache
 
     def refresh(params, key):
-        candidates, _ = collect_candidates(planner, params, inputs, key)
+        candidates, _ = collect_candidates(planner, params, inputs, key=key)
         paper, strict = simulate_candidates(scenes, candidates, gripper=gripper, cache=cache,
                                             sim_config=sim_config)
         return candidates, (paper if rule == "paper" else strict).astype(np.float32)
