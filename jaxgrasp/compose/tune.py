@@ -732,14 +732,26 @@ def scene_set(spec: str, *, offset: int = 0) -> list[Any]:
     return [scene_from_config({**config, "seed": seed + offset + i}) for i in range(num)]
 
 
-def prepare_scenes(planner: protocol.Planner, scenes: Sequence[Any], *, gripper: Any) -> Any:
-    """Renders each scene (``mjx.ray``) and runs the planner's ``prepare`` on the stack.
+def prepare_scenes(planner: protocol.Planner, scenes: Sequence[Any], *, gripper: Any,
+                   renderer: str = "mujoco") -> Any:
+    """Renders each scene and runs the planner's ``prepare`` on the stack (depth planners).
 
-    Returns the planner's inputs with batch shape ``[S]`` (depth planners only).
+    ``renderer="mujoco"`` (default) renders with MuJoCo C's OpenGL depth
+    (:func:`~jaxgrasp.scene.render.render_depth_mujoco`, EGL headless; within 1 mm of
+    ``mjx.ray``, ``tests/test_render.py``): scenes of different objects are different MJX
+    models, and ``mjx.ray`` (``renderer="mjx"``) compiles once per model, which dominated
+    a tuning run on 2 CPU cores. Returns the planner's inputs with batch shape ``[S]``.
     """
-    from jaxgrasp.scene.render import render_scene
+    from jaxgrasp.scene.render import camera_from_spec, render_depth_mujoco, render_scene
+    from jaxgrasp.types import DepthBatch
 
-    batches = [render_scene(s) for s in scenes]
+    if renderer not in ("mujoco", "mjx"):
+        raise ValueError(f"renderer must be 'mujoco' or 'mjx', got {renderer!r}")
+    if renderer == "mjx":
+        batches = [render_scene(s) for s in scenes]
+    else:
+        batches = [DepthBatch(depth=jnp.asarray(render_depth_mujoco(s)),
+                              camera=camera_from_spec(s.camera)) for s in scenes]
     shapes = {tuple(np.shape(b.depth)) for b in batches}
     if len(shapes) != 1:
         raise ValueError(f"scenes: every scene must have the same camera size, got {shapes}")
