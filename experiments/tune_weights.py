@@ -27,6 +27,7 @@ parts, so there is no held-out set to report for it here.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import time
 from pathlib import Path
@@ -50,6 +51,13 @@ RUNS = {  # name: (planner, gripper, start)
     "templates/barrett": ("templates", "barrett", "paper"),
 }
 HELD_OUT_OFFSET = 1000
+
+
+@functools.cache
+def scenes_and_depth(spec: str, offset: int):
+    """The scenes of ``spec`` from seed offset ``offset`` and their depth (shared by runs)."""
+    scenes = tn.scene_set(spec, offset=offset)
+    return scenes, tn.render_batch(scenes)
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -104,10 +112,10 @@ def run_one(name, planner_name, gripper_name, start, args, out: Path) -> dict:
         params0 = paper.replace(theta=paper.theta.at[0].multiply(10.0))
         regularization = 0.0
     spec = f"{args.layout}:{args.train}"
-    train_scenes = tn.scene_set(spec)
-    test_scenes = tn.scene_set(f"{args.layout}:{args.test}", offset=HELD_OUT_OFFSET)
-    train_inputs = tn.prepare_scenes(planner, train_scenes, gripper=gripper)
-    test_inputs = tn.prepare_scenes(planner, test_scenes, gripper=gripper)
+    train_scenes, train_batch = scenes_and_depth(spec, 0)
+    test_scenes, test_batch = scenes_and_depth(f"{args.layout}:{args.test}", HELD_OUT_OFFSET)
+    train_inputs = planner.prepare(train_batch, gripper=gripper)
+    test_inputs = planner.prepare(test_batch, gripper=gripper)
     key = jax.random.key(args.seed)
     k_plan, k_tune, k_test = jax.random.split(key, 3)
     cache = tn.OutcomeCache()

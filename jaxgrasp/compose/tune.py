@@ -77,6 +77,7 @@ __all__ = [
     "parse_scene_spec",
     "plan_with_weights",
     "prepare_scenes",
+    "render_batch",
     "save_weights",
     "scene_set",
     "scene_objective",
@@ -742,21 +743,25 @@ def prepare_scenes(planner: protocol.Planner, scenes: Sequence[Any], *, gripper:
     models, and ``mjx.ray`` (``renderer="mjx"``) compiles once per model, which dominated
     a tuning run on 2 CPU cores. Returns the planner's inputs with batch shape ``[S]``.
     """
+    return planner.prepare(render_batch(scenes, renderer=renderer), gripper=gripper)
+
+
+def render_batch(scenes: Sequence[Any], *, renderer: str = "mujoco") -> Any:
+    """The scenes' depth maps as one ``DepthBatch`` ``[S, H, W]`` (see :func:`prepare_scenes`)."""
     from jaxgrasp.scene.render import camera_from_spec, render_depth_mujoco, render_scene
     from jaxgrasp.types import DepthBatch
 
     if renderer not in ("mujoco", "mjx"):
         raise ValueError(f"renderer must be 'mujoco' or 'mjx', got {renderer!r}")
     if renderer == "mjx":
-        batches = [render_scene(s) for s in scenes]
+        batches = [render_scene(s).replace(segmentation=None) for s in scenes]
     else:
         batches = [DepthBatch(depth=jnp.asarray(render_depth_mujoco(s)),
                               camera=camera_from_spec(s.camera)) for s in scenes]
     shapes = {tuple(np.shape(b.depth)) for b in batches}
     if len(shapes) != 1:
         raise ValueError(f"scenes: every scene must have the same camera size, got {shapes}")
-    batch = jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *batches)
-    return planner.prepare(batch, gripper=gripper)
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *batches)
 
 
 def plan_with_weights(name: str, path: str | Path, batch: Any, *, gripper: Any, key: Array,
