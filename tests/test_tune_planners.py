@@ -71,6 +71,25 @@ def test_quadtree_features_rescore_the_planners_grasps():
                                np.asarray(result.grasps.score)[valid], rtol=1e-5)
 
 
+def test_templates_features_rescore_the_planners_grasps():
+    """Distance B's linear features give back the planner's -m on a rendered scene."""
+    from jaxgrasp.planners import protocol
+
+    entry = protocol.get_planner("templates")
+    planner = entry.make(entry.default_config(4))
+    scenes = tn.scene_set("cluttered:1")
+    inputs = tn.prepare_scenes(planner, scenes, gripper=_pr2())
+    candidates, result = tn.collect_candidates(planner, planner.init_params(), inputs,
+                                               key=jax.random.key(0))
+    valid = np.asarray(result.grasps.valid)
+    assert valid.any()
+    spec = tn.tuning_spec(planner)
+    scores = jax.vmap(lambda f: spec.scores(spec.tunable(planner.init_params()), f))(
+        candidates.features)
+    np.testing.assert_allclose(np.asarray(scores)[valid],
+                               np.asarray(result.grasps.score)[valid], rtol=1e-4)
+
+
 def test_tuned_yaml_round_trips_through_plan_params(tmp_path, planar_case, capsys):
     planner, _ = planar_case
     entry_planner = tn.protocol.get_planner("planar_slices")
