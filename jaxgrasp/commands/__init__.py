@@ -14,4 +14,5 @@ COMMAND_MODULES = (
     "industrial",
     "templates",
     "batch",
+    "tune",
 )
