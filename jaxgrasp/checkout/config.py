@@ -1,0 +1,110 @@
+"""Settings of the checkout application (defaults in configs/checkout/default.yaml)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import yaml
+
+__all__ = ["CONFIG_VERSION", "CheckoutConfig", "default_config_path"]
+
+CONFIG_VERSION = 1
+
+
+def default_config_path() -> Path:
+    """configs/checkout/default.yaml of the repository."""
+    return Path(__file__).resolve().parents[2] / "configs" / "checkout" / "default.yaml"
+
+
+@dataclasses.dataclass(frozen=True)
+class CheckoutConfig:
+    """The checkout pipeline's settings (seed 002, section III-B; paper values noted).
+
+    Attributes:
+      scan_width, scan_height: scan camera image (the paper's 2 MP webcam: 1600 x 1200).
+      scan_fovy: scan camera vertical field of view (degrees; not in the paper).
+      scan_distance: camera to the presented item (m; not in the paper).
+      scan_point: where the item is presented, world frame (m).
+      wrist_step: wrist rotation increment (the paper's 30 degrees; 12 views).
+      expose_pitches: wrist pitches of the exposing maneuver (degrees; the paper's Fig.
+        13(g) shows one maneuver that exposes the faces hidden during the rotations; we turn
+        the far end of the item towards the camera at these pitches).
+      rotation_step: in-plane image rotation increment before decoding (the paper's 45).
+      decoders: barcode readers used (zxing-cpp and OpenCV).
+      workers: decoding worker processes (0 = decode in the main process).
+      depth_width, depth_height: depth camera image for planning.
+      num_grasps: K planned candidates; the best valid one is executed.
+      max_attempts: grasp attempts per item before the trial gives up (the paper's loop
+        runs "until the barcode is found"; a bound keeps a trial finite).
+      move_time: seconds of a hand transfer (table to camera, camera to bag).
+      turn_time: seconds of one wrist step.
+      settle_time: seconds held still before each render.
+      bag_center, bag_half_size: the bag's opening (world, m) and its inner half sizes.
+      planner: the registered depth planner (the paper's planar_slices).
+    """
+
+    scan_width: int = 1600
+    scan_height: int = 1200
+    scan_fovy: float = 30.0
+    scan_distance: float = 0.25
+    scan_point: tuple[float, float, float] = (0.0, 0.2, 0.45)
+    wrist_step: float = 30.0
+    expose_pitches: tuple[float, ...] = (90.0, 45.0)
+    rotation_step: float = 45.0
+    decoders: tuple[str, ...] = ("zxing", "opencv")
+    workers: int = 2
+    depth_width: int = 320
+    depth_height: int = 240
+    num_grasps: int = 16
+    max_attempts: int = 4
+    move_time: float = 0.6
+    turn_time: float = 0.2
+    settle_time: float = 0.12
+    bag_center: tuple[float, float, float] = (0.8, 0.0, -0.1)
+    bag_half_size: tuple[float, float, float] = (0.16, 0.16, 0.1)
+    planner: str = "planar_slices"
+
+    def __post_init__(self):
+        for name in ("scan_width", "scan_height", "depth_width", "depth_height", "num_grasps",
+                     "max_attempts"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"CheckoutConfig.{name} must be a positive int, got {v!r}")
+        if not isinstance(self.workers, int) or self.workers < 0:
+            raise ValueError(f"CheckoutConfig.workers must be an int >= 0, got {self.workers!r}")
+        for name in ("wrist_step", "rotation_step"):
+            v = getattr(self, name)
+            if not (0 < v <= 360):
+                raise ValueError(f"CheckoutConfig.{name} must be in (0, 360], got {v!r}")
+        for name in ("scan_fovy",):
+            if not (0 < getattr(self, name) < 180):
+                raise ValueError(f"CheckoutConfig.{name} must be in (0, 180)")
+        for name in ("scan_distance", "move_time", "turn_time", "settle_time"):
+            if not (getattr(self, name) > 0):
+                raise ValueError(f"CheckoutConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        object.__setattr__(self, "scan_point", tuple(float(v) for v in self.scan_point))
+        object.__setattr__(self, "bag_center", tuple(float(v) for v in self.bag_center))
+        object.__setattr__(self, "bag_half_size", tuple(float(v) for v in self.bag_half_size))
+        object.__setattr__(self, "expose_pitches", tuple(float(v) for v in self.expose_pitches))
+        object.__setattr__(self, "decoders", tuple(self.decoders))
+
+    @property
+    def num_views(self) -> int:
+        """Wrist rotations plus the exposing maneuver's views."""
+        return int(round(360.0 / self.wrist_step)) + len(self.expose_pitches)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path | None = None, **overrides) -> CheckoutConfig:
+        """Reads ``path`` (default :func:`default_config_path`), then applies ``overrides``."""
+        path = Path(path) if path is not None else default_config_path()
+        data = yaml.safe_load(path.read_text()) or {}
+        version = data.pop("format_version", None)
+        if version != CONFIG_VERSION:
+            raise ValueError(f"{path}: format_version must be {CONFIG_VERSION}, got {version!r}")
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - fields
+        if unknown:
+            raise ValueError(f"{path}: unknown keys {sorted(unknown)}")
+        data.update(overrides)
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})

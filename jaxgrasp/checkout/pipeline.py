@@ -1,0 +1,303 @@
+"""The checkout robot: the state machine's actions on a simulated station (impure, host side).
+
+One :class:`CheckoutRobot` holds a :class:`~jaxgrasp.checkout.world.World` (its state
+persists across the loop: an item put back stays where it lands), a
+:class:`~jaxgrasp.checkout.barcodes.DecodePool` and a PRNG key. Its actions, per Fig. 14:
+  perceive: a depth frame from the depth camera (MuJoCo's renderer);
+  plan: ``jaxgrasp.planners.plan_from_depth(config.planner, ...)`` (planar_slices), the
+    best-scoring valid candidate that the simulator's feasibility check accepts;
+  grasp: the simulator's protocol (compliant approach, close, lift) in MuJoCo C;
+  present: carry the item to the scan point;
+  scan: wrist rolls in ``wrist_step`` increments, then the exposing maneuver (pitches with
+    the far end turned to the camera); a ``scan_width x scan_height`` RGB render per view,
+    queued to the decoding pool (rotations x decoders) while the wrist moves on; stops at
+    the first read code;
+  put_back: lower the item onto the table with the wrist pitched (alternately +-90 degrees),
+    so it lands on another face, and release it;
+  bag: carry it over the bag and let go.
+Stage times are split into plan, simulate, render and decode (decode: the time the main
+process waits for the pool after the last render, plus the pool's own CPU time is not
+counted twice).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from jaxgrasp.checkout.barcodes import DecodePool, Detection
+from jaxgrasp.checkout.config import CheckoutConfig
+from jaxgrasp.checkout.machine import Event, MachineRun, run_machine
+from jaxgrasp.checkout.scenes import CheckoutScene
+from jaxgrasp.checkout.world import World
+
+__all__ = ["CheckoutRobot", "ItemResult", "SceneResult", "View", "run_scene"]
+
+
+@dataclasses.dataclass
+class View:
+    """One scan view: wrist pose, a thumbnail, what was decoded in it."""
+
+    roll_deg: float
+    pitch_deg: float
+    thumbnail: np.ndarray
+    detections: list[Detection]
+
+
+@dataclasses.dataclass
+class ItemResult:
+    """One machine run's outcome (an item checked out, or not)."""
+
+    run: MachineRun
+    held: list[str] = dataclasses.field(default_factory=list)
+    decoded: list[str] = dataclasses.field(default_factory=list)
+    bagged: list[str] = dataclasses.field(default_factory=list)
+    hidden_regrasps: int = 0
+    two_lifted: int = 0
+    views: list[View] = dataclasses.field(default_factory=list)
+
+
+@dataclasses.dataclass
+class SceneResult:
+    """A whole trial: every machine run on one scene and the per-item tally."""
+
+    scene: str
+    items: list[str]
+    codes: dict[str, str]
+    runs: list[ItemResult]
+    success: dict[str, bool]
+    wrong_codes: int
+    seconds: dict[str, float]
+    sim_seconds: float
+
+
+class CheckoutRobot:
+    """The :class:`~jaxgrasp.checkout.machine.Robot` of a simulated checkout station.
+
+    Args:
+      world: the station.
+      pool: an open decoding pool.
+      key: JAX PRNG key (planning); split at every plan.
+      config: the checkout settings.
+      plan_fn: ``(batch, key) -> (Grasps [K], status)``; default: the registry's planner.
+    """
+
+    def __init__(self, world: World, pool: DecodePool, key, *, config: CheckoutConfig,
+                 plan_fn=None):
+        self.world, self.pool, self.config = world, pool, config
+        self.key = key
+        self.plan_fn = plan_fn if plan_fn is not None else self._registry_plan
+        self.timers = {"plan": 0.0, "simulate": 0.0, "render": 0.0, "decode": 0.0}
+        self.result = ItemResult(run=MachineRun())
+        self._batch = None
+        self._grasp = None
+        self._lifted: tuple[int, ...] = ()
+        self._puts = 0
+        self._xy0 = np.zeros(2)
+
+    # ---------------------------------------------------------------- helpers
+    def _timed(self, bucket: str, fn, *args):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args)
+        finally:
+            self.timers[bucket] += time.perf_counter() - t0
+
+    def _registry_plan(self, batch, key):
+        from jaxgrasp.grippers import pr2_gripper
+        from jaxgrasp.planners import plan_from_depth
+
+        result = plan_from_depth(self.config.planner, batch, gripper=pr2_gripper(), key=key,
+                                 num_grasps=self.config.num_grasps)
+        import jax
+
+        jax.block_until_ready(result.grasps.position)
+        return result.grasps, int(np.asarray(result.status))
+
+    def _held_now(self) -> list[int]:
+        return [i for i in np.where(self.world.held())[0]]
+
+    def _lost_or_dropped(self) -> Event:
+        """After the hand lost its item(s): on the table again, or out of the workspace."""
+        self._timed("simulate", self.world.release)
+        on = self.world.on_table()
+        return Event.DROPPED if all(on[i] for i in self._lifted) else Event.LOST
+
+    # ---------------------------------------------------------------- the states
+    def perceive(self) -> Event:
+        import jax.numpy as jnp
+
+        from jaxgrasp.types import DepthBatch
+
+        w = self.world
+        self._timed("simulate", w.park)
+        depth = self._timed("render", w.render_depth)
+        if not w.on_table().any():
+            return Event.EMPTY
+        self._batch = DepthBatch(depth=jnp.asarray(depth), camera=w.depth_camera())
+        return Event.OK
+
+    def plan(self) -> Event:
+        import jax
+
+        from jaxgrasp.sim.prepare import feasibility, grasp_arrays
+
+        self.key, sub = jax.random.split(self.key)
+        grasps, _status = self._timed("plan", self.plan_fn, self._batch, sub)
+        pos, quat, width, valid, _ = grasp_arrays(grasps)
+        ok = feasibility(self.world.scene, pos, quat, width, valid,
+                         gripper=self.world.gripper, config=self.world.sim)
+        score = np.where(ok, np.asarray(grasps.score, float), -np.inf)
+        if not np.isfinite(score).any():
+            return Event.NO_GRASP
+        k = int(np.argmax(score))
+        self._grasp = (pos[k], quat[k], float(width[k]))
+        return Event.OK
+
+    def grasp(self) -> Event:
+        outcome = self._timed("simulate", self.world.grasp, *self._grasp)
+        self._lifted = outcome.lifted
+        if not outcome.lifted:
+            self._timed("simulate", self.world.release)
+            return Event.MISSED
+        self._xy0 = np.asarray(self._grasp[0][:2])
+        if len(outcome.lifted) > 1:
+            self.result.two_lifted += 1
+        self.result.held = [self.world.items[i].name for i in outcome.lifted]
+        return Event.OK
+
+    def present(self) -> Event:
+        self._timed("simulate", self.world.present)
+        if not self._held_now():
+            return self._lost_or_dropped()
+        return Event.OK
+
+    def _views(self):
+        n_roll = int(round(360.0 / self.config.wrist_step))
+        for k in range(n_roll):
+            yield math.radians(k * self.config.wrist_step), 0.0
+        roll = self.world.expose_roll()
+        for pitch in self.config.expose_pitches:
+            yield roll, math.radians(pitch)
+
+    def scan(self) -> Event:
+        w = self.world
+        pending: list[tuple[int, concurrent.futures.Future]] = []
+        found: list[Detection] = []
+        views: list[View] = []
+
+        def collect(block: bool):
+            nonlocal pending
+            keep = []
+            for idx, f in pending:
+                if block or f.done():
+                    dets = f.result()
+                    views[idx].detections += dets
+                    found.extend(dets)
+                else:
+                    keep.append((idx, f))
+            pending = keep
+
+        event = Event.NOT_FOUND
+        for roll, pitch in self._views():
+            self._timed("simulate", w.turn_wrist, roll, pitch)
+            if not self._held_now():
+                event = self._lost_or_dropped()
+                break
+            image = self._timed("render", w.render_scan)
+            thumb = image[::5, ::5].copy()
+            views.append(View(math.degrees(roll), math.degrees(pitch), thumb, []))
+            t0 = time.perf_counter()
+            pending += [(len(views) - 1, f) for f in self.pool.submit(image)]
+            collect(block=False)
+            self.timers["decode"] += time.perf_counter() - t0
+            if found:
+                break
+        t0 = time.perf_counter()
+        if not found and event == Event.NOT_FOUND:
+            collect(block=True)
+        for _, f in pending:
+            f.cancel()
+        self.timers["decode"] += time.perf_counter() - t0
+        self.result.views += [v for v in views if v.detections]
+        if found:
+            self.result.decoded = sorted({d.text for d in found})
+            return Event.FOUND
+        if event == Event.NOT_FOUND:
+            held = self._held_now()
+            if any(w.label_hidden_by_gripper(i) for i in held):
+                self.result.hidden_regrasps += 1
+        return event
+
+    def put_back(self) -> Event:
+        self._puts += 1
+        pitch = math.radians(90.0 if self._puts % 2 else -90.0)
+        xy = np.clip(self._xy0, -0.08, 0.08)
+        self._timed("simulate", self.world.place_back, pitch, xy)
+        return Event.OK
+
+    def bag(self) -> Event:
+        w = self.world
+        self._timed("simulate", w.drop_in_bag)
+        inside = w.in_bag()
+        self.result.bagged = [w.items[i].name for i in self._lifted if inside[i]]
+        if self.result.bagged:
+            return Event.OK
+        on = w.on_table()
+        return Event.DROPPED if any(on[i] for i in self._lifted) else Event.LOST
+
+
+def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool, key,
+              plan_fn=None, render: bool = True, max_runs: int | None = None) -> SceneResult:
+    """Checks out every item of ``scene`` (one machine run per item picked), start to end.
+
+    An item succeeds (the paper's rule) when it ended in the bag in a run whose decoded code
+    is its own: grasped, lifted, barcode read, dropped in the bag. An item bagged together
+    with another whose code was read (two lifted at once) fails, as in the paper. A decoded
+    code that belongs to no held item is a wrong code.
+
+    Args:
+      scene: the items and their poses.
+      config: the checkout settings.
+      pool: an open :class:`DecodePool`.
+      key: JAX PRNG key.
+      plan_fn: see :class:`CheckoutRobot`.
+      render: False builds no renderers (only for tests that script every state).
+      max_runs: machine runs at most (default: items + 2).
+    """
+    import jax
+
+    t0 = time.perf_counter()
+    world = World(scene.scene, scene.items, config=config, render=render)
+    timers = {"plan": 0.0, "simulate": 0.0, "render": 0.0, "decode": 0.0}
+    runs: list[ItemResult] = []
+    wrong = 0
+    success = {item.name: False for item in scene.items}
+    codes = {item.name: item.code for item in scene.items}
+    try:
+        timers["simulate"] += time.perf_counter() - t0
+        for _ in range(max_runs if max_runs is not None else len(scene.items) + 2):
+            key, sub = jax.random.split(key)
+            robot = CheckoutRobot(world, pool, sub, config=config, plan_fn=plan_fn)
+            robot.result.run = run_machine(robot, max_attempts=config.max_attempts)
+            for k, v in robot.timers.items():
+                timers[k] += v
+            result = robot.result
+            runs.append(result)
+            held_codes = {codes[n] for n in result.held}
+            wrong += sum(1 for c in result.decoded if c not in held_codes)
+            for name in result.bagged:
+                if codes[name] in result.decoded:
+                    success[name] = True
+            if result.run.reason == "empty" or not world.on_table().any():
+                break
+    finally:
+        sim_seconds = world.sim_seconds
+        world.close()
+    return SceneResult(scene=scene.name, items=[i.name for i in scene.items], codes=codes,
+                       runs=runs, success=success, wrong_codes=wrong, seconds=timers,
+                       sim_seconds=sim_seconds)
