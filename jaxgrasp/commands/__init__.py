@@ -13,4 +13,5 @@ COMMAND_MODULES = (
     "evaluate",
     "industrial",
     "templates",
+    "checkout",
 )
