@@ -267,7 +267,8 @@ def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool,
       key: JAX PRNG key.
       plan_fn: see :class:`CheckoutRobot`.
       render: False builds no renderers (only for tests that script every state).
-      max_runs: machine runs at most (default: items + 2).
+      max_runs: machine runs at most (default: one per item, plus one in clutter, where a
+        run that gave up on one item leaves the others to try).
     """
     import jax
 
@@ -280,7 +281,8 @@ def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool,
     codes = {item.name: item.code for item in scene.items}
     try:
         timers["simulate"] += time.perf_counter() - t0
-        for _ in range(max_runs if max_runs is not None else len(scene.items) + 2):
+        n = len(scene.items)
+        for _ in range(max_runs if max_runs is not None else n + (1 if n > 1 else 0)):
             key, sub = jax.random.split(key)
             robot = CheckoutRobot(world, pool, sub, config=config, plan_fn=plan_fn)
             robot.result.run = run_machine(robot, max_attempts=config.max_attempts)

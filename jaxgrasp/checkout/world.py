@@ -80,6 +80,7 @@ class World:
         self.model = self._build()
         self.data = mujoco.MjData(self.model)
         self._index()
+        self.sim_seconds = 0.0
         self.park()
         self.step_for(0.3)  # settle the items
         self._depth_renderer = self._scan_renderer = None
@@ -90,7 +91,6 @@ class World:
             self._depth_renderer.enable_depth_rendering()
             self._scan_renderer = mujoco.Renderer(self.model, height=config.scan_height,
                                                   width=config.scan_width)
-        self.sim_seconds = 0.0
 
     # ------------------------------------------------------------------ model
     def _build(self) -> mujoco.MjModel:
@@ -234,7 +234,7 @@ class World:
         """Steps the simulation ``seconds`` at the current controls."""
         steps = max(1, int(round(seconds / self.model.opt.timestep)))
         mujoco.mj_step(self.model, self.data, nstep=steps)
-        self.sim_seconds = getattr(self, "sim_seconds", 0.0) + steps * self.model.opt.timestep
+        self.sim_seconds += steps * self.model.opt.timestep
 
     def _ramp(self, act: np.ndarray, target: np.ndarray, seconds: float) -> None:
         """Moves the servo targets of ``act`` to ``target`` along a cosine ramp."""
@@ -295,6 +295,7 @@ class World:
             if not stopped:
                 d.ctrl[self.arm_act[2]] = z0 + sim.pregrasp_offset * (s + 1) / sim.approach_steps
             mujoco.mj_step(self.model, d)
+            self.sim_seconds += self.model.opt.timestep
             force = np.linalg.norm(d.qfrc_constraint[self.arm_dofadr])
             if not stopped and force > sim.approach_force_limit:
                 stopped = True
@@ -376,7 +377,8 @@ class World:
         above = np.asarray(self.config.bag_center) + [0.0, 0.0, self.config.bag_half_size[2]
                                                       + 0.1]
         self._ramp(self.wrist_act, np.zeros(2), 0.4)
-        self._ramp(self.arm_act, self._slides_for(above), self.config.move_time)
+        self._ramp(self.arm_act, self._slides_for(above), 2.0 * self.config.move_time)
+        self.step_for(self.config.settle_time)
         self.data.ctrl[self.finger_act] = self.gripper.max_width / 2
         self.step_for(0.6)
         self.park()
