@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from jaxgrasp.checkout.items import ITEMS, Item
-from jaxgrasp.scene.sampler import numpy_rng, rest_pose, settle, stable_poses
+from jaxgrasp.scene.sampler import rest_pose, settle, stable_poses
 from jaxgrasp.scene.spec import CameraSpec, PlacedObject, SceneSpec
 
 __all__ = ["CLUTTER_KINDS", "CheckoutScene", "clutter_scene", "single_scene"]
@@ -68,10 +68,14 @@ def clutter_scene(kind: str, index: int, *, seed: int = 0) -> CheckoutScene:
         raise ValueError(f"kind must be one of {CLUTTER_KINDS}, got {kind!r}")
     if not isinstance(index, int) or index < 0:
         raise ValueError(f"index must be an int >= 0, got {index!r}")
-    rng = numpy_rng(np.random.default_rng([seed, index, CLUTTER_KINDS.index(kind)]).integers(
-        2**31))
+    rng = np.random.default_rng([seed, index, CLUTTER_KINDS.index(kind)])
     n = int(rng.integers(4, 6)) if kind == "cluttered" else int(rng.integers(5, 8))
     items = tuple(ITEMS[i] for i in rng.permutation(len(ITEMS))[:n])
+    if kind == "very_cluttered":  # the stacked one (last) is a box: a cylinder rolls off
+        boxes = [k for k, it in enumerate(items) if it.spec.geoms[0].kind == "box"]
+        if boxes:
+            k = boxes[-1]
+            items = items[:k] + items[k + 1:] + (items[k],)
     gap = (0.002, 0.006) if kind == "cluttered" else (0.0, 0.002)
     placed: list[PlacedObject] = []
     stack = kind == "very_cluttered"
@@ -94,9 +98,8 @@ def clutter_scene(kind: str, index: int, *, seed: int = 0) -> CheckoutScene:
             x = last.pos[0] + _radius(last)[0] + r[0] + rng.uniform(*gap)
         else:
             x = -0.12 + r[0]
+        # Row 0 below y = 0, row 1 above: the rows touch or nearly touch across y = 0.
         y = (-1 if row == 0 else 1) * (r[1] + 0.5 * rng.uniform(*gap))
-        if row == 1 and placed:
-            y = max(_radius(q)[1] for q in placed[::2]) + r[1] + rng.uniform(*gap)
         p = dataclasses.replace(p, pos=(x, y, p.pos[2]))
         placed.append(p)
     centre = np.mean([q.pos[:2] for q in placed], axis=0)
