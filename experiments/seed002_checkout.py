@@ -156,22 +156,22 @@ def main(argv=None) -> int:
                        "2-core CPU shared by 8 helpers (EGL software rendering)",
                config={k: getattr(config, k) for k in config.__dataclass_fields__},
                tables={})
-    plan: list[tuple[str, str, list[int]]] = []
+    plan: list[tuple[str, str, int, int]] = []  # (table, kind, start, count)
     if args.smoke:
-        plan = [("ii", "single", [1])]
+        plan = [("ii", "single", 1, 1)]
     else:
         if "ii" in tables:
-            plan.append(("ii", "single", [5 * i + o for i in range(min(args.items, 10))
-                                          for o in range(min(args.orientations, 5))]))
+            for i in range(min(args.items, 10)):
+                plan.append(("ii", "single", 5 * i, min(args.orientations, 5)))
         if "iii" in tables:
-            plan.append(("iii", "cluttered", list(range(args.scenes))))
-            plan.append(("iii", "very_cluttered", list(range(args.scenes))))
+            plan.append(("iii", "cluttered", 0, args.scenes))
+            plan.append(("iii", "very_cluttered", 0, args.scenes))
     results = []
     t_start = time.perf_counter()
-    for table, kind, indices in plan:
-        for index in indices:
-            for result, seconds in run_trials(kind, 1, seed=args.seed, config=config,
-                                              start=index):
+    for table, kind, start, count in plan:
+        if True:
+            for result, seconds in run_trials(kind, count, seed=args.seed, config=config,
+                                              start=start):
                 rec = trial_record(result)
                 rec["wall_seconds"] = round(seconds, 3)
                 doc["tables"].setdefault(table, []).append(rec)

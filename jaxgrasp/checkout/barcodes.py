@@ -10,6 +10,13 @@ checkout notes measured: zxing-cpp reads more views, OpenCV some others).
 
 A decoded text counts only if it is a valid EAN-13 (13 digits, right check digit); the
 symbology's own check digit is what keeps a misread from being reported as a code.
+
+Which decoder runs at which rotation: the paper's reader needed the bars "in a particular
+orientation", hence the rotations. zxing-cpp is such a reader when its own ``try_rotate``
+is off (it then scans rows only), so it reads every one of the rotated images. OpenCV's
+detector localises a code at any angle by itself, so it reads the rotations below 90
+degrees only (0 and 45 with the default step): at 90, 180, 270 it would see the same
+image again. This is :data:`OPENCV_MAX_ROTATION`; it cuts the decode cost about in half.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ import numpy as np
 
 __all__ = [
     "DECODERS",
+    "OPENCV_MAX_ROTATION",
     "DecodePool",
     "Detection",
     "decode_image",
@@ -35,6 +43,7 @@ __all__ = [
 ]
 
 DECODERS = ("zxing", "opencv")
+OPENCV_MAX_ROTATION = 90.0  # OpenCV reads the rotations below this (it is angle-invariant)
 
 
 def ean13_check_digit(first12: str) -> int:
@@ -140,7 +149,8 @@ def decode_image(gray: np.ndarray, *, decoders: tuple[str, ...] = DECODERS,
         if name == "zxing":
             import zxingcpp
 
-            for r in zxingcpp.read_barcodes(gray, formats=zxingcpp.BarcodeFormat.EAN13):
+            for r in zxingcpp.read_barcodes(gray, formats=zxingcpp.BarcodeFormat.EAN13,
+                                            try_rotate=False):
                 if is_valid_ean13(r.text):
                     found.append(Detection(r.text, "zxing", rotation))
         elif name == "opencv":
@@ -166,8 +176,10 @@ def _to_gray(image: np.ndarray) -> np.ndarray:
 
 
 def _rotation_task(gray: np.ndarray, degrees: float, decoders: tuple[str, ...]):
-    """Worker: rotate then decode (one task of the pool)."""
-    return decode_image(rotate_image(gray, degrees), decoders=decoders, rotation=degrees)
+    """Worker: rotate then decode (one task of the pool); OpenCV only below
+    :data:`OPENCV_MAX_ROTATION` (see the module docstring)."""
+    use = tuple(d for d in decoders if d != "opencv" or degrees % 360 < OPENCV_MAX_ROTATION)
+    return decode_image(rotate_image(gray, degrees), decoders=use, rotation=degrees)
 
 
 def decode_rotations(image: np.ndarray, *, step_degrees: float = 45.0,

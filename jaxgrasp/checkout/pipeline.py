@@ -58,6 +58,7 @@ class ItemResult:
     bagged: list[str] = dataclasses.field(default_factory=list)
     hidden_regrasps: int = 0
     two_lifted: int = 0
+    views_rendered: int = 0
     views: list[View] = dataclasses.field(default_factory=list)
 
 
@@ -209,6 +210,7 @@ class CheckoutRobot:
                 event = self._lost_or_dropped()
                 break
             image = self._timed("render", w.render_scan)
+            self.result.views_rendered += 1
             thumb = image[::5, ::5].copy()
             views.append(View(math.degrees(roll), math.degrees(pitch), thumb, []))
             t0 = time.perf_counter()
