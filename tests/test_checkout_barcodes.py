@@ -119,3 +119,16 @@ def test_pool_rejects_bad_arguments():
         barcodes.DecodePool(decoders=("softek",))
     with pytest.raises(ValueError, match="step_degrees"):
         barcodes.DecodePool(step_degrees=0)
+
+
+def test_a_code_needs_two_independent_reads():
+    from jaxgrasp.checkout.pipeline import confirmed_codes
+
+    true, misread = ITEMS[3].code, "2000001014042"
+    det = barcodes.Detection
+    reads = [(0, det(true, "opencv", 0.0)), (0, det(true, "zxing", 90.0)),
+             (0, det(misread, "zxing", 90.0)), (0, det(misread, "zxing", 270.0))]
+    assert confirmed_codes(reads) == {true}  # 90 and 270: the same scan lines backwards
+    assert confirmed_codes([(0, det(misread, "zxing", 0.0)), (3, det(misread, "zxing", 0.0))]
+                           ) == {misread}  # read again in another view: confirmed
+    assert confirmed_codes([]) == set()

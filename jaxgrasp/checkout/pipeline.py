@@ -10,8 +10,8 @@ persists across the loop: an item put back stays where it lands), a
   present: carry the item to the scan point;
   scan: wrist rolls in ``wrist_step`` increments, then the exposing maneuver (pitches with
     the far end turned to the camera); a ``scan_width x scan_height`` RGB render per view,
-    queued to the decoding pool (rotations x decoders) while the wrist moves on; stops at
-    the first read code;
+    queued to the decoding pool (rotations x decoders) while the wrist moves on; stops once
+    a code is confirmed (:func:`confirmed_codes`: read twice independently);
   put_back: lower the item onto the table with the wrist pitched (alternately +-90 degrees),
     so it lands on another face, and release it;
   bag: carry it over the bag and let go.
@@ -35,7 +35,8 @@ from jaxgrasp.checkout.machine import Event, MachineRun, run_machine
 from jaxgrasp.checkout.scenes import CheckoutScene
 from jaxgrasp.checkout.world import World
 
-__all__ = ["CheckoutRobot", "ItemResult", "SceneResult", "View", "run_scene"]
+__all__ = ["CheckoutRobot", "ItemResult", "SceneResult", "View", "confirmed_codes",
+           "run_scene"]
 
 
 @dataclasses.dataclass
@@ -56,6 +57,7 @@ class ItemResult:
     held: list[str] = dataclasses.field(default_factory=list)
     decoded: list[str] = dataclasses.field(default_factory=list)
     bagged: list[str] = dataclasses.field(default_factory=list)
+    unconfirmed: list[str] = dataclasses.field(default_factory=list)
     hidden_regrasps: int = 0
     two_lifted: int = 0
     views_rendered: int = 0
@@ -188,7 +190,7 @@ class CheckoutRobot:
     def scan(self) -> Event:
         w = self.world
         pending: list[tuple[int, concurrent.futures.Future]] = []
-        found: list[Detection] = []
+        found: list[tuple[int, Detection]] = []
         views: list[View] = []
 
         def collect(block: bool):
@@ -198,7 +200,7 @@ class CheckoutRobot:
                 if block or f.done():
                     dets = f.result()
                     views[idx].detections += dets
-                    found.extend(dets)
+                    found.extend((idx, d) for d in dets)
                 else:
                     keep.append((idx, f))
             pending = keep
@@ -216,18 +218,22 @@ class CheckoutRobot:
             t0 = time.perf_counter()
             pending += [(len(views) - 1, f) for f in self.pool.submit(image)]
             collect(block=False)
+            if found and not confirmed_codes(found):
+                collect(block=True)  # a read waits for its view's other tasks to confirm it
             self.timers["decode"] += time.perf_counter() - t0
-            if found:
+            if confirmed_codes(found):
                 break
         t0 = time.perf_counter()
-        if not found and event == Event.NOT_FOUND:
+        if not confirmed_codes(found) and event == Event.NOT_FOUND:
             collect(block=True)
         for _, f in pending:
             f.cancel()
         self.timers["decode"] += time.perf_counter() - t0
         self.result.views += [v for v in views if v.detections]
-        if found:
-            self.result.decoded = sorted({d.text for d in found})
+        confirmed = confirmed_codes(found)
+        self.result.unconfirmed += sorted({d.text for _, d in found} - confirmed)
+        if confirmed:
+            self.result.decoded = sorted(confirmed)
             return Event.FOUND
         if event == Event.NOT_FOUND:
             held = self._held_now()
@@ -251,6 +257,19 @@ class CheckoutRobot:
             return Event.OK
         on = w.on_table()
         return Event.DROPPED if any(on[i] for i in self._lifted) else Event.LOST
+
+
+def confirmed_codes(reads: list[tuple[int, Detection]]) -> set[str]:
+    """Codes read at least twice independently: in two (view, decoder, rotation modulo 180)
+    combinations. A read at rotation r and r + 180 is one read (the same scan lines
+    backwards); a second decoder, another rotation or another view confirms it. One
+    decoder's single misread that passes the check digit (seen: zxing-cpp read
+    2000001014042 beside the true 2000000004044 at 90 and 270 degrees in one view) is
+    then not reported."""
+    keys: dict[str, set] = {}
+    for view, d in reads:
+        keys.setdefault(d.text, set()).add((view, d.decoder, d.rotation % 180.0))
+    return {text for text, k in keys.items() if len(k) >= 2}
 
 
 def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool, key,
