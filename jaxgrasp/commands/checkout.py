@@ -15,7 +15,8 @@ def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--scan-size must be WIDTHxHEIGHT, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"--scan-size must be WIDTHxHEIGHT, got {text!r}") from None
     if w < 32 or h < 32:
         raise argparse.ArgumentTypeError(f"--scan-size must be at least 32x32, got {text!r}")
     return w, h
