@@ -169,18 +169,17 @@ def main(argv=None) -> int:
     results = []
     t_start = time.perf_counter()
     for table, kind, start, count in plan:
-        if True:
-            for result, seconds in run_trials(kind, count, seed=args.seed, config=config,
-                                              start=start):
-                rec = trial_record(result)
-                rec["wall_seconds"] = round(seconds, 3)
-                doc["tables"].setdefault(table, []).append(rec)
-                results.append(result)
-                s = rec["seconds"]
-                print(f"{table:>3} {result.scene:<18} {rec['successes']}/{rec['num_items']} "
-                      f"plan {s['plan']:.1f} sim {s['simulate']:.1f} render {s['render']:.1f} "
-                      f"decode {s['decode']:.1f} wall {seconds:.1f} s", flush=True)
-                atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
+        for result, seconds in run_trials(kind, count, seed=args.seed, config=config,
+                                          start=start):
+            rec = trial_record(result)
+            rec["wall_seconds"] = round(seconds, 3)
+            doc["tables"].setdefault(table, []).append(rec)
+            results.append(result)
+            s = rec["seconds"]
+            print(f"{table:>3} {result.scene:<18} {rec['successes']}/{rec['num_items']} "
+                  f"plan {s['plan']:.1f} sim {s['simulate']:.1f} render {s['render']:.1f} "
+                  f"decode {s['decode']:.1f} wall {seconds:.1f} s", flush=True)
+            atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
     doc["total_seconds"] = round(time.perf_counter() - t_start, 1)
     atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
     text = markdown(doc)
