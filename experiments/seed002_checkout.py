@@ -133,6 +133,8 @@ def main(argv=None) -> int:
     ap.add_argument("--items", type=int, default=10, help="Table II: first N items")
     ap.add_argument("--orientations", type=int, default=5, help="Table II: per item (<= 5)")
     ap.add_argument("--scenes", type=int, default=5, help="Table III: scenes of each kind")
+    ap.add_argument("--first-scene", type=int, default=0,
+                    help="Table III: index of the first scene of each kind")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--smoke", action="store_true",
@@ -164,8 +166,8 @@ def main(argv=None) -> int:
             for i in range(min(args.items, 10)):
                 plan.append(("ii", "single", 5 * i, min(args.orientations, 5)))
         if "iii" in tables:
-            plan.append(("iii", "cluttered", 0, args.scenes))
-            plan.append(("iii", "very_cluttered", 0, args.scenes))
+            plan.append(("iii", "cluttered", args.first_scene, args.scenes))
+            plan.append(("iii", "very_cluttered", args.first_scene, args.scenes))
     results = []
     t_start = time.perf_counter()
     for table, kind, start, count in plan:
