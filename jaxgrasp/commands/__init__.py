@@ -15,4 +15,5 @@ COMMAND_MODULES = (
     "templates",
     "batch",
     "tune",
+    "checkout",
 )
