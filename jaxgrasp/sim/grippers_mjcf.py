@@ -53,6 +53,9 @@ _HINGE = mujoco.mjtJoint.mjJNT_HINGE
 _BARRETT_BEND = math.radians(30.0)
 _BARRETT_SQUEEZE = 0.8  # rad: flexion target beyond the open angle (torque limit there)
 _BARRETT_OPEN = 0.8  # rad: how far a finger bends outwards past straight
+_BARRETT_DISTAL_TRAVEL = 1.0  # rad: how far the distal link curls in beyond its rest bend
+_BARRETT_DISTAL_SQUEEZE = 0.9  # rad: distal target beyond its rest bend when closing
+_BARRETT_DISTAL_TORQUE = 0.1  # distal torque limit, fraction of the proximal one
 
 
 @dataclasses.dataclass(frozen=True)
@@ -209,6 +212,7 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
     # turns the finger towards +x (its local frame is rotated by yaw about z).
     placements = [(-base, -y_off, 0.0), (-base, y_off, 0.0), (base, 0.0, math.pi)]
     torque = gripper.max_force * length
+    distal_range = [_BARRETT_BEND, _BARRETT_BEND + _BARRETT_DISTAL_TRAVEL]
     for k, (x, y, yaw) in enumerate(placements):
         parent = hand
         if k < 2:
@@ -230,17 +234,20 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         joint = f"gripper_finger{k + 1}_joint"
         body.add_joint(name=joint, type=_HINGE, axis=[0, 1, 0], range=[-_BARRETT_OPEN, 2.4],
                        limited=True, damping=config.finger_damping * 0.004, armature=0.001)
-        # Inner faces (towards the object) pass through the hinge axis and the fingertip.
+        # Inner faces (towards the object) pass through the hinges and the fingertip.
         gname = f"gripper_finger{k + 1}_proximal"
         _geom(body, gname, (t / 2, gripper.pad_width / 2, proximal / 2),
               (-t / 2, 0, proximal / 2), gripper, config.finger_mass)
-        bend = _BARRETT_BEND
-        dquat = [math.cos(bend / 2), 0.0, math.sin(bend / 2), 0.0]
-        dpos = [-t / 2 * math.cos(bend) + distal / 2 * math.sin(bend), 0.0,
-                proximal + t / 2 * math.sin(bend) + distal / 2 * math.cos(bend)]
+        # The distal link: its own hinge at the end of the proximal link's inner face, at
+        # rest bent by _BARRETT_BEND (the lower end of its range).
+        tip = body.add_body(name=f"gripper_finger{k + 1}_tip", pos=[0.0, 0.0, proximal],
+                            gravcomp=1.0)
+        djoint = f"gripper_finger{k + 1}_distal_joint"
+        tip.add_joint(name=djoint, type=_HINGE, axis=[0, 1, 0], range=distal_range,
+                      limited=True, damping=config.finger_damping * 0.002, armature=0.0005)
         dname = f"gripper_finger{k + 1}_distal"
-        _geom(body, dname, (t / 2, gripper.pad_width / 2, distal / 2), dpos, gripper,
-              config.finger_mass, dquat)
+        _geom(tip, dname, (t / 2, gripper.pad_width / 2, distal / 2), (-t / 2, 0, distal / 2),
+              gripper, 0.5 * config.finger_mass)
         geoms += [gname, dname]
         finger_joints.append(joint)
         finger_bodies.append(body.name)
@@ -252,6 +259,15 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         # driven on towards full flexion slides over a round object and loses it.
         _servo(spec, f"gripper_finger{k + 1}_servo", joint, limit / _BARRETT_SQUEEZE,
                -_BARRETT_OPEN - 0.1, 2.5, limit)
+        # The distal link's drive (the BH8's one motor per finger, past its TorqueSwitch):
+        # commanded with the proximal link (finger_controls), it winds on once the proximal
+        # link stalls at its torque limit, with _BARRETT_DISTAL_TORQUE of it.
+        dlimit = _BARRETT_DISTAL_TORQUE * limit
+        _servo(spec, f"gripper_finger{k + 1}_distal_servo", djoint,
+               dlimit / _BARRETT_DISTAL_SQUEEZE, distal_range[0] - 0.05,
+               distal_range[1] + 0.05, dlimit)
+    for k in range(3):
+        finger_joints.append(f"gripper_finger{k + 1}_distal_joint")
     # One spread actuator; the second spread hinge follows through a joint equality.
     spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, name1="gripper_spread2_joint",
                       name2="gripper_spread1_joint", data=[0, 1, 0, 0, 0] + [0.0] * 7)
@@ -259,13 +275,14 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
            max(gripper.max_spread, 1e-3), 5.0)
     finger_joints.append("gripper_spread1_joint")
     finger_joints.append("gripper_spread2_joint")
-    for i in range(3):
-        for j in range(i + 1, 3):
-            spec.add_exclude(bodyname1=f"gripper_finger{i + 1}",
-                             bodyname2=f"gripper_finger{j + 1}")
+    links = [f"gripper_finger{i + 1}{part}" for i in range(3) for part in ("", "_tip")]
+    for i, a in enumerate(links):
+        for b in links[i + 1:]:
+            if b != f"{a}_tip":  # a parent and its child never collide anyway
+                spec.add_exclude(bodyname1=a, bodyname2=b)
     for i in range(2):  # a finger bent outwards turns its knuckle corner into the palm
         spec.add_exclude(bodyname1="gripper_hand", bodyname2=f"gripper_finger{i + 1}")
-    return 4
+    return 7
 
 
 def _barrett_geometry(gripper: GripperSpec):
@@ -326,9 +343,12 @@ def finger_controls(width: np.ndarray, fingers: np.ndarray | None, *, gripper: G
     theta_open = np.maximum(angle_for(width / 2 + config.finger_clearance), -_BARRETT_OPEN)
     spread = np.zeros(k) if fingers is None else np.clip(
         np.asarray(fingers, np.float64)[:, 0], 0.0, gripper.max_spread)
-    qpos = np.stack([theta_open, theta_open, theta_open, spread, spread], -1)
-    ctrl_open = np.stack([theta_open, theta_open, theta_open, spread], -1)
-    closed = np.stack([np.minimum(theta_open + _BARRETT_SQUEEZE, 2.4)] * 3 + [spread], -1)
+    rest = np.full(k, _BARRETT_BEND)
+    qpos = np.stack([theta_open] * 3 + [rest] * 3 + [spread, spread], -1)
+    flex_closed = np.minimum(theta_open + _BARRETT_SQUEEZE, 2.4)
+    distal_closed = rest + _BARRETT_DISTAL_SQUEEZE
+    ctrl_open = np.stack([theta_open, rest] * 3 + [spread], -1)
+    closed = np.stack([flex_closed, distal_closed] * 3 + [spread], -1)
     _, z_contact = tip(theta_contact)
     return qpos, ctrl_open, closed, -z_contact
 
