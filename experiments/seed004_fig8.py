@@ -9,7 +9,13 @@ success rate over the previous 10 trials is plotted against the trial number, wi
 paper's rise (+30 percentage points over the run) for comparison, and a control run on the
 same poses without feedback.
 
-Usage:  python experiments/seed004_fig8.py [--quick] [--out out/seed004]
+Both success rules are recorded per trial; the curves and the feedback follow the papers'
+rule (lifted and held), and the strict rule's rates are printed beside them. Writes under
+``--out DIR`` (default ``out/seed004``): ``fig8.json``, ``fig8.png``, ``fig8_failures.md``
+(object x failure class under both rules, per run and feedback setting) and
+``fig8_<run>.png`` (contact sheets of the feedback run's trials).
+
+Usage:  python experiments/seed004_fig8.py [--smoke | --quick] [--out DIR]
 """
 
 from __future__ import annotations
@@ -25,10 +31,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from make_demos import render_depth  # noqa: E402
 from seed004_table1 import attempt, template_planner  # noqa: E402
 
+from jaxgrasp.compose import report  # noqa: E402
+from jaxgrasp.compose.demos import render_depth  # noqa: E402
 from jaxgrasp.grippers import barrett_hand, pr2_gripper  # noqa: E402
+from jaxgrasp.io import atomic_write_bytes, atomic_write_text  # noqa: E402
 from jaxgrasp.planners import templates as tp  # noqa: E402
 from jaxgrasp.planners.templates import library as tl  # noqa: E402
 from jaxgrasp.runtime import enable_compilation_cache, progress  # noqa: E402
@@ -43,15 +51,26 @@ RUNS = {  # name: (gripper factory, library file, family, trials, paper start/en
 }
 
 
-def run(library, gripper, family, trials, *, feedback: bool, seed: int, distance: str):
-    """Outcomes (1 success / 0 otherwise) of ``trials`` attempts, a new pose each time."""
+def run(library, gripper, family, trials, *, feedback: bool, seed: int, distance: str,
+        log: list, tiles: list | None = None):
+    """Outcomes (1 success under the papers' rule / 0 otherwise) of ``trials`` attempts, a
+    new pose each time; per-trial records (both rules) are appended to ``log``."""
     results = []
     for trial in progress(range(trials), desc=family, unit="trial"):
         scene = sample_scene(jax.random.key(seed + trial), layout="single", families=[family])
         batch = render_depth(scene)
-        outcome, res = attempt(scene, batch, template_planner(library, distance), gripper,
-                               jax.random.key(trial))
+        outcome, res, record = attempt(scene, batch, template_planner(library, distance),
+                                       gripper, jax.random.key(trial))
         results.append(1 if outcome == "success" else 0)
+        log.append({"object": f"{family} ({'feedback' if feedback else 'no feedback'})",
+                    "trial": trial, "outcome": outcome, **record})
+        if tiles is not None:
+            tiles.append(report.Tile(
+                depth=np.asarray(batch.depth), camera=batch.camera, grasps=res.grasps,
+                gripper=gripper, failure=record["failure"],
+                failure_paper=record["failure_paper"],
+                chosen=0 if bool(np.asarray(res.grasps.valid)[0]) else None,
+                title=f"{family} trial {trial}"))
         if feedback and outcome == "fail":
             library = tl.record_failure(
                 library, tp.Heightmap(res.info["candidate_heights"][0],
@@ -61,16 +80,21 @@ def run(library, gripper, family, trials, *, feedback: bool, seed: int, distance
 
 
 def window_rate(results, window=10):
-    """Success rate over the previous ``window`` trials, from trial ``window`` on."""
+    """Success rate over the previous ``window`` trials, from trial ``window`` on (over all
+    trials when there are fewer)."""
     r = np.asarray(results, float)
+    window = min(window, len(r))
     return [float(r[i - window:i].mean()) for i in range(window, len(r) + 1)]
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--smoke", action="store_true",
+                        help="2 trials of the rock run (CI: the script runs end to end)")
     parser.add_argument("--quick", action="store_true", help="12 trials per run")
-    parser.add_argument("--libraries", default="out/templates")
-    parser.add_argument("--out", default="out/seed004")
+    parser.add_argument("--libraries", default=None,
+                        help="folder with pr2.npz / barrett.npz (default: the packaged ones)")
+    parser.add_argument("--out", default="out/seed004", help="output folder")
     parser.add_argument("--distance", default="B", choices=["A", "B"])
     parser.add_argument("--seed", type=int, default=8000)
     parser.add_argument("--runs", default=",".join(RUNS))
@@ -79,30 +103,52 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary = {}
-    for name in args.runs.split(","):
+    lib_dir = Path(args.libraries) if args.libraries else tp.DEFAULT_LIBRARY_DIR
+    runs = ["rock_barrett"] if args.smoke else args.runs.split(",")
+    logs: dict[str, list] = {}
+    for name in runs:
+        if name not in RUNS:
+            raise ValueError(f"--runs: unknown run {name!r}; known: {', '.join(RUNS)}")
         factory, lib_file, family, trials, paper = RUNS[name]
-        trials = 12 if args.quick else trials
+        trials = 2 if args.smoke else 12 if args.quick else trials
         gripper = factory()
-        library = tl.load_library(Path(args.libraries) / lib_file)
+        library = tl.load_library(lib_dir / lib_file)
         t0 = time.perf_counter()
+        log: list = []
+        tiles: list = []
         with_fb, final = run(library, gripper, family, trials, feedback=True, seed=args.seed,
-                             distance=args.distance)
+                             distance=args.distance, log=log, tiles=tiles)
         without, _ = run(library, gripper, family, trials, feedback=False, seed=args.seed,
-                         distance=args.distance)
+                         distance=args.distance, log=log)
+        logs[name] = log
+        strict_with = [int(r["success_strict"]) for r in log[:trials]]
+        strict_without = [int(r["success_strict"]) for r in log[trials:]]
+        report.write_contact_sheet(out / f"fig8_{name}.png", tiles, columns=10, tile_size=160,
+                                   title=f"seed 004 Fig. 8, {name}, with feedback")
         summary[name] = {
             "family": family, "gripper": gripper.name, "trials": trials,
             "distance": args.distance, "with_feedback": with_fb, "without_feedback": without,
             "window_with": window_rate(with_fb), "window_without": window_rate(without),
+            "strict_with_feedback": strict_with, "strict_without_feedback": strict_without,
+            "records": log,
             "failures_recorded": int(final.failure_count),
             "paper_rise_points": 30, "paper_start_end": paper,
             "seconds": round(time.perf_counter() - t0, 1),
         }
         s = summary[name]
         ww = s["window_with"]
-        print(f"{name}: with feedback {sum(with_fb)}/{trials} (first 10: {ww[0]:.2f}, last 10: "
-              f"{ww[-1]:.2f}); without {sum(without)}/{trials} "
-              f"(last 10: {s['window_without'][-1]:.2f}) [{s['seconds']} s]", flush=True)
-    (out / "fig8.json").write_text(json.dumps(summary, indent=1))
+        print(f"{name}: papers' rule: with feedback {sum(with_fb)}/{trials} (first 10: "
+              f"{ww[0]:.2f}, last 10: {ww[-1]:.2f}); without {sum(without)}/{trials} "
+              f"(first 10: {s['window_without'][0]:.2f}, last 10: "
+              f"{s['window_without'][-1]:.2f}) | strict rule: with {sum(strict_with)}/{trials},"
+              f" without {sum(strict_without)}/{trials} [{s['seconds']} s]", flush=True)
+    atomic_write_text(out / "fig8.json", json.dumps(
+        {"format": "jaxgrasp.seed004_fig8/1", "smoke": args.smoke, "quick": args.quick,
+         "runs": summary}, indent=1))
+    atomic_write_text(out / "fig8_failures.md", f"<!-- format: {report.FAILURE_TABLE_FORMAT} "
+                      "-->\n\n" + "\n".join(report.failure_table(log, row_key="object",
+                                                                   title=name)
+                                              for name, log in logs.items()))
     import matplotlib
 
     matplotlib.use("Agg")
@@ -110,7 +156,7 @@ def main(argv=None) -> int:
 
     fig, axes = plt.subplots(1, len(summary), figsize=(5 * len(summary), 3.6), squeeze=False)
     for ax, s in zip(axes[0], summary.values()):
-        x = np.arange(10, s["trials"] + 1)
+        x = np.arange(len(s["window_with"])) + min(10, s["trials"])
         ax.plot(x, s["window_with"], "o-", label="with feedback (ours)")
         ax.plot(x, s["window_without"], "s--", color="grey", label="no feedback (control)")
         start = s["paper_start_end"][0] if s["paper_start_end"] else s["window_with"][0]
@@ -122,7 +168,11 @@ def main(argv=None) -> int:
         ax.set_title(f"{s['family']} ({s['gripper']}, distance {s['distance']})")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "fig8.png", dpi=120)
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120, metadata={"format": "jaxgrasp.seed004_fig8/1"})
+    atomic_write_bytes(out / "fig8.png", buf.getvalue())
     print(f"wrote {out / 'fig8.png'}")
     return 0
 

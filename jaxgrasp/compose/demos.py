@@ -31,7 +31,8 @@ add_demonstration` from the object's points (the renderer's segmentation, as a p
 which object they grasp), the camera centre and the table plane.
 
 Paper counts: 15 demonstrations on 7 training objects for the parallel jaw
-(``PR2_TRAINING``), 6 on 4 for the 3-finger hand (``BARRETT_TRAINING``).
+(``PR2_TRAINING``), 6 on 4 for the 3-finger hand (``BARRETT_TRAINING``: a box, a bowl, a
+bottle and a handle-like flashlight, like the paper's flashlight demonstration).
 
 Depth images are ray cast with MuJoCo C (``mujoco.mj_multiRay``; the same scene model as
 ``jaxgrasp.scene.render``, which is MJX and compiles per object topology). Everything here is
@@ -67,7 +68,8 @@ __all__ = [
 
 PR2_TRAINING = {"box": 3, "cylinder": 2, "cup": 2, "bottle": 2, "foam_block": 2, "link": 2,
                 "tall_box": 2}
-BARRETT_TRAINING = {"box": 2, "bowl": 2, "bottle": 1, "dome": 1}
+# The 3-finger hand's 4 training objects include a handle-like one, as the paper's flashlight.
+BARRETT_TRAINING = {"box": 2, "bowl": 1, "bottle": 1, "flashlight": 2}
 
 
 def render_depth(scene: SceneSpec) -> DepthBatch:

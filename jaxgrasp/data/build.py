@@ -1,6 +1,11 @@
 """Builds the package data: default template libraries and industrial RBF networks.
 
     python -m jaxgrasp.data.build [--out jaxgrasp/data] [--seed 0] [--workers 2] [--small]
+    python -m jaxgrasp.data.build --templates-only [--gripper barrett]
+
+``--templates-only`` rebuilds the template libraries alone (all, or the ``--gripper`` named)
+and updates their entries of an existing ``manifest.json``; the networks are left as they
+are (they do not depend on the hands' simulation models or the teacher).
 
 Deterministic: every random choice comes from ``--seed`` (the teacher's scene keys, the
 examples' subsampling, the labels' perturbations and the training keys), files are written
@@ -29,7 +34,7 @@ from pathlib import Path
 
 from jaxgrasp.data import DATA_DIR, MANIFEST, NETWORK_CLASSES, TEMPLATE_GRIPPERS
 
-__all__ = ["FORMAT_VERSION", "build", "main"]
+__all__ = ["FORMAT_VERSION", "build", "build_templates", "main"]
 
 FORMAT_VERSION = 1
 SMALL_TEMPLATES = {"pr2": {"box": 1}, "barrett": {"box": 1}}
@@ -56,35 +61,12 @@ def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = Fal
     Returns:
       The manifest mapping.
     """
-    from jaxgrasp.compose.demos import BARRETT_TRAINING, PR2_TRAINING, make_library
     from jaxgrasp.compose.networks import train_networks
-    from jaxgrasp.grippers import barrett_hand, pr2_gripper
     from jaxgrasp.io import atomic_write_text
     from jaxgrasp.planners.industrial import rbf
-    from jaxgrasp.planners.templates import library as tl
 
     out = Path(out)
-    files: dict[str, dict] = {}
-    grippers = {"pr2": (pr2_gripper(), PR2_TRAINING), "barrett": (barrett_hand(),
-                                                                  BARRETT_TRAINING)}
-    for name in TEMPLATE_GRIPPERS:
-        gripper, training = grippers[name]
-        if small:
-            training = SMALL_TEMPLATES[name]
-        t0 = time.perf_counter()
-        attempts: list = []
-        library = make_library(gripper, training, seed=seed, log=attempts)
-        rel = f"templates/{name}.npz"
-        tl.save_library(library, out / rel)
-        log(f"templates/{name}: {library.num_entries} demonstrations "
-            f"({time.perf_counter() - t0:.1f} s)")
-        files[rel] = dict(
-            kind="template_library", gripper=name, format=tl.FORMAT_NAME,
-            format_version=tl.FORMAT_VERSION, num_entries=library.num_entries,
-            entries=list(library.names), training_families=dict(training),
-            made_by=("jaxgrasp.compose.demos.make_library: the scripted teacher's proposals "
-                     "simulated on MuJoCo C, the preferred successful one kept per object"),
-        )
+    files = _template_files(out=out, seed=seed, small=small, names=TEMPLATE_GRIPPERS, log=log)
     t0 = time.perf_counter()
     trained = train_networks(
         seed=seed, num_perturbations=SMALL_PERTURBATIONS if small else 8,
@@ -117,6 +99,70 @@ def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = Fal
     return manifest
 
 
+def _template_files(*, out: Path, seed: int, small: bool, names, log) -> dict[str, dict]:
+    """Builds the template libraries ``names``; their manifest entries (without sizes)."""
+    from jaxgrasp.compose.demos import BARRETT_TRAINING, PR2_TRAINING, make_library
+    from jaxgrasp.grippers import barrett_hand, pr2_gripper
+    from jaxgrasp.planners.templates import library as tl
+
+    files: dict[str, dict] = {}
+    grippers = {"pr2": (pr2_gripper(), PR2_TRAINING), "barrett": (barrett_hand(),
+                                                                  BARRETT_TRAINING)}
+    for name in names:
+        gripper, training = grippers[name]
+        if small:
+            training = SMALL_TEMPLATES[name]
+        t0 = time.perf_counter()
+        attempts: list = []
+        library = make_library(gripper, training, seed=seed, log=attempts)
+        rel = f"templates/{name}.npz"
+        tl.save_library(library, out / rel)
+        log(f"templates/{name}: {library.num_entries} demonstrations "
+            f"({time.perf_counter() - t0:.1f} s)")
+        files[rel] = dict(
+            kind="template_library", gripper=name, format=tl.FORMAT_NAME,
+            format_version=tl.FORMAT_VERSION, num_entries=library.num_entries,
+            entries=list(library.names), training_families=dict(training),
+            made_by=("jaxgrasp.compose.demos.make_library: the scripted teacher's proposals "
+                     "simulated on MuJoCo C, the preferred successful one kept per object"),
+        )
+    return files
+
+
+def build_templates(*, out: str | os.PathLike = DATA_DIR, seed: int = 0,
+                    names: tuple[str, ...] = TEMPLATE_GRIPPERS, log=print) -> dict:
+    """Rebuilds the template libraries ``names`` under ``out`` and updates their entries in
+    the existing manifest there (the other entries are kept); returns the manifest.
+
+    Args:
+      out: the data folder holding ``manifest.json`` (from a full :func:`build`).
+      seed: the one seed of the build (the manifest's seed must match).
+      names: which libraries (``"pr2"``, ``"barrett"``).
+      log: a callable for progress lines.
+    """
+    from jaxgrasp.io import atomic_write_text
+
+    out = Path(out)
+    path = out / MANIFEST
+    if not path.exists():
+        raise ValueError(f"out: no {MANIFEST} in {str(out)!r}; run the full build first")
+    manifest = json.loads(path.read_text())
+    if manifest.get("seed") != seed or manifest.get("small"):
+        raise ValueError(f"seed: the manifest in {str(out)!r} was built with seed "
+                         f"{manifest.get('seed')} (small={manifest.get('small')}), not {seed}")
+    unknown = sorted(set(names) - set(TEMPLATE_GRIPPERS))
+    if unknown:
+        raise ValueError(f"names: unknown template libraries {unknown}; known: "
+                         f"{list(TEMPLATE_GRIPPERS)}")
+    files = _template_files(out=out, seed=seed, small=False, names=names, log=log)
+    for rel, entry in files.items():
+        entry["bytes"] = (out / rel).stat().st_size
+        entry["sha256"] = _sha256(out / rel)
+    manifest["files"].update(files)
+    atomic_write_text(path, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    return manifest
+
+
 def main(*, argv: list[str] | None = None) -> int:
     """The command line of the build (see the module docstring); returns the exit code."""
     parser = argparse.ArgumentParser(prog="python -m jaxgrasp.data.build",
@@ -124,10 +170,22 @@ def main(*, argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=DATA_DIR, help="destination folder")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--small", action="store_true", help="reduced build (tests)")
+    parser.add_argument("--templates-only", action="store_true",
+                        help="rebuild the template libraries only (manifest updated)")
+    parser.add_argument("--gripper", choices=TEMPLATE_GRIPPERS, action="append",
+                        help="with --templates-only: this library (repeatable; default all)")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                         help="simulator processes for the labels")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
+    if args.templates_only:
+        manifest = build_templates(out=args.out, seed=args.seed,
+                                   names=tuple(args.gripper or TEMPLATE_GRIPPERS),
+                                   log=lambda line: print(line, file=sys.stderr, flush=True))
+        print(json.dumps({"out": str(args.out), "seconds": round(time.perf_counter() - t0, 1),
+                          "rebuilt": sorted(f for f in manifest["files"]
+                                            if f.startswith("templates/"))}, indent=1))
+        return 0
     manifest = build(out=args.out, seed=args.seed, small=args.small, workers=args.workers,
                      log=lambda line: print(line, file=sys.stderr, flush=True))
     total = sum(f["bytes"] for f in manifest["files"].values())

@@ -505,6 +505,28 @@ def _b_bar(p, rng):
     return (_box(p["half_length"], p["half_width"], p["half_height"]),)
 
 
+def _b_flashlight(p, rng):
+    """A handle-like torch lying along x: a 12-sided prism body and a wider prism head
+    (so it rests on its side, as the paper's flashlight demonstration did)."""
+    bl, br = p["body_half_length"], p["body_radius"]
+    hl, hr = p["head_half_length"], p["head_radius"]
+    along_x = _z_to((1, 0, 0))
+    body = prism_geom(br, bl, sides=12, quat=along_x, pos=(-hl, 0.0, 0.0))
+    head = prism_geom(hr, hl, sides=12, top_radius=hr, quat=along_x, pos=(bl, 0.0, 0.0))
+    return (body, head)
+
+
+def _b_rolling_pin(p, rng):
+    """A long prism roller with a thinner capsule handle at each end (lying along x)."""
+    length, r = p["half_length"], p["radius"]
+    hl, hr = p["handle_half_length"], p["handle_radius"]
+    along_x = _z_to((1, 0, 0))
+    roller = prism_geom(r, length, sides=12, quat=along_x)
+    left = _capsule(hr, hl, quat=along_x, pos=(-length - hl, 0.0, 0.0))
+    right = _capsule(hr, hl, quat=along_x, pos=(length + hl, 0.0, 0.0))
+    return (roller, left, right)
+
+
 def _quat_rotate(q, v) -> np.ndarray:
     """Rotates vector ``v`` by the (w, x, y, z) quaternion ``q``."""
     return geometry.quat_rotate(np.asarray(q, float), np.asarray(v, float))
@@ -647,6 +669,16 @@ _FAMILY_LIST = [
        (0.08, 0.35), _b_gear, "disc with 6 box teeth", ferromagnetic=True, friction=0.6),
     _f("remote", {"hx": (0.06, 0.08), "hy": (0.02, 0.028), "hz": (0.008, 0.012)},
        (0.08, 0.2), _b_remote, "remote control: box with rounded ends"),
+    # seed 004 (issue 13): handle-like objects for the 3-finger hand's demonstrations and
+    # tests; placed only when named, so that scenes drawn from all families stay as they were
+    _f("flashlight", {"body_half_length": (0.05, 0.07), "body_radius": (0.013, 0.017),
+                      "head_half_length": (0.015, 0.022), "head_radius": (0.022, 0.028)},
+       (0.12, 0.3), _b_flashlight, "flashlight: 12-sided prism body, wider prism head",
+       sampled=False),
+    _f("rolling_pin", {"half_length": (0.07, 0.1), "radius": (0.022, 0.03),
+                       "handle_half_length": (0.025, 0.035), "handle_radius": (0.008, 0.011)},
+       (0.2, 0.45), _b_rolling_pin, "rolling pin: prism roller, capsule handles",
+       sampled=False),
     # seed 003's case study: fixed dimensions, cast iron (7200 kg/m^3 x 218 cm^3 = 1.7 kg)
     _f("valve_housing", {}, (1.7, 1.7), _b_valve_housing,
        "seed 003's valve housing: flange, bored body, two ports (12 convex pieces)",
