@@ -18,12 +18,26 @@ Kinds:
   parallel_jaw: two slide fingers (pads = the finger boxes, friction ``GripperSpec.friction``)
     with position servos whose force is limited to ``max_force``; the servo target lies
     ``close_overshoot`` beyond full closure so that the limit binds on any object.
-  three_finger: Barrett-like; a thumb at +x and two fingers at -x on spread hinges (one
+  three_finger: Barrett-like (BH8); a thumb at +x and two fingers at -x on spread hinges (one
     spread joint drives both through a joint equality), knuckles at 3/4 of the palm's half
-    width, each finger a proximal and a distal box rigidly bent by 30 degrees on one
-    actuated flexion hinge (torque limit ``max_force * finger_length``) that bends outwards
-    past straight (to -0.8 rad) for wide openings; the flexion target lies 0.8 rad beyond
-    the open angle (a finger driven on to full flexion slides over a round object).
+    width. Each finger has two links on two hinges: the proximal link (60 % of
+    ``finger_length``) on the actuated flexion hinge (torque limit ``max_force *
+    finger_length``, the thumb twice that), which bends outwards past straight (to -0.8 rad)
+    for wide openings, and the distal link (40 %) on its own hinge at the proximal link's
+    tip, at rest bent inwards by 30 degrees (the lower end of its range; its travel is 1 rad
+    beyond). The flexion target lies 0.8 rad beyond the open angle (a finger driven on to
+    full flexion slides over a round object). Coupling and breakaway: the BH8 drives both
+    links of a finger from one motor and, once the proximal link is stopped, lets the
+    distal link wind on (the TorqueSwitch). Here the distal link has its own force-limited
+    servo, commanded together with the proximal one (one finger command sets both targets,
+    :func:`finger_controls`), whose torque limit is ``_BARRETT_DISTAL_TORQUE`` (10 %) of the
+    proximal link's: in free space and past a stalled proximal link with nothing pressing on
+    the fingertip the distal link curls in, while a contact on the fingertip holds it at its
+    rest bend (as the BH8's non-backdrivable drive holds a finger whose tip is blocked).
+    Measured on a probe set of 216 top and side grasps on spheres, cylinders and boxes
+    (MuJoCo C, papers' rule): distal torque 10 % lifts 127, 25 % 109, 60 % 86, against 134
+    for the former one-hinge finger (30-degree bend fixed); a strong distal drive wraps
+    round objects below their equator but pushes fingertip grasps off, so it stays weak.
   vacuum / magnetic: a cup or plate box of half-side 0.886 ``cup_radius`` (the disc's area)
     at z in [-0.005, 0]; the attraction is an applied force (``jaxgrasp.sim.attraction``).
   expandable: three jaws at 0/120/240 degrees on radial slides, pushed outwards with a
@@ -244,10 +258,10 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
                             gravcomp=1.0)
         djoint = f"gripper_finger{k + 1}_distal_joint"
         tip.add_joint(name=djoint, type=_HINGE, axis=[0, 1, 0], range=distal_range,
-                      limited=True, damping=config.finger_damping * 0.002, armature=0.0005)
+                      limited=True, damping=config.finger_damping * 0.004, armature=0.005)
         dname = f"gripper_finger{k + 1}_distal"
         _geom(tip, dname, (t / 2, gripper.pad_width / 2, distal / 2), (-t / 2, 0, distal / 2),
-              gripper, 0.5 * config.finger_mass)
+              gripper, config.finger_mass)
         geoms += [gname, dname]
         finger_joints.append(joint)
         finger_bodies.append(body.name)
