@@ -58,7 +58,7 @@ def config():
 LIFTS = {
     "sphere-top": ("sphere", (0.04,), DOWN, (0.0, 0.0, 0.045)),
     "sphere-side": ("sphere", (0.075,), SIDE, (0.0, -0.01, 0.075)),
-    "cylinder-top": ("cylinder", (0.035, 0.06), DOWN, (0.0, 0.0, 0.09)),
+    "cylinder-top": ("cylinder", (0.035, 0.06), DOWN, (0.0, 0.0, 0.06)),
     "cylinder-side": ("cylinder", (0.035, 0.1), SIDE, (0.0, -0.01, 0.11)),
     "box-top": ("box", (0.03, 0.03, 0.05), DOWN, (0.0, 0.0, 0.08)),
     "box-side": ("box", (0.03, 0.04, 0.1), SIDE, (0.0, -0.01, 0.11)),
@@ -125,10 +125,10 @@ def test_distal_links_wind_on_only_when_unopposed(config):
     scene = _scene("box", (0.03, 0.03, 0.05))
     q_free, sim = _trace(scene, _grasps([(0.0, 0.0, 0.4)], 0.06, DOWN), config, hand)
     rest = sim.model.jnt_range[sim.model.joint("gripper_finger1_distal_joint").id][0]
-    assert np.all(q_free[-1, 3:6] > rest + 0.15), f"distal {q_free[-1, 3:6]} (rest {rest:.2f})"
+    assert np.all(q_free[-1, 3:6] > rest + 0.06), f"distal {q_free[-1, 3:6]} (rest {rest:.2f})"
     grasp = _grasps([(0.0, 0.0, 0.08)], 0.06, DOWN)
     q_pinch, _ = _trace(scene, grasp, config, hand)
-    assert np.all(np.abs(q_pinch[-1, 3:6] - rest) < 0.1), q_pinch[-1, 3:6]
+    assert np.all(np.abs(q_pinch[-1, 3:6] - rest) < 0.04), q_pinch[-1, 3:6]
     assert np.all(q_pinch[-1, :3] < q_free[-1, :3] - 0.3)  # the proximal links stopped
     assert bool(evaluate(scene, grasp, gripper=hand, config=config).success_paper[0])
 

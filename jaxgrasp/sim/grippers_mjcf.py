@@ -34,10 +34,14 @@ Kinds:
     proximal link's: in free space and past a stalled proximal link with nothing pressing on
     the fingertip the distal link curls in, while a contact on the fingertip holds it at its
     rest bend (as the BH8's non-backdrivable drive holds a finger whose tip is blocked).
-    Measured on a probe set of 216 top and side grasps on spheres, cylinders and boxes
-    (MuJoCo C, papers' rule): distal torque 10 % lifts 127, 25 % 109, 60 % 86, against 134
-    for the former one-hinge finger (30-degree bend fixed); a strong distal drive wraps
-    round objects below their equator but pushes fingertip grasps off, so it stays weak.
+    The distal link is as heavy as the proximal one (``finger_mass``), its hinge has 10x
+    the proximal armature and the same damping: a light, free-swinging distal link made the
+    fingers chatter (more sim_unstable rollouts, MJX and C apart). Measured on a probe set
+    of 216 top and side grasps on spheres, cylinders and boxes (MuJoCo C, papers' rule,
+    3 seeds of 72): this hand lifts 137; with a light distal link (half the mass, armature
+    0.0005) 127 at a 10 % distal torque, 109 at 25 %, 86 at 60 %; the former one-hinge
+    finger (30-degree bend fixed) 134. A strong distal drive wraps round objects below their
+    equator but pushes fingertip grasps off, so it stays weak.
   vacuum / magnetic: a cup or plate box of half-side 0.886 ``cup_radius`` (the disc's area)
     at z in [-0.005, 0]; the attraction is an applied force (``jaxgrasp.sim.attraction``).
   expandable: three jaws at 0/120/240 degrees on radial slides, pushed outwards with a
