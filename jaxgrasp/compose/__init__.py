@@ -4,12 +4,9 @@ experiments/ import both).
 - :mod:`jaxgrasp.compose.demos`: seed 004's scripted teacher, demonstrations labelled by
   simulation, into template libraries.
 - :mod:`jaxgrasp.compose.networks`: seed 003's networks trained on simulator labels.
-<<<<<<< HEAD
 - :mod:`jaxgrasp.compose.tune`: gradient tuning of the planners' cost weights against
   simulated outcomes (``jaxgrasp tune``).
-=======
 - :mod:`jaxgrasp.compose.report`: failure tables and contact sheets of reproductions.
->>>>>>> hand13
 
 Submodules are imported on use (they pull in MuJoCo and the simulator).
 """
