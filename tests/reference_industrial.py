@@ -39,5 +39,5 @@ def axis_terms_np(point, closing, axis_point, axis_dir, area, along_axis):
 
 
 def slenderness_np(area, perimeter):
-    """p3 = 4 pi A / P^2."""
-    return 4.0 * math.pi * area / perimeter ** 2
+    """p3 = 4 sqrt(A) / P (the paper's slenderness; see features.py)."""
+    return 4.0 * math.sqrt(area) / perimeter

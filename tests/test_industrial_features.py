@@ -24,11 +24,11 @@ def test_box_parameters_by_hand(box_case):
     _, _, p = box_case
     # Box 100 x 60 x 40 mm, centre of gravity shifted 25 mm along +x, assembly axis centred.
     a_y, a_x, a_top = 0.1 * 0.04, 0.06 * 0.04, 0.1 * 0.06
-    expected_13 = [0.4, 1.0, 4 * math.pi * a_y / 0.28 ** 2, 0.6, 1.0, 1.0,
+    expected_13 = [0.4, 1.0, 4 * math.sqrt(a_y) / 0.28, 0.6, 1.0, 1.0,
                    0.1 * math.sqrt(a_y) / 0.025, 0.0, 1.0, 1.0, 0.6, 1.0]
-    expected_24 = [0.4, a_x / a_y, 4 * math.pi * a_x / 0.2 ** 2, 1.0, 1.0, 1.0,
+    expected_24 = [0.4, a_x / a_y, 4 * math.sqrt(a_x) / 0.2, 1.0, 1.0, 1.0,
                    0.1 * math.sqrt(a_x) / 0.025, 1.0, 1.0, 1.0, 0.6, 1.0]
-    expected_top = [0.0, 1.0, 4 * math.pi * a_top / 0.32 ** 2, 0.0, 0.0, 0.0,
+    expected_top = [0.0, 1.0, 4 * math.sqrt(a_top) / 0.32, 0.0, 0.0, 0.0,
                     0.1 * math.sqrt(a_top) / 0.025, 1.0, 1.0, 1.0, 0.6, 1.0]
     np.testing.assert_allclose(p[("two_jaw", "1-3")], expected_13, atol=1e-5)
     np.testing.assert_allclose(p[("two_jaw", "2-4")], expected_24, atol=1e-5)

@@ -8,7 +8,7 @@ numbering (the issue text says "p1..p11" but lists the same twelve):
 p1    surface combination: index of Table 1's combination / (number of combinations - 1)
 p2    available area A / A_max (A: area of S12 = S1* n S2*; A_max: the largest A among the
       object's potential grasps of the same gripper class)
-p3    slenderness of the available area 4 pi A / P^2 (P: perimeter of S12)
+p3    slenderness of the available area 4 sqrt(A) / P (P: perimeter of S12); see below
 p4    distance between surfaces u / u_max (u = |G1 G2|; u_max as A_max)
 p5    mutual orientation |n1 . n2|
 p6    external (1) or internal (0) grasp
@@ -24,6 +24,14 @@ p12   surface regularity p_shp * p_dstr
 ====  ======================================================================================
 
 Reconstructions (the paper's text does not give these; written here and in the report):
+
+* p3. The extracted text reads "p3 = 4(A/P": a glyph was lost between "4" and "A". The same
+  glyph is lost in p7, "0.1(A/v if v*0.1(A", where it can only be a square root (0.1 sqrt(A)
+  is a length compared with the distance v; "*" is the lost ">="). Read the same way, p3 =
+  4 sqrt(A) / P: dimensionless, 1 for a square, 2 / sqrt(pi) = 1.128 for a disc and towards
+  0 for a slender strip (a x b with b << a: 2 sqrt(b / a)). The alternative isoperimetric
+  ratio 4 pi A / P^2 needs a pi and a square that the text does not have. So a "low
+  slenderness" (the case study's praise of surface 1) is a high p3.
 
 * p8/p10 when the GCP lies on the axis (v = 0, r undefined): the largest |q . r| over all r
   orthogonal to the axis, i.e. |q - (q . a) a| (1 when the jaws close across the axis).
@@ -261,7 +269,7 @@ def _one_grasp(g: GraspArrays, context: ObjectContext, area_max, dist_max) -> ja
     u = _safe_sqrt(jnp.dot(u_vec, u_vec))
     p1 = g.combination.astype(jnp.float32) / (len(COMBINATIONS) - 1)
     p2 = _safe_div(g.area, area_max[g.gripper], 1.0)
-    p3 = _safe_div(4.0 * jnp.pi * g.area, g.perimeter ** 2, 0.0)
+    p3 = _safe_div(4.0 * _safe_sqrt(g.area), g.perimeter, 0.0)
     p4 = jnp.where(single, 0.0, _safe_div(u, dist_max[g.gripper], 1.0))
     p5 = jnp.abs(jnp.dot(g.normal_1, g.normal_2))
     p6 = g.external
