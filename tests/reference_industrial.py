@@ -41,3 +41,20 @@ def axis_terms_np(point, closing, axis_point, axis_dir, area, along_axis):
 def slenderness_np(area, perimeter):
     """p3 = 4 sqrt(A) / P (the paper's slenderness; see features.py)."""
     return 4.0 * math.sqrt(area) / perimeter
+
+
+def convex_intersection_shapely(a, b):
+    """(area, perimeter, centroid) of the intersection of two 2D polygons (shapely)."""
+    from shapely.geometry import Polygon
+
+    inter = Polygon(a).buffer(0).intersection(Polygon(b).buffer(0))
+    if inter.is_empty:
+        return 0.0, 0.0, None
+    return float(inter.area), float(inter.length), np.asarray(inter.centroid.coords[0])
+
+
+def random_convex_polygon(rng, count, centre=(0.0, 0.0), radius=1.0):
+    """A random convex polygon of ``count`` vertices (sorted angles on a jittered circle)."""
+    angles = np.sort(rng.uniform(0, 2 * math.pi, count))
+    r = radius * rng.uniform(0.7, 1.0)
+    return np.stack([centre[0] + r * np.cos(angles), centre[1] + r * np.sin(angles)], -1)

@@ -1,4 +1,10 @@
-"""Seed 003's training examples and their labels by simulation (section 6.1, Table 4).
+"""Seed 003's training examples and their two label sources (section 6.1, Table 4).
+
+Two label sources, reported separately (:mod:`jaxgrasp.compose.networks`): the expert rubric
+(:func:`rubric_labels`, the default: the paper's procedure, a human expert's judgement
+written down in :mod:`jaxgrasp.planners.industrial.rubric`) and the physics oracle
+(:func:`simulate_labels`, below), whose networks also see the absolute size and mass
+(:func:`physics_inputs`), since its labels depend on them.
 
 Moved here from ``jaxgrasp.planners.industrial`` (issue 12): the examples carry the
 simulator's primitives and are labelled by rolling grasps out in ``jaxgrasp.sim``, and a
@@ -25,7 +31,8 @@ Labels:
 
 * (a) a CSV file written by a user (:func:`load_labels_csv`: columns ``example_id``,
   ``gripper``, ``label`` with one of the five judgements or an intermediate one);
-* (b) the default expert, measured rather than invented (:func:`simulate_labels`): every
+* (b) the expert rubric (:func:`rubric_labels`; the default of ``train_networks``);
+* (c) the physics oracle, measured rather than judged (:func:`simulate_labels`): every
   example's grasp is rolled out ``num_perturbations`` times in ``jaxgrasp.sim.evaluate``
   (MuJoCo C) with the grasp pose perturbed (the first copy unperturbed; lateral position
   noise ``position_noise`` m orthogonal to the approach, rotation noise
@@ -72,6 +79,7 @@ from jaxgrasp.grippers import (
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners.industrial.features import parameters_of
 from jaxgrasp.planners.industrial.rbf import JUDGEMENTS, judgement_level
+from jaxgrasp.planners.industrial.rubric import rubric_levels
 from jaxgrasp.planners.industrial.rules import GRIPPER_CLASSES, PotentialGrasp, potential_grasps
 from jaxgrasp.planners.industrial.surfaces import ObjectDescription, Regularity, Surface
 from jaxgrasp.scene.spec import GeomSpec, ObjectSpec, PlacedObject, SceneSpec
@@ -94,6 +102,8 @@ __all__ = [
     "hex_prism_object",
     "hollow_cylinder_object",
     "load_labels_csv",
+    "physics_inputs",
+    "rubric_labels",
     "sim_grasp_centre",
     "simulate_labels",
     "valve_housing_mesh",
@@ -386,6 +396,37 @@ def build_examples(objects: list[ExampleObject], *, seed: int = 0,
 
 # -------------------------------------------------------------------------------- labels
 
+def rubric_labels(examples: list[Example]) -> dict[tuple[str, str], int]:
+    """The expert rubric's level of every example (deterministic; no simulation).
+
+    Returns:
+      ``{(example_id, gripper): level 0..8}``.
+    """
+    if not examples:
+        return {}
+    levels = rubric_levels(np.array([e.parameters for e in examples], np.float64),
+                           [e.gripper for e in examples])
+    return {(e.example_id, e.gripper): int(v) for e, v in zip(examples, levels)}
+
+
+# Scales of the absolute inputs of the physics networks (about 1 at the families' largest).
+PHYSICS_SCALES = {"sqrt_area": 0.1, "width": 0.1, "mass": 2.0}
+PHYSICS_INPUT_NAMES = ("sqrt_area", "width", "mass")
+
+
+def physics_inputs(example: Example, obj: ExampleObject) -> tuple[float, ...]:
+    """p1..p12 and the absolute inputs the physics labels depend on (15 floats).
+
+    sqrt(A) / 0.1 m (the available area's size), u / 0.1 m (the distance G1 G2: the jaw
+    opening; 0 for single-surface grasps) and mass / 2 kg: the per-object normalised p's
+    hide all three, and a grasp that holds a 20 mm part may drop a 90 mm one.
+    """
+    g = example.grasp
+    return tuple(example.parameters) + (
+        math.sqrt(max(g.area, 0.0)) / PHYSICS_SCALES["sqrt_area"],
+        g.width / PHYSICS_SCALES["width"], float(obj.mass) / PHYSICS_SCALES["mass"])
+
+
 def bin_success_rate(rate: float) -> str:
     """The five-class label of a success rate (``BINS``)."""
     if not np.isfinite(rate):
@@ -630,9 +671,13 @@ def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
 
 
 def cached_labels(examples: list[Example], objects: list[ExampleObject], *,
-                  path: str | Path = "out/industrial/labels.csv", **sim_options
-                  ) -> dict[tuple[str, str], int]:
-    """Labels from the cache CSV, computing (and caching) the missing ones in the simulator."""
+                  path: str | Path = "out/industrial/labels.csv", with_rates: bool = False,
+                  **sim_options):
+    """Labels from the cache CSV, computing (and caching) the missing ones in the simulator.
+
+    Returns:
+      ``{(example_id, gripper): level}``, or ``(levels, success_rates)`` with ``with_rates``.
+    """
     path = Path(path)
     labels: dict[tuple[str, str], int] = {}
     rates: dict[tuple[str, str], float] = {}
@@ -649,5 +694,8 @@ def cached_labels(examples: list[Example], objects: list[ExampleObject], *,
         labels.update(new_levels)
         rates.update(new_rates)
         write_labels_csv(path, labels, extra=rates)
-    return {k: v for k, v in labels.items()
-            if k in {(e.example_id, e.gripper) for e in examples}}
+    wanted = {(e.example_id, e.gripper) for e in examples}
+    levels = {k: v for k, v in labels.items() if k in wanted}
+    if with_rates:
+        return levels, {k: v for k, v in rates.items() if k in wanted}
+    return levels

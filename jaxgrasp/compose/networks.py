@@ -1,14 +1,25 @@
-"""Seed 003's RBF networks trained on labels from the simulator (a composition).
+"""Seed 003's RBF networks, trained on the expert rubric's labels or on the simulator's.
 
 Dini & Failli 2000, section 6.1 and Table 5: the example families of
-:mod:`jaxgrasp.compose.labels` give potential grasps and their parameters
-p1..p12; each is labelled (a user's CSV, or by default the measured expert of
-:func:`~jaxgrasp.compose.labels.simulate_labels`: success rate under pose
-perturbations in MuJoCo C, binned), a test split is held out, and one network per gripper
-class of Table 5 (two-jaw, magnetic, vacuum) is trained with Fig. 7's procedure
-(:func:`~jaxgrasp.planners.industrial.rbf.train_network`). Host-side and impure (simulation);
-``experiments/seed003_case_study.py`` and ``python -m jaxgrasp.data.build`` both call
-:func:`train_networks`.
+:mod:`jaxgrasp.compose.labels` give potential grasps and their parameters p1..p12; each is
+labelled by one of two sources, reported separately:
+
+* ``"rubric"`` (the default, the paper's procedure): the written-down expert judgement of
+  :mod:`jaxgrasp.planners.industrial.rubric` from p1..p12 and the class (no simulation);
+  the networks take p1..p12, as the paper's;
+* ``"physics"``: the measured oracle of :func:`~jaxgrasp.compose.labels.simulate_labels`
+  (success rate under pose perturbations in MuJoCo C, binned). Its labels follow absolute
+  size and mass, which the per-object normalised p's hide, so its networks take
+  :func:`~jaxgrasp.compose.labels.physics_inputs`: p1..p12 and three absolute inputs
+  (sqrt(A), the jaw opening u, the part's mass);
+* or a user's CSV (``labels_csv``), on p1..p12.
+
+A test split (``heldout``) is held out per class and never seen in training; one network
+per gripper class (all five: Table 5's two-jaw, magnetic and vacuum and the three-jaw and
+expandable ones it leaves out "for brevity") is trained with Fig. 7's procedure
+(:func:`~jaxgrasp.planners.industrial.rbf.train_network`). Host-side and impure (the physics
+source simulates); ``experiments/seed003_case_study.py`` and ``python -m jaxgrasp.data.build``
+both call :func:`train_networks`.
 """
 
 from __future__ import annotations
@@ -23,15 +34,20 @@ import numpy as np
 from jaxgrasp.compose import labels as examples
 from jaxgrasp.planners.industrial import rbf
 from jaxgrasp.planners.industrial.config import load_planner_config
+from jaxgrasp.planners.industrial.rubric import rubric_levels
+from jaxgrasp.planners.industrial.rules import GRIPPER_CLASSES
 
-__all__ = ["DEFAULT_CONFIG", "GRIPPERS", "PAPER_TABLE5", "TrainedNetworks", "train_and_score",
-           "train_networks"]
+__all__ = ["DEFAULT_CONFIG", "GRIPPERS", "LABEL_SOURCES", "PAPER_TABLE5", "TrainedNetworks",
+           "select_spread", "train_and_score", "train_networks"]
 
-GRIPPERS = ("two_jaw", "magnetic", "vacuum")
+GRIPPERS = GRIPPER_CLASSES
+LABEL_SOURCES = ("rubric", "physics")
 PAPER_TABLE5 = {  # gripper: (training set size, error goal, neuron limit, neurons reached)
     "two_jaw": (326, 4.0, 250, 191),
     "magnetic": (80, 1.0, 150, 64),
     "vacuum": (100, 1.0, 150, 85),
+    "three_jaw": (None, None, None, None),   # not in Table 5 ("for brevity")
+    "expandable": (None, None, None, None),
 }
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "planners" / "industrial.yaml"
 
@@ -46,6 +62,10 @@ class TrainedNetworks:
         the values depend only on the inputs).
       heldout: per class the held-out accuracy and the majority baseline.
       labels_source: how the labels were made (one line).
+      source: ``"rubric"``, ``"physics"`` or ``"csv"``.
+      inputs: per class the network inputs ``[N, D]`` of ``examples`` (D = 12, or 15 for
+        the physics source).
+      success_rates: ``{(example_id, gripper): rate}`` when the physics source ran, else {}.
       num_examples: examples labelled over all classes.
       train_seconds: per class wall-clock training time (kept apart from ``table5``).
       splits: per class ``(test, pool)`` example indices.
@@ -62,6 +82,9 @@ class TrainedNetworks:
     splits: dict
     examples: dict
     levels: dict
+    source: str = "rubric"
+    inputs: dict = dataclasses.field(default_factory=dict)
+    success_rates: dict = dataclasses.field(default_factory=dict)
 
 
 def train_and_score(key, x, y, pool, test, *, config: rbf.TrainConfig):
@@ -76,18 +99,48 @@ def train_and_score(key, x, y, pool, test, *, config: rbf.TrainConfig):
     return params, report, exact, within
 
 
-def train_networks(*, seed: int = 0, quick: bool = False, num_perturbations: int = 8,
+def select_spread(key, x, y, pool, *, config: rbf.TrainConfig, spreads: tuple[float, ...],
+                  fraction: float) -> tuple[rbf.TrainConfig, dict]:
+    """The spread with the best exact accuracy on an inner validation split of ``pool``.
+
+    The paper gives no spread. The pool (never the held-out test split) is split once:
+    ``fraction`` of it validates, the rest trains with Fig. 7's procedure. A spread whose
+    network reaches the error goal comes first, then the inner exact accuracy, then fewer
+    neurons.
+
+    Returns:
+      ``(config with the chosen spread, {spread: (inner exact, neurons, goal reached)})``.
+    """
+    pool = np.asarray(pool)
+    order = np.asarray(jax.random.permutation(key, len(pool)))
+    n_val = max(1, int(round(fraction * len(pool))))
+    inner_val, inner_train = pool[order[:n_val]], pool[order[n_val:]]
+    scores = {}
+    for spread in spreads:
+        cfg = dataclasses.replace(config, spread=float(spread),
+                                  max_neurons=max(1, min(config.max_neurons, len(inner_train))))
+        _, report, exact, _ = train_and_score(key, x, y, inner_train, inner_val, config=cfg)
+        scores[float(spread)] = (exact, report.neurons, bool(report.goal_reached))
+    # Table 5's error goal first, then inner accuracy, then fewer neurons
+    best = max(scores, key=lambda s: (scores[s][2], scores[s][0], -scores[s][1]))
+    return dataclasses.replace(config, spread=best), {str(k): v for k, v in scores.items()}
+
+
+def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False,
+                   num_perturbations: int = 8, grippers: tuple[str, ...] = GRIPPERS,
                    heldout: float = 0.2, labels_csv: str | Path | None = None,
                    cache: str | Path | None = None, workers: int = 1,
                    config_path: str | Path = DEFAULT_CONFIG, max_examples: int | None = None,
-                   progress=None) -> TrainedNetworks:
-    """The Table 5 networks, from labels by simulation (or from a user's CSV).
+                   choose_spread: bool = True, progress=None) -> TrainedNetworks:
+    """The Table 5 networks of every class, from the rubric, the simulator or a user's CSV.
 
     Args:
+      labels: ``"rubric"`` (default) or ``"physics"``; ignored when ``labels_csv`` is given.
+      grippers: the classes to train (default all five).
       seed: seeds everything: the examples' subsampling, the quick subsample
         (``np.random.default_rng(seed)``), the labels' perturbations and the training key
         ``jax.random.key(seed)`` (split per class into the held-out split and training).
-      quick: fewer examples per class (120 two-jaw, 60 magnetic and vacuum) and at most 4
+      quick: fewer examples per class (120 two-jaw, 60 for the others) and at most 4
         perturbations.
       num_perturbations: rollouts per example for the simulated labels.
       heldout: test fraction per class (never seen in training).
@@ -96,17 +149,25 @@ def train_networks(*, seed: int = 0, quick: bool = False, num_perturbations: int
       workers: simulator processes for the labels.
       config_path: ``configs/planners/industrial.yaml`` (Table 5's training settings).
       max_examples: a cap per class after ``quick`` (small builds for tests).
+      choose_spread: choose each class's neuron spread among the YAML's
+        ``training.selection.spreads`` on an inner split of the training pool
+        (:func:`select_spread`); False: the YAML's ``spread``.
       progress: optional ``(done, total)`` callback while simulating.
     Returns:
       :class:`TrainedNetworks`.
     """
     if not 0.0 <= heldout < 1.0:
         raise ValueError(f"heldout must be in [0, 1), got {heldout}")
+    if labels not in LABEL_SOURCES:
+        raise ValueError(f"labels: unknown source {labels!r}; known: {LABEL_SOURCES}")
+    unknown = sorted(set(grippers) - set(GRIPPER_CLASSES))
+    if unknown or not grippers:
+        raise ValueError(f"grippers: unknown or no classes {unknown}; known: {GRIPPER_CLASSES}")
     objects = examples.example_objects()
     all_examples = examples.build_examples(objects, seed=seed)
     rng = np.random.default_rng(seed)
     chosen = []
-    for g in GRIPPERS:
+    for g in grippers:
         pool = [e for e in all_examples if e.gripper == g]
         caps = [len(pool)]
         if quick:
@@ -118,36 +179,58 @@ def train_networks(*, seed: int = 0, quick: bool = False, num_perturbations: int
             pool = [pool[i] for i in sorted(rng.choice(len(pool), cap, replace=False))]
         chosen.extend(pool)
     perturbations = min(4, num_perturbations) if quick else num_perturbations
+    rates: dict = {}
+    by_name = {o.name: o for o in objects}
     if labels_csv is not None:
-        labels = examples.load_labels_csv(labels_csv)
-        chosen = [e for e in chosen if (e.example_id, e.gripper) in labels]
+        level_of = examples.load_labels_csv(labels_csv)
+        chosen = [e for e in chosen if (e.example_id, e.gripper) in level_of]
         source = f"user CSV {Path(labels_csv).name}"
+        kind = "csv"
+    elif labels == "rubric":
+        level_of = examples.rubric_labels(chosen)
+        source = ("expert rubric (jaxgrasp.planners.industrial.rubric: the criteria of "
+                  "sections 4-6 as a geometric-mean compromise times p12, nine levels)")
+        kind = "rubric"
     else:
         options = dict(num_perturbations=perturbations, seed=seed, workers=workers,
                        progress=progress)
         if cache is not None:
-            labels = examples.cached_labels(chosen, objects, path=cache, **options)
+            level_of, rates = examples.cached_labels(chosen, objects, path=cache,
+                                                     with_rates=True, **options)
         else:
-            labels, _ = examples.simulate_labels(chosen, objects, **options)
-        source = (f"simulator: success rate of {perturbations} perturbed rollouts per example "
-                  "(jaxgrasp.sim.evaluate, MuJoCo C), binned by "
-                  "jaxgrasp.compose.labels.BINS")
+            level_of, rates = examples.simulate_labels(chosen, objects, **options)
+        source = (f"physics oracle: success rate of {perturbations} perturbed rollouts per "
+                  "example (jaxgrasp.sim.evaluate, MuJoCo C), binned by "
+                  "jaxgrasp.compose.labels.BINS; inputs p1..p12 + sqrt(A), u, mass")
+        kind = "physics"
     training = load_planner_config(config_path)["training"]
     key = jax.random.key(seed)
     table5, held, nets, seconds, splits, used, levels = {}, {}, {}, {}, {}, {}, {}
-    for g in GRIPPERS:
+    inputs = {}
+    for g in grippers:
         exs = [e for e in chosen if e.gripper == g]
         if len(exs) < 2:
             raise ValueError(f"labels: class {g!r} has {len(exs)} labelled examples, need 2")
-        x = np.array([e.parameters for e in exs], np.float32)
-        y = np.array([labels[(e.example_id, e.gripper)] for e in exs])
+        if kind == "physics":
+            x = np.array([examples.physics_inputs(e, by_name[e.object_name]) for e in exs],
+                         np.float32)
+        else:
+            x = np.array([e.parameters for e in exs], np.float32)
+        y = np.array([level_of[(e.example_id, e.gripper)] for e in exs])
         key, k_split, k_train = jax.random.split(key, 3)
         order = np.asarray(jax.random.permutation(k_split, len(exs)))
         n_test = int(round(heldout * len(exs)))
         test, pool = order[:n_test], order[n_test:]
         cfg = rbf.TrainConfig(**{**training.get("common", {}), **training[g]})
-        cfg = dataclasses.replace(cfg, max_neurons=min(cfg.max_neurons, len(pool)))
+        cfg = dataclasses.replace(cfg, max_neurons=max(1, min(cfg.max_neurons, len(pool))))
         t1 = time.perf_counter()
+        selection = training.get("selection") or {}
+        spread_scores = {}
+        if choose_spread and selection.get("spreads") and len(pool) >= 10:
+            key, k_sel = jax.random.split(key)
+            cfg, spread_scores = select_spread(k_sel, x, y, pool, config=cfg,
+                                               spreads=tuple(selection["spreads"]),
+                                               fraction=float(selection["inner_fraction"]))
         params, report, exact, within = train_and_score(k_train, x, y, pool, test, config=cfg)
         seconds[g] = time.perf_counter() - t1
         counts = np.bincount(y, minlength=9)[::2].tolist()[::-1]
@@ -162,13 +245,20 @@ def train_networks(*, seed: int = 0, quick: bool = False, num_perturbations: int
                                          "neurons"), paper)))
         majority = int(np.bincount(y[pool], minlength=9).argmax())
         baseline = float(np.mean(y[test] == majority)) if n_test else float("nan")
+        base_within = (float(np.mean(np.abs(y[test] - majority) <= 1)) if n_test
+                       else float("nan"))
         held[g] = dict(test_examples=n_test, exact=exact, within_one_level=within,
-                       majority_baseline=baseline, majority_label=rbf.JUDGEMENTS[majority],
-                       spread=cfg.spread)
+                       majority_baseline=baseline, majority_within_one=base_within,
+                       majority_label=rbf.JUDGEMENTS[majority], spread=cfg.spread,
+                       spread_selection=spread_scores,
+                       neurons_per_example=report.neurons / max(report.training_set_size, 1),
+                       goal_reached=report.goal_reached)
         nets[g] = params
         splits[g] = (test, pool)
         used[g] = exs
         levels[g] = y
+        inputs[g] = x
     return TrainedNetworks(networks=nets, table5=table5, heldout=held, labels_source=source,
                            num_examples=len(chosen), train_seconds=seconds, splits=splits,
-                           examples=used, levels=levels)
+                           examples=used, levels=levels, source=kind, inputs=inputs,
+                           success_rates=rates)

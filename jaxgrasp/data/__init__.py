@@ -8,7 +8,7 @@ its seed; ``manifest.json`` records how each file was made and its SHA-256):
   3-finger hand (``barrett``), demonstrations by the scripted teacher
   (:mod:`jaxgrasp.compose.demos`);
 - ``industrial/<class>.npz``: seed 003 RBF networks (:mod:`jaxgrasp.planners.industrial.rbf`
-  format) for the two-jaw, magnetic and vacuum classes (Table 5), trained on simulator labels
+  format) for the five gripper classes, trained on the expert rubric's labels
   (:mod:`jaxgrasp.compose.networks`).
 
 This module only locates files (no JAX, no simulator).
@@ -30,7 +30,7 @@ __all__ = [
 DATA_DIR = Path(__file__).resolve().parent
 MANIFEST = "manifest.json"
 TEMPLATE_GRIPPERS = ("pr2", "barrett")
-NETWORK_CLASSES = ("two_jaw", "magnetic", "vacuum")
+NETWORK_CLASSES = ("two_jaw", "three_jaw", "magnetic", "vacuum", "expandable")
 
 
 def template_library_path(gripper: str) -> Path:

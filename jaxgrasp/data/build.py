@@ -35,8 +35,10 @@ FORMAT_VERSION = 1
 SMALL_TEMPLATES = {"pr2": {"box": 1}, "barrett": {"box": 1}}
 SMALL_EXAMPLES = 12
 SMALL_PERTURBATIONS = 2
-LABELS_NOTE = ("Issue 14 will replace these simulation labels by an expert rubric; until "
-               "then the networks are the ones the current code trains.")
+LABELS_NOTE = ("Labels from the expert rubric (jaxgrasp.planners.industrial.rubric); the "
+               "physics-oracle networks are trained and reported by "
+               "experiments/seed003_case_study.py, not shipped.")
+PARTS = ("templates", "industrial")
 
 
 def _sha256(path: Path) -> str:
@@ -44,7 +46,7 @@ def _sha256(path: Path) -> str:
 
 
 def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = False,
-          workers: int = 1, log=print) -> dict:
+          workers: int = 1, log=print, parts: tuple[str, ...] = PARTS) -> dict:
     """Builds every data file under ``out``; returns the manifest (also written there).
 
     Args:
@@ -53,21 +55,26 @@ def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = Fal
       small: a reduced build (tests).
       workers: simulator processes for the network labels (results do not depend on it).
       log: a callable for progress lines (``print`` by default; the caller routes it).
+      parts: what to rebuild (``PARTS``); the manifest keeps the entries of the others.
     Returns:
       The manifest mapping.
     """
     from jaxgrasp.compose.demos import BARRETT_TRAINING, PR2_TRAINING, make_library
-    from jaxgrasp.compose.networks import train_networks
     from jaxgrasp.grippers import barrett_hand, pr2_gripper
     from jaxgrasp.io import atomic_write_text
-    from jaxgrasp.planners.industrial import rbf
     from jaxgrasp.planners.templates import library as tl
 
     out = Path(out)
     files: dict[str, dict] = {}
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown or not parts:
+        raise ValueError(f"parts: unknown or none {unknown}; known: {PARTS}")
+    if set(parts) != set(PARTS) and (out / MANIFEST).is_file():
+        old = json.loads((out / MANIFEST).read_text()).get("files", {})
+        files.update({k: v for k, v in old.items() if k.split("/")[0] not in parts})
     grippers = {"pr2": (pr2_gripper(), PR2_TRAINING), "barrett": (barrett_hand(),
                                                                   BARRETT_TRAINING)}
-    for name in TEMPLATE_GRIPPERS:
+    for name in TEMPLATE_GRIPPERS if "templates" in parts else ():
         gripper, training = grippers[name]
         if small:
             training = SMALL_TEMPLATES[name]
@@ -86,11 +93,27 @@ def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = Fal
                      "simulated on MuJoCo C, the preferred successful one kept per object"),
         )
     t0 = time.perf_counter()
-    trained = train_networks(
-        seed=seed, num_perturbations=SMALL_PERTURBATIONS if small else 8,
-        max_examples=SMALL_EXAMPLES if small else None, workers=workers,
-        progress=lambda done, total: (done == total or done % 100 == 0)
-        and log(f"  labels: simulated {done}/{total} ({time.perf_counter() - t0:.0f} s)"))
+    if "industrial" in parts:
+        _build_networks(out, files, seed=seed, small=small, log=log, t0=t0)
+    for rel, entry in files.items():
+        path = out / rel
+        entry["bytes"] = path.stat().st_size
+        entry["sha256"] = _sha256(path)
+    manifest = {"format": "jaxgrasp.package_data", "format_version": FORMAT_VERSION,
+                "command": "python -m jaxgrasp.data.build" + (" --small" if small else ""),
+                "seed": seed, "small": small, "files": files}
+    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    return manifest
+
+
+def _build_networks(out: Path, files: dict, *, seed: int, small: bool, log, t0: float) -> None:
+    """The industrial part: the five classes' networks on the expert rubric's labels."""
+    from jaxgrasp.compose.networks import train_networks
+    from jaxgrasp.planners.industrial import rbf
+
+    trained = train_networks(seed=seed, labels="rubric",
+                             max_examples=SMALL_EXAMPLES if small else None,
+                             choose_spread=not small)
     for name in NETWORK_CLASSES:
         rel = f"industrial/{name}.npz"
         metadata = {"built_by": "python -m jaxgrasp.data.build", "seed": seed, "small": small,
@@ -106,15 +129,6 @@ def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = Fal
                                    + trained.labels_source + "; " + LABELS_NOTE))
     log(f"industrial networks: {trained.num_examples} labelled examples "
         f"({time.perf_counter() - t0:.1f} s)")
-    for rel, entry in files.items():
-        path = out / rel
-        entry["bytes"] = path.stat().st_size
-        entry["sha256"] = _sha256(path)
-    manifest = {"format": "jaxgrasp.package_data", "format_version": FORMAT_VERSION,
-                "command": "python -m jaxgrasp.data.build" + (" --small" if small else ""),
-                "seed": seed, "small": small, "files": files}
-    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
-    return manifest
 
 
 def main(*, argv: list[str] | None = None) -> int:
@@ -124,12 +138,15 @@ def main(*, argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=DATA_DIR, help="destination folder")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--small", action="store_true", help="reduced build (tests)")
+    parser.add_argument("--only", choices=PARTS, default=None,
+                        help="rebuild one part (the manifest keeps the other's entries)")
     parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                         help="simulator processes for the labels")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     manifest = build(out=args.out, seed=args.seed, small=args.small, workers=args.workers,
-                     log=lambda line: print(line, file=sys.stderr, flush=True))
+                     log=lambda line: print(line, file=sys.stderr, flush=True),
+                     parts=PARTS if args.only is None else (args.only,))
     total = sum(f["bytes"] for f in manifest["files"].values())
     print(json.dumps({"out": str(args.out), "bytes": total, "seconds": round(
         time.perf_counter() - t0, 1), "files": {k: v["bytes"] for k, v in

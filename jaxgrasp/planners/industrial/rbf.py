@@ -116,21 +116,22 @@ class TrainConfig:
       max_validation_errors: stop Fig. 7 when a validation set has at most this many errors.
       refine_steps: optax adam steps after growing (0: no refinement).
       learning_rate: adam's step size.
-      tolerance_levels: a judgement is "correct" when within this many of the 9 levels of
-        the label (1: an adjacent intermediate answer counts as correct).
+      tolerance_levels: in Fig. 7's validation a judgement is "correct" when within this
+        many of the 9 levels of the label (0: only the exact judgement; the paper moves
+        every example with an "unexpected output" to the training set).
     """
 
     max_neurons: int = 250
     error_goal: float = 4.0
-    spread: float = 0.5
-    ridge: float = 1e-3
+    spread: float = 0.3
+    ridge: float = 1e-6
     initial_train_fraction: float = 0.4
     validation_fraction: float = 0.15
     max_rounds: int = 8
     max_validation_errors: int = 0
     refine_steps: int = 200
     learning_rate: float = 3e-3
-    tolerance_levels: int = 1
+    tolerance_levels: int = 0
 
     def __post_init__(self):
         if self.max_neurons < 1:
@@ -316,20 +317,26 @@ def _grow(x, targets, mask, spread, error_goal, ridge, *, max_neurons):
         return sum_squared_error(p, x, targets, mask=mask)
 
     def cond(state):
-        p, _, n, sse = state
-        return (n < max_neurons) & (sse > error_goal) & (n < jnp.sum(mask))
+        p, _, n, sse, broken = state
+        return (n < max_neurons) & (sse > error_goal) & (n < jnp.sum(mask)) & ~broken
 
     def body(state):
-        p, used, n, _ = state
+        p, used, n, sse, _ = state
         y = jax.vmap(rbf_forward, in_axes=(None, 0))(p, x)
         err = jnp.where(used, -1.0, jnp.sum((targets - y) ** 2, -1))
         idx = jnp.argmax(err)
-        p = p._replace(centres=p.centres.at[n].set(x[idx]), active=p.active.at[n].set(True))
-        p = _solve_output(p, x, targets, mask, ridge)
-        return p, used.at[idx].set(True), n + 1, sse_of(p)
+        q = p._replace(centres=p.centres.at[n].set(x[idx]), active=p.active.at[n].set(True))
+        q = _solve_output(q, x, targets, mask, ridge)
+        new_sse = sse_of(q)
+        # an ill-conditioned solve (nearly collinear neurons): keep the last network, stop
+        broken = ~jnp.isfinite(new_sse)
+        keep = lambda a, b: jnp.where(broken, a, b)
+        q = jax.tree_util.tree_map(keep, p, q)
+        return (q, used.at[idx].set(True), jnp.where(broken, n, n + 1), keep(sse, new_sse),
+                broken)
 
-    state = (params, used, jnp.int32(0), sse_of(params))
-    params, _, n, sse = jax.lax.while_loop(cond, body, state)
+    state = (params, used, jnp.int32(0), sse_of(params), jnp.bool_(False))
+    params, _, n, sse, _ = jax.lax.while_loop(cond, body, state)
     return params, n, sse
 
 
