@@ -8,10 +8,13 @@ that trimesh can load), finds the potential grasps of every gripper class, judge
 the RBF networks (default: those packaged in ``jaxgrasp/data/industrial``, built by
 ``python -m jaxgrasp.data.build``; ``--networks DIR`` for others, e.g. the output of
 ``experiments/seed003_case_study.py``; or trained on the spot from ``--labels CSV``) and
-prints the ranked list with each grasp's executable hand pose (object frame; see
-``jaxgrasp.planners.industrial.poses``), planned through the planner protocol
-(``make_industrial``: the host-side ``prepare``, then ``protocol.batched``). The poses go
-to ``OUT/grasps_<class>.json`` (one
+prints the ranked list with each grasp's gripper class, surfaces, judgement and executable
+hand pose (object frame; see ``jaxgrasp.planners.industrial.poses``), planned through the
+planner protocol (``make_industrial``: the host-side ``prepare``, then
+``protocol.batched``). The whole ranked list goes to ``OUT/grasps.json`` (format
+``jaxgrasp.industrial_ranked``, version 1: one entry per grasp with class, surfaces,
+judgement, scores, simulator gripper, pose and p1..p12), and the poses to
+``OUT/grasps_<class>.json`` (one
 file per gripper class and simulator gripper, in the format of ``jaxgrasp plan``; a grasp
 the gripper cannot perform is written with ``valid: false``), which ``jaxgrasp evaluate
 --gripper NAME`` reads.
@@ -115,6 +118,8 @@ def run(args) -> int:
         nets = _load_networks(folder)
         source = "packaged" if args.networks is None else str(folder)
     ranked = rank_grasps(obj, nets, task=args.task)
+    ranked_path = _write_ranked(args.out / "grasps.json", ranked, obj, task=args.task,
+                                source=source)
     written = _write_grasps(args.out, ranked, obj, task=args.task, source=source)
     total = len(ranked)
     shown = ranked[: args.top] if args.top > 0 else ranked
@@ -133,9 +138,35 @@ def run(args) -> int:
         print(f"{r.rank:>4}  {r.surfaces:<10} {r.gripper:<11} {r.judgement:<22} "
               f"{r.score:6.3f} {r.weighted_score:8.3f}  {pose.gripper:<10} {pos:<24} "
               f"{q:<30} {1e3 * pose.width:8.1f}  {ok}")
+    print(f"wrote {ranked_path} (the ranked list, {total} grasps)")
     for path, n, n_ok in written:
         print(f"wrote {path} ({n} grasps, {n_ok} executable)")
     return 0
+
+
+RANKED_FORMAT = "jaxgrasp.industrial_ranked"
+RANKED_FORMAT_VERSION = 1
+
+
+def _write_ranked(path: Path, ranked, obj, *, task: str, source: str) -> Path:
+    """The ranked list of every class as one JSON document (atomic, with a format version)."""
+    from jaxgrasp import io
+
+    rows = []
+    for r in ranked:
+        pose = r.pose
+        rows.append(dict(
+            rank=r.rank, gripper_class=r.gripper, surfaces=r.surfaces, judgement=r.judgement,
+            score=r.score, weighted_score=r.weighted_score, sim_gripper=pose.gripper,
+            position_m=[float(v) for v in pose.position],
+            quaternion_wxyz=[float(v) for v in _quaternion(pose.rotation)],
+            width_m=float(pose.width), executable=bool(pose.executable), reason=pose.reason,
+            parameters=[float(v) for v in r.parameters]))
+    doc = {"format": RANKED_FORMAT, "format_version": RANKED_FORMAT_VERSION,
+           "planner": "industrial", "object": obj.name, "task": task, "networks": source,
+           "frame": "object", "grasps": rows}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return io.atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
 def _quaternion(rotation) -> list[float]:

@@ -232,6 +232,17 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
                                                spreads=tuple(selection["spreads"]),
                                                fraction=float(selection["inner_fraction"]))
         params, report, exact, within = train_and_score(k_train, x, y, pool, test, config=cfg)
+        # the final training must reach Table 5's goal: else the next spread in the inner
+        # ranking (a training-set criterion; the test split decides nothing)
+        ranking = sorted(spread_scores, key=lambda k: (spread_scores[k][2], spread_scores[k][0],
+                                                       -spread_scores[k][1]), reverse=True)
+        for alt in ranking[1:]:
+            if report.goal_reached:
+                break
+            alt_cfg = dataclasses.replace(cfg, spread=float(alt))
+            alt_out = train_and_score(k_train, x, y, pool, test, config=alt_cfg)
+            if alt_out[1].goal_reached:
+                cfg, (params, report, exact, within) = alt_cfg, alt_out
         seconds[g] = time.perf_counter() - t1
         counts = np.bincount(y, minlength=9)[::2].tolist()[::-1]
         paper = PAPER_TABLE5[g]
