@@ -104,3 +104,23 @@ def test_bad_training_input():
         rbf.train_network(jax.random.key(0), np.zeros((4, 12)), np.zeros(3, int))
     with pytest.raises(ValueError, match="max_neurons"):
         rbf.TrainConfig(max_neurons=0)
+
+
+def test_growth_stops_at_the_goal_on_a_separable_toy_set():
+    # two tight, well separated clusters per label: a few neurons separate them exactly
+    rng = np.random.default_rng(1)
+    centres = np.array([[0.1, 0.1], [0.9, 0.1], [0.1, 0.9], [0.9, 0.9]], np.float32)
+    labels = np.array([8, 6, 2, 0])
+    x = np.concatenate([c + 0.01 * rng.standard_normal((10, 2)) for c in centres])
+    levels = np.repeat(labels, 10)
+    targets = rbf.label_targets(levels)
+    cfg = rbf.TrainConfig(max_neurons=40, error_goal=0.5, spread=0.2, ridge=1e-6)
+    params, sse = rbf.grow_network(x.astype(np.float32), targets, config=cfg)
+    n = params.num_neurons
+    assert sse <= 0.5 and 1 <= n <= len(x) // 2
+    # it stopped at the first neuron count that meets the goal
+    fewer = rbf.TrainConfig(max_neurons=n - 1, error_goal=0.5, spread=0.2, ridge=1e-6)
+    _, sse_fewer = rbf.grow_network(x.astype(np.float32), targets, config=fewer)
+    assert sse_fewer > 0.5
+    _, pred, _ = rbf.predict(params, jnp.asarray(x, jnp.float32))
+    np.testing.assert_array_equal(np.asarray(pred), levels)
