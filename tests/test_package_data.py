@@ -51,7 +51,7 @@ def test_networks_load_with_format_version_and_provenance():
         assert params.centres.shape == (m, 12) and params.weights.shape == (m, 5)
         assert 0 < int(np.sum(np.asarray(params.active))) == meta["table5"]["neurons"]
         assert meta["small"] is False and meta["seed"] == 0
-        assert "simulator" in meta["labels"] and "Issue 14" in meta["labels_note"]
+        assert "rubric" in meta["labels"] and "rubric" in meta["labels_note"]
         assert np.all(np.isfinite(np.asarray(params.weights)))
 
 

@@ -90,7 +90,11 @@ __all__ = [
     "BINS",
     "LABELS_FORMAT_VERSION",
     "LABEL_GRIPPERS",
+    "EXTRA_COUNTS",
+    "EXTRA_FAMILIES",
     "PAPER_COUNTS",
+    "bored_block_object",
+    "flatted_shaft_object",
     "Example",
     "ExampleObject",
     "bin_success_rate",
@@ -320,7 +324,92 @@ def hollow_cylinder_object(D, d, h, *, axis="vertical", cog_shift=0.0, assembly_
     return ExampleObject(name, "hollow_cylinder", desc, tuple(geoms), desc.mass, tuple(shift))
 
 
-def example_objects(*, families: tuple[str, ...] = ("hollow_cylinder", "box", "prism")
+def _circle_ring(radius, z, n=16, reverse=False):
+    """A horizontal circle as a polygon ring (counter-clockwise seen from +z)."""
+    angles = np.linspace(0, 2 * math.pi, n + 1)[:-1]
+    ring = [(radius * math.cos(a), radius * math.sin(a), z) for a in angles]
+    return ring[::-1] if reverse else ring
+
+
+def bored_block_object(sx, sy, sz, hole, *, cog_shift=0.0, assembly_shift=0.0,
+                       name="bored_block") -> ExampleObject:
+    """A block with a vertical through hole of diameter ``hole`` (surface description only).
+
+    Our addition to the paper's families: its grasps combine a flat face with an internal
+    cylinder (two-jaw), a flat face with a centred hole (magnetic, vacuum) and a bore
+    (three-jaw, expandable), combinations the paper's boxes, prisms and hollow cylinders do
+    not have. No simulator primitives (``geoms`` empty): the physics oracle skips it.
+    """
+    common = dict(roughness=0.6, ferromagnetic=True)
+    section = np.array([[-sx / 2, -sy / 2], [sx / 2, -sy / 2], [sx / 2, sy / 2],
+                        [-sx / 2, sy / 2]])
+    sides = _prism_surfaces(section, sz, np.eye(3), np.zeros(3), common, None)[:4]
+    ratio = math.pi * hole * hole / 4 / (sx * sy)
+    hole_reg = Regularity("holes", ratio, 1, "centred")
+    top = _flat(5, [(-sx / 2, -sy / 2, sz), (sx / 2, -sy / 2, sz), (sx / 2, sy / 2, sz),
+                    (-sx / 2, sy / 2, sz)], (0.0, 0.0, 1.0),
+                holes=(_circle_ring(hole / 2, sz, reverse=True),), regularity=hole_reg,
+                **common)
+    bottom = _flat(6, [(-sx / 2, sy / 2, 0.0), (sx / 2, sy / 2, 0.0), (sx / 2, -sy / 2, 0.0),
+                       (-sx / 2, -sy / 2, 0.0)], (0.0, 0.0, -1.0),
+                   holes=(_circle_ring(hole / 2, 0.0),), regularity=hole_reg, **common)
+    centre = (0.0, 0.0, sz / 2)
+    bore = Surface(id=7, kind="cylindrical", area=math.pi * hole * sz, centroid=centre,
+                   axis=(0.0, 0.0, 1.0), centre=centre, radius=hole / 2, convex=False,
+                   length=sz, **common)
+    g = np.array([0.0, 0.0, -1.0])
+    mass = _STEEL * (sx * sy - math.pi * hole * hole / 4) * sz
+    desc = ObjectDescription(name, tuple(_mark_bench([*sides, top, bottom, bore], g)),
+                             centre_of_gravity=(cog_shift * sx, 0.0, sz / 2),
+                             assembly_point=(assembly_shift * sx, 0.0, sz / 2), mass=mass)
+    return ExampleObject(name, "bored_block", desc, (), mass, (cog_shift * sx, 0.0, 0.0))
+
+
+def flatted_shaft_object(D, width, h, *, cog_shift=0.0, assembly_shift=0.0,
+                         name="flatted_shaft") -> ExampleObject:
+    """A vertical round shaft of diameter D with two parallel flats ``width`` apart.
+
+    Our addition to the paper's families: its two convex curved surfaces (the remaining
+    arcs) give curved-curved two-jaw grasps and single curved magnetic/vacuum candidates,
+    which no family of the paper has (they have no curved surface). Surface description
+    only (``geoms`` empty): the physics oracle skips it.
+    """
+    R = D / 2
+    half = math.acos(width / D)  # half angle of each flat's chord seen from the axis
+    common = dict(roughness=0.6, ferromagnetic=True)
+    y = width / 2
+    x = R * math.sin(half)
+    flats = [
+        _flat(1, [(-x, y, 0.0), (x, y, 0.0), (x, y, h), (-x, y, h)][::-1], (0.0, 1.0, 0.0),
+              **common),
+        _flat(2, [(-x, -y, 0.0), (x, -y, 0.0), (x, -y, h), (-x, -y, h)], (0.0, -1.0, 0.0),
+              **common),
+    ]
+    arc = math.pi - 2 * half
+    centre = (0.0, 0.0, h / 2)
+    curved = [Surface(id=3 + k, kind="curved", area=R * arc * h,
+                      centroid=(sign * R, 0.0, h / 2), normal=(sign, 0.0, 0.0),
+                      axis=(0.0, 0.0, 1.0), centre=centre, radius=R, convex=True, length=h,
+                      arc_angle=arc, **common) for k, sign in enumerate((1.0, -1.0))]
+    ring = []
+    for a0, a1 in ((-0.5 * arc, 0.5 * arc), (math.pi - 0.5 * arc, math.pi + 0.5 * arc)):
+        ring += [(R * math.cos(a), R * math.sin(a)) for a in np.linspace(a0, a1, 6)]
+    top = _flat(5, [(px, py, h) for px, py in ring], (0.0, 0.0, 1.0), **common)
+    bottom = _flat(6, [(px, py, 0.0) for px, py in ring[::-1]], (0.0, 0.0, -1.0), **common)
+    g = np.array([0.0, 0.0, -1.0])
+    mass = _STEEL * float(top.area) * h
+    desc = ObjectDescription(name, tuple(_mark_bench([*flats, *curved, top, bottom], g)),
+                             centre_of_gravity=(cog_shift * D, 0.0, h / 2),
+                             assembly_point=(assembly_shift * D, 0.0, h / 2), mass=mass)
+    return ExampleObject(name, "flatted_shaft", desc, (), mass, (cog_shift * D, 0.0, 0.0))
+
+
+EXTRA_FAMILIES = ("bored_block", "flatted_shaft")
+EXTRA_COUNTS = {"bored_block": 64, "flatted_shaft": 32}
+
+
+def example_objects(*, families: tuple[str, ...] = ("hollow_cylinder", "box", "prism",
+                                                 *EXTRA_FAMILIES)
                     ) -> list[ExampleObject]:
     """The objects of the section 6.1 families (factorial designs, see the module docstring)."""
     out: list[ExampleObject] = []
@@ -352,6 +441,21 @@ def example_objects(*, families: tuple[str, ...] = ("hollow_cylinder", "box", "p
                     obj = dataclasses.replace(obj, description=dataclasses.replace(
                         d, assembly_point=tuple(shifted)))
                 out.append(obj)
+    if "bored_block" in families:
+        for sx, sz, hole, cog, asm in itertools.product(
+                (0.04, 0.08), (0.02, 0.05), (0.3, 0.6), (0.0, 0.5), (0.0, 0.5)):
+            for sy in (0.03, 0.06):
+                d = hole * min(sx, sy)
+                name = f"bblock_{sx * 1e3:.0f}x{sy * 1e3:.0f}x{sz * 1e3:.0f}_h{d * 1e3:.0f}" \
+                       f"_g{cog}_a{asm}"
+                out.append(bored_block_object(sx, sy, sz, d, cog_shift=cog,
+                                              assembly_shift=asm, name=name))
+    if "flatted_shaft" in families:
+        for D, wr, h, cog, asm in itertools.product((0.02, 0.04), (0.6, 0.85), (0.02, 0.06),
+                                                     (0.0, 0.5), (0.0, 0.5)):
+            name = f"fshaft_D{D * 1e3:.0f}_w{wr}_h{h * 1e3:.0f}_g{cog}_a{asm}"
+            out.append(flatted_shaft_object(D, wr * D, h, cog_shift=cog, assembly_shift=asm,
+                                            name=name))
     return out
 
 
@@ -368,7 +472,7 @@ def build_examples(objects: list[ExampleObject], *, seed: int = 0,
     Returns:
       The examples, sorted by id.
     """
-    counts = PAPER_COUNTS if counts is None else counts
+    counts = {**PAPER_COUNTS, **EXTRA_COUNTS} if counts is None else counts
     rng = np.random.default_rng(seed)
     by_key: dict[tuple[str, str], list[Example]] = {}
     for obj in objects:

@@ -192,6 +192,8 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
                   "sections 4-6 as a geometric-mean compromise times p12, nine levels)")
         kind = "rubric"
     else:
+        # families without simulator primitives (our additions) have no physics label
+        chosen = [e for e in chosen if by_name[e.object_name].geoms]
         options = dict(num_perturbations=perturbations, seed=seed, workers=workers,
                        progress=progress)
         if cache is not None:
