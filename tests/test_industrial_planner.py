@@ -210,3 +210,26 @@ def test_yaml_defaults_match_dataclasses():
     assert all(getattr(defaults, k) == v for k, v in common.items())
     assert cfg["training"]["two_jaw"] == {"error_goal": 4.0, "max_neurons": 250}
     assert (defaults.error_goal, defaults.max_neurons) == (4.0, 250)
+
+
+def test_cli_writes_the_ranked_list_of_every_class_to_grasps_json(tmp_path, capsys):
+    import json
+
+    from jaxgrasp.cli import main
+
+    assert main(["industrial", "--object", "configs/objects/valve_housing.yaml", "--out",
+                 str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    doc = json.loads((tmp_path / "grasps.json").read_text())
+    assert doc["format"] == "jaxgrasp.industrial_ranked" and doc["format_version"] == 1
+    rows = doc["grasps"]
+    assert [r["rank"] for r in rows] == list(range(1, len(rows) + 1))
+    # every class has a packaged network, so every class is ranked
+    assert {r["gripper_class"] for r in rows} == {"two_jaw", "three_jaw", "magnetic", "vacuum",
+                                                  "expandable"}
+    scores = [r["weighted_score"] for r in rows]
+    assert scores == sorted(scores, reverse=True)
+    for r in rows:
+        assert r["judgement"] in rbf.JUDGEMENTS and len(r["parameters"]) == 12
+        assert len(r["position_m"]) == 3 and abs(np.linalg.norm(r["quaternion_wxyz"]) - 1) < 1e-5
+    assert f"wrote {tmp_path / 'grasps.json'}" in out

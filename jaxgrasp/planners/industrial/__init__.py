@@ -2,7 +2,9 @@
 
 surfaces (YAML or mesh) -> rules (potential grasps per gripper class) -> features (p1..p12)
 -> rbf (one network per class, five linguistic outputs) -> planner (task weights, ranked list)
--> poses (an executable hand pose per ranked grasp).
+-> poses (an executable hand pose per ranked grasp). ``rubric`` is the expert's judgement
+written down (the default label source of the networks); ``rules_jax`` the flat-surface rules
+as jitted, vmapped JAX over every surface pair of a batch of parts.
 
 The planner is a :class:`~jaxgrasp.planners.protocol.Planner` value, registered as
 ``"industrial"`` (input: :attr:`~jaxgrasp.planners.protocol.InputKind.SURFACES`, an
@@ -87,6 +89,7 @@ from jaxgrasp.planners.industrial.rbf import (
     save_network,
     train_network,
 )
+from jaxgrasp.planners.industrial.rubric import rubric_levels, rubric_quality
 from jaxgrasp.planners.industrial.rules import (
     COMBINATIONS,
     GRIPPER_CLASSES,
@@ -94,6 +97,12 @@ from jaxgrasp.planners.industrial.rules import (
     RuleConfig,
     potential_grasps,
     two_jaw_pair,
+)
+from jaxgrasp.planners.industrial.rules_jax import (
+    FlatSurfaces,
+    clip_convex,
+    pack_surfaces,
+    part_rules,
 )
 from jaxgrasp.planners.industrial.surfaces import (
     ObjectDescription,
@@ -117,6 +126,7 @@ __all__ = [
     "TASK_WEIGHTS",
     "GraspArrays",
     "ObjectContext",
+    "FlatSurfaces",
     "ObjectDescription",
     "IndustrialConfig",
     "PartInputs",
@@ -133,6 +143,7 @@ __all__ = [
     "TrainReport",
     "candidate_bucket",
     "candidates_and_poses",
+    "clip_convex",
     "decode",
     "grasp_parameters",
     "grasp_pose",
@@ -151,9 +162,11 @@ __all__ = [
     "object_points",
     "pack_grasps",
     "packaged_networks",
+    "pack_surfaces",
     "packaged_params",
     "part_inputs",
     "parameters_of",
+    "part_rules",
     "plan",
     "plan_part",
     "potential_grasps",
@@ -161,6 +174,8 @@ __all__ = [
     "prepare_part",
     "rank_grasps",
     "rbf_forward",
+    "rubric_levels",
+    "rubric_quality",
     "refine_network",
     "resolve_hands",
     "save_network",
