@@ -181,6 +181,20 @@ def _simulate_ranked(ranked, obj, *, limit: int | None) -> list[dict]:
     return sorted(rows, key=lambda r: r["rank"])
 
 
+def _load_trained(folder: Path):
+    """A TrainedNetworks of the networks in ``folder`` and their recorded figures."""
+    from jaxgrasp.compose.networks import TrainedNetworks
+
+    nets, table5, held = {}, {}, {}
+    for g in GRIPPERS:
+        params, _, meta = rbf.load_network(folder / f"{g}.npz")
+        nets[g], table5[g], held[g] = params, meta["table5"], meta["heldout"]
+    return TrainedNetworks(networks=nets, table5=table5, heldout=held,
+                           labels_source=meta.get("labels", "rubric"), num_examples=0,
+                           train_seconds={}, splits={}, examples={}, levels={},
+                           source="rubric")
+
+
 def _spearman(a, b) -> float:
     from scipy.stats import spearmanr
 
@@ -211,6 +225,12 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=min(8, os.cpu_count() or 1),
                         help="simulator processes for the physics labels")
     parser.add_argument("--no-sim", action="store_true", help="skip the valve housing rollouts")
+    parser.add_argument("--rubric-networks", type=Path, default=None,
+                        help="take the rubric networks (and their recorded Table 5 and "
+                             "held-out figures) from this folder, e.g. jaxgrasp/data/industrial "
+                             "built by `python -m jaxgrasp.data.build`, instead of training")
+    parser.add_argument("--physics-max-examples", type=int, default=None,
+                        help="cap per class of the physics source's examples")
     args = parser.parse_args(argv)
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     t0 = time.time()
@@ -227,17 +247,25 @@ def main(argv=None) -> int:
 
     trained = {}
     for source in sources:
+        if source == "rubric" and args.rubric_networks is not None:
+            trained[source] = _load_trained(args.rubric_networks)
+            print(f"\n[rubric] networks and their Table 5 / held-out records from "
+                  f"{args.rubric_networks} (trained by train_networks, same seed)", flush=True)
+            continue
         trained[source] = train_networks(
             seed=args.seed, labels="rubric" if source == "csv" else source,
             quick=args.quick and source == "physics",
             num_perturbations=args.perturbations, heldout=args.heldout,
             labels_csv=args.labels, cache=args.cache if source == "physics" else None,
             workers=args.workers, config_path=args.config, progress=progress,
-            max_examples=12 if args.smoke else None, choose_spread=not args.smoke)
+            max_examples=12 if args.smoke else (args.physics_max_examples
+                                                 if source == "physics" else None),
+            choose_spread=not args.smoke)
         tr = trained[source]
         print(f"\n[{source}] {tr.num_examples} examples; labels: {tr.labels_source}",
               flush=True)
         for g in GRIPPERS:
+            tr.table5[g]["train_seconds"] = tr.train_seconds[g]
             rbf.save_network(args.out / "networks" / source / f"{g}.npz", tr.networks[g],
                              gripper=g, metadata={"table5": tr.table5[g], "labels": source})
     table5, heldout, table6, sims = {}, {}, {}, {}
