@@ -147,7 +147,7 @@ def test_cli_prints_ranked_list(tmp_path, capsys):
     rows = [ln for ln in lines if ln.split()[0].isdigit()]
     assert len(rows) == 5 and rows[0] == lines[2]
     assert "two_jaw" in lines[2] and "optimum" in lines[2]
-    written = [ln for ln in lines if ln.startswith("wrote ")]
+    written = [ln for ln in lines if ln.startswith("wrote ") and "grasps_" in ln]
     assert len(written) == len(list((tmp_path / "out").glob("grasps_*.json"))) >= 4
     assert main(["industrial", "--object", YAML, "--networks", str(tmp_path / "none")]) == 2
     assert main(["industrial", "--object", YAML, "--networks", str(tmp_path), "--task",
