@@ -34,7 +34,6 @@ import numpy as np
 from jaxgrasp.compose import labels as examples
 from jaxgrasp.planners.industrial import rbf
 from jaxgrasp.planners.industrial.config import load_planner_config
-from jaxgrasp.planners.industrial.rubric import rubric_levels
 from jaxgrasp.planners.industrial.rules import GRIPPER_CLASSES
 
 __all__ = ["DEFAULT_CONFIG", "GRIPPERS", "LABEL_SOURCES", "PAPER_TABLE5", "TrainedNetworks",

@@ -297,8 +297,11 @@ def flat_pair(v1, c1_count, n1, g1c, v2, c2_count, n2, g2c, gravity, *, max_misa
     return orientation_ok, visible, area, perimeter, g1, g2, q, approach, external
 
 
+_DEFAULT_RULES = RuleConfig()
+
+
 def part_rules(surfaces: FlatSurfaces, gravity: jax.Array, *,
-               config: RuleConfig = RuleConfig()) -> tuple[PairRules, SingleRules]:
+               config: RuleConfig = _DEFAULT_RULES) -> tuple[PairRules, SingleRules]:
     """The flat-surface rules of one part: all S x S pairs (vmapped) and the single faces.
 
     Pure and jittable; vmap it over a batch of parts (leading axis on ``surfaces`` and
