@@ -1,11 +1,13 @@
 """Builds the package data: default template libraries and industrial RBF networks.
 
     python -m jaxgrasp.data.build [--out jaxgrasp/data] [--seed 0] [--workers 2] [--small]
+    python -m jaxgrasp.data.build --only templates|industrial
     python -m jaxgrasp.data.build --templates-only [--gripper barrett]
 
-``--templates-only`` rebuilds the template libraries alone (all, or the ``--gripper`` named)
-and updates their entries of an existing ``manifest.json``; the networks are left as they
-are (they do not depend on the hands' simulation models or the teacher).
+``--only`` rebuilds one part and keeps the other's manifest entries; ``--templates-only``
+rebuilds the template libraries alone (all, or the ``--gripper`` named) and updates their
+entries of an existing ``manifest.json`` (the networks do not depend on the hands'
+simulation models or the teacher).
 
 Deterministic: every random choice comes from ``--seed`` (the teacher's scene keys, the
 examples' subsampling, the labels' perturbations and the training keys), files are written
@@ -40,8 +42,10 @@ FORMAT_VERSION = 1
 SMALL_TEMPLATES = {"pr2": {"box": 1}, "barrett": {"box": 1}}
 SMALL_EXAMPLES = 12
 SMALL_PERTURBATIONS = 2
-LABELS_NOTE = ("Issue 14 will replace these simulation labels by an expert rubric; until "
-               "then the networks are the ones the current code trains.")
+LABELS_NOTE = ("Labels from the expert rubric (jaxgrasp.planners.industrial.rubric); the "
+               "physics-oracle networks are trained and reported by "
+               "experiments/seed003_case_study.py, not shipped.")
+PARTS = ("templates", "industrial")
 
 
 def _sha256(path: Path) -> str:
@@ -49,7 +53,7 @@ def _sha256(path: Path) -> str:
 
 
 def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = False,
-          workers: int = 1, log=print) -> dict:
+          workers: int = 1, log=print, parts: tuple[str, ...] = PARTS) -> dict:
     """Builds every data file under ``out``; returns the manifest (also written there).
 
     Args:
@@ -58,21 +62,45 @@ def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = Fal
       small: a reduced build (tests).
       workers: simulator processes for the network labels (results do not depend on it).
       log: a callable for progress lines (``print`` by default; the caller routes it).
+      parts: what to rebuild (``PARTS``); the manifest keeps the entries of the others.
     Returns:
       The manifest mapping.
     """
-    from jaxgrasp.compose.networks import train_networks
     from jaxgrasp.io import atomic_write_text
-    from jaxgrasp.planners.industrial import rbf
 
     out = Path(out)
-    files = _template_files(out=out, seed=seed, small=small, names=TEMPLATE_GRIPPERS, log=log)
+    files: dict[str, dict] = {}
+    unknown = sorted(set(parts) - set(PARTS))
+    if unknown or not parts:
+        raise ValueError(f"parts: unknown or none {unknown}; known: {PARTS}")
+    if set(parts) != set(PARTS) and (out / MANIFEST).is_file():
+        old = json.loads((out / MANIFEST).read_text()).get("files", {})
+        files.update({k: v for k, v in old.items() if k.split("/")[0] not in parts})
+    if "templates" in parts:
+        files.update(_template_files(out=out, seed=seed, small=small, names=TEMPLATE_GRIPPERS,
+                                     log=log))
     t0 = time.perf_counter()
-    trained = train_networks(
-        seed=seed, num_perturbations=SMALL_PERTURBATIONS if small else 8,
-        max_examples=SMALL_EXAMPLES if small else None, workers=workers,
-        progress=lambda done, total: (done == total or done % 100 == 0)
-        and log(f"  labels: simulated {done}/{total} ({time.perf_counter() - t0:.0f} s)"))
+    if "industrial" in parts:
+        _build_networks(out, files, seed=seed, small=small, log=log, t0=t0)
+    for rel, entry in files.items():
+        path = out / rel
+        entry["bytes"] = path.stat().st_size
+        entry["sha256"] = _sha256(path)
+    manifest = {"format": "jaxgrasp.package_data", "format_version": FORMAT_VERSION,
+                "command": "python -m jaxgrasp.data.build" + (" --small" if small else ""),
+                "seed": seed, "small": small, "files": files}
+    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    return manifest
+
+
+def _build_networks(out: Path, files: dict, *, seed: int, small: bool, log, t0: float) -> None:
+    """The industrial part: the five classes' networks on the expert rubric's labels."""
+    from jaxgrasp.compose.networks import train_networks
+    from jaxgrasp.planners.industrial import rbf
+
+    trained = train_networks(seed=seed, labels="rubric",
+                             max_examples=SMALL_EXAMPLES if small else None,
+                             choose_spread=not small)
     for name in NETWORK_CLASSES:
         rel = f"industrial/{name}.npz"
         metadata = {"built_by": "python -m jaxgrasp.data.build", "seed": seed, "small": small,
@@ -88,15 +116,6 @@ def build(*, out: str | os.PathLike = DATA_DIR, seed: int = 0, small: bool = Fal
                                    + trained.labels_source + "; " + LABELS_NOTE))
     log(f"industrial networks: {trained.num_examples} labelled examples "
         f"({time.perf_counter() - t0:.1f} s)")
-    for rel, entry in files.items():
-        path = out / rel
-        entry["bytes"] = path.stat().st_size
-        entry["sha256"] = _sha256(path)
-    manifest = {"format": "jaxgrasp.package_data", "format_version": FORMAT_VERSION,
-                "command": "python -m jaxgrasp.data.build" + (" --small" if small else ""),
-                "seed": seed, "small": small, "files": files}
-    atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
-    return manifest
 
 
 def _template_files(*, out: Path, seed: int, small: bool, names, log) -> dict[str, dict]:
@@ -170,6 +189,8 @@ def main(*, argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=DATA_DIR, help="destination folder")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--small", action="store_true", help="reduced build (tests)")
+    parser.add_argument("--only", choices=PARTS, default=None,
+                        help="rebuild one part (the manifest keeps the other's entries)")
     parser.add_argument("--templates-only", action="store_true",
                         help="rebuild the template libraries only (manifest updated)")
     parser.add_argument("--gripper", choices=TEMPLATE_GRIPPERS, action="append",
@@ -187,7 +208,8 @@ def main(*, argv: list[str] | None = None) -> int:
                                             if f.startswith("templates/"))}, indent=1))
         return 0
     manifest = build(out=args.out, seed=args.seed, small=args.small, workers=args.workers,
-                     log=lambda line: print(line, file=sys.stderr, flush=True))
+                     log=lambda line: print(line, file=sys.stderr, flush=True),
+                     parts=PARTS if args.only is None else (args.only,))
     total = sum(f["bytes"] for f in manifest["files"].values())
     print(json.dumps({"out": str(args.out), "bytes": total, "seconds": round(
         time.perf_counter() - t0, 1), "files": {k: v["bytes"] for k, v in
