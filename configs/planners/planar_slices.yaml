@@ -39,6 +39,8 @@ config:
   nms_angle: 30.0
   pad_standoff: 0.015      # origin this far behind the fingertips (PR2 pad_height / 2)
   placement: enclose       # fingertips delta_des past the top, above the floor ("contacts": at the contacts)
+  deep_contacts: wall      # contacts deeper than delta_max below the top: a wall, delta = delta_max ("reject": the paper's delta <= delta_max)
+  top_contacts: filled     # top view: contacts also on unseen cells filled from the lowest neighbour ("measured")
   top_fill: lowest         # top view: unseen cells take their lowest seen neighbour ("average")
   width_margin: 0.005      # width = spread + 2 x this (measured contacts lie inside the edge)
   finger_gap: 0.0075       # floor under a finger: canvas pixels finger_gap..finger_reach

@@ -121,6 +121,16 @@ class PlanarSlicesConfig:
         ``gripper.pad_height / 2``.
       placement: ``"enclose"`` (default: fingertips delta_des below the top, above the
         floor, see the module docstring) or ``"contacts"`` (fingertips at the contacts).
+      deep_contacts: ``"wall"`` (default): a planar grasp whose contacts lie more than
+        delta_max below the highest point between them (a box or cup taller than the fingers,
+        seen from above) is the foot of a wall, which the fingers take along its top delta_max:
+        its grasp-depth is min(delta, delta_max) and it stays feasible; ``"reject"``: the
+        paper's literal constraint delta <= delta_max drops it.
+      top_contacts: top view: ``"filled"`` (default) lets contacts go on unseen cells that the
+        lowest-neighbour fill filled (the table in the shadow behind an object's far wall, the
+        only place a finger closing on that wall can be seen to go); ``"measured"``: on
+        measured cells only (the contacts of a far wall then lie on its top edge, with no
+        grasp-depth).
       top_fill: top view hole filling, ``"lowest"`` (default: lowest seen 3x3 neighbour) or
         ``"average"`` (neighbour averaging of :func:`dense_depth`).
       width_margin: width = spread + 2 x width_margin (capped below s_max).
@@ -168,6 +178,8 @@ class PlanarSlicesConfig:
     nms_angle: float = 30.0
     pad_standoff: float = 0.015
     placement: str = "enclose"
+    deep_contacts: str = "wall"
+    top_contacts: str = "filled"
     top_fill: str = "lowest"
     width_margin: float = 0.005
     finger_gap: float = 0.0075
@@ -187,6 +199,8 @@ class PlanarSlicesConfig:
                  approach=Bound(choices=("contacts", "vertical")),
                  top_fill=Bound(choices=("lowest", "average")),
                  placement=Bound(choices=("enclose", "contacts")),
+                 deep_contacts=Bound(choices=("wall", "reject")),
+                 top_contacts=Bound(choices=("filled", "measured")),
                  **{name: _COUNT for name in _INTS}, **{name: _COUNT0 for name in _INTS0},
                  **{name: _POSITIVE for name in _POSITIVE_FLOATS},
                  **{name: _NON_NEGATIVE for name in _NON_NEGATIVE_FLOATS},

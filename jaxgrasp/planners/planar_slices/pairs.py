@@ -167,8 +167,7 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
                    config: PlanarSlicesConfig, sizes: Sizes):
     """Fingertip depth ``[S]`` (view axis) and the object length enclosed above it ``[S]``.
 
-    top = min over the pair of (min(z_i, z_j) - delta), the highest point between the
-    contacts; floor = the nearest surface under the fingers (canvas pixels up to
+    top = min over the pair of the highest point between the contacts (``PlanarGrasp.top``); floor = the nearest surface under the fingers (canvas pixels up to
     ``finger_reach`` metres outside each contact of both planar grasps, along their column);
     tip = min(top + delta_des, floor - floor_margin); enclosed = tip - top.
     """
@@ -193,10 +192,7 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
         # the palm is finger_depth behind the fingertips
         return jnp.minimum(under_finger, under_palm + sizes.max_grasp_depth)
 
-    def top_of(g: PlanarGrasp):
-        return jnp.minimum(g.point_i[:, 2], g.point_j[:, 2]) - g.grasp_depth
-
-    top = jnp.minimum(top_of(g_mu), top_of(g_eta))
+    top = jnp.minimum(g_mu.top, g_eta.top)
     floor = jnp.minimum(floor_of(g_mu), floor_of(g_eta))
     tip = jnp.minimum(top + config.desired_grasp_depth, floor - config.floor_margin)
     return tip, tip - top

@@ -3,7 +3,9 @@
 Klingbeil et al. 2011, section III-A: along every canvas column, every pixel pair (i, j =
 i + k), 1 <= k <= B, is scored with f = [min(-n_i.c, n_j.c), min(delta/delta_des,
 delta_des/delta), min(s/s_des, s_des/s)] and J_g = theta.f, subject to delta <= delta_max
-and s <= s_max (:func:`planar_search`, :func:`evaluate_planar`); the top n per search angle
+and s <= s_max (with ``deep_contacts="wall"``, the default, a contact deeper than delta_max
+below the interior's top is the foot of a wall: delta = min(delta, delta_max), see the
+package docstring) (:func:`planar_search`, :func:`evaluate_planar`); the top n per search angle
 are kept (:func:`top_planar`). The band B and the gripper's limits are traced
 (:class:`~jaxgrasp.planners.planar_slices.config.Sizes`); only the band's maximum is static.
 """
@@ -42,6 +44,7 @@ class PlanarGrasp(NamedTuple):
     score: Float[Array, "..."]
     grasp_depth: Float[Array, "..."]
     spread: Float[Array, "..."]
+    top: Float[Array, "..."]
     exists: Bool[Array, "..."]
     feasible: Bool[Array, "..."]
 
@@ -68,6 +71,8 @@ def _features(params: PlanarSlicesParams, config: PlanarSlicesConfig, sizes: Siz
                                                                       0.0),
                             -1.0)
     depth_ok = grasp_depth >= config.min_grasp_depth
+    if config.deep_contacts == "wall":  # a contact past delta_max is the foot of a wall
+        grasp_depth = jnp.minimum(grasp_depth, sizes.max_grasp_depth)
     spread_ok = spread >= sizes.min_spread
     d_des, s_des = config.desired_grasp_depth, config.desired_spread
     gd = jnp.where(depth_ok & (grasp_depth > 0), grasp_depth, d_des)
@@ -211,7 +216,9 @@ def evaluate_planar(params: PlanarSlicesParams, canvas: Canvas, angle, column, r
         interior_min, holes, offset, ok)
     return PlanarGrasp(angle=angle, column=column, row_i=row_i, row_j=row_j,
                        point_i=point_i, point_j=point_j, closing=closing, features=features,
-                       score=score, grasp_depth=grasp_depth, spread=spread, exists=exists,
+                       score=score, grasp_depth=grasp_depth, spread=spread,
+                       top=jnp.where(jnp.isfinite(interior_min), interior_min, 0.0),
+                       exists=exists,
                        feasible=feasible)
 
 

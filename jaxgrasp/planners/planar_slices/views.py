@@ -89,7 +89,10 @@ def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[
     planner; the grid's side ``config.grid_size`` is static.
 
     The world points are binned on the grid (highest point per cell; cells without a point
-    are holes), then filled and smoothed like a depth map. The virtual camera frame has
+    are holes), then filled and smoothed like a depth map. Contacts may go on measured cells,
+    or also (``config.top_contacts="filled"``, with ``top_fill="lowest"``) on unseen cells
+    filled from their lowest seen neighbour: the table in a wall's shadow, behind the far
+    side of an object, where the finger that closes on that wall goes down. The virtual camera frame has
     x_v = world x, y_v = -world y, z_v = depth below a plane above the highest point, so the
     planner's "depth" is height measured downwards.
 
@@ -115,9 +118,12 @@ def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[
     measured = jnp.isfinite(height)
     top = jnp.max(jnp.where(measured, height, -1e3)) + 0.1
     raw = jnp.where(measured, top - height, 0.0)
+    seen = measured
     if config.top_fill == "lowest":
         raw, filled = _fill_lowest(raw, measured, config.fill_iterations)
         raw = jnp.where(filled, raw, 0.0)
+        if config.top_contacts == "filled":
+            seen = filled
     dense, _, known = dense_depth(raw, factor=1, iterations=config.fill_iterations,
                                   sigma=config.smooth_sigma, radius=config.smooth_radius)
     dense = jnp.where(known, dense, jnp.max(dense))
@@ -136,7 +142,7 @@ def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[
     normal = jnp.where(normal_ok[..., None], normal, 0.0)
     pose = jnp.array([[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0],
                       [0.0, 0.0, 0.0, 1.0]], jnp.float32).at[2, 3].set(top)
-    return dense, points, normal, measured & normal_ok, measured, pose
+    return dense, points, normal, seen & normal_ok, measured, pose
 
 
 def _fill_lowest(depth, known, iterations: int):
