@@ -4,6 +4,7 @@ experiments/ import both).
 - :mod:`jaxgrasp.compose.demos`: seed 004's scripted teacher, demonstrations labelled by
   simulation, into template libraries.
 - :mod:`jaxgrasp.compose.networks`: seed 003's networks trained on simulator labels.
+- :mod:`jaxgrasp.compose.report`: failure tables and contact sheets of reproductions.
 
 Submodules are imported on use (they pull in MuJoCo and the simulator).
 """
