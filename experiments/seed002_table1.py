@@ -11,10 +11,16 @@ papers' (lifted and held; touch on the compliant approach and slip allowed) and 
 one (no touch on the approach, no slip). ``--compare-stiff`` also executes the same grasps
 with the stiff approach of the protocol before issue 13 (``compliant_approach=False``).
 
-Writes ``OUT/table1.json`` (format_version 2) and ``OUT/table1.md``.
+The camera renders 640 x 480 by default (``--width``; the planner's top-view grid follows
+the camera's pixel footprint). Writes ``OUT/table1.json`` (format_version 3),
+``OUT/table1.md``, ``OUT/failures.md`` (object x failure class under both rules, one table
+per planner: :func:`jaxgrasp.compose.report.failure_table`) and ``OUT/contact_sheet.png``
+(planar_slices' chosen grasp of every trial with its outcome:
+:func:`jaxgrasp.compose.report.write_contact_sheet`).
 
     python experiments/seed002_table1.py --out out/seed002            # 20 trials per object
     python experiments/seed002_table1.py --quick --out out/seed002     # 4 trials, 4 clutter
+    python experiments/seed002_table1.py --smoke                       # 1 trial, 160 x 120
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxgrasp.compose.report import Tile, failure_table, write_contact_sheet
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.planners import baselines, planar_slices
@@ -36,10 +43,11 @@ from jaxgrasp.runtime import enable_compilation_cache
 from jaxgrasp.scene.noise import SensorNoise
 from jaxgrasp.scene.render import render_scene
 from jaxgrasp.scene.sampler import sample_scene
+from jaxgrasp.scene.spec import CameraSpec
 from jaxgrasp.sim import SimConfig, evaluate
 from jaxgrasp.types import Failure, Grasps
 
-FORMAT_VERSION = 2  # 2: success under both rules (success_paper, success_strict)
+FORMAT_VERSION = 3  # 2: success under both rules; 3: failure_paper codes, camera size
 OBJECTS = ("mug", "dome", "link", "foam_block", "cup", "bowl")
 PAPER_NAMES = {"mug": "Mug", "dome": "Helmet", "link": "Robot arm", "foam_block": "Foam",
                "cup": "Cup", "bowl": "Bowl"}
@@ -49,6 +57,7 @@ PLANNERS = ("planar_slices", "pca", "antipodal")
 
 PLANAR_OPTIONS: dict = {}
 COMPARE_STIFF: list[bool] = [False]
+TILES: list[Tile] = []  # planar_slices' chosen grasp per trial, for the contact sheet
 
 
 def plan_top(name: str, batch, gripper, key) -> Grasps:
@@ -67,7 +76,7 @@ def concat(grasps: list[Grasps]) -> Grasps:
     return jax.tree.map(lambda *xs: jnp.concatenate(xs, 0), *g)
 
 
-def run_scene(scene, key, gripper, noise):
+def run_scene(scene, key, gripper, noise, title=""):
     """Renders a scene, plans with every planner, executes each top grasp; per planner dict."""
     k_render, k_plan = jax.random.split(key)
     batch = render_scene(scene, noise=noise, key=k_render)
@@ -91,6 +100,9 @@ def run_scene(scene, key, gripper, noise):
             success_paper=bool(outcomes.success_paper[i]),
             success_strict=bool(outcomes.success_strict[i]),
             failure=Failure(int(outcomes.failure[i])).name.lower(),  # strict rule's class
+            failure_code=int(outcomes.failure[i]) if bool(tops[i].valid[0]) else None,
+            failure_paper_code=(int(outcomes.failure_paper[i]) if bool(tops[i].valid[0])
+                                else None),
             num_lifted=int(outcomes.num_lifted[i]),
             found=bool(tops[i].valid[0]),
             status=statuses[i],
@@ -100,7 +112,31 @@ def run_scene(scene, key, gripper, noise):
             rows[name]["stiff"] = dict(success_paper=bool(stiff.success_paper[i]),
                                        success_strict=bool(stiff.success_strict[i]),
                                        failure=Failure(int(stiff.failure[i])).name.lower())
+    found = bool(tops[0].valid[0])
+    TILES.append(Tile(depth=np.asarray(batch.depth), camera=batch.camera,
+                      grasps=jax.tree.map(np.asarray, tops[0]) if found else None,
+                      gripper=gripper,
+                      failure=rows[PLANNERS[0]]["failure_code"],
+                      failure_paper=rows[PLANNERS[0]]["failure_paper_code"],
+                      chosen=0 if found else None, title=title))
     return rows
+
+
+def failure_tables(result: dict) -> str:
+    """Object x failure class under both rules, one table per planner (markdown)."""
+    parts = ["# Seed 002: failures per object (top grasp of each trial)", "",
+             "`no grasp`: the planner returned no valid grasp (not simulated).", ""]
+    for p in PLANNERS:
+        records = [dict(object=obj, failure=r[p]["failure_code"],
+                        failure_paper=r[p]["failure_paper_code"])
+                   for obj, rows in result["per_trial"].items() for r in rows]
+        if result.get("clutter"):
+            records += [dict(object="clutter", failure=r[p]["failure_code"],
+                             failure_paper=r[p]["failure_paper_code"])
+                        for r in result["clutter"]["per_trial"]]
+        if records:
+            parts += [failure_table(records, row_key="object", title=p), ""]
+    return "\n".join(parts)
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -127,7 +163,8 @@ def summarise(rows: list[dict]) -> dict:
 
 def markdown(result: dict) -> str:
     lines = ["# Seed 002 Table I in simulation (top grasp executed, MuJoCo C)", "",
-             f"{result['trials']} trials per object, PR2-like gripper, sensor noise on. Each "
+             f"{result['trials']} trials per object, PR2-like gripper, "
+             f"{result['camera'][1]} x {result['camera'][0]} depth, sensor noise on. Each "
              "cell: success under the papers' rule (lifted and held) / the strict rule (no "
              "touch on the approach, no slip).", "",
              "| object | paper (Klingbeil 2011) | planar_slices | PCA | antipodal |",
@@ -195,6 +232,10 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=2011)
     parser.add_argument("--objects", nargs="*", default=list(OBJECTS))
     parser.add_argument("--quick", action="store_true", help="4 trials and 4 cluttered scenes")
+    parser.add_argument("--smoke", action="store_true",
+                        help="one mug trial at 160 x 120, no clutter (CI)")
+    parser.add_argument("--width", type=int, default=640,
+                        help="depth image width (height = 3/4 of it)")
     parser.add_argument("--planar-options", default="{}",
                         help='JSON options for planar_slices, e.g. \'{"approach": "vertical"}\'')
     parser.add_argument("--compare-stiff", action="store_true",
@@ -205,6 +246,11 @@ def main(argv=None) -> int:
     PLANAR_OPTIONS.update(json.loads(args.planar_options))
     if args.quick:
         args.trials, args.clutter_trials = 4, 4
+    if args.smoke:
+        args.trials, args.clutter_trials, args.width, args.objects = 1, 0, 160, ["mug"]
+    if args.width < 16 or args.width % 4:
+        parser.error(f"--width must be a multiple of 4 and >= 16, got {args.width}")
+    camera = CameraSpec(height=args.width * 3 // 4, width=args.width)
     unknown = sorted(set(args.objects) - set(OBJECTS))
     if unknown:
         parser.error(f"--objects: unknown {unknown}; known: {list(OBJECTS)}")
@@ -214,6 +260,7 @@ def main(argv=None) -> int:
     root = jax.random.key(args.seed)
     result = dict(format_version=FORMAT_VERSION, experiment="seed002_table1",
                   trials=args.trials, seed=args.seed, backend="mujoco",
+                  camera=[camera.height, camera.width],
                   gripper=gripper.name, planar_options=PLANAR_OPTIONS, objects={},
                   per_trial={}, paper=PAPER)
     t_start = time.time()
@@ -223,8 +270,8 @@ def main(argv=None) -> int:
         for t in range(args.trials):
             key = jax.random.fold_in(jax.random.fold_in(root, oi), t)
             k_scene, k_run = jax.random.split(key)
-            scene = sample_scene(k_scene, layout="single", families=[obj])
-            rows.append(run_scene(scene, k_run, gripper, noise))
+            scene = sample_scene(k_scene, layout="single", families=[obj], camera=camera)
+            rows.append(run_scene(scene, k_run, gripper, noise, title=f"{obj} {t}"))
             print(f"[{time.time() - t_start:7.1f}s] {obj} trial {t}: "
                   + ", ".join(f"{p}={_verdict(rows[-1][p])}" for p in PLANNERS), flush=True)
         result["objects"][obj] = summarise(rows)
@@ -235,8 +282,9 @@ def main(argv=None) -> int:
         for t in range(args.clutter_trials):
             key = jax.random.fold_in(jax.random.fold_in(root, 1000), t)
             k_scene, k_run = jax.random.split(key)
-            scene = sample_scene(k_scene, layout="cluttered", families=list(OBJECTS))
-            rows.append(run_scene(scene, k_run, gripper, noise))
+            scene = sample_scene(k_scene, layout="cluttered", families=list(OBJECTS),
+                                 camera=camera)
+            rows.append(run_scene(scene, k_run, gripper, noise, title=f"clutter {t}"))
             print(f"[{time.time() - t_start:7.1f}s] clutter {t} ({len(scene.objects)} objects): "
                   + ", ".join(f"{p}={_verdict(rows[-1][p])}/lifted {rows[-1][p]['num_lifted']}"
                               for p in PLANNERS),
@@ -246,7 +294,13 @@ def main(argv=None) -> int:
     atomic_write_text(out / "table1.json", json.dumps(result, indent=1))
     md = markdown(result)
     atomic_write_text(out / "table1.md", md)
+    failures = failure_tables(result)
+    atomic_write_text(out / "failures.md", failures)
+    write_contact_sheet(out / "contact_sheet.png", TILES, columns=10,
+                        title=f"seed 002, planar_slices' top grasp per trial "
+                              f"({len(TILES)} trials)")
     print(md)
+    print(failures)
     return 0
 
 

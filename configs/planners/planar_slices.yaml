@@ -22,8 +22,8 @@ config:
   desired_grasp_depth: 0.03  # delta_des
   min_normal_alignment: 0.5   # contact normals within 60 degrees of c (our addition)
   max_hole_fraction: 0.25
-  planar_per_angle: 128    # n planar grasps kept per angle
-  num_samples: 256         # sampled planar-grasp pairs (RANSAC-like iterations)
+  planar_per_angle: 256    # n planar grasps kept per angle
+  num_samples: 1024        # sampled planar-grasp pairs (RANSAC-like iterations)
   pad_width: 0.022         # PR2 fingertip pad width
   pad_margin: 0.008        # pairs are pad_width + pad_margin apart
   separation_tolerance: 0.008
@@ -34,11 +34,11 @@ config:
   num_exterior: 4          # samples of S_ext past each end
   exterior_length: 0.03
   num_grasps: 16           # top n distinct grasps
-  nms_pool: 64
+  nms_pool: 256
   nms_distance: 0.02
   nms_angle: 30.0
   pad_standoff: 0.015      # origin this far behind the fingertips (PR2 pad_height / 2)
-  placement: enclose       # fingertips delta_des past the top, above the floor ("contacts": at the contacts)
+  placement: wrap          # fingertips delta_des past the top and below the widest point, above the floor ("enclose": not the widest point; "contacts": at the contacts)
   deep_contacts: wall      # contacts deeper than delta_max below the top: a wall, delta = delta_max ("reject": the paper's delta <= delta_max)
   top_contacts: filled     # top view: contacts also on unseen cells filled from the lowest neighbour ("measured")
   top_fill: lowest         # top view: unseen cells take their lowest seen neighbour ("average")
@@ -48,6 +48,7 @@ config:
   palm_reach: 0.04         # palm: pixels up to this far outside each contact stay finger_depth below it
   finger_pixels: 12        # static number of pixels scanned outside each contact
   floor_margin: 0.005      # fingertips stay this far above the floor
+  wrap_margin: 0.005       # placement wrap: fingertips this far below the widest point seen from above
   min_enclosed: 0.005      # a grasp must enclose at least this much of the object (tip - top)
   surrogate_temperature: 0.1
 params:

@@ -53,7 +53,7 @@ _POSITIVE_FLOATS = ("grid_resolution", "max_spread", "desired_spread", "max_gras
                     "surrogate_temperature")
 _NON_NEGATIVE_FLOATS = ("smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                         "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
-                        "finger_gap", "finger_reach", "palm_reach", "floor_margin",
+                        "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin",
                         "min_enclosed")
 _ANY_FLOATS = ("min_normal_alignment", "max_pair_cosine", "nms_angle")
 
@@ -119,8 +119,11 @@ class PlanarSlicesConfig:
         so that the fingertips, which reach pad_height / 2 past the origin (the simulator's
         convention), end at the measured contacts; ``plan_from_depth`` uses
         ``gripper.pad_height / 2``.
-      placement: ``"enclose"`` (default: fingertips delta_des below the top, above the
-        floor, see the module docstring) or ``"contacts"`` (fingertips at the contacts).
+      placement: ``"wrap"`` (default: as ``"enclose"``, and at least ``wrap_margin`` below
+        the object's widest point seen from above, so that fingers close under a lying
+        cylinder's axis), ``"enclose"`` (fingertips delta_des below the top, above the
+        floor, see the package docstring) or ``"contacts"`` (fingertips at the contacts).
+      wrap_margin: with ``placement="wrap"``, how far below the widest point the tips go.
       deep_contacts: ``"wall"`` (default): a planar grasp whose contacts lie more than
         delta_max below the highest point between them (a box or cup taller than the fingers,
         seen from above) is the foot of a wall, which the fingers take along its top delta_max:
@@ -161,8 +164,8 @@ class PlanarSlicesConfig:
     desired_grasp_depth: float = 0.03
     min_normal_alignment: float = 0.5
     max_hole_fraction: float = 0.25
-    planar_per_angle: int = 128
-    num_samples: int = 256
+    planar_per_angle: int = 256
+    num_samples: int = 1024
     pad_width: float = 0.022
     pad_margin: float = 0.008
     separation_tolerance: float = 0.008
@@ -173,11 +176,11 @@ class PlanarSlicesConfig:
     num_exterior: int = 4
     exterior_length: float = 0.03
     num_grasps: int = 16
-    nms_pool: int = 64
+    nms_pool: int = 256
     nms_distance: float = 0.02
     nms_angle: float = 30.0
     pad_standoff: float = 0.015
-    placement: str = "enclose"
+    placement: str = "wrap"
     deep_contacts: str = "wall"
     top_contacts: str = "filled"
     top_fill: str = "lowest"
@@ -187,6 +190,7 @@ class PlanarSlicesConfig:
     palm_reach: float = 0.04
     finger_pixels: int = 12
     floor_margin: float = 0.005
+    wrap_margin: float = 0.005
     min_enclosed: float = 0.005
     surrogate_temperature: float = 0.1
 
@@ -198,7 +202,7 @@ class PlanarSlicesConfig:
         validate(self, view=Bound(choices=("top", "camera")),
                  approach=Bound(choices=("contacts", "vertical")),
                  top_fill=Bound(choices=("lowest", "average")),
-                 placement=Bound(choices=("enclose", "contacts")),
+                 placement=Bound(choices=("wrap", "enclose", "contacts")),
                  deep_contacts=Bound(choices=("wall", "reject")),
                  top_contacts=Bound(choices=("filled", "measured")),
                  **{name: _COUNT for name in _INTS}, **{name: _COUNT0 for name in _INTS0},
@@ -331,10 +335,12 @@ def load_config(*, path: str | Path | None = None, **overrides: Any
 
 
 def default_config(num_grasps: int = 16) -> PlanarSlicesConfig:
-    """The paper's config (the YAML) for K = ``num_grasps``: NMS pool 4 K (at least 64),
-    sampled pairs at least the pool (at least 256)."""
+    """The paper's config (the YAML) for K = ``num_grasps``: NMS pool 16 K (at least the
+    YAML's), sampled pairs 4 x the pool (at least the YAML's): sample more, reject later, so
+    that the K slots fill wherever K distinct grasps exist."""
     num_grasps = check_num_grasps(num_grasps)
-    nms_pool = max(64, 4 * num_grasps)
+    yaml_config, _ = load_config()
+    nms_pool = max(yaml_config.nms_pool, 16 * num_grasps)
     config, _ = load_config(num_grasps=num_grasps, nms_pool=nms_pool,
-                            num_samples=max(256, nms_pool))
+                            num_samples=max(yaml_config.num_samples, 4 * nms_pool))
     return config

@@ -149,7 +149,7 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
         width = 0.5 * (jnp.abs(jnp.sum((g_mu.point_j - g_mu.point_i) * flat, -1))
                        + jnp.abs(jnp.sum((g_eta.point_j - g_eta.point_i) * flat, -1)))
     rotation = grasp_frame(approach, closing)
-    if config.placement == "enclose":
+    if config.placement in ("enclose", "wrap"):
         tip, enclosed = _enclose_depth(canvas, g_mu, g_eta, config=config, sizes=sizes)
         # the fingertips' target: the pair centre moved along the view axis to depth ``tip``
         target = centre.at[..., 2].set(tip)
@@ -169,7 +169,11 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
 
     top = min over the pair of the highest point between the contacts (``PlanarGrasp.top``); floor = the nearest surface under the fingers (canvas pixels up to
     ``finger_reach`` metres outside each contact of both planar grasps, along their column);
-    tip = min(top + delta_des, floor - floor_margin); enclosed = tip - top.
+    with ``placement="wrap"`` the fingertips also go ``wrap_margin`` below the deeper of the
+    interior pixels next to the contacts (the widest point seen from above: a lying
+    cylinder's equator, so that the fingers close under it instead of pushing on its upper
+    half); tip = min(max(top + delta_des, edge + wrap_margin), top + delta_max -
+    floor_margin, floor - floor_margin); enclosed = tip - top.
     """
     size = canvas.depth.shape[1]
 
@@ -192,9 +196,21 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
         # the palm is finger_depth behind the fingertips
         return jnp.minimum(under_finger, under_palm + sizes.max_grasp_depth)
 
+    def edge_of(g: PlanarGrasp):
+        # the deeper of the two interior pixels next to the contacts: the object's widest
+        # point as seen from above (a box's top edge, a lying cylinder's equator)
+        inner_i = jnp.clip(g.row_i + 1, 0, size - 1)
+        inner_j = jnp.clip(g.row_j - 1, 0, size - 1)
+        return jnp.maximum(canvas.depth[g.angle, inner_i, g.column],
+                           canvas.depth[g.angle, inner_j, g.column])
+
     top = jnp.minimum(g_mu.top, g_eta.top)
     floor = jnp.minimum(floor_of(g_mu), floor_of(g_eta))
-    tip = jnp.minimum(top + config.desired_grasp_depth, floor - config.floor_margin)
+    want = top + config.desired_grasp_depth
+    if config.placement == "wrap":
+        want = jnp.maximum(want, jnp.maximum(edge_of(g_mu), edge_of(g_eta)) + config.wrap_margin)
+    palm = top + sizes.max_grasp_depth - config.floor_margin  # the palm stays above the top
+    tip = jnp.minimum(jnp.minimum(want, palm), floor - config.floor_margin)
     return tip, tip - top
 
 
