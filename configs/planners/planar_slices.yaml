@@ -7,9 +7,10 @@ config:
   angles: [0.0, 45.0, 90.0, 135.0]   # search angles (paper: 0, 45, 90, 135)
   view: top                # virtual top-down depth map of the scene ("camera": the camera's own)
   approach: vertical       # +z = world down; "contacts": normal of the contacts' plane (u)
-  grid_size: 128           # top view: cells per side
+  grid_size: 160           # top view: cells per side
   grid_resolution: 0.006   # top view: metres per cell (prepare chooses it per scene, as an array)
-  band: 24                 # B_max: static bucket of the band B (prepare chooses B <= B_max per scene)
+  min_grid_resolution: 0.003  # top view: finest cell; the grid follows the camera's pixel footprint down to it
+  band: 32                 # B_max: static bucket of the band B (prepare chooses B <= B_max per scene)
   downsample: 0            # camera view block size; 0 = round(W / 160) from the image width
   fill_iterations: 16      # hole filling by neighbour averaging
   smooth_sigma: 1.0        # Gaussian smoothing (pixels)

@@ -47,7 +47,7 @@ _COUNT0 = Bound(low=0, integer=True)
 _INTS = ("grid_size", "band", "planar_per_angle", "num_samples", "num_interior", "num_grasps",
          "nms_pool", "finger_pixels")
 _INTS0 = ("downsample", "fill_iterations", "smooth_radius", "num_exterior")
-_POSITIVE_FLOATS = ("grid_resolution", "max_spread", "desired_spread", "max_grasp_depth",
+_POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "desired_spread", "max_grasp_depth",
                     "desired_grasp_depth", "pad_width", "separation_tolerance",
                     "similar_grasp_depth", "similar_spread", "nms_distance",
                     "surrogate_temperature")
@@ -73,6 +73,9 @@ class PlanarSlicesConfig:
         alone (:meth:`Sizes.of_config`); the planner's ``prepare`` chooses it per scene, as an
         ARRAY (1.3 pixel footprints at the median depth, at least 5 mm), so a new camera
         distance does not compile again.
+      min_grid_resolution: the top view's finest cell (metres): the grid follows the camera
+        (1.3 pixel footprints at the median depth) down to this size; 3 mm, a 640 x 480
+        camera at 0.65 m, resolves a mug's 4-6 mm wall (the 160 x 120 camera gives 6 mm).
       approach: ``"vertical"`` (default, for tabletop scenes: +z is world down, +x the
         horizontal part of c, width the horizontal contact distance) or ``"contacts"`` (the
         paper: +z is u, the normal of the plane of the four contacts).
@@ -82,7 +85,8 @@ class PlanarSlicesConfig:
         s_max: at the grid resolution in the top view, at the nearest valid depth in the
         camera view), is an ARRAY chosen in ``prepare`` and clipped to B_max; the search
         loop runs B steps (a traced trip count) and pairs beyond B are masked. The default
-        24 holds s_max up to 0.12 m at the top view's 5 mm cells (the search costs B_max steps).
+        32 holds s_max up to 0.096 m at the top view's 3 mm cells (the search costs B_max
+        steps).
       downsample: integer block size applied to the depth map before searching (camera
         view); 0 (default) picks ``max(1, round(W / 160))`` from the image's static width.
       fill_iterations: hole-filling passes (neighbour averaging).
@@ -149,9 +153,10 @@ class PlanarSlicesConfig:
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
     view: str = "top"
     approach: str = "vertical"
-    grid_size: int = 128
+    grid_size: int = 160
     grid_resolution: float = 0.006
-    band: int = 24
+    min_grid_resolution: float = 0.003
+    band: int = 32
     downsample: int = 0
     fill_iterations: int = 16
     smooth_sigma: float = 1.0

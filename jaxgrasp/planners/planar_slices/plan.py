@@ -58,7 +58,6 @@ __all__ = [
 _FRAME_KEY_TAG = 0x5F2A
 # Scenes' depth statistics (median, 2nd percentile) are taken on this pixel stride.
 _STATS_STRIDE = 4
-_MIN_RESOLUTION = 0.005  # metres: the top view's finest cell
 _RESOLUTION_STEP = 0.0005  # the top view's cell size is rounded to this
 _NEAREST_DEPTH = 0.05  # metres: the camera view's band assumes nothing nearer
 
@@ -209,7 +208,7 @@ def prepare_inputs(batch: DepthBatch, *, gripper: GripperSpec | GripperGeometry,
     fy = np.asarray(cam.fy, np.float64)
     if config.view == "top":
         footprint = _scene_statistic(depth, 50) / fy
-        resolution = np.maximum(_MIN_RESOLUTION, np.round(1.3 * footprint / _RESOLUTION_STEP)
+        resolution = np.maximum(config.min_grid_resolution, np.round(1.3 * footprint / _RESOLUTION_STEP)
                                 * _RESOLUTION_STEP)
         band = auto_band(max_spread, 1.0 / resolution, 1.0)
     else:
