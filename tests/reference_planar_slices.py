@@ -160,6 +160,8 @@ def features(theta, cfg, p_i, n_i, p_j, n_j, interior_min, holes, offset, contac
         grasp_depth = np.where(np.isfinite(interior_min),
                                np.minimum(p_i[..., 2], p_j[..., 2]) - interior_min, -1.0)
     depth_ok = grasp_depth >= cfg.min_grasp_depth
+    if cfg.deep_contacts == "wall":  # deeper than delta_max below the top: a wall's foot
+        grasp_depth = np.minimum(grasp_depth, cfg.max_grasp_depth)
     spread_ok = spread >= cfg.min_spread
     dd, sd = cfg.desired_grasp_depth, cfg.desired_spread
     gd = np.where(depth_ok, grasp_depth, dd)
@@ -170,8 +172,9 @@ def features(theta, cfg, p_i, n_i, p_j, n_j, interior_min, holes, offset, contac
     hole_ok = holes <= cfg.max_hole_fraction * np.maximum(offset - 1, 0)
     exists = contact_ok & depth_ok & spread_ok & hole_ok & (align >= cfg.min_normal_alignment)
     feasible = exists & (grasp_depth <= cfg.max_grasp_depth) & (spread <= cfg.max_spread)
+    top = np.where(np.isfinite(interior_min), interior_min, 0.0)
     return dict(features=np.stack([align, f2, f3], -1), score=score, grasp_depth=grasp_depth,
-                spread=spread, closing=closing, exists=exists, feasible=feasible)
+                spread=spread, closing=closing, exists=exists, feasible=feasible, top=top)
 
 
 def planar_search(theta, canvas, cfg):
@@ -281,12 +284,16 @@ def score_pair(theta, discount_scale, canvas, cfg, mu, eta):
     rotation = np.stack([x, np.cross(normal, x), normal], -1)
     score = -np.inf if broken else total
     width = 0.5 * (float(mu["spread"]) + float(eta["spread"]))
-    if cfg.placement != "enclose":
+    if cfg.placement == "contacts":
         return dict(score=score, raw=total, position=centre - cfg.pad_standoff * normal,
                     rotation=rotation, width=width)
-    top = min(min(g["point_i"][2], g["point_j"][2]) - g["grasp_depth"] for g in (mu, eta))
+    top = min(float(g["top"]) for g in (mu, eta))
     floor = min(finger_floor(canvas, cfg, g) for g in (mu, eta))
-    tip = min(top + cfg.desired_grasp_depth, floor - cfg.floor_margin)
+    want = top + cfg.desired_grasp_depth
+    if cfg.placement == "wrap":  # below the widest point: the interior pixels by the contacts
+        edge = max(edge_depth(canvas, g) for g in (mu, eta))
+        want = max(want, edge + cfg.wrap_margin)
+    tip = min(want, top + cfg.max_grasp_depth - cfg.floor_margin, floor - cfg.floor_margin)
     if tip - top < cfg.min_enclosed:
         score = -np.inf
     target = centre.copy()
@@ -295,20 +302,32 @@ def score_pair(theta, discount_scale, canvas, cfg, mu, eta):
                 rotation=rotation, width=min(width + 2 * cfg.width_margin, cfg.max_spread - 1e-4))
 
 
+def edge_depth(canvas, g):
+    """The deeper of the two interior pixels next to the contacts (the widest point)."""
+    size = canvas["depth"].shape[1]
+    ri, rj, q, a = int(g["row_i"]), int(g["row_j"]), int(g["column"]), int(g["angle"])
+    inner_i, inner_j = min(max(ri + 1, 0), size - 1), min(max(rj - 1, 0), size - 1)
+    return max(float(canvas["depth"][a, inner_i, q]), float(canvas["depth"][a, inner_j, q]))
+
+
 def finger_floor(canvas, cfg, g):
-    """Nearest depth under a finger: column pixels finger_gap..finger_reach outside i and j."""
+    """Nearest depth under a finger (column pixels finger_gap..finger_reach outside i and
+    j), or under the palm (pixels up to palm_reach outside) plus delta_max, the nearer."""
     size = canvas["depth"].shape[1]
     ri, rj, q, a = int(g["row_i"]), int(g["row_j"]), int(g["column"]), int(g["angle"])
     pixel = float(g["spread"]) / max(rj - ri, 1)
-    floor = np.inf
+    finger = palm = np.inf
     for m in range(1, cfg.finger_pixels + 1):
         dist = m * pixel
-        if dist < cfg.finger_gap or dist - pixel > cfg.finger_reach:
-            continue
         for r in (ri - m, rj + m):
-            if 0 <= r < size and canvas["depth"][a, r, q] > 0:
-                floor = min(floor, float(canvas["depth"][a, r, q]))
-    return floor
+            if not (0 <= r < size and canvas["depth"][a, r, q] > 0):
+                continue
+            d = float(canvas["depth"][a, r, q])
+            if dist >= cfg.finger_gap and dist - pixel <= cfg.finger_reach:
+                finger = min(finger, d)
+            if dist - pixel <= cfg.palm_reach:
+                palm = min(palm, d)
+    return min(finger, palm + cfg.max_grasp_depth)
 
 
 def rotate_fast(dense, points, nrm, contact, measured, angles):

@@ -33,6 +33,27 @@ def top_camera(height, width, *, cam_height=0.5, fovy=20.0):
                          width=width, world_from_camera=pose)
 
 
+def lying_cylinder_depth(camera, radius, half_length):
+    """Analytic depth of a cylinder lying on the plane z = 0 along world x (axis at z = r)."""
+    h, w = camera.height, camera.width
+    fx, fy, cx, cy = (float(camera.fx), float(camera.fy), float(camera.cx), float(camera.cy))
+    pose = np.asarray(camera.world_from_camera, float)
+    v, u = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
+    ray = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones((h, w))], -1) @ pose[:3, :3].T
+    origin = pose[:3, 3]
+    depth = np.where(ray[..., 2] < 0, -origin[2] / ray[..., 2], np.inf)
+    oy, oz = origin[1], origin[2] - radius  # the circle in (y, z) about the axis
+    a = ray[..., 1] ** 2 + ray[..., 2] ** 2
+    b = 2 * (oy * ray[..., 1] + oz * ray[..., 2])
+    c = oy ** 2 + oz ** 2 - radius ** 2
+    disc = b * b - 4 * a * c
+    with np.errstate(invalid="ignore"):
+        t = (-b - np.sqrt(disc)) / (2 * a)
+    x = origin[0] + t * ray[..., 0]
+    hit = (disc >= 0) & (t > 0) & (np.abs(x) <= half_length) & (t < depth)
+    return np.where(hit, t, depth).astype(np.float32)
+
+
 def box_depth(camera, boxes):
     """Analytic depth of boxes (cx, cy, hx, hy, hz, yaw) standing on the plane z = 0."""
     h, w = camera.height, camera.width
@@ -433,7 +454,7 @@ def test_fill_lowest_matches_reference_jit_vmap():
 def test_enclose_placement_fingers_reach_below_the_top(plan_jit):
     """The fingertips go delta_des past the box top (5 cm) and stay above the table."""
     cfg = small_config(view="top", approach="vertical", grid_size=32, grid_resolution=0.005,
-                       band=18)
+                       band=18, placement="enclose")
     result = plan_jit(PARAMS, batch_of(CAM, box_depth(CAM, [BOX])), config=cfg,
                       key=jax.random.key(0))
     g = result.grasps
@@ -447,6 +468,45 @@ def test_enclose_placement_fingers_reach_below_the_top(plan_jit):
         small_config(placement="deep")
     with pytest.raises(ValueError, match="top_fill"):
         small_config(top_fill="median")
+
+
+def test_wrap_placement_closes_under_a_lying_cylinders_axis(plan_jit):
+    """A 4 cm cylinder lying along x (the link's shaft): "wrap" puts the fingertips below its
+    axis (z = r), where closing lifts it instead of pushing it down, and never higher than
+    "enclose" does (the same scene and key give the same pairs)."""
+    radius = 0.02
+    depth = lying_cylinder_depth(CAM, radius, 0.06)
+    tips = {}
+    for placement in ("wrap", "enclose"):
+        cfg = small_config(view="top", approach="vertical", grid_size=32,
+                           grid_resolution=0.005, band=18, placement=placement)
+        g = plan_jit(PARAMS, batch_of(CAM, depth), config=cfg, key=jax.random.key(0)).grasps
+        valid = np.asarray(g.valid)
+        across = np.abs(np.asarray(quat_to_matrix(g.quaternion))[:, 1, 0]) > 0.9  # x along y
+        assert (valid & across).any(), placement
+        tips[placement] = np.asarray(g.position)[valid & across, 2] - cfg.pad_standoff
+    assert np.all(tips["wrap"] < radius - 0.002), tips["wrap"]
+    assert np.all(tips["wrap"] >= 0.0), tips["wrap"]
+    assert tips["wrap"].max() <= tips["enclose"].max() + 1e-6, tips
+
+
+def test_deep_contacts_and_filled_shadow_contacts_options():
+    """A box taller than the fingers is graspable only as a wall (``deep_contacts="wall"``)."""
+    tall = (0.0, 0.0, 0.02, 0.05, 0.04, 0.3)  # 8 cm tall, fingers 4.5 cm
+    cfg = small_config(view="top", approach="vertical", grid_size=32, grid_resolution=0.005,
+                       band=18)
+    depth = batch_of(CAM, box_depth(CAM, [tall]))
+    wall = ps.plan(PARAMS, depth, config=cfg, key=jax.random.key(0))
+    reject = ps.plan(PARAMS, depth, config=cfg.replace(deep_contacts="reject"),
+                     key=jax.random.key(0))
+    # the walls of a box taller than the fingers give feasible planar grasps only as walls
+    assert (int(wall.info["num_planar_candidates"])
+            > int(reject.info["num_planar_candidates"])), (wall.info, reject.info)
+    assert bool(np.asarray(wall.grasps.valid).any())
+    with pytest.raises(ValueError, match="deep_contacts"):
+        small_config(deep_contacts="deep")
+    with pytest.raises(ValueError, match="top_contacts"):
+        small_config(top_contacts="any")
 
 
 def test_no_recompile_across_distances_grippers_and_calls():
