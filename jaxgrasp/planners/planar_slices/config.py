@@ -47,7 +47,8 @@ _COUNT0 = Bound(low=0, integer=True)
 _INTS = ("grid_size", "band", "planar_per_angle", "num_samples", "num_interior", "num_grasps",
          "nms_pool", "finger_pixels")
 _INTS0 = ("downsample", "fill_iterations", "smooth_radius", "num_exterior")
-_POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "desired_spread", "max_grasp_depth",
+_POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "desired_spread",
+                    "max_grasp_depth",
                     "desired_grasp_depth", "pad_width", "separation_tolerance",
                     "similar_grasp_depth", "similar_spread", "nms_distance",
                     "surrogate_temperature")

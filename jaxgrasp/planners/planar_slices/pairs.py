@@ -167,7 +167,8 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
                    config: PlanarSlicesConfig, sizes: Sizes):
     """Fingertip depth ``[S]`` (view axis) and the object length enclosed above it ``[S]``.
 
-    top = min over the pair of the highest point between the contacts (``PlanarGrasp.top``); floor = the nearest surface under the fingers (canvas pixels up to
+    top = min over the pair of the highest point between the contacts (``PlanarGrasp.top``);
+    floor = the nearest surface under the fingers (canvas pixels up to
     ``finger_reach`` metres outside each contact of both planar grasps, along their column);
     with ``placement="wrap"`` the fingertips also go ``wrap_margin`` below the deeper of the
     interior pixels next to the contacts (the widest point seen from above: a lying

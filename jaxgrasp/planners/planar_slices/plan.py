@@ -208,7 +208,8 @@ def prepare_inputs(batch: DepthBatch, *, gripper: GripperSpec | GripperGeometry,
     fy = np.asarray(cam.fy, np.float64)
     if config.view == "top":
         footprint = _scene_statistic(depth, 50) / fy
-        resolution = np.maximum(config.min_grid_resolution, np.round(1.3 * footprint / _RESOLUTION_STEP)
+        resolution = np.maximum(config.min_grid_resolution,
+                                np.round(1.3 * footprint / _RESOLUTION_STEP)
                                 * _RESOLUTION_STEP)
         band = auto_band(max_spread, 1.0 / resolution, 1.0)
     else:

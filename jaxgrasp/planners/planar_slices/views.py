@@ -92,9 +92,9 @@ def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[
     are holes), then filled and smoothed like a depth map. Contacts may go on measured cells,
     or also (``config.top_contacts="filled"``, with ``top_fill="lowest"``) on unseen cells
     filled from their lowest seen neighbour: the table in a wall's shadow, behind the far
-    side of an object, where the finger that closes on that wall goes down. The virtual camera frame has
-    x_v = world x, y_v = -world y, z_v = depth below a plane above the highest point, so the
-    planner's "depth" is height measured downwards.
+    side of an object, where the finger that closes on that wall goes down. The virtual camera
+    frame has x_v = world x, y_v = -world y, z_v = depth below a plane above the highest
+    point, so the planner's "depth" is height measured downwards.
 
     Returns:
       (dense ``[G, G]``, points ``[G, G, 3]`` and normals (virtual frame, normals up),
