@@ -63,7 +63,18 @@ Reconstructions (the paper gives the quantities in words and figures only):
   the mean of the two pairs' c); its u (normal of the plane of the four contacts,
   cross(c, v)) is +z (the approach), oriented away from the camera; its v (p^eta - p^mu,
   along the pads) is +y up to orthogonalisation. s = mean spread.
-* Position (``placement="enclose"``, the default): the paper's grasp-depth is "the length of
+* Walls (``deep_contacts="wall"``, the default): a planar grasp whose contacts lie more
+  than delta_max below the highest point between them (a box or cup taller than the fingers
+  seen from above) takes the top delta_max of the wall: delta = min(delta, delta_max) instead
+  of the paper's rejection (``"reject"``). In the top view contacts may also lie on unseen
+  cells filled from their lowest seen neighbour (``top_contacts="filled"``): the table in the
+  shadow of an object's far wall, where the finger closing on that wall goes down.
+* Wrap (``placement="wrap"``, the default): as ``"enclose"`` below, and the fingertips go at
+  least ``wrap_margin`` below the deeper of the interior pixels next to the contacts (the
+  widest point seen from above), capped so that the palm (delta_max behind the tips) stays
+  above the top. It takes a lying cylinder whose contacts are at its silhouette below its
+  axis; where the contacts sit on the upper chord (large lying cylinders) the tips stay above.
+* Position (``placement="enclose"``): the paper's grasp-depth is "the length of
   the portion of the object that the gripper would grab along the grasp orientation", so the
   fingers must enclose about delta_des of the object below its top, not end at the measured
   contacts (which, on a smoothed silhouette, lie wherever the slope's normal turns outwards,
