@@ -47,13 +47,14 @@ _COUNT0 = Bound(low=0, integer=True)
 _INTS = ("grid_size", "band", "planar_per_angle", "num_samples", "num_interior", "num_grasps",
          "nms_pool", "finger_pixels")
 _INTS0 = ("downsample", "fill_iterations", "smooth_radius", "num_exterior")
-_POSITIVE_FLOATS = ("grid_resolution", "max_spread", "desired_spread", "max_grasp_depth",
+_POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "desired_spread",
+                    "max_grasp_depth",
                     "desired_grasp_depth", "pad_width", "separation_tolerance",
                     "similar_grasp_depth", "similar_spread", "nms_distance",
                     "surrogate_temperature")
 _NON_NEGATIVE_FLOATS = ("smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                         "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
-                        "finger_gap", "finger_reach", "palm_reach", "floor_margin",
+                        "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin",
                         "min_enclosed")
 _ANY_FLOATS = ("min_normal_alignment", "max_pair_cosine", "nms_angle")
 
@@ -73,6 +74,9 @@ class PlanarSlicesConfig:
         alone (:meth:`Sizes.of_config`); the planner's ``prepare`` chooses it per scene, as an
         ARRAY (1.3 pixel footprints at the median depth, at least 5 mm), so a new camera
         distance does not compile again.
+      min_grid_resolution: the top view's finest cell (metres): the grid follows the camera
+        (1.3 pixel footprints at the median depth) down to this size; 3 mm, a 640 x 480
+        camera at 0.65 m, resolves a mug's 4-6 mm wall (the 160 x 120 camera gives 6 mm).
       approach: ``"vertical"`` (default, for tabletop scenes: +z is world down, +x the
         horizontal part of c, width the horizontal contact distance) or ``"contacts"`` (the
         paper: +z is u, the normal of the plane of the four contacts).
@@ -82,7 +86,8 @@ class PlanarSlicesConfig:
         s_max: at the grid resolution in the top view, at the nearest valid depth in the
         camera view), is an ARRAY chosen in ``prepare`` and clipped to B_max; the search
         loop runs B steps (a traced trip count) and pairs beyond B are masked. The default
-        24 holds s_max up to 0.12 m at the top view's 5 mm cells (the search costs B_max steps).
+        32 holds s_max up to 0.096 m at the top view's 3 mm cells (the search costs B_max
+        steps).
       downsample: integer block size applied to the depth map before searching (camera
         view); 0 (default) picks ``max(1, round(W / 160))`` from the image's static width.
       fill_iterations: hole-filling passes (neighbour averaging).
@@ -119,8 +124,21 @@ class PlanarSlicesConfig:
         so that the fingertips, which reach pad_height / 2 past the origin (the simulator's
         convention), end at the measured contacts; ``plan_from_depth`` uses
         ``gripper.pad_height / 2``.
-      placement: ``"enclose"`` (default: fingertips delta_des below the top, above the
-        floor, see the module docstring) or ``"contacts"`` (fingertips at the contacts).
+      placement: ``"wrap"`` (default: as ``"enclose"``, and at least ``wrap_margin`` below
+        the object's widest point seen from above, so that fingers close under a lying
+        cylinder's axis), ``"enclose"`` (fingertips delta_des below the top, above the
+        floor, see the package docstring) or ``"contacts"`` (fingertips at the contacts).
+      wrap_margin: with ``placement="wrap"``, how far below the widest point the tips go.
+      deep_contacts: ``"wall"`` (default): a planar grasp whose contacts lie more than
+        delta_max below the highest point between them (a box or cup taller than the fingers,
+        seen from above) is the foot of a wall, which the fingers take along its top delta_max:
+        its grasp-depth is min(delta, delta_max) and it stays feasible; ``"reject"``: the
+        paper's literal constraint delta <= delta_max drops it.
+      top_contacts: top view: ``"filled"`` (default) lets contacts go on unseen cells that the
+        lowest-neighbour fill filled (the table in the shadow behind an object's far wall, the
+        only place a finger closing on that wall can be seen to go); ``"measured"``: on
+        measured cells only (the contacts of a far wall then lie on its top edge, with no
+        grasp-depth).
       top_fill: top view hole filling, ``"lowest"`` (default: lowest seen 3x3 neighbour) or
         ``"average"`` (neighbour averaging of :func:`dense_depth`).
       width_margin: width = spread + 2 x width_margin (capped below s_max).
@@ -136,9 +154,10 @@ class PlanarSlicesConfig:
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
     view: str = "top"
     approach: str = "vertical"
-    grid_size: int = 128
+    grid_size: int = 160
     grid_resolution: float = 0.006
-    band: int = 24
+    min_grid_resolution: float = 0.003
+    band: int = 32
     downsample: int = 0
     fill_iterations: int = 16
     smooth_sigma: float = 1.0
@@ -151,8 +170,8 @@ class PlanarSlicesConfig:
     desired_grasp_depth: float = 0.03
     min_normal_alignment: float = 0.5
     max_hole_fraction: float = 0.25
-    planar_per_angle: int = 128
-    num_samples: int = 256
+    planar_per_angle: int = 256
+    num_samples: int = 1024
     pad_width: float = 0.022
     pad_margin: float = 0.008
     separation_tolerance: float = 0.008
@@ -163,11 +182,13 @@ class PlanarSlicesConfig:
     num_exterior: int = 4
     exterior_length: float = 0.03
     num_grasps: int = 16
-    nms_pool: int = 64
+    nms_pool: int = 256
     nms_distance: float = 0.02
     nms_angle: float = 30.0
     pad_standoff: float = 0.015
-    placement: str = "enclose"
+    placement: str = "wrap"
+    deep_contacts: str = "wall"
+    top_contacts: str = "filled"
     top_fill: str = "lowest"
     width_margin: float = 0.005
     finger_gap: float = 0.0075
@@ -175,6 +196,7 @@ class PlanarSlicesConfig:
     palm_reach: float = 0.04
     finger_pixels: int = 12
     floor_margin: float = 0.005
+    wrap_margin: float = 0.005
     min_enclosed: float = 0.005
     surrogate_temperature: float = 0.1
 
@@ -186,7 +208,9 @@ class PlanarSlicesConfig:
         validate(self, view=Bound(choices=("top", "camera")),
                  approach=Bound(choices=("contacts", "vertical")),
                  top_fill=Bound(choices=("lowest", "average")),
-                 placement=Bound(choices=("enclose", "contacts")),
+                 placement=Bound(choices=("wrap", "enclose", "contacts")),
+                 deep_contacts=Bound(choices=("wall", "reject")),
+                 top_contacts=Bound(choices=("filled", "measured")),
                  **{name: _COUNT for name in _INTS}, **{name: _COUNT0 for name in _INTS0},
                  **{name: _POSITIVE for name in _POSITIVE_FLOATS},
                  **{name: _NON_NEGATIVE for name in _NON_NEGATIVE_FLOATS},
@@ -317,10 +341,12 @@ def load_config(*, path: str | Path | None = None, **overrides: Any
 
 
 def default_config(num_grasps: int = 16) -> PlanarSlicesConfig:
-    """The paper's config (the YAML) for K = ``num_grasps``: NMS pool 4 K (at least 64),
-    sampled pairs at least the pool (at least 256)."""
+    """The paper's config (the YAML) for K = ``num_grasps``: NMS pool 16 K (at least the
+    YAML's), sampled pairs 4 x the pool (at least the YAML's): sample more, reject later, so
+    that the K slots fill wherever K distinct grasps exist."""
     num_grasps = check_num_grasps(num_grasps)
-    nms_pool = max(64, 4 * num_grasps)
+    yaml_config, _ = load_config()
+    nms_pool = max(yaml_config.nms_pool, 16 * num_grasps)
     config, _ = load_config(num_grasps=num_grasps, nms_pool=nms_pool,
-                            num_samples=max(256, nms_pool))
+                            num_samples=max(yaml_config.num_samples, 4 * nms_pool))
     return config
