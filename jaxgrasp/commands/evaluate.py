@@ -28,9 +28,10 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["explain_infeasible", "read_grasps", "register", "run", "select_gripper",
            "success_rules"]
@@ -128,6 +129,8 @@ def explain_infeasible(code: int, *, width: float, position: Any, approach: Any,
                        gripper, config, table_height: float) -> str:
     """A sentence saying why a grasp was not simulated (code from
     :func:`jaxgrasp.sim.prepare.infeasibility`), with the numbers that failed the check."""
+    import numpy as np
+
     from jaxgrasp.sim.prepare import Infeasible
 
     code = Infeasible(int(code))
@@ -160,6 +163,8 @@ def explain_infeasible(code: int, *, width: float, position: Any, approach: Any,
 def success_rules(outcomes) -> dict[str, np.ndarray]:
     """``[K]`` bool per success rule, as the simulator classified them: ``strict``
     (``Outcomes.success_strict``) and ``lifted and held`` (``Outcomes.success_paper``)."""
+    import numpy as np
+
     return {"strict": np.asarray(outcomes.success_strict, bool),
             "lifted and held": np.asarray(outcomes.success_paper, bool)}
 
@@ -167,6 +172,7 @@ def success_rules(outcomes) -> dict[str, np.ndarray]:
 def run(args: argparse.Namespace) -> int:
     """Runs the sub-command (loads the scene, gripper and grasps, prints the table)."""
     import jax
+    import numpy as np
 
     from jaxgrasp.geometry import quat_to_matrix
     from jaxgrasp.scene.sampler import load_scene_config

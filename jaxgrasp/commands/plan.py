@@ -9,9 +9,14 @@ import time
 from pathlib import Path
 
 
-def register(subparsers) -> None:
-    from jaxgrasp.planners import DEPTH_PLANNERS, MAX_NUM_GRASPS
+# The parser is built without importing JAX (``jaxgrasp --help`` stays instant), so the
+# registry's names and limit are written out here; tests/test_cli.py asserts that they equal
+# ``jaxgrasp.planners.DEPTH_PLANNERS`` and ``MAX_NUM_GRASPS``.
+DEPTH_PLANNERS = ("antipodal", "pca", "planar_slices", "quadtree", "templates")
+MAX_NUM_GRASPS = 4096
 
+
+def register(subparsers) -> None:
     p = subparsers.add_parser(
         "plan",
         help="plan grasps on a depth image (.npy metres or 16-bit .png millimetres)",
