@@ -9,6 +9,7 @@ helper's code. Runs unchanged on CPU and GPU (backend from ``jax.default_backend
 
     python experiments/bench_baselines.py --out out/bench_baselines.json
     python experiments/bench_baselines.py --quick --out out/bench_baselines_quick.json
+    python experiments/bench_baselines.py --smoke   # 60x80, batch 2, one repeat: it runs
 """
 
 from __future__ import annotations
@@ -151,10 +152,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "bench_baselines.json")
     parser.add_argument("--quick", action="store_true", help="small sizes for a CPU check")
+    parser.add_argument("--smoke", action="store_true",
+                        help="tiny sizes (60x80, batch 2, one repeat): the script runs")
     parser.add_argument("--repeats", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    if args.quick:
+    if args.smoke:
+        sizes = [(60, 80, 2)]
+        repeats, ref_repeats = args.repeats or 1, 1
+    elif args.quick:
         sizes = [(120, 160, 8)]
         repeats, ref_repeats = args.repeats or 5, 2
     else:
@@ -169,6 +175,7 @@ def main(argv=None) -> int:
         "platform": platform.platform(),
         "cpu_count": __import__("os").cpu_count(),
         "quick": args.quick,
+        "smoke": args.smoke,
         "gripper": GRIPPER.name,
         "sizes": {},
     }

@@ -17,6 +17,7 @@ The backend is ``jax.default_backend()``.
 
     python experiments/bench_planar_slices.py --out out/bench_planar_slices.json
     python experiments/bench_planar_slices.py --quick --out out/bench_planar_slices.json
+    python experiments/bench_planar_slices.py --smoke   # 160x120, batch 2, one repeat
 """
 
 from __future__ import annotations
@@ -208,6 +209,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="out/bench_planar_slices.json")
     parser.add_argument("--quick", action="store_true", help="small batch, few repeats")
+    parser.add_argument("--smoke", action="store_true",
+                        help="one 160x120 size, batch 2, one repeat: the script runs")
     parser.add_argument("--batch", type=int, default=None, help="scenes per batched call")
     parser.add_argument("--repeats", type=int, default=None)
     parser.add_argument("--whole", action="store_true",
@@ -233,14 +236,15 @@ def main(argv=None) -> int:
         write_atomic(Path(args.out), json.dumps(out, indent=1))
         return 0
     if args.batch is None:
-        args.batch = 4 if args.quick else (8 if backend == "cpu" else 256)
+        args.batch = 2 if args.smoke else 4 if args.quick else (8 if backend == "cpu" else 256)
     if args.repeats is None:
-        args.repeats = 5 if args.quick else 20
+        args.repeats = 1 if args.smoke else 5 if args.quick else 20
     rng = np.random.default_rng(0)
     rows = []
-    for height, width in ((480, 640), (240, 320)):
+    sizes = ((120, 160),) if args.smoke else ((480, 640), (240, 320))
+    for height, width in sizes:
         row = bench_size(height, width, batch_size=args.batch, repeats=args.repeats,
-                         ref_repeats=2 if args.quick else 3, rng=rng)
+                         ref_repeats=1 if args.smoke else 2 if args.quick else 3, rng=rng)
         rows.append(row)
         print(f"{width}x{height} on {backend}: latency {row['latency_ms_median']:.1f} ms "
               f"(min {row['latency_ms_min']:.1f}), batch {row['batch_size']}: "
@@ -252,7 +256,8 @@ def main(argv=None) -> int:
               flush=True)
     out = dict(format_version=FORMAT_VERSION, benchmark="planar_slices", backend=backend,
                devices=[str(d) for d in jax.devices()], cpu_count=os.cpu_count(),
-               platform=platform.platform(), jax_version=jax.__version__, sizes=rows,
+               platform=platform.platform(), jax_version=jax.__version__, smoke=args.smoke,
+               sizes=rows,
                targets=dict(cpu_640x480_ms=150, gpu_640x480_ms=5, gpu_scenes_per_s=1000))
     write_atomic(Path(args.out), json.dumps(out, indent=1))
     print(f"wrote {args.out}")

@@ -7,7 +7,8 @@ comparison), warm frames/s of a batch of scenes of the same topology (object pos
 perturbed), and the time per frame of ``mujoco.Renderer`` depth (EGL) on the same scene, all
 in one run. Runs on whatever backend JAX has (CPU here, GPU unchanged).
 
-    python experiments/bench_render.py --out results/bench_render.json [--quick]
+    python experiments/bench_render.py --out out/bench_render.json [--quick]
+    python experiments/bench_render.py --smoke   # 2 objects, 80x60, batch 2: it runs
 """
 
 from __future__ import annotations
@@ -15,9 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import pathlib
 import platform
-import tempfile
 import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -27,6 +26,7 @@ import jax.numpy as jnp  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from jaxgrasp.io import atomic_write_text  # noqa: E402
 from jaxgrasp.scene import (  # noqa: E402
     CameraSpec,
     camera_from_spec,
@@ -101,24 +101,27 @@ def bench_size(scene, height: int, width: int, batch: int, reps: int) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="results/bench_render.json")
+    parser.add_argument("--out", default="out/bench_render.json")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, small batch")
+    parser.add_argument("--smoke", action="store_true",
+                        help="2 objects, one 80x60 size, batch 2, one repetition: it runs")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
     backend = jax.default_backend()
     gpu = backend == "gpu"
-    reps = 3 if args.quick else (20 if gpu else 5)
-    batches = {(120, 160): 64 if gpu else (4 if args.quick else 8),
-               (480, 640): 16 if gpu else 2}
-    scene = sample_scene(jax.random.key(args.seed), layout="cluttered", num_objects=6,
-                         families=BENCH_FAMILIES)
+    reps = 1 if args.smoke else 3 if args.quick else (20 if gpu else 5)
+    batches = {(60, 80): 2} if args.smoke else {(120, 160): 64 if gpu else (4 if args.quick else 8),
+                                                (480, 640): 16 if gpu else 2}
+    scene = sample_scene(jax.random.key(args.seed), layout="cluttered",
+                         num_objects=2 if args.smoke else 6, families=BENCH_FAMILIES)
     results = {
         "format_version": 1,
         "backend": backend,
         "devices": [str(dev) for dev in jax.devices()],
         "machine": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
+        "smoke": args.smoke,
         "scene": [p.spec.family for p in scene.objects],
         "sizes": [],
     }
@@ -131,14 +134,7 @@ def main(argv=None) -> int:
               f"[{row['mjx_ray_triangle_meshes_fps_single']:.2f} fps with triangle meshes] "
               f"(compile {row['compile_s_single']:.1f}s / {row['compile_s_batch']:.1f}s); "
               f"mujoco.Renderer {row['mujoco_renderer_fps']:.1f} fps", flush=True)
-    out = pathlib.Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, suffix=".json")
-    with os.fdopen(fd, "w") as f:
-        json.dump(results, f, indent=2)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, out)
+    out = atomic_write_text(args.out, json.dumps(results, indent=2))
     print(f"wrote {out}")
     return 0
 
