@@ -6,7 +6,8 @@ warm-up call (compilation excluded, reported separately) and ends with
 ``block_until_ready``. Targets: >= 150 grasps/s with MuJoCo C on 2 cores, >= 15 with MJX on
 CPU, >= 2,000 on one H100.
 
-    python experiments/bench_sim.py --out results/bench_sim.json [--quick]
+    python experiments/bench_sim.py --out out/bench_sim.json [--quick]
+    python experiments/bench_sim.py --smoke   # 8 grasps on C, a batch of 2 on MJX: it runs
 """
 
 from __future__ import annotations
@@ -44,15 +45,18 @@ def _bench(fn, repeats: int):
     return best, out, cpu
 
 
-def main() -> int:
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=None, help="write the numbers to this JSON file")
     parser.add_argument("--quick", action="store_true", help="smaller batches (CPU, CI)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="8 grasps on MuJoCo C, 1 thread, an MJX batch of 2, one repeat")
     parser.add_argument("--threads", type=int, default=2, help="mujoco.rollout threads")
     parser.add_argument("--c-grasps", type=int, default=None)
     parser.add_argument("--mjx-batches", type=int, nargs="*", default=None)
-    parser.add_argument("--repeats", type=int, default=2)
-    args = parser.parse_args()
+    parser.add_argument("--repeats", type=int, default=None, help="default 2 (smoke: 1)")
+    args = parser.parse_args(argv)
+    repeats = args.repeats or (1 if args.smoke else 2)
 
     backend = jax.default_backend()
     gpu = backend in ("gpu", "cuda", "rocm")
@@ -60,9 +64,11 @@ def main() -> int:
     gripper = pr2_gripper()
     scene, _ = agreement_scene("box")
     steps = config.num_steps
-    c_grasps = args.c_grasps or (256 if args.quick else 512)
+    c_grasps = args.c_grasps or (8 if args.smoke else 256 if args.quick else 512)
     if args.mjx_batches is not None:
         mjx_batches = args.mjx_batches
+    elif args.smoke:
+        mjx_batches = [2]
     elif gpu:
         mjx_batches = [1024, 4096]
     else:
@@ -73,7 +79,8 @@ def main() -> int:
         "cpu_count": os.cpu_count(), "machine": platform.platform(),
         "steps_per_rollout": steps, "timestep": config.timestep,
         "solver_iterations": config.solver_iterations, "ls_iterations": config.ls_iterations,
-        "scene": "box 5 x 6 x 8 cm, 0.2 kg", "gripper": gripper.name, "runs": [],
+        "scene": "box 5 x 6 x 8 cm, 0.2 kg", "gripper": gripper.name, "smoke": args.smoke,
+        "runs": [],
     }
 
     def record(name, k, seconds, compile_s=None, **extra):
@@ -90,12 +97,13 @@ def main() -> int:
 
     grasps = perturbed_grasps("box", c_grasps, seed=0)
     warm = perturbed_grasps("box", 4, seed=1)
-    for threads in sorted({1, args.threads, os.cpu_count() or 1}):
+    thread_counts = {1} if args.smoke else {1, args.threads, os.cpu_count() or 1}
+    for threads in sorted(thread_counts):
         cfg = dataclasses.replace(config, num_threads=threads)
         evaluate(scene, warm, gripper=gripper, config=cfg, backend="mujoco")  # model, jit
         fn = lambda cfg=cfg: evaluate(scene, grasps, gripper=gripper, config=cfg,
                                       backend="mujoco")
-        seconds, out, cpu = _bench(fn, args.repeats)
+        seconds, out, cpu = _bench(fn, repeats)
         outcome = np.bincount(np.asarray(out.failure), minlength=7).tolist()
         record(f"mujoco_c_{threads}thread", c_grasps, seconds, outcomes=outcome,
                process_cpu_seconds=cpu)
@@ -106,7 +114,7 @@ def main() -> int:
         t0 = time.perf_counter()
         jax.block_until_ready(evaluator(g).failure)
         first = time.perf_counter() - t0
-        seconds, out, cpu = _bench(lambda g=g: evaluator(g), args.repeats)
+        seconds, out, cpu = _bench(lambda g=g: evaluator(g), repeats)
         record(f"mjx_{backend}", k, seconds, first, process_cpu_seconds=cpu,
                outcomes=np.bincount(np.asarray(out.failure), minlength=7).tolist())
 

@@ -8,6 +8,7 @@ Paper counts: 15 demonstrations on 7 training objects for the parallel jaw, 6 on
 ``python -m jaxgrasp.data.build``.
 
 Usage:  python experiments/make_demos.py [--out out/templates] [--seed 0] [--gripper both]
+        python experiments/make_demos.py --smoke   # one demonstration, parallel jaw: it runs
 """
 
 from __future__ import annotations
@@ -37,22 +38,28 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="out/templates", help="output folder")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--gripper", choices=["pr2", "barrett", "both"], default="both")
+    parser.add_argument("--smoke", action="store_true",
+                        help="one demonstration on the first training object, parallel jaw "
+                             "only: the script runs (not a library for the experiments)")
     args = parser.parse_args(argv)
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     jobs = []
-    if args.gripper in ("pr2", "both"):
-        jobs.append((pr2_gripper(), PR2_TRAINING))
-    if args.gripper in ("barrett", "both"):
-        jobs.append((barrett_hand(), BARRETT_TRAINING))
+    if args.smoke:
+        jobs.append((pr2_gripper(), {next(iter(PR2_TRAINING)): 1}))
+    else:
+        if args.gripper in ("pr2", "both"):
+            jobs.append((pr2_gripper(), PR2_TRAINING))
+        if args.gripper in ("barrett", "both"):
+            jobs.append((barrett_hand(), BARRETT_TRAINING))
     for gripper, training in jobs:
         t0 = time.perf_counter()
         log: list = []
         library = make_library(gripper, training, seed=args.seed, log=log)
         path = tl.save_library(library, out / f"{gripper.name}.npz")
         summary = {
-            "format_version": 1,
+            "format_version": 1, "smoke": args.smoke,
             "gripper": gripper.name, "library": str(path), "num_entries": library.num_entries,
             "families": list(training), "seconds": round(time.perf_counter() - t0, 1),
             "proposal_success_rate": float(np.mean([np.mean(e["success"]) for e in log])),

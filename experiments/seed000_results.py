@@ -2,6 +2,7 @@
 expansion level) and a physical check of the planner's grasps in the simulator.
 
     python experiments/seed000_results.py [--quick] [--parts 100] [--out out/seed000]
+    python experiments/seed000_results.py --smoke   # Fig. 4, level 1 on 1 part, 2 parts
 
 Writes ``OUT/fig4_{square,bracket,curved}.png`` and ``OUT/results.json`` and prints tables.
 
@@ -155,8 +156,9 @@ def fig4(out: Path, params) -> dict:
     return rows
 
 
-def table1(params, *, num_parts: int, repeats: int) -> list[dict]:
-    """Per expansion level 1..5: nodes and points examined, mean planning time per image."""
+def table1(params, *, num_parts: int, repeats: int, max_level: int = 5) -> list[dict]:
+    """Per expansion level 1..max_level (the paper: 5): nodes and points examined, mean
+    planning time per image."""
     res = 0.00025
     rng = np.random.default_rng(1)
     families = ["square", "hexagon", "l_bracket", "u_bracket", "peanut", "c_shape"]
@@ -167,7 +169,7 @@ def table1(params, *, num_parts: int, repeats: int) -> list[dict]:
     reps = qt.represent(images, config=base)
     one = [jax.tree_util.tree_map(lambda x, i=i: x[i], reps) for i in range(num_parts)]
     rows = []
-    for level in range(1, 6):
+    for level in range(1, max_level + 1):
         # max_cost below any cost: the search runs to this level on every part.
         config = qt.QuadtreeConfig(**{**base.__dict__, "max_levels": level, "max_cost": -1.0})
         jax.block_until_ready(qt.plan_on_representation(params, one[0], config=config,
@@ -261,14 +263,19 @@ def main(argv=None) -> int:
     parser.add_argument("--parts", type=int, default=100, help="parts in the physical check")
     parser.add_argument("--table-parts", type=int, default=12, help="parts timed in Table 1")
     parser.add_argument("--quick", action="store_true", help="fewer parts and repeats")
+    parser.add_argument("--smoke", action="store_true",
+                        help="Table 1 level 1 on one part, one repeat, 2 parts in the "
+                             "physical check: the script runs (no numbers to report)")
     args = parser.parse_args(argv)
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     params, cfg_yaml = None, qt.load_config()
     params = cfg_yaml[1]
-    repeats = 2 if args.quick else 5
-    table_parts = min(args.table_parts, 6) if args.quick else args.table_parts
-    parts = min(args.parts, 30) if args.quick else args.parts
+    repeats = 1 if args.smoke else 2 if args.quick else 5
+    table_parts = 1 if args.smoke else min(args.table_parts, 6) if args.quick \
+        else args.table_parts
+    parts = 2 if args.smoke else min(args.parts, 30) if args.quick else args.parts
+    max_level = 1 if args.smoke else 5
 
     fig = fig4(out, params)
     print("Fig. 4: chosen grasps (contacts as (row, col) pixels)")
@@ -281,7 +288,7 @@ def main(argv=None) -> int:
               + (f"  near centre: {r['passes_near_centre']}" if "passes_near_centre" in r
                  else ""))
 
-    tab = table1(params, num_parts=table_parts, repeats=repeats)
+    tab = table1(params, num_parts=table_parts, repeats=repeats, max_level=max_level)
     print(f"\nTable 1 ({jax.default_backend()}, 640x480, mean over {table_parts} parts, "
           "planning only)")
     print(f"{'level':>5} {'nodes':>8} {'points':>8} {'time ms':>9} {'paper s':>8}")
@@ -299,7 +306,8 @@ def main(argv=None) -> int:
     for fam, v in phys["per_family"].items():
         print(f"  {fam:18} {v['success']:3d}/{v['parts']:3d} (strict rule)")
 
-    results = dict(format_version=FORMAT_VERSION, backend=jax.default_backend(),
+    results = dict(format_version=FORMAT_VERSION, smoke=args.smoke,
+                   backend=jax.default_backend(),
                    device=str(jax.devices()[0]), fig4=fig, table1=tab, physical=phys)
     atomic_write(out / "results.json", json.dumps(results, indent=2).encode())
     print(f"\nwrote {out / 'results.json'}")

@@ -8,7 +8,8 @@ papers' compliant approach by default) and reports, under both success rules, th
 of grasps with the same outcome (target >= 95%): the strict rule's failure class, and the
 papers' rule's class. Also the per-class confusion (strict) and the timings.
 
-    python experiments/sim_agreement.py --out results/sim_agreement.json [--per-scene 70]
+    python experiments/sim_agreement.py --out out/sim_agreement.json [--per-scene 70]
+    python experiments/sim_agreement.py --smoke   # the box case, 2 grasps: it runs
 """
 
 from __future__ import annotations
@@ -38,17 +39,24 @@ def _write_json(path: str, payload: dict) -> None:
     atomic_write_text(path, json.dumps(payload, indent=2))
 
 
-def main() -> int:
+def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--per-scene", type=int, default=70)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=None)
     parser.add_argument("--quick", action="store_true", help="16 grasps per scene")
+    parser.add_argument("--smoke", action="store_true",
+                        help="the box case only, 2 grasps: the script runs")
     parser.add_argument("--stiff", action="store_true",
                         help="the stiff approach (compliant_approach=False)")
     parser.add_argument("--cases", nargs="*", default=[c[0] for c in CASES])
-    args = parser.parse_args()
-    n = 16 if args.quick else args.per_scene
+    args = parser.parse_args(argv)
+    if args.smoke:
+        args.cases = ["box"]
+    unknown = sorted(set(args.cases) - {c[0] for c in CASES})
+    if unknown:
+        parser.error(f"--cases: unknown {unknown}; known: {', '.join(c[0] for c in CASES)}")
+    n = 2 if args.smoke else 16 if args.quick else args.per_scene
     config = SimConfig.from_yaml(compliant_approach=not args.stiff)
     names = [f.name.lower() for f in Failure]
     rows = {}
@@ -103,12 +111,13 @@ def main() -> int:
     print(confusion)
     if args.out:
         _write_json(args.out, {
-            "format": "jaxgrasp.sim_agreement", "version": 2,
+            "format": "jaxgrasp.sim_agreement", "version": 2, "smoke": args.smoke,
             "device": jax.default_backend(), "config": config.__dict__,
             "per_scene": rows, "agree": same, "total": total, "fraction": frac,
             "agree_paper_rule": same_paper, "fraction_paper_rule": same_paper / total,
             "confusion_c_rows_mjx_cols": confusion.tolist(), "classes": names,
         })
+        print(f"wrote {args.out}")
     return 0
 
 

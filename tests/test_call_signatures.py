@@ -2,10 +2,14 @@
 
 A script that calls a library function with a keyword that was renamed, or with one
 positional argument too many, only fails when someone runs it. This test reads each script's
-source (without running it), resolves the names it imported from ``jaxgrasp``, and binds
-every call's arguments to the callee's signature with ``inspect.Signature.bind``.
-Calls with ``*args`` or ``**kwargs`` splats are bound as far as they can be (known keywords
-must exist; the count of positionals is not checked).
+source (without running it), resolves the names it imported from ``jaxgrasp`` (``from
+jaxgrasp.x import y``, ``import jaxgrasp.x as m``, ``import jaxgrasp.x``, at any depth of the
+file), from ``tests`` (the NumPy references) and from the sibling experiment scripts
+(``from make_demos import render_depth``), and binds every call's arguments to the callee's
+signature with ``inspect.Signature.bind``. Calls with ``*args`` or ``**kwargs`` splats are
+bound as far as they can be (known keywords must exist; the count of positionals is not
+checked). Calls on instances (``planner.prepare(...)``) are not checked: their type is not
+known statically.
 """
 
 from __future__ import annotations
@@ -13,31 +17,52 @@ from __future__ import annotations
 import ast
 import importlib
 import inspect
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SCRIPTS = sorted([*ROOT.glob("experiments/*.py"), *ROOT.glob("jaxgrasp/commands/*.py")])
+EXPERIMENTS = ROOT / "experiments"
+SCRIPTS = sorted([*EXPERIMENTS.glob("*.py"), *ROOT.glob("jaxgrasp/commands/*.py")])
+# Import roots whose calls are checked: the library, the tests' references, and the
+# experiment scripts that other scripts import (they sit side by side on sys.path).
+SIBLINGS = {p.stem for p in EXPERIMENTS.glob("*.py")}
+CHECKED_ROOTS = {"jaxgrasp", "tests", *SIBLINGS,
+                 *(p.stem for p in (ROOT / "tests").glob("reference_*.py"))}
+
+
+def _checked(module: str) -> bool:
+    return module.split(".")[0] in CHECKED_ROOTS
 
 
 def _bindings(tree: ast.Module) -> dict[str, tuple[str, str | None]]:
-    """Local name -> (module, attribute or None for a module) for jaxgrasp imports."""
+    """Local name -> (module, attribute or None for a module) for checked imports."""
     names: dict[str, tuple[str, str | None]] = {}
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 \
-                and node.module.split(".")[0] == "jaxgrasp":
+                and _checked(node.module):
             for alias in node.names:
                 names[alias.asname or alias.name] = (node.module, alias.name)
         elif isinstance(node, ast.Import):
             for alias in node.names:
-                if alias.name.split(".")[0] == "jaxgrasp" and alias.asname:
+                if not _checked(alias.name):
+                    continue
+                if alias.asname:
                     names[alias.asname] = (alias.name, None)
+                else:  # `import jaxgrasp.sim` binds `jaxgrasp`; the chain resolves the rest
+                    root = alias.name.split(".")[0]
+                    names[root] = (root, None)
+                    importlib.import_module(alias.name)
     return names
 
 
 def _resolve(binding: tuple[str, str | None]):
     module_name, attr = binding
+    for folder in (str(EXPERIMENTS), str(ROOT / "tests")):  # how the scripts find them
+        if module_name.split(".")[0] in CHECKED_ROOTS - {"jaxgrasp", "tests"} \
+                and folder not in sys.path:
+            sys.path.append(folder)
     module = importlib.import_module(module_name)
     if attr is None:
         return module
@@ -129,3 +154,41 @@ def test_the_scripts_are_found_and_their_calls_resolved():
     assert len(SCRIPTS) >= 10
     resolved = sum(1 for path in SCRIPTS for _, callee in _calls(path) if callee is not None)
     assert resolved >= 100  # 215 when this test was written
+
+
+def test_the_checker_catches_calls_through_every_kind_of_import(tmp_path):
+    """Dotted imports, imports inside functions, module chains and sibling scripts: a wrong
+    call through each one is reported, the right call next to it is not."""
+    script = tmp_path / "bad2.py"
+    script.write_text(
+        "import jaxgrasp.io\n"
+        "from jaxgrasp import planners\n"
+        "from make_demos import main as demos_main\n"
+        "from tests import reference_plane\n"
+        "jaxgrasp.io.atomic_write_text('a', 'b', 'c')\n"  # 5: one positional too many
+        "jaxgrasp.io.atomic_write_text('a', 'b')\n"
+        "planners.plan_from_depth('pca', None, grippr=None, key=None)\n"  # 7: renamed keyword
+        "demos_main(argv=[], verbose=True)\n"  # 8: no such keyword
+        "def f():\n"
+        "    from jaxgrasp.grippers import load_gripper\n"
+        "    load_gripper()\n"  # 11: missing argument
+        "    load_gripper('pr2')\n"
+    )
+    found = [(node.lineno, _check_call(node, callee)) for node, callee in _calls(script)
+             if callee is not None]
+    assert [line for line, problem in found if problem] == [5, 7, 8, 11], found
+    assert {line for line, _ in found} >= {5, 6, 7, 8, 11, 12}
+
+
+@pytest.mark.parametrize("path", [p for p in SCRIPTS if p.name != "__init__.py"],
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_script_has_checked_calls(path):
+    """Each script and command module is covered: some of its calls resolve to a callee."""
+    assert any(callee is not None for _, callee in _calls(path)), path
+
+
+def test_every_experiment_and_command_module_is_scanned():
+    on_disk = {*EXPERIMENTS.glob("*.py"), *(ROOT / "jaxgrasp" / "commands").glob("*.py")}
+    assert set(SCRIPTS) == on_disk
+    assert any(p.parent.name == "commands" for p in SCRIPTS)
+    assert any(p.parent.name == "experiments" for p in SCRIPTS)
