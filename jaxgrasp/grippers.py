@@ -37,9 +37,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import yaml
-from jaxtyping import Array, Float
+from jaxtyping import Float
 
-from jaxgrasp.types import pytree_dataclass
+from jaxgrasp.types import Array, pytree_dataclass
 
 __all__ = [
     "GRIPPER_NAMES",
@@ -491,7 +491,7 @@ class GripperGeometry:
         return jax.tree.map(lambda *xs: jnp.stack(xs), *[cls.of(spec) for spec in specs])
 
 
-def open_hand_box(geometry: GripperGeometry, opening: Float[Array | np.ndarray, "*k"]
+def open_hand_box(geometry: GripperGeometry, opening: Float[Array, "*k"]
                   ) -> tuple[Float[Array, "*k 3"], Float[Array, "*k 3"]]:
     """The open parallel hand's bounding box in the grasp frame, as (lower, upper) corners.
 
@@ -567,7 +567,7 @@ def _parallel_jaw_boxes(g: GripperGeometry, width: Array, clearance: float) -> A
     return jnp.concatenate(boxes, -2)
 
 
-def _barrett_tip(theta: Array, reach: Array, side: Array) -> tuple[Array, Array]:
+def _barrett_tip(theta: Array | float, reach: Array, side: Array) -> tuple[Array, Array]:
     """Fingertip (x, z) from the hinge at flexion ``theta`` (finger along +z at 0)."""
     return (reach * jnp.sin(theta) + side * jnp.cos(theta),
             reach * jnp.cos(theta) - side * jnp.sin(theta))

@@ -15,7 +15,8 @@ os.environ["JAXGRASP_NO_COMPILE_CACHE"] = "1"
 # `pytest` and `python -m pytest`. The list holds the modules whose annotations have been
 # brought in line with what they are called with (NumPy and jax arrays alike); the others
 # still annotate host-side NumPy values as jax arrays and tuples where lists arrive, and join
-# the list as they are fixed (run with JAXGRASP_JAXTYPING=all to see what fails).
+# the list as they are fixed (run with JAXGRASP_JAXTYPING=all to see what fails, or
+# JAXGRASP_JAXTYPING=jaxgrasp.scene,jaxgrasp.geometry to check just those).
 # JAXGRASP_NO_JAXTYPING=1 turns the checks off.
 CHECKED_MODULES = (
     "jaxgrasp.config",
@@ -27,8 +28,10 @@ CHECKED_MODULES = (
 if os.environ.get("JAXGRASP_NO_JAXTYPING") != "1":
     from jaxtyping import install_import_hook  # noqa: E402
 
-    _modules = ("jaxgrasp",) if os.environ.get("JAXGRASP_JAXTYPING") == "all" \
-        else CHECKED_MODULES
+    _choice = os.environ.get("JAXGRASP_JAXTYPING", "")
+    # "all": every module; "a,b": these modules (to try one before it joins the list)
+    _modules = ("jaxgrasp",) if _choice == "all" else \
+        tuple(m.strip() for m in _choice.split(",") if m.strip()) or CHECKED_MODULES
     # is_pep484_tower: an int is a float, a float a complex (PEP 484), as the code assumes.
     _JAXTYPING_HOOK = install_import_hook(
         _modules, "beartype.beartype(conf=beartype.BeartypeConf(is_pep484_tower=True))")
