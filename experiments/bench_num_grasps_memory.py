@@ -2,8 +2,9 @@
 
 For each planner and each K, the jitted planner that ``plan_from_depth`` would call (the
 registry's default config, the same ``prepare``) is lowered and compiled, never run, and
-XLA's compiled memory analysis gives the bytes it needs (arguments + outputs + temporaries). The scene is the analytic
-640x480 box scene of ``bench_planar_slices.py``. The backend is ``jax.default_backend()``.
+XLA's compiled memory analysis gives the bytes it needs (arguments + outputs + temporaries).
+The scene is the analytic 640x480 box scene of ``bench_planar_slices.py`` (``--smoke``:
+160x120). The backend is ``jax.default_backend()``.
 
     python experiments/bench_num_grasps_memory.py --out out/bench_num_grasps_memory.json
     python experiments/bench_num_grasps_memory.py --smoke   # 160x120, baselines, small K
@@ -89,12 +90,14 @@ def main(argv=None) -> int:
         ks = np.array([r["num_grasps"] for r in rows if r["planner"] == planner], float)
         bs = np.array([r["bytes"] for r in rows if r["planner"] == planner], float)
         if len(ks) >= 2:  # bytes = a + b K + c K^2 (c = 0 from two counts)
-            c2, c1, c0 = np.polyfit(ks, bs, 2) if len(ks) >= 3 else (0.0, *np.polyfit(ks, bs, 1))
+            c2, c1, c0 = (np.polyfit(ks, bs, 2) if len(ks) >= 3
+                          else (0.0, *np.polyfit(ks, bs, 1)))
             fits[planner] = dict(bytes_per_grasp_squared=c2, bytes_per_grasp=c1, fixed_bytes=c0,
                                  bytes_at_max=float(np.polyval([c2, c1, c0], MAX_NUM_GRASPS)))
     result = dict(format_version=FORMAT_VERSION, backend=jax.default_backend(),
                   device=str(jax.devices()[0]), machine=platform.processor() or platform.machine(),
-                  image=f"{width}x{height}", smoke=args.smoke, max_num_grasps=MAX_NUM_GRASPS, rows=rows, fits=fits)
+                  image=f"{width}x{height}", smoke=args.smoke, max_num_grasps=MAX_NUM_GRASPS,
+                  rows=rows, fits=fits)
     atomic_write_text(Path(args.out), json.dumps(result, indent=2))
     print(json.dumps(fits, indent=2))
     print(f"wrote {args.out}")

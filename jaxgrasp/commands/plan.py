@@ -8,7 +8,6 @@ import json
 import time
 from pathlib import Path
 
-
 # The parser is built without importing JAX (``jaxgrasp --help`` stays instant), so the
 # registry's names and limit are written out here; tests/test_cli.py asserts that they equal
 # ``jaxgrasp.planners.DEPTH_PLANNERS`` and ``MAX_NUM_GRASPS``.
