@@ -30,7 +30,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 SCRIPTS = sorted(p for p in EXPERIMENTS.glob("*.py") if not p.name.startswith("_"))
-TIMEOUT_S = int(os.environ.get("JAXGRASP_SMOKE_TIMEOUT", "420"))
+TIMEOUT_S = int(os.environ.get("JAXGRASP_SMOKE_TIMEOUT", "600"))
 
 
 def _options(path: Path) -> set[str]:

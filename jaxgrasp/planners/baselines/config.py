@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import jax.numpy as jnp
 import numpy as np
@@ -141,7 +142,8 @@ class AntipodalConfig:
     min_grasp_depth: float = 0.005
     finger_clearance: float = 0.003
     line_radius: float = 0.004
-    approach: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    # Any three numbers (a YAML list, an array); stored as a tuple of three floats.
+    approach: tuple[float, float, float] | Sequence[float] | np.ndarray = (0.0, 0.0, -1.0)
     width_margin: float = 0.02
 
     def __post_init__(self):
