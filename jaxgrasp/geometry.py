@@ -187,7 +187,7 @@ def quat_rotate(
 
 
 def axis_angle_to_quat(
-    axis: Float[XArray, "*b 3"] | Sequence, angle: Float[XArray, "*b"] | Sequence
+    axis: Float[XArray, "*b 3"] | Sequence, angle: Float[XArray, "*b"] | Sequence | float
 ) -> XArray:
     """Quaternion of a rotation by ``angle`` (radians) about ``axis`` (normalised here)."""
     xp = _xp(axis, angle)
@@ -197,7 +197,7 @@ def axis_angle_to_quat(
 
 
 def rotation_about_axis(
-    axis: Float[XArray, "*b 3"] | Sequence, angle: Float[XArray, "*b"] | Sequence
+    axis: Float[XArray, "*b 3"] | Sequence, angle: Float[XArray, "*b"] | Sequence | float
 ) -> XArray:
     """3x3 rotation by ``angle`` about ``axis``."""
     return quat_to_matrix(axis_angle_to_quat(axis, angle))
