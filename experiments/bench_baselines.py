@@ -150,13 +150,16 @@ def bench_size(height, width, batch, repeats, ref_repeats, seed):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "out" / "bench_baselines.json")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="JSON file (default out/bench_baselines.json; --smoke: out/smoke/)")
     parser.add_argument("--quick", action="store_true", help="small sizes for a CPU check")
     parser.add_argument("--smoke", action="store_true",
                         help="tiny sizes (60x80, batch 2, one repeat): the script runs")
     parser.add_argument("--repeats", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    if args.out is None:  # a smoke run never overwrites the real results
+        args.out = ROOT / Path("out/smoke" if args.smoke else "out") / "bench_baselines.json"
     if args.smoke:
         sizes = [(60, 80, 2)]
         repeats, ref_repeats = args.repeats or 1, 1

@@ -60,13 +60,17 @@ def compiled_bytes(planner: str, batch: DepthBatch, num_grasps: int) -> int:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/bench_num_grasps_memory.json")
+    parser.add_argument("--out", default=None,
+                        help="JSON file (default out/bench_num_grasps_memory.json; --smoke: "
+                             "out/smoke/)")
     parser.add_argument("--counts", default="256,1024,4096")
     parser.add_argument("--planners", default="planar_slices,antipodal,pca",
                         help=f"comma-separated, of {', '.join(DEPTH_PLANNERS)}")
     parser.add_argument("--smoke", action="store_true",
                         help="120x160, pca and antipodal at K = 8, 16: the script runs")
     args = parser.parse_args(argv)
+    if args.out is None:  # a smoke run never overwrites the real results
+        args.out = Path("out/smoke" if args.smoke else "out") / "bench_num_grasps_memory.json"
     height, width = (120, 160) if args.smoke else (480, 640)
     if args.smoke:
         args.counts, args.planners = "8,16", "pca,antipodal"

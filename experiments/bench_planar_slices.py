@@ -207,7 +207,8 @@ def bench_size(height, width, *, batch_size, repeats, ref_repeats, rng):
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/bench_planar_slices.json")
+    parser.add_argument("--out", default=None,
+                        help="JSON file (default out/bench_planar_slices.json; smoke: out/smoke/)")
     parser.add_argument("--quick", action="store_true", help="small batch, few repeats")
     parser.add_argument("--smoke", action="store_true",
                         help="one 160x120 size, batch 2, one repeat: the script runs")
@@ -217,6 +218,8 @@ def main(argv=None) -> int:
                         help="only the whole plan_from_depth at 640x480, this tree and --before")
     parser.add_argument("--before", default=None, help="another checkout to time first")
     args = parser.parse_args(argv)
+    if args.out is None:  # a smoke run never overwrites the real results
+        args.out = Path("out/smoke" if args.smoke else "out") / "bench_planar_slices.json"
     backend = jax.default_backend()
     if args.whole:
         repeats = args.repeats or 20

@@ -101,12 +101,15 @@ def bench_size(scene, height: int, width: int, batch: int, reps: int) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/bench_render.json")
+    parser.add_argument("--out", default=None,
+                        help="JSON file (default out/bench_render.json; --smoke: out/smoke/)")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, small batch")
     parser.add_argument("--smoke", action="store_true",
                         help="2 objects, one 80x60 size, batch 2, one repetition: it runs")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    if args.out is None:  # a smoke run never overwrites the real results
+        args.out = ("out/smoke" if args.smoke else "out") + "/bench_render.json"
 
     backend = jax.default_backend()
     gpu = backend == "gpu"

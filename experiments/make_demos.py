@@ -35,13 +35,16 @@ from jaxgrasp.runtime import enable_compilation_cache
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default="out/templates", help="output folder")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default out/templates; --smoke: out/smoke/templates)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--gripper", choices=["pr2", "barrett", "both"], default="both")
     parser.add_argument("--smoke", action="store_true",
                         help="one demonstration on the first training object, parallel jaw "
                              "only: the script runs (not a library for the experiments)")
     args = parser.parse_args(argv)
+    if args.out is None:  # a smoke run never overwrites the real results
+        args.out = Path("out/smoke" if args.smoke else "out") / "templates"
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

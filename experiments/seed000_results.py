@@ -259,7 +259,8 @@ def sim_failure_name(code: int) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/seed000", help="output folder")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default out/seed000; --smoke: out/smoke/seed000)")
     parser.add_argument("--parts", type=int, default=100, help="parts in the physical check")
     parser.add_argument("--table-parts", type=int, default=12, help="parts timed in Table 1")
     parser.add_argument("--quick", action="store_true", help="fewer parts and repeats")
@@ -267,6 +268,8 @@ def main(argv=None) -> int:
                         help="Table 1 level 1 on one part, one repeat, 2 parts in the "
                              "physical check: the script runs (no numbers to report)")
     args = parser.parse_args(argv)
+    if args.out is None:  # a smoke run never overwrites the real results
+        args.out = Path("out/smoke" if args.smoke else "out") / "seed000"
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     params, cfg_yaml = None, qt.load_config()
