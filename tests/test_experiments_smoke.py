@@ -61,7 +61,9 @@ def command(path: Path, out: Path) -> list[str]:
 
 def _run(path: Path, out_root: Path) -> dict:
     out = out_root / path.stem
+    # unbuffered: a script killed at the timeout still shows how far it got
     env = dict(os.environ, JAX_PLATFORMS="cpu", MUJOCO_GL="egl", JAXGRASP_NO_COMPILE_CACHE="1",
+               PYTHONUNBUFFERED="1",
                PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
     env.pop("JAXGRASP_JAXTYPING", None)
     argv = command(path, out)
