@@ -20,11 +20,18 @@ os.environ["JAXGRASP_NO_COMPILE_CACHE"] = "1"
 # JAXGRASP_NO_JAXTYPING=1 turns the checks off.
 CHECKED_MODULES = (
     "jaxgrasp.config",
+    "jaxgrasp.geometry",
+    "jaxgrasp.grippers",
     "jaxgrasp.io",
     "jaxgrasp.perception",
+    "jaxgrasp.planners.baselines",
     "jaxgrasp.planners.protocol",
     "jaxgrasp.planners.planar_slices",
 )
+# Not yet: jaxgrasp.types (DepthBatch.__init__'s depth check failed in test_baselines' hole
+# and bad-input tests; not investigated); jaxgrasp.scene.noise (apply_noise's "*b H W" shape
+# would raise a TypeCheckError where test_render expects its ValueError naming the depth);
+# jaxgrasp.scene (not tried; e.g. GeomSpec annotates as tuples what its __post_init__ converts).
 if os.environ.get("JAXGRASP_NO_JAXTYPING") != "1":
     from jaxtyping import install_import_hook  # noqa: E402
 
