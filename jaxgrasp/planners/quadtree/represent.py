@@ -122,51 +122,75 @@ def binarize(images: Any, *, threshold: int = 127) -> Bool[Array, "*batch H W"]:
 _OFFSETS_4 = ((-1, 0), (0, -1), (0, 1), (1, 0))
 
 
-def _segmented_max(values, starts, axis: int):
-    """Prefix max along ``axis`` restarted where ``starts`` is True (associative scan)."""
+def first_at_or_after(mask: Bool[Array, "H W"], axis: int) -> Array:
+    """Index along ``axis`` of the first True at or after each pixel, ``[H, W]`` int32.
 
-    def combine(a, b):
-        value_a, flag_a = a
-        value_b, flag_b = b
-        return jnp.where(flag_b, value_b, jnp.maximum(value_a, value_b)), flag_a | flag_b
+    ``mask.shape[axis]`` where there is none. One cumulative sum, one scatter and one
+    gather in raster order of ``axis``: the k-th True pixel (in that order) is the first at
+    or after every pixel with k True pixels before it (what a suffix minimum of the True
+    indices gives, in about a tenth of the passes of an associative scan on CPU).
+    """
+    order = mask if axis == 1 else mask.T
+    rows, length = order.shape
+    flat = order.reshape(-1).astype(jnp.int32)
+    size = flat.shape[0]
+    before = jnp.cumsum(flat) - flat  # True pixels strictly before each pixel
+    position = jnp.arange(size, dtype=jnp.int32)
+    slot = jnp.where(flat > 0, before, size)  # the k-th True pixel goes to slot k
+    at = jnp.full((size + 1,), size, jnp.int32).at[slot].set(position, unique_indices=True,
+                                                             mode="drop")
+    nxt = at[before]  # flat position of the first True at or after, ``size`` if none
+    line = position // length
+    found = (nxt < size) & (nxt // length == line)
+    out = jnp.where(found, nxt - line * length, length).reshape(rows, length)
+    return out if axis == 1 else out.T
 
-    return lax.associative_scan(combine, (values, starts), axis=axis)[0]
+
+def _run_ids(starts: Bool[Array, "H W"], axis: int) -> Array:
+    """Id of the run of every pixel along ``axis`` (runs begin where ``starts``), ``[H, W]``.
+
+    Ids count the run starts in raster order of that axis (row-major for rows, column-major
+    for columns), so they are unique over the image and lie in ``[0, H*W)``; a pixel off
+    every run gets the id of the run before it (harmless: its label is -1).
+    """
+    order = starts if axis == 1 else starts.T
+    ids = jnp.maximum(jnp.cumsum(order.reshape(-1).astype(jnp.int32)) - 1, 0)
+    ids = ids.reshape(order.shape)
+    return ids if axis == 1 else ids.T
 
 
-def suffix_min(values, axis: int):
-    """Suffix minimum along ``axis`` (associative scan; lax.cummin is quadratic on CPU)."""
-    return lax.associative_scan(jnp.minimum, values, axis=axis, reverse=True)
+def _run_max(labels, ids, mask, *, sorted_ids: bool):
+    """The maximum label of each pixel's run (``-1`` off the mask): a segment max + gather."""
+    flat = labels.reshape(-1)
+    ids_flat = ids.reshape(-1)
+    most = jax.ops.segment_max(flat, ids_flat, num_segments=flat.shape[0],
+                               indices_are_sorted=sorted_ids)
+    return jnp.where(mask, most[ids_flat].reshape(labels.shape), -1)
 
 
 def _label(mask: Bool[Array, "H W"], *, connectivity: int, max_iterations: int):
     """Connected components: every pixel gets the largest flat index of its component.
 
     Each iteration takes the label maximum over whole row runs and column runs of the mask
-    (segmented scans), over the diagonal neighbours for 8-connectivity, then jumps pointers
-    once (a label is a pixel index of the same component, so ``labels[labels]`` is too).
+    (a segment maximum over run ids from one cumulative sum: two scatter and two gather
+    passes, where the earlier segmented associative scans took about ten passes each), over
+    the diagonal neighbours for 8-connectivity, then jumps pointers once (a label is a pixel
+    index of the same component, so ``labels[labels]`` is too).
     Returns (labels ``[H, W]`` int32, -1 off the mask; converged flag).
     """
     height, width = mask.shape
     index = jnp.arange(height * width, dtype=jnp.int32).reshape(height, width)
-    rows = jnp.arange(height, dtype=jnp.int32)[:, None]
-    cols = jnp.arange(width, dtype=jnp.int32)[None, :]
     left = jnp.pad(mask, ((0, 0), (1, 0)))[:, :-1]
     above = jnp.pad(mask, ((1, 0), (0, 0)))[:-1, :]
-    row_start = mask & ~left
-    col_start = mask & ~above
-    row_end = jnp.clip(suffix_min(jnp.where(mask, width, cols), 1) - 1, 0, width - 1)
-    col_end = jnp.clip(suffix_min(jnp.where(mask, height, rows), 0) - 1, 0, height - 1)
-    row_end_flat = (rows * width + row_end).reshape(-1)
-    col_end_flat = (col_end * width + cols).reshape(-1)
+    row_ids = _run_ids(mask & ~left, 1)
+    col_ids = _run_ids(mask & ~above, 0)
     labels0 = jnp.where(mask, index, -1)
     diagonals = ((-1, -1), (-1, 1), (1, -1), (1, 1)) if connectivity == 8 else ()
 
     def body(state):
         labels, _, it = state
-        new = _segmented_max(labels, row_start, 1).reshape(-1)[row_end_flat]
-        new = jnp.where(mask, new.reshape(height, width), -1)
-        new = _segmented_max(new, col_start, 0).reshape(-1)[col_end_flat]
-        new = jnp.where(mask, new.reshape(height, width), -1)
+        new = _run_max(labels, row_ids, mask, sorted_ids=True)
+        new = _run_max(new, col_ids, mask, sorted_ids=False)
         if diagonals:
             padded = jnp.pad(new, 1, constant_values=-1)
             for dr, dc in diagonals:
