@@ -122,41 +122,23 @@ def binarize(images: Any, *, threshold: int = 127) -> Bool[Array, "*batch H W"]:
 _OFFSETS_4 = ((-1, 0), (0, -1), (0, 1), (1, 0))
 
 
-def first_at_or_after(mask: Bool[Array, "H W"], axis: int) -> Array:
-    """Index along ``axis`` of the first True at or after each pixel, ``[H, W]`` int32.
-
-    ``mask.shape[axis]`` where there is none. One cumulative sum, one scatter and one
-    gather in raster order of ``axis``: the k-th True pixel (in that order) is the first at
-    or after every pixel with k True pixels before it (what a suffix minimum of the True
-    indices gives, in about a tenth of the passes of an associative scan on CPU).
-    """
-    order = mask if axis == 1 else mask.T
-    rows, length = order.shape
-    flat = order.reshape(-1).astype(jnp.int32)
-    size = flat.shape[0]
-    before = jnp.cumsum(flat) - flat  # True pixels strictly before each pixel
-    position = jnp.arange(size, dtype=jnp.int32)
-    slot = jnp.where(flat > 0, before, size)  # the k-th True pixel goes to slot k
-    at = jnp.full((size + 1,), size, jnp.int32).at[slot].set(position, unique_indices=True,
-                                                             mode="drop")
-    nxt = at[before]  # flat position of the first True at or after, ``size`` if none
-    line = position // length
-    found = (nxt < size) & (nxt // length == line)
-    out = jnp.where(found, nxt - line * length, length).reshape(rows, length)
-    return out if axis == 1 else out.T
+def suffix_min(values, axis: int):
+    """Suffix minimum along ``axis`` (associative scan; lax.cummin is quadratic on CPU)."""
+    return lax.associative_scan(jnp.minimum, values, axis=axis, reverse=True)
 
 
 def _run_ids(starts: Bool[Array, "H W"], axis: int) -> Array:
     """Id of the run of every pixel along ``axis`` (runs begin where ``starts``), ``[H, W]``.
 
-    Ids count the run starts in raster order of that axis (row-major for rows, column-major
-    for columns), so they are unique over the image and lie in ``[0, H*W)``; a pixel off
-    every run gets the id of the run before it (harmless: its label is -1).
+    The k-th run (k from 0) of row r has id ``r * W + k``, of column c ``k * W + c``: unique
+    over the image, in ``[0, H*W)``, from one cumulative sum along ``axis`` (no transpose).
+    A pixel before the first run of its line gets that run's id (harmless: its label is -1).
     """
-    order = starts if axis == 1 else starts.T
-    ids = jnp.maximum(jnp.cumsum(order.reshape(-1).astype(jnp.int32)) - 1, 0)
-    ids = ids.reshape(order.shape)
-    return ids if axis == 1 else ids.T
+    height, width = starts.shape
+    k = jnp.maximum(jnp.cumsum(starts.astype(jnp.int32), axis=axis) - 1, 0)
+    if axis == 1:
+        return jnp.arange(height, dtype=jnp.int32)[:, None] * width + k
+    return k * width + jnp.arange(width, dtype=jnp.int32)[None, :]
 
 
 def _run_max(labels, ids, mask, *, sorted_ids: bool):
@@ -185,25 +167,40 @@ def _label(mask: Bool[Array, "H W"], *, connectivity: int, max_iterations: int):
     row_ids = _run_ids(mask & ~left, 1)
     col_ids = _run_ids(mask & ~above, 0)
     labels0 = jnp.where(mask, index, -1)
-    diagonals = ((-1, -1), (-1, 1), (1, -1), (1, 1)) if connectivity == 8 else ()
 
     def body(state):
         labels, _, it = state
         new = _run_max(labels, row_ids, mask, sorted_ids=True)
         new = _run_max(new, col_ids, mask, sorted_ids=False)
-        if diagonals:
+        if connectivity == 8:  # the diagonal neighbours: rows above and below, one column off
             padded = jnp.pad(new, 1, constant_values=-1)
-            for dr, dc in diagonals:
-                new = jnp.maximum(new, padded[1 + dr:1 + dr + height, 1 + dc:1 + dc + width])
-            new = jnp.where(mask, new, -1)
-        flat = new.reshape(-1)
+            sideways = jnp.maximum(padded[:, :-2], padded[:, 2:])  # [H+2, W]
+            new = jnp.where(mask, jnp.maximum(new, jnp.maximum(sideways[:-2], sideways[2:])),
+                            -1)
+        # materialise before the gather (else XLA fuses the maxima into it, 2x slower on CPU)
+        flat = lax.optimization_barrier(new).reshape(-1)
         new = jnp.where(flat >= 0, flat[jnp.maximum(flat, 0)], -1).reshape(height, width)
-        return new, jnp.any(new != labels), it + 1
+        return new, ~_consistent(new, mask, connectivity), it + 1
 
     labels, changed, _ = lax.while_loop(
         lambda s: s[1] & (s[2] < max_iterations), body, (labels0, jnp.array(True), 0)
     )
     return labels, ~changed
+
+
+def _consistent(labels, mask, connectivity: int):
+    """Whether every two neighbouring mask pixels carry the same label (a fixed point).
+
+    Labels only grow and stay indices of their component, so a labelling that is uniform on
+    every component is the component maxima: this check (four shifted compares) replaces
+    the extra propagation pass that found "nothing changed".
+    """
+    pairs = [(labels[:, 1:], labels[:, :-1], mask[:, 1:] & mask[:, :-1]),
+             (labels[1:, :], labels[:-1, :], mask[1:, :] & mask[:-1, :])]
+    if connectivity == 8:
+        pairs += [(labels[1:, 1:], labels[:-1, :-1], mask[1:, 1:] & mask[:-1, :-1]),
+                  (labels[1:, :-1], labels[:-1, 1:], mask[1:, :-1] & mask[:-1, 1:])]
+    return jnp.all(jnp.stack([jnp.all((a == b) | ~m) for a, b, m in pairs]))
 
 
 def _largest_component_one(mask, max_iterations):

@@ -25,7 +25,7 @@ from jaxgrasp.planners.quadtree.represent import (
     NY_LUT,
     SIN2_LUT,
     THETA_LUT,
-    first_at_or_after,
+    suffix_min,
 )
 from jaxgrasp.types import pytree_dataclass
 
@@ -112,8 +112,8 @@ def _tables(final, solid) -> _Tables:
     shell = (grey >= 1) & (grey <= 254)
     rows = jnp.arange(height, dtype=jnp.int32)[:, None]
     cols = jnp.arange(width, dtype=jnp.int32)[None, :]
-    next_down = first_at_or_after(shell, 0)
-    next_right = first_at_or_after(shell, 1)
+    next_down = suffix_min(jnp.where(shell, rows, height), 0)
+    next_right = suffix_min(jnp.where(shell, cols, width), 1)
     row_any = jnp.any(solid, 1)
     col_any = jnp.any(solid, 0)
     r_idx = jnp.arange(height, dtype=jnp.int32)
