@@ -29,7 +29,8 @@ from jaxgrasp.perception.segmentation import segment_scene, subsample
 from jaxgrasp.perception.validate import check_depth_batch, plan_status
 from jaxgrasp.planners.templates.config import TemplateConfig, TemplateParams
 from jaxgrasp.planners.templates.distances import match_costs
-from jaxgrasp.planners.templates.frames import candidate_frames, rotation_frames
+from jaxgrasp.planners.templates.frames import rotation_frames
+from jaxgrasp.planners.templates.hull import hull_frames
 from jaxgrasp.planners.templates.heightmap import extract_heightmap
 from jaxgrasp.planners.templates.library import TemplateLibrary, compact_failures, load_library
 from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Reason, pytree_dataclass, static_field
@@ -159,43 +160,44 @@ def _segment_and_sample(key, points, valid, viewpoint, *, num_points, max_cluste
     return seg.table.normal, seg.table.offset, obj, ok
 
 
-def _frames_of_clusters(obj: np.ndarray, ok: np.ndarray, viewpoint: np.ndarray,
-                        num_clusters: int, config: TemplateConfig, width: float):
-    """Clusters with points first (``num_clusters`` of them) and their facet frames (scipy
-    hulls, one per cluster: the host part of candidate generation)."""
-    keep = np.flatnonzero(ok.any(1))[:num_clusters]
-    take = np.r_[keep, np.zeros(num_clusters - len(keep), np.int64)].astype(np.int32)
-    obj, ok = obj[take], ok[take] & (np.arange(num_clusters) < len(keep))[:, None]
-    size = num_clusters * config.max_facets
-    frames = np.tile(np.eye(4, dtype=np.float32), (size, 1, 1))
-    owner = np.zeros(size, np.int32)
-    valid = np.zeros(size, bool)
-    count = 0
-    for c in range(len(keep)):
-        f, v = candidate_frames(obj[c][ok[c]], viewpoint, max_facets=config.max_facets,
-                                tile=width / config.num_tiles)
-        n = int(v.sum())
-        frames[count:count + n], owner[count:count + n] = f[v], c
-        valid[count:count + n] = True
-        count += n
+@functools.partial(jax.jit, static_argnames=("num_clusters", "max_facets"))
+def _frames_of_clusters(obj, ok, viewpoint, tile, *, num_clusters: int, max_facets: int):
+    """Clusters with points first (``num_clusters`` of them) and their facet frames, valid
+    ones first (jitted: :func:`~jaxgrasp.planners.templates.hull.hull_frames` vmapped over
+    the clusters; the padding frames are the identity and belong to cluster 0)."""
+    has_points = jnp.any(ok, 1)
+    take = jnp.argsort(~has_points, stable=True)[:num_clusters].astype(jnp.int32)
+    kept = jnp.arange(num_clusters) < jnp.sum(has_points)
+    obj, ok = obj[take], ok[take] & kept[:, None]
+    frames, valid = jax.vmap(lambda p, v: hull_frames(p, v, viewpoint, max_facets=max_facets,
+                                                      tile=tile))(obj, ok)
+    valid = valid & kept[:, None]
+    owner = jnp.repeat(jnp.arange(num_clusters, dtype=jnp.int32), max_facets)
+    frames, valid = frames.reshape(-1, 4, 4), valid.reshape(-1)
+    order = jnp.argsort(~valid, stable=True)
+    valid = valid[order]
+    frames = jnp.where(valid[:, None, None], frames[order],
+                       jnp.broadcast_to(jnp.eye(4, dtype=jnp.float32), frames.shape))
+    owner = jnp.where(valid, owner[order], 0)
     return obj, ok, frames, owner, valid
 
 
 def _example_inputs(seg, num_clusters, viewpoint, config, width):
-    """Host arrays of one scene from its segmentation (see :class:`TemplateInputs`)."""
+    """Arrays of one scene from its segmentation (see :class:`TemplateInputs`), on device."""
     normal, offset, obj, ok = seg
+    viewpoint = jnp.asarray(viewpoint, jnp.float32)
     obj, ok, frames, owner, valid = _frames_of_clusters(
-        np.asarray(obj), np.asarray(ok), np.asarray(viewpoint, np.float64), num_clusters,
-        config, width)
+        obj, ok, viewpoint, jnp.float32(width / config.num_tiles), num_clusters=num_clusters,
+        max_facets=config.max_facets)
     return dict(object_points=obj, object_valid=ok, frames=frames, frame_object=owner,
-                frame_valid=valid, viewpoint=np.asarray(viewpoint, np.float32),
-                table_normal=np.asarray(normal), table_offset=np.asarray(offset))
+                frame_valid=valid, viewpoint=viewpoint,
+                table_normal=jnp.asarray(normal), table_offset=jnp.asarray(offset))
 
 
 def _cluster_bucket(segs, config: TemplateConfig) -> int:
     """K: the next power of two of the most clusters with points (at least 1, at most
     ``max_objects``)."""
-    most = max([int(np.asarray(ok).any(1).sum()) for *_, ok in segs] + [1])
+    most = max([int(jnp.sum(jnp.any(ok, 1))) for *_, ok in segs] + [1])  # one scalar each
     return min(1 << (most - 1).bit_length(), config.max_objects)
 
 
@@ -327,14 +329,14 @@ def prepare(
                              cx=intrinsics["cx"][i], cy=intrinsics["cy"][i],
                              world_from_camera=poses[i], pose_known=True)
         points, valid = _world_points(depth[i], cam)
-        viewpoints.append(np.asarray(poses[i][:3, 3]))
+        viewpoints.append(poses[i][:3, 3])
         segs.append(_segment(k, points, valid, viewpoints[-1], config))
     num_clusters = _cluster_bucket(segs, config)
     width = float(library.template_width)
     scenes = [_example_inputs(s, num_clusters, v, config, width)
               for s, v in zip(segs, viewpoints)]
-    stacked = {name: jnp.asarray(np.stack([s[name] for s in scenes]).reshape(
-        (*batch_shape, *np.shape(scenes[0][name])))) for name in scenes[0]}
+    stacked = {name: jnp.stack([s[name] for s in scenes]).reshape(
+        (*batch_shape, *jnp.shape(scenes[0][name]))) for name in scenes[0]}
     shared = dict(
         library=library_arrays(library),
         template_width=jnp.float32(width),
