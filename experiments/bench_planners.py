@@ -2,11 +2,13 @@
 
 For each registered DEPTH planner, on a rendered 640x480 scene (``jaxgrasp.scene`` render of
 the default scene): the first call (compile included), the warm call (median of N after a
-warm-up, ``block_until_ready``) and the batched throughput (scenes/s) for batch sizes 1, 8,
-64 (the scene repeated). Writes JSON naming the machine (platform, JAX backend, device
-kind). Runs unchanged on CPU and GPU.
+warm-up, ``block_until_ready``), its two halves (the host-side ``prepare`` and the jitted
+batched ``plan``) and the batched throughput of the whole call (scenes/s) for batch sizes 1,
+8 and ``--batch`` (the scene repeated; 256 by default, as the H100 figures of issue 12).
+Writes ``bench_planners.json`` under ``--out DIR`` naming the machine (platform, JAX
+backend, device kind) and prints the device. Runs unchanged on CPU and GPU.
 
-    python experiments/bench_planners.py [--repeats 5] [--out out/bench_planners.json]
+    python experiments/bench_planners.py [--repeats 5] [--batch 256] [--out out/]
     python experiments/bench_planners.py --smoke   # 160x120, batch sizes 1 and 2, 1 repeat
 """
 
@@ -15,9 +17,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import platform
 import statistics
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -71,32 +75,46 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--num-grasps", type=int, default=16)
-    parser.add_argument("--out", default="out/bench_planners.json")
+    parser.add_argument("--out", default="out", help="folder of bench_planners.json (a path "
+                        "ending in .json is taken as the file)")
     parser.add_argument("--planners", nargs="*", default=None, help="default: every one")
-    parser.add_argument("--batch-sizes", type=int, nargs="*", default=[1, 8, 64])
+    parser.add_argument("--batch", type=int, default=256,
+                        help="the largest batch of the throughput figures")
+    parser.add_argument("--batch-sizes", type=int, nargs="*", default=None,
+                        help="explicit batch sizes (default: 1, 8 and --batch)")
     parser.add_argument("--smoke", action="store_true", help="tiny sizes: the script runs")
     args = parser.parse_args(argv)
+    if args.batch < 1:
+        parser.error("--batch must be >= 1")
+    default_sizes = sorted({1, min(8, args.batch), args.batch})
     height, width, sizes, repeats = (120, 160, (1, 2), 1) if args.smoke else (
-        480, 640, tuple(args.batch_sizes), args.repeats)
+        480, 640, tuple(args.batch_sizes or default_sizes), args.repeats)
     batch = _scene_batch(height, width)
     names = sorted(n for n, e in protocol.REGISTRY.items()
                    if e.input_kind == protocol.InputKind.DEPTH
                    and (args.planners is None or n in args.planners))
-    rows = [bench(n, batch, repeats=repeats, batch_sizes=sizes, num_grasps=args.num_grasps)
-            for n in names]
     device = jax.devices()[0]
-    report = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
-                          "jax_backend": jax.default_backend(),
-                          "device_kind": device.device_kind, "jax": jax.__version__},
-              "format": "jaxgrasp.bench_planners", "format_version": 1,
-              "image": f"{width}x{height}", "repeats": repeats, "rows": rows}
-    io.atomic_write_text(args.out, json.dumps(report, indent=2))
-    for row in rows:
+    print(f"device: {jax.default_backend()} {device.device_kind} ({len(jax.devices())} "
+          f"visible); {width}x{height}, batch sizes {list(sizes)}", flush=True)
+    rows = []
+    for name in names:
+        rows.append(bench(name, batch, repeats=repeats, batch_sizes=sizes,
+                          num_grasps=args.num_grasps))
+        row = rows[-1]
         rates = ", ".join(f"b{k}: {v:.1f}/s" for k, v in row["scenes_per_s"].items())
         print(f"{row['planner']:14s} first {row['first_call_s']:6.1f} s  warm "
               f"{1e3 * row['warm_s']:7.1f} ms (prepare {1e3 * row['prepare_s']:6.1f} ms, "
               f"plan {1e3 * row['batched_plan_s']:6.1f} ms)  {rates}", flush=True)
-    print(f"wrote {args.out} ({jax.default_backend()}: {device.device_kind})")
+    report = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
+                          "cpu_count": os.cpu_count(), "jax_backend": jax.default_backend(),
+                          "device_kind": device.device_kind, "jax": jax.__version__},
+              "format": "jaxgrasp.bench_planners", "format_version": 2,
+              "image": f"{width}x{height}", "repeats": repeats, "batch_sizes": list(sizes),
+              "rows": rows}
+    out = Path(args.out)
+    out = out if out.suffix == ".json" else out / "bench_planners.json"
+    io.atomic_write_text(out, json.dumps(report, indent=2))
+    print(f"wrote {out} ({jax.default_backend()}: {device.device_kind})")
     return 0
 
 

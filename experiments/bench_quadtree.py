@@ -1,6 +1,7 @@
 """Benchmark of the seed 000 quadtree planner: whole ``plan_from_depth`` on a 640 x 480 scene.
 
-    python experiments/bench_quadtree.py [--quick] [--out out/bench_quadtree.json]
+    python experiments/bench_quadtree.py [--quick] [--out out/]     # out/bench_quadtree.json
+    python experiments/bench_quadtree.py --smoke                     # 2 repeats, 1 distance
 
 Measures, on ``jax.default_backend()`` (CPU here, GPU where present), in one run:
   - the first call of ``jaxgrasp.planners.plan_from_depth("quadtree", ...)`` (compile + run)
@@ -75,11 +76,16 @@ def median_time(fn, repeats: int) -> float:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="out/bench_quadtree.json")
+    parser.add_argument("--out", default="out", help="folder of bench_quadtree.json (a path "
+                        "ending in .json is taken as the file)")
     parser.add_argument("--quick", action="store_true", help="few repeats")
+    parser.add_argument("--smoke", action="store_true",
+                        help="two repeats, one distance and one gripper: the script runs")
     parser.add_argument("--num-grasps", type=int, default=16)
     args = parser.parse_args(argv)
-    repeats = 5 if args.quick else 20
+    repeats = 2 if args.smoke else 5 if args.quick else 20
+    distances = TABLE_DISTANCES[:1] if args.smoke else TABLE_DISTANCES
+    grippers = {"pr2": GRIPPERS["pr2"]} if args.smoke else GRIPPERS
     key = jax.random.key(0)
     batch, top_view = scene(TABLE_DISTANCES[1])
     gripper = GRIPPERS["pr2"]
@@ -113,8 +119,8 @@ def main(argv=None) -> int:
         results["plan_s"] = median_time(lambda: run(params, inputs, key).grasps.position,
                                         repeats)
         before = run._cache_size()
-        for distance in TABLE_DISTANCES:
-            for g in GRIPPERS.values():
+        for distance in distances:
+            for g in grippers.values():
                 b, _ = scene(distance, seed=1)
                 jax.block_until_ready(run(params, planner.prepare(b, gripper=g), key).status)
         results["recompiles_over_distances_and_grippers"] = run._cache_size() - before
@@ -137,7 +143,7 @@ def main(argv=None) -> int:
         ref_times.append(time.perf_counter() - t0)
     results["reference_s"] = statistics.median(ref_times)
     results["speedup_vs_reference"] = results["reference_s"] / warm_s
-    print(f"quadtree plan_from_depth on {results['backend']} ({results['device']}), 640x480, "
+    print(f"quadtree plan_from_depth on {results['backend']} ({jax.devices()[0].device_kind}), 640x480, "
           f"K={args.num_grasps}, {os.cpu_count()} CPU cores visible")
     print(f"  first call {first_s:7.2f} s; warm {1e3 * warm_s:8.2f} ms "
           f"(status {results['status']}, best cost {results['best_cost']:.4f})")
@@ -147,8 +153,10 @@ def main(argv=None) -> int:
               f"{results['recompiles_over_distances_and_grippers']}")
     print(f"  reference (cv2 + Python) {1e3 * results['reference_s']:.2f} ms: JAX is "
           f"{results['speedup_vs_reference']:.2f}x the reference's speed")
-    atomic_write_text(Path(args.out), json.dumps(results, indent=2))
-    print(f"wrote {args.out}")
+    out = Path(args.out)
+    out = out if out.suffix == ".json" else out / "bench_quadtree.json"
+    atomic_write_text(out, json.dumps(results, indent=2))
+    print(f"wrote {out}")
     return 0
 
 

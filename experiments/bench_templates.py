@@ -3,8 +3,8 @@
 1. Ranked grasp list per object: single-object scenes of a few families, ray cast with
    MuJoCo C, planned with ``templates.plan_from_depth`` (paper defaults: n = 30, r = 16, at most
    32 hull facets per object, distance B); time per object after a warm-up (median of
-   repeats), split into preparation (segmentation, jitted, plus scipy hulls) and the jitted
-   planner (heightmaps, matching, ranking). Paper: 5 to 30 s per ranked list on the PR2.
+   repeats), split into preparation (segmentation and the fixed-size hull, both jitted)
+   and the jitted planner (heightmaps, matching, ranking). Paper: 5 to 30 s per ranked list on the PR2.
 2. Matching throughput: the |C| x |L| matching costs with feedback (``match_costs``) for
    |C| = 10^4 candidates, |L| = 10^3 templates and a pool of 64 failures, n = 30, against
    the roofline of an H100 (3 TB/s, ~67 TFLOP/s fp32). Bytes: every (candidate, template)
@@ -14,7 +14,8 @@
 
 Targets: <= 100 ms per object on 2 CPU cores, <= 5 ms on the H100.
 
-Usage:  python experiments/bench_templates.py [--quick] [--out PATH.json]
+Usage:  python experiments/bench_templates.py [--quick] [--out out/seed004/]
+        python experiments/bench_templates.py --smoke     # one object, |C| = 100, |L| = 10
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from make_demos import PR2_TRAINING, render_depth  # noqa: E402
 
 from jaxgrasp.geometry import depth_to_pointcloud  # noqa: E402
 from jaxgrasp.grippers import pr2_gripper  # noqa: E402
+from jaxgrasp.io import atomic_write_text  # noqa: E402
 from jaxgrasp.planners import templates as tp  # noqa: E402
 from jaxgrasp.planners.templates import library as tl  # noqa: E402
 from jaxgrasp.scene.sampler import sample_scene  # noqa: E402
@@ -174,22 +176,26 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true",
                         help="3 objects and |C| = 10^3, |L| = 10^2 (CPU)")
-    parser.add_argument("--out", default="out/seed004/bench_templates.json")
+    parser.add_argument("--out", default="out/seed004", help="folder of bench_templates.json "
+                        "(a path ending in .json is taken as the file)")
+    parser.add_argument("--smoke", action="store_true",
+                        help="one object, a tiny matching problem, one repeat: the script runs")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args(argv)
     backend = jax.default_backend()
     gripper = pr2_gripper()
     library = demo_library(gripper)
-    families = FAMILIES[:3] if args.quick else FAMILIES
-    print(f"backend {backend} ({jax.devices()[0].device_kind}), library "
+    repeats = 1 if args.smoke else args.repeats
+    families = FAMILIES[:1] if args.smoke else FAMILIES[:3] if args.quick else FAMILIES
+    print(f"device: {backend} ({jax.devices()[0].device_kind}), library "
           f"{library.num_entries} entries", flush=True)
-    objects = bench_objects(library, gripper, families, args.repeats)
-    sizes = (1000, 100) if args.quick else (10000, 1000)
-    matching = bench_matching(sizes[0], sizes[1], 64, 30, args.repeats)
+    objects = bench_objects(library, gripper, families, repeats)
+    sizes = (100, 10) if args.smoke else (1000, 100) if args.quick else (10000, 1000)
+    matching = bench_matching(sizes[0], sizes[1], 64, 30, repeats)
     result = {
         "backend": backend, "device": jax.devices()[0].device_kind,
         "machine": platform.processor() or platform.machine(), "quick": args.quick,
-        "per_object": objects,
+        "format": "jaxgrasp.bench_templates", "format_version": 2, "per_object": objects,
         "median_total_ms": float(np.median([o["total_ms"] for o in objects])),
         "median_plan_ms": float(np.median([o["plan_ms"] for o in objects])),
         "matching": matching,
@@ -198,8 +204,9 @@ def main(argv=None) -> int:
     print(f"median per object: plan_from_depth {result['median_total_ms']:.1f} ms "
           f"(jitted planner {result['median_plan_ms']:.1f} ms)")
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
+    out = out if out.suffix == ".json" else out / "bench_templates.json"
+    atomic_write_text(out, json.dumps(result, indent=1))
+    print(f"wrote {out}")
     return 0
 
 
