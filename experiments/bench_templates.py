@@ -4,7 +4,8 @@
    MuJoCo C, planned with ``templates.plan_from_depth`` (paper defaults: n = 30, r = 16, at most
    32 hull facets per object, distance B); time per object after a warm-up (median of
    repeats), split into preparation (segmentation and the fixed-size hull, both jitted)
-   and the jitted planner (heightmaps, matching, ranking). Paper: 5 to 30 s per ranked list on the PR2.
+   and the jitted planner (heightmaps, matching, ranking). Paper: 5 to 30 s per ranked
+   list on the PR2.
 2. Matching throughput: the |C| x |L| matching costs with feedback (``match_costs``) for
    |C| = 10^4 candidates, |L| = 10^3 templates and a pool of 64 failures, n = 30, against
    the roofline of an H100 (3 TB/s, ~67 TFLOP/s fp32). Bytes: every (candidate, template)

@@ -30,8 +30,8 @@ from jaxgrasp.perception.validate import check_depth_batch, plan_status
 from jaxgrasp.planners.templates.config import TemplateConfig, TemplateParams
 from jaxgrasp.planners.templates.distances import match_costs
 from jaxgrasp.planners.templates.frames import rotation_frames
-from jaxgrasp.planners.templates.hull import hull_frames
 from jaxgrasp.planners.templates.heightmap import extract_heightmap
+from jaxgrasp.planners.templates.hull import hull_frames
 from jaxgrasp.planners.templates.library import TemplateLibrary, compact_failures, load_library
 from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Reason, pytree_dataclass, static_field
 
