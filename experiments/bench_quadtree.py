@@ -144,7 +144,8 @@ def main(argv=None) -> int:
     results["reference_s"] = statistics.median(ref_times)
     results["speedup_vs_reference"] = results["reference_s"] / warm_s
     print(f"quadtree plan_from_depth on {results['backend']} "
-          f"({jax.devices()[0].device_kind}), 640x480, K={args.num_grasps}, {os.cpu_count()} CPU cores visible")
+          f"({jax.devices()[0].device_kind}), 640x480, K={args.num_grasps}, "
+          f"{os.cpu_count()} CPU cores visible")
     print(f"  first call {first_s:7.2f} s; warm {1e3 * warm_s:8.2f} ms "
           f"(status {results['status']}, best cost {results['best_cost']:.4f})")
     if "plan_s" in results:
