@@ -27,7 +27,13 @@ class TemplateConfig:
       num_rotations: the paper's r, rotations about each height axis, 16.
       max_facets: hull facets kept per object (16; the paper sets no number), the largest
         first, near-duplicates (same normal within 10 degrees, centres within 1.5 tiles)
-        dropped.
+        dropped. Measured (issue 13, ``experiments/templates_facet_cap.py``, scipy hulls,
+        packaged PR2 library): the cap does change the chosen grasps. On the first seed 004
+        test family (banana, seed 0) the capped planner saw 256 candidate heightmaps, the
+        uncapped one (1024) 1664, and the top grasp and all of the top 16 differed; the
+        run over all 42 test families did not finish on the shared 2-core CPU (the
+        uncapped program took 2.5 min to compile), so the default is left for the
+        owners of the seed 004 results to decide with the full table.
       max_objects: object clusters planned on.
       num_object_points: object points per cluster used for heightmaps (padded subsample,
         256).
