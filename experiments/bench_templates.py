@@ -36,7 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from make_demos import PR2_TRAINING, render_depth  # noqa: E402
+from make_demos import render_depth  # noqa: E402
 
 from jaxgrasp.geometry import depth_to_pointcloud  # noqa: E402
 from jaxgrasp.grippers import pr2_gripper  # noqa: E402
@@ -63,13 +63,9 @@ def _median_time(fn, repeats):
 
 
 def demo_library(gripper) -> tl.TemplateLibrary:
-    """out/templates/pr2.npz if present, else a small library made on the fly (top grasps)."""
+    """out/templates/<gripper>.npz if present, else the packaged library of the gripper."""
     path = Path("out/templates") / f"{gripper.name}.npz"
-    if path.exists():
-        return tl.load_library(path)
-    from make_demos import make_library
-
-    return make_library(gripper, {f: 1 for f in list(PR2_TRAINING)[:4]}, seed=0, log=[])
+    return tl.load_library(path if path.exists() else tp.default_library_path(gripper))
 
 
 def bench_objects(library, gripper, families, repeats):
