@@ -9,7 +9,7 @@ Writes ``bench_planners.json`` under ``--out DIR`` naming the machine (platform,
 backend, device kind) and prints the device. Runs unchanged on CPU and GPU.
 
     python experiments/bench_planners.py [--repeats 5] [--batch 256] [--out out/]
-    python experiments/bench_planners.py --smoke   # 160x120, batch sizes 1 and 2, 1 repeat
+    python experiments/bench_planners.py --smoke   # 160x120, batch size 2, 1 repeat
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
     if args.batch < 1:
         parser.error("--batch must be >= 1")
     default_sizes = sorted({1, min(8, args.batch), args.batch})
-    height, width, sizes, repeats = (120, 160, (1, 2), 1) if args.smoke else (
+    height, width, sizes, repeats = (120, 160, (2,), 1) if args.smoke else (
         480, 640, tuple(args.batch_sizes or default_sizes), args.repeats)
     batch = _scene_batch(height, width)
     names = sorted(n for n, e in protocol.REGISTRY.items()
