@@ -122,64 +122,85 @@ def binarize(images: Any, *, threshold: int = 127) -> Bool[Array, "*batch H W"]:
 _OFFSETS_4 = ((-1, 0), (0, -1), (0, 1), (1, 0))
 
 
-def _segmented_max(values, starts, axis: int):
-    """Prefix max along ``axis`` restarted where ``starts`` is True (associative scan)."""
-
-    def combine(a, b):
-        value_a, flag_a = a
-        value_b, flag_b = b
-        return jnp.where(flag_b, value_b, jnp.maximum(value_a, value_b)), flag_a | flag_b
-
-    return lax.associative_scan(combine, (values, starts), axis=axis)[0]
-
-
 def suffix_min(values, axis: int):
     """Suffix minimum along ``axis`` (associative scan; lax.cummin is quadratic on CPU)."""
     return lax.associative_scan(jnp.minimum, values, axis=axis, reverse=True)
+
+
+def _run_ids(starts: Bool[Array, "H W"], axis: int) -> Array:
+    """Id of the run of every pixel along ``axis`` (runs begin where ``starts``), ``[H, W]``.
+
+    The k-th run (k from 0) of row r has id ``r * W + k``, of column c ``k * W + c``: unique
+    over the image, in ``[0, H*W)``, from one cumulative sum along ``axis`` (no transpose).
+    A pixel before the first run of its line gets that run's id (harmless: its label is -1).
+    """
+    height, width = starts.shape
+    k = jnp.maximum(jnp.cumsum(starts.astype(jnp.int32), axis=axis) - 1, 0)
+    if axis == 1:
+        return jnp.arange(height, dtype=jnp.int32)[:, None] * width + k
+    return k * width + jnp.arange(width, dtype=jnp.int32)[None, :]
+
+
+def _run_max(labels, ids, mask, *, sorted_ids: bool):
+    """The maximum label of each pixel's run (``-1`` off the mask): a segment max + gather."""
+    flat = labels.reshape(-1)
+    ids_flat = ids.reshape(-1)
+    most = jax.ops.segment_max(flat, ids_flat, num_segments=flat.shape[0],
+                               indices_are_sorted=sorted_ids)
+    return jnp.where(mask, most[ids_flat].reshape(labels.shape), -1)
 
 
 def _label(mask: Bool[Array, "H W"], *, connectivity: int, max_iterations: int):
     """Connected components: every pixel gets the largest flat index of its component.
 
     Each iteration takes the label maximum over whole row runs and column runs of the mask
-    (segmented scans), over the diagonal neighbours for 8-connectivity, then jumps pointers
-    once (a label is a pixel index of the same component, so ``labels[labels]`` is too).
+    (a segment maximum over run ids from one cumulative sum: two scatter and two gather
+    passes, where the earlier segmented associative scans took about ten passes each), over
+    the diagonal neighbours for 8-connectivity, then jumps pointers once (a label is a pixel
+    index of the same component, so ``labels[labels]`` is too).
     Returns (labels ``[H, W]`` int32, -1 off the mask; converged flag).
     """
     height, width = mask.shape
     index = jnp.arange(height * width, dtype=jnp.int32).reshape(height, width)
-    rows = jnp.arange(height, dtype=jnp.int32)[:, None]
-    cols = jnp.arange(width, dtype=jnp.int32)[None, :]
     left = jnp.pad(mask, ((0, 0), (1, 0)))[:, :-1]
     above = jnp.pad(mask, ((1, 0), (0, 0)))[:-1, :]
-    row_start = mask & ~left
-    col_start = mask & ~above
-    row_end = jnp.clip(suffix_min(jnp.where(mask, width, cols), 1) - 1, 0, width - 1)
-    col_end = jnp.clip(suffix_min(jnp.where(mask, height, rows), 0) - 1, 0, height - 1)
-    row_end_flat = (rows * width + row_end).reshape(-1)
-    col_end_flat = (col_end * width + cols).reshape(-1)
+    row_ids = _run_ids(mask & ~left, 1)
+    col_ids = _run_ids(mask & ~above, 0)
     labels0 = jnp.where(mask, index, -1)
-    diagonals = ((-1, -1), (-1, 1), (1, -1), (1, 1)) if connectivity == 8 else ()
 
     def body(state):
         labels, _, it = state
-        new = _segmented_max(labels, row_start, 1).reshape(-1)[row_end_flat]
-        new = jnp.where(mask, new.reshape(height, width), -1)
-        new = _segmented_max(new, col_start, 0).reshape(-1)[col_end_flat]
-        new = jnp.where(mask, new.reshape(height, width), -1)
-        if diagonals:
+        new = _run_max(labels, row_ids, mask, sorted_ids=True)
+        new = _run_max(new, col_ids, mask, sorted_ids=False)
+        if connectivity == 8:  # the diagonal neighbours: rows above and below, one column off
             padded = jnp.pad(new, 1, constant_values=-1)
-            for dr, dc in diagonals:
-                new = jnp.maximum(new, padded[1 + dr:1 + dr + height, 1 + dc:1 + dc + width])
-            new = jnp.where(mask, new, -1)
-        flat = new.reshape(-1)
+            sideways = jnp.maximum(padded[:, :-2], padded[:, 2:])  # [H+2, W]
+            new = jnp.where(mask, jnp.maximum(new, jnp.maximum(sideways[:-2], sideways[2:])),
+                            -1)
+        # materialise before the gather (else XLA fuses the maxima into it, 2x slower on CPU)
+        flat = lax.optimization_barrier(new).reshape(-1)
         new = jnp.where(flat >= 0, flat[jnp.maximum(flat, 0)], -1).reshape(height, width)
-        return new, jnp.any(new != labels), it + 1
+        return new, ~_consistent(new, mask, connectivity), it + 1
 
     labels, changed, _ = lax.while_loop(
         lambda s: s[1] & (s[2] < max_iterations), body, (labels0, jnp.array(True), 0)
     )
     return labels, ~changed
+
+
+def _consistent(labels, mask, connectivity: int):
+    """Whether every two neighbouring mask pixels carry the same label (a fixed point).
+
+    Labels only grow and stay indices of their component, so a labelling that is uniform on
+    every component is the component maxima: this check (four shifted compares) replaces
+    the extra propagation pass that found "nothing changed".
+    """
+    pairs = [(labels[:, 1:], labels[:, :-1], mask[:, 1:] & mask[:, :-1]),
+             (labels[1:, :], labels[:-1, :], mask[1:, :] & mask[:-1, :])]
+    if connectivity == 8:
+        pairs += [(labels[1:, 1:], labels[:-1, :-1], mask[1:, 1:] & mask[:-1, :-1]),
+                  (labels[1:, :-1], labels[:-1, 1:], mask[1:, :-1] & mask[:-1, 1:])]
+    return jnp.all(jnp.stack([jnp.all((a == b) | ~m) for a, b, m in pairs]))
 
 
 def _largest_component_one(mask, max_iterations):
