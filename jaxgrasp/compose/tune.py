@@ -645,16 +645,11 @@ def save_weights(path: str | Path, planner: protocol.Planner, params: Any, *,
 
 def load_weights(path: str | Path) -> tuple[str, dict[str, np.ndarray]]:
     """Reads a :func:`save_weights` file: (planner name, weights as float32 arrays)."""
-    import yaml
+    from jaxgrasp.config import load_yaml
 
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"params: no such file {str(path)!r}")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ValueError(f"params: {path} is not valid YAML: {e}") from e
-    if not isinstance(data, dict) or "weights" not in data or "planner" not in data:
+    data = load_yaml(path, what="params")  # the one YAML loader: names the argument and the file
+    if "weights" not in data or "planner" not in data:
         raise ValueError(f"params: {path} is not a tuned-weights file (needs planner, weights)")
     if data.get("format_version") != FORMAT_VERSION:
         raise ValueError(f"params: {path} has format_version {data.get('format_version')!r}, "
@@ -715,19 +710,15 @@ def scene_set(spec: str, *, offset: int = 0) -> list[Any]:
 
     Held-out scenes are the same spec at another ``offset`` (seeds never used in tuning).
     """
-    import yaml
-
-    from jaxgrasp.config import config_dir
+    from jaxgrasp.config import config_dir, load_yaml
     from jaxgrasp.scene.sampler import scene_from_config
 
     source, num = parse_scene_spec(spec)
     path = Path(source)
     if path.suffix not in (".yaml", ".yml"):
         path = config_dir() / "scenes" / f"{source}.yaml"
-    if not path.is_file():
-        raise FileNotFoundError(f"scenes: no scene config {str(path)!r}")
-    config = yaml.safe_load(path.read_text())
-    if not isinstance(config, dict) or "layout" not in config:
+    config = load_yaml(path, what="scenes")
+    if "layout" not in config:
         raise ValueError(f"scenes: {path} must be a sampled scene config (with 'layout')")
     seed = int(config.get("seed", 0))
     return [scene_from_config({**config, "seed": seed + offset + i}) for i in range(num)]

@@ -486,17 +486,10 @@ def load_spec(path: str | Path, **overrides: Any) -> BatchSpec:
     Raises:
       FileNotFoundError for a missing file; ValueError naming the file and the field.
     """
-    import yaml
+    from jaxgrasp.config import load_yaml
 
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"batch spec not found: {path}")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ValueError(f"{path}: not valid YAML: {e}") from e
-    if not isinstance(raw, dict):
-        raise ValueError(f"{path}: a batch spec must be a mapping")
+    raw = load_yaml(path, what="spec")  # the one YAML loader: names the argument and the file
     raw.update(overrides)
     try:
         return spec_from_mapping(raw, source=str(path))
