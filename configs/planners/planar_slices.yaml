@@ -23,8 +23,8 @@ config:
   desired_grasp_depth: 0.03  # delta_des
   min_normal_alignment: 0.5   # contact normals within 60 degrees of c (our addition)
   max_hole_fraction: 0.25
-  planar_per_angle: 256    # n planar grasps kept per angle
-  num_samples: 1024        # sampled planar-grasp pairs (RANSAC-like iterations)
+  planar_per_angle: 128    # n planar grasps kept per angle (256 / 1024 / 256 measured no better on seed-99 scenes, 2.7x slower)
+  num_samples: 256         # sampled planar-grasp pairs (RANSAC-like iterations)
   pad_width: 0.022         # PR2 fingertip pad width
   pad_margin: 0.008        # pairs are pad_width + pad_margin apart
   separation_tolerance: 0.008
@@ -35,7 +35,7 @@ config:
   num_exterior: 4          # samples of S_ext past each end
   exterior_length: 0.03
   num_grasps: 16           # top n distinct grasps
-  nms_pool: 256
+  nms_pool: 64
   nms_distance: 0.02
   nms_angle: 30.0
   pad_standoff: 0.015      # origin this far behind the fingertips (PR2 pad_height / 2)

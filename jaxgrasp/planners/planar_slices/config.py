@@ -170,8 +170,8 @@ class PlanarSlicesConfig:
     desired_grasp_depth: float = 0.03
     min_normal_alignment: float = 0.5
     max_hole_fraction: float = 0.25
-    planar_per_angle: int = 256
-    num_samples: int = 1024
+    planar_per_angle: int = 128
+    num_samples: int = 256
     pad_width: float = 0.022
     pad_margin: float = 0.008
     separation_tolerance: float = 0.008
@@ -182,7 +182,7 @@ class PlanarSlicesConfig:
     num_exterior: int = 4
     exterior_length: float = 0.03
     num_grasps: int = 16
-    nms_pool: int = 256
+    nms_pool: int = 64
     nms_distance: float = 0.02
     nms_angle: float = 30.0
     pad_standoff: float = 0.015
