@@ -9,7 +9,11 @@
 2. The flat-surface rules of section 4 (two-jaw orientation and visibility by convex
    clipping, magnetic and vacuum inclination) over every surface pair of a batch of parts:
    ``jax.jit(jax.vmap(rules_jax.part_rules))`` against the shapely reference
-   (``rules.two_jaw_pair`` on every flat pair, one part after another), same parts.
+   (``rules.two_jaw_pair`` on every flat pair, one part after another), same parts. The
+   JAX rules clip only the candidate pairs (eq. (1) met), in ``2 S`` fixed slots per part;
+   the JSON records the candidates and any part with more than the slots. The counts of
+   grasps differ a little by design: the JAX rules ignore occlusion by other surfaces and
+   take the convex hull of a non-convex face (see ``rules_jax``).
 
 Prints the times and writes ``OUT/bench_industrial.json`` (atomic, with a format version and
 the machine). ``--smoke``: 2 repeats, 4 parts.
@@ -100,16 +104,25 @@ def main(argv=None) -> int:
     gravity = jnp.array([0.0, 0.0, -1.0])
     rule = jax.jit(jax.vmap(rules_jax.part_rules, in_axes=(0, None)))
     first, warm = _time(lambda: rule(batch, gravity)[0].ok, repeats)
+    pair_rules = rule(batch, gravity)[0]
+    jax_found = int(jnp.sum(pair_rules.ok))
+    candidates = int(jnp.sum(pair_rules.candidates))
+    overflow = int(jnp.sum(pair_rules.overflow))
+    found = _shapely_rules(parts)  # warm-up (imports, shapely caches), then timed as JAX
     t0 = time.perf_counter()
-    found = _shapely_rules(parts)
-    ref = time.perf_counter() - t0
+    for _ in range(repeats):
+        _shapely_rules(parts)
+    ref = (time.perf_counter() - t0) / repeats
     pairs = len(parts) * 24 * 24
     results["flat_rules"] = dict(parts=len(parts), padded_pairs=pairs, jax_first_ms=first * 1e3,
                                  jax_warm_ms=warm * 1e3, shapely_ms=ref * 1e3,
-                                 shapely_grasps=found, speedup=ref / warm)
+                                 shapely_grasps=found, jax_grasps=jax_found,
+                                 candidate_pairs=candidates, parts_overflowing=overflow,
+                                 speedup=ref / warm)
     print(f"flat-pair rules over {len(parts)} parts ({pairs} padded pairs): JAX jit+vmap first "
           f"{first * 1e3:.0f} ms, warm {warm * 1e3:.1f} ms; shapely reference {ref * 1e3:.0f} "
-          f"ms ({found} grasps); ratio {ref / warm:.1f}x")
+          f"ms ({found} grasps; JAX {jax_found} from {candidates} candidate pairs, "
+          f"{overflow} parts over the slots); shapely / JAX {ref / warm:.1f}x")
     machine = dict(platform=platform.platform(), processor=platform.processor(),
                    cpu_count=os.cpu_count(), backend=jax.default_backend(),
                    devices=[str(d) for d in jax.devices()])

@@ -122,3 +122,34 @@ def test_pack_surfaces_bad_sizes_name_the_argument():
         pack_surfaces(obj, max_surfaces=3, max_vertices=12)
     with pytest.raises(ValueError, match="max_vertices"):
         pack_surfaces(obj, max_surfaces=24, max_vertices=4)
+
+
+def _candidates_numpy(fs, max_deg):
+    """Pairs that reach the visibility test, in plain NumPy (eq. (1), i < j, usable)."""
+    n = np.asarray(fs.normal, float)
+    usable = np.asarray(fs.valid) & np.asarray(fs.accessible)
+    theta = np.degrees(np.arccos(np.clip(n @ n.T, -1.0, 1.0)))
+    upper = np.triu(np.ones(theta.shape, bool), 1)
+    return (np.abs(180.0 - theta) <= max_deg + 1e-6) & upper & usable[:, None] & usable[None, :]
+
+
+def test_candidate_slots_count_and_overflow():
+    obj = load_object_yaml("configs/objects/valve_housing.yaml")
+    fs = pack_surfaces(obj, max_surfaces=24, max_vertices=12)
+    want = _candidates_numpy(fs, rules.RuleConfig().max_jaw_misalignment_deg)
+    full, _ = jax.jit(part_rules)(fs, GRAVITY)
+    assert int(full.candidates) == int(want.sum()) > 4
+    assert not bool(full.overflow)
+    assert not np.any(np.asarray(full.ok) & ~want)
+    few = int(want.sum()) - 3
+    part, _ = jax.jit(lambda f, g: part_rules(f, g, max_pairs=few))(fs, GRAVITY)
+    assert bool(part.overflow) and int(part.candidates) == int(want.sum())
+    ok_full, ok_part = np.asarray(full.ok), np.asarray(part.ok)
+    assert not np.any(ok_part & ~ok_full)  # overflow misses grasps, never invents one
+    evaluated = np.zeros_like(want)
+    evaluated[tuple(np.transpose(np.argwhere(want)[:few]))] = True  # row-major order
+    np.testing.assert_array_equal(ok_part, ok_full & evaluated)
+    np.testing.assert_allclose(np.asarray(part.area)[evaluated],
+                               np.asarray(full.area)[evaluated], atol=1e-9)
+    with pytest.raises(ValueError, match="max_pairs"):
+        part_rules(fs, GRAVITY, max_pairs=0)

@@ -86,7 +86,9 @@ class PairRules(NamedTuple):
 
     Fields: ``ok`` (both rules pass, i < j, both valid and accessible), ``orientation_ok``,
     ``visible`` (eq. (2)), ``area`` and ``perimeter`` of S12, ``contact_1``, ``contact_2``
-    (G1, G2, [S, S, 3]), ``closing`` (q), ``approach``, ``external``.
+    (G1, G2, [S, S, 3]), ``closing`` (q), ``approach``, ``external``; and of the part:
+    ``candidates`` (int32, pairs that reached the visibility test) and ``overflow`` (bool,
+    more candidates than :func:`part_rules`'s ``max_pairs`` slots: some were not evaluated).
     """
 
     ok: jax.Array
@@ -99,6 +101,8 @@ class PairRules(NamedTuple):
     closing: jax.Array
     approach: jax.Array
     external: jax.Array
+    candidates: jax.Array
+    overflow: jax.Array
 
 
 class SingleRules(NamedTuple):
@@ -269,9 +273,7 @@ def flat_pair(v1, c1_count, n1, g1c, v2, c2_count, n2, g2c, gravity, *, max_misa
     Returns:
       ``(orientation_ok, visible, area, perimeter, G1, G2, q, approach, external)``.
     """
-    cos = jnp.clip(jnp.dot(n1, n2), -1.0, 1.0)
-    theta = jnp.degrees(jnp.arccos(cos))
-    orientation_ok = jnp.abs(180.0 - theta) <= max_misalignment_deg + 1e-6
+    orientation_ok = _orientation_ok(jnp.dot(n1, n2), max_misalignment_deg)
     b = _unit(n1 - n2, n1)
     e1, e2 = _plane_basis(b)
     origin = 0.5 * (g1c + g2c)
@@ -300,39 +302,74 @@ def flat_pair(v1, c1_count, n1, g1c, v2, c2_count, n2, g2c, gravity, *, max_misa
 _DEFAULT_RULES = RuleConfig()
 
 
+def _orientation_ok(cos, max_misalignment_deg):
+    """Eq. (1) from the cosine of the normals' angle (the same expression for every pair)."""
+    theta = jnp.degrees(jnp.arccos(jnp.clip(cos, -1.0, 1.0)))
+    return jnp.abs(180.0 - theta) <= max_misalignment_deg + 1e-6
+
+
 def part_rules(surfaces: FlatSurfaces, gravity: jax.Array, *,
-               config: RuleConfig = _DEFAULT_RULES) -> tuple[PairRules, SingleRules]:
-    """The flat-surface rules of one part: all S x S pairs (vmapped) and the single faces.
+               config: RuleConfig = _DEFAULT_RULES, max_pairs: int | None = None
+               ) -> tuple[PairRules, SingleRules]:
+    """The flat-surface rules of one part: all S x S pairs and the single faces.
 
     Pure and jittable; vmap it over a batch of parts (leading axis on ``surfaces`` and
     ``gravity``) for many parts at once. ``ok[i, j]`` holds only for i < j.
+
+    Eq. (1) is one dot product per pair and is evaluated for all S x S pairs. The
+    visibility test of eq. (2) (the polygon clipping, the costly part) only runs on the
+    candidates: pairs with i < j, both faces valid and accessible and eq. (1) met. They are
+    gathered into ``max_pairs`` fixed slots (``jnp.nonzero(size=...)``, static shapes), the
+    clipping is vmapped over the slots and the results are scattered back to [S, S]. A pair
+    that is not a candidate has ``visible`` False and zero area, perimeter, contacts,
+    closing and approach. Real parts have few anti-parallel face pairs (64 bench parts of
+    6 to 18 flat faces: at most 28 candidates in one part, 185 in all, out of 64 x 576), so
+    this does 1/10 or less of the work of clipping every padded pair.
 
     Args:
       surfaces: one part's :class:`FlatSurfaces`.
       gravity: float32 [3], unit gravity.
       config: the thresholds (static).
+      max_pairs: candidate slots (static); default ``2 * S``. When a part has more
+        candidates the first ``max_pairs`` in row-major (i, j) order are evaluated, the
+        rest get ``ok`` False, and ``PairRules.overflow`` is True with ``candidates`` the
+        true count, so a caller can re-run with more slots (a grasp is missed, none is
+        invented).
     Returns:
       ``(PairRules [S, S], SingleRules [S])``.
     """
     s = surfaces
-    pair = jax.vmap(jax.vmap(
-        lambda a, ac, an, ag, b_, bc, bn, bg: flat_pair(
-            a, ac, an, ag, b_, bc, bn, bg, gravity,
-            max_misalignment_deg=config.max_jaw_misalignment_deg,
-            min_visible_area=config.min_visible_area),
-        in_axes=(None, None, None, None, 0, 0, 0, 0)), in_axes=(0, 0, 0, 0, None, None, None,
-                                                                 None))
-    o_ok, vis, area, perim, g1, g2, q, approach, external = pair(
-        s.vertices, s.count, s.normal, s.centroid, s.vertices, s.count, s.normal, s.centroid)
     size = s.valid.shape[0]
+    slots = 2 * size if max_pairs is None else int(max_pairs)
+    if slots < 1:
+        raise ValueError(f"max_pairs: must be at least 1, got {max_pairs}")
+    phi = config.max_jaw_misalignment_deg
+    o_ok = _orientation_ok(s.normal @ s.normal.T, phi)
     usable = s.valid & s.accessible
     upper = jnp.arange(size)[:, None] < jnp.arange(size)[None, :]
-    ok = o_ok & vis & upper & usable[:, None] & usable[None, :]
-    pairs = PairRules(ok, o_ok, vis, area, perim, g1, g2, q, approach, external)
+    candidate = o_ok & upper & usable[:, None] & usable[None, :]
+    num_candidates = jnp.sum(candidate).astype(jnp.int32)
+    ii, jj = jnp.nonzero(candidate, size=slots, fill_value=0)
+    used = jnp.arange(slots) < num_candidates
+    pair = jax.vmap(lambda a, b_: flat_pair(
+        s.vertices[a], s.count[a], s.normal[a], s.centroid[a],
+        s.vertices[b_], s.count[b_], s.normal[b_], s.centroid[b_], gravity,
+        max_misalignment_deg=phi, min_visible_area=config.min_visible_area))
+    _, vis, area, perim, g1, g2, q, approach, external = pair(ii, jj)
+    row = jnp.where(used, ii, size)  # unused slots scatter out of range and are dropped
+
+    def back(values, fill):
+        full = jnp.full((size, size) + values.shape[1:], fill, values.dtype)
+        return full.at[row, jj].set(values, mode="drop")
+
+    vis = back(vis, False)
+    ok = candidate & vis
+    pairs = PairRules(ok, o_ok, vis, back(area, 0.0), back(perim, 0.0), back(g1, 0.0),
+                      back(g2, 0.0), back(q, 0.0), back(approach, 0.0),
+                      back(external, False), num_candidates, num_candidates > slots)
     cos = jnp.clip(s.normal @ gravity, -1.0, 1.0)
     tilt = jnp.abs(180.0 - jnp.degrees(jnp.arccos(cos)))
     k = config.inclination_safety_factor
     magnetic = usable & s.ferromagnetic & (tilt <= config.magnetic_inclination_deg / k + 1e-6)
     vacuum = usable & s.vacuum_ok & (tilt <= config.vacuum_inclination_deg / k + 1e-6)
     return pairs, SingleRules(magnetic, vacuum)
-
