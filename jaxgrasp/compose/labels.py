@@ -110,6 +110,7 @@ __all__ = [
     "rubric_labels",
     "sim_grasp_centre",
     "simulate_labels",
+    "stepped_block_object",
     "valve_housing_mesh",
     "write_labels_csv",
 ]
@@ -404,8 +405,68 @@ def flatted_shaft_object(D, width, h, *, cog_shift=0.0, assembly_shift=0.0,
     return ExampleObject(name, "flatted_shaft", desc, (), mass, (cog_shift * D, 0.0, 0.0))
 
 
-EXTRA_FAMILIES = ("bored_block", "flatted_shaft")
-EXTRA_COUNTS = {"bored_block": 64, "flatted_shaft": 32}
+def stepped_block_object(sx, sy, h1, h2, boss, *, profile="L", cog_shift=0.0,
+                         assembly="base", name="stepped_block") -> ExampleObject:
+    """A block of height h1 with a boss of height h2 on top (an L or a T profile in x-z).
+
+    Our addition to the paper's families (issue 14, second pass). Section 6.1 builds the
+    examples from "very simple objects" varied "within a predetermined range", chosen "in
+    function of the range of situations to be covered", and section 7 asks for examples
+    "equally distributed" within the domain. In the paper's three families and our two
+    others every magnetic or vacuum candidate is a part's single top face, so p2 (area
+    relative to the largest candidate) is always 1, p8 = p10 = 1 and p7, p9 take two
+    values; a real part (one "proposed to the system", section 5) has several up-facing
+    faces of different sizes, off the gravity and assembly axes. The stepped block is the
+    simplest object with that: two (L) or three (T) top faces of unequal areas at two
+    heights, the lower ones off-axis, and two-jaw pairs across the base, across the boss and
+    between the boss's riser and the far side (several opposed pairs of unequal areas).
+
+    Args:
+      sx, sy: base length (x) and width (y), m; h1 base height, h2 boss height.
+      boss: boss length as a fraction of sx (the boss spans the whole width y).
+      profile: ``"L"`` (boss flush with the +x end) or ``"T"`` (boss centred).
+      cog_shift: centre-of-gravity shift along x, fraction of sx, from the true centroid.
+      assembly: ``"base"`` (assembly point on the base's centre) or ``"boss"`` (on the boss's
+        axis, as a peg inserted by its boss).
+    Returns:
+      The object; its simulator primitives are the two boxes.
+    Raises:
+      ValueError: an unknown ``profile`` or ``assembly``.
+    """
+    if profile not in ("L", "T"):
+        raise ValueError(f"profile: 'L' or 'T', got {profile!r}")
+    if assembly not in ("base", "boss"):
+        raise ValueError(f"assembly: 'base' or 'boss', got {assembly!r}")
+    bx = boss * sx
+    x0, x1 = (sx / 2 - bx, sx / 2) if profile == "L" else (-bx / 2, bx / 2)
+    top = h1 + h2
+    if profile == "L":
+        section = [(-sx / 2, 0.0), (sx / 2, 0.0), (sx / 2, top), (x0, top), (x0, h1),
+                   (-sx / 2, h1)]
+    else:
+        section = [(-sx / 2, 0.0), (sx / 2, 0.0), (sx / 2, h1), (x1, h1), (x1, top),
+                   (x0, top), (x0, h1), (-sx / 2, h1)]
+    section = np.asarray(section)
+    # Local (a, b, c) -> world (a, -c, b): the x-z section extruded along -y, centred on y.
+    rot = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    common = dict(roughness=0.6, ferromagnetic=True)
+    surfaces = _prism_surfaces(section, sy, rot, np.array([0.0, sy / 2, 0.0]), common, None)
+    poly = Polygon(section)
+    cx, cz = poly.centroid.coords[0]
+    shift = (cog_shift * sx, 0.0, 0.0)
+    asm = (0.0, 0.0, h1 / 2) if assembly == "base" else (0.5 * (x0 + x1), 0.0, top / 2)
+    g = np.array([0.0, 0.0, -1.0])
+    mass = _STEEL * float(poly.area) * sy
+    desc = ObjectDescription(name, tuple(_mark_bench(surfaces, g)),
+                             centre_of_gravity=(cx + shift[0], 0.0, cz), assembly_point=asm,
+                             mass=mass)
+    geoms = (GeomSpec("box", (sx / 2, sy / 2, h1 / 2), (0.0, 0.0, h1 / 2)),
+             GeomSpec("box", (bx / 2, sy / 2, h2 / 2), (0.5 * (x0 + x1), 0.0, h1 + h2 / 2)))
+    return ExampleObject(name, "stepped_block", desc, geoms, mass, shift)
+
+
+EXTRA_FAMILIES = ("bored_block", "flatted_shaft", "stepped_block")
+EXTRA_COUNTS = {"bored_block": 64, "flatted_shaft": 32, "stepped_block": 96}
 
 
 def example_objects(*, families: tuple[str, ...] = ("hollow_cylinder", "box", "prism",
@@ -456,12 +517,21 @@ def example_objects(*, families: tuple[str, ...] = ("hollow_cylinder", "box", "p
             name = f"fshaft_D{D * 1e3:.0f}_w{wr}_h{h * 1e3:.0f}_g{cog}_a{asm}"
             out.append(flatted_shaft_object(D, wr * D, h, cog_shift=cog, assembly_shift=asm,
                                             name=name))
+    if "stepped_block" in families:
+        for sx, sy, boss, profile, cog, asm in itertools.product(
+                (0.04, 0.08), (0.02, 0.05), (0.3, 0.6), ("L", "T"), (0.0, 0.25),
+                ("base", "boss")):
+            for h1, h2 in ((0.01, 0.03), (0.03, 0.01)):
+                name = f"step_{profile}_{sx * 1e3:.0f}x{sy * 1e3:.0f}_h{h1 * 1e3:.0f}-" \
+                       f"{h2 * 1e3:.0f}_b{boss}_g{cog}_a{asm}"
+                out.append(stepped_block_object(sx, sy, h1, h2, boss, profile=profile,
+                                                cog_shift=cog, assembly=asm, name=name))
     return out
 
 
 def build_examples(objects: list[ExampleObject], *, seed: int = 0,
                    counts: dict[str, int] | None = None,
-                   max_per_class: int = 200) -> list[Example]:
+                   max_per_class: int = 320) -> list[Example]:
     """Every object's potential grasps as examples; two-jaw subsampled to the paper's counts.
 
     Args:
