@@ -23,6 +23,21 @@ Example families as in section 6.1, each a factorial design around a representat
 * prisms (48): hexagonal prisms, across-flats (20, 40 mm), length (20, 60 mm), axis
   (vertical, horizontal), centre of gravity shift (0, 0.25 length): 16 objects.
 
+Our three added families (no counts in the paper): bored blocks and flatted shafts (flat +
+bore, curved pairs, holed faces), and stepped blocks (:func:`stepped_block_object`, issue 14's
+second pass): a block with a boss, L or T profile, sizes x (40, 80 mm), y (20, 50 mm),
+heights (10 + 30, 30 + 10 mm), boss length (0.3, 0.6 x), centre of gravity (centroid,
+shifted 0.25 x), assembly point (base, boss): 128 objects, 96 two-jaw examples. Why: section
+6.1 says the families must be chosen "in function of the range of situations to be
+covered" and section 7 that examples must be "equally distributed" within the domain, and
+the parts the method is for (section 5, Fig. 8) have several candidate faces per class.
+Without them every magnetic and vacuum example was a part's single top face: p2 = 1 in all
+200 magnetic examples, p7 and p9 in two clusters (0.09-0.3 and 1.0). With them (320
+magnetic examples, the cap ``max_per_class`` raised from 200 to 320 so the old families
+keep their share): p2 from 0.33 to 1 (60 of 320 below 0.8), p7 spread over all five fifths of
+[0, 1] (131/55/12/6/116), two-jaw p2 54 distinct values instead of 27. p8 and p10 stay 1
+for magnetic and vacuum (every up-facing face is horizontal in all families).
+
 Every object gives its potential grasps (rules) and parameters (features); the two-jaw
 examples are subsampled (deterministic seed) to the paper's counts per family, the other
 classes keep all of theirs (up to ``max_per_class``).
