@@ -152,7 +152,7 @@ def _simulate_ranked(ranked, obj, *, limit: int | None) -> list[dict]:
     from jaxgrasp.geometry import matrix_to_quat
     from jaxgrasp.grippers import load_gripper
     from jaxgrasp.scene.sampler import load_scene_config
-    from jaxgrasp.types import Grasps
+    from jaxgrasp.types import Failure, Grasps
 
     scene = load_scene_config(SCENE)
     by_key = {(g.gripper, g.label): g for g in potential_grasps(obj)}
@@ -177,7 +177,11 @@ def _simulate_ranked(ranked, obj, *, limit: int | None) -> list[dict]:
                              judgement=r["judgement"], score=r["score"], sim_gripper=name,
                              executable=bool(pose.executable), reason=pose.reason,
                              success_paper=bool(out.success_paper[k]),
-                             success_strict=bool(out.success_strict[k])))
+                             success_strict=bool(out.success_strict[k]),
+                             failure=Failure(int(out.failure[k])).name,
+                             failure_paper=Failure(int(out.failure_paper[k])).name,
+                             lift_height=float(out.lift_height[k]), slip=float(out.slip[k]),
+                             position=list(pose.position), width=float(pose.width)))
     return sorted(rows, key=lambda r: r["rank"])
 
 
@@ -332,7 +336,9 @@ def main(argv=None) -> int:
                 print(f"{r['rank']:>3} {r['surfaces']:<6} {r['gripper_class']:<10} "
                       f"{r['judgement']:<22} {r['sim_gripper']:<10} executable "
                       f"{str(r['executable']):<5} lifted (paper rule) "
-                      f"{str(r['success_paper']):<5} strict {r['success_strict']}")
+                      f"{str(r['success_paper']):<5} strict {str(r['success_strict']):<5} "
+                      f"({r['failure_paper']}/{r['failure']}, lift {r['lift_height'] * 1e3:.0f}"
+                      f" mm, slip {r['slip'] * 1e3:.1f} mm)")
             done = [r for r in rows_sim if r["executable"]]
             rho = _spearman([r["score"] for r in done], [r["success_strict"] for r in done])
             print(f"top-ranked grasp lifts the part: paper rule {rows_sim[0]['success_paper']}, "
