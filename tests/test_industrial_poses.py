@@ -36,8 +36,11 @@ def test_two_jaw_frame_clears_the_palm_and_keeps_the_contacts(valve):
     pr2 = load_gripper("pr2")
     pose = poses.grasp_pose(g, obj)
     rot, pos = np.asarray(pose.rotation), np.asarray(pose.position)
-    q = np.subtract(g.contact_2, g.contact_1)
-    np.testing.assert_allclose(rot[:, 0], q / np.linalg.norm(q), atol=1e-9)
+    # one cylinder from along its axis: the closing direction is the rule's G1 -> G2 turned
+    # about the axis (poses._clear_yaw; the turn is tested below), still across the axis
+    q = rot[:, 0]
+    np.testing.assert_allclose(np.linalg.norm(q), 1.0, atol=1e-9)
+    assert abs(q @ np.asarray(g.approach)) < 1e-9
     np.testing.assert_allclose(rot[:, 2], g.approach, atol=1e-9)
     # Same frame as the library's grasp_frame (the reference convention).
     ref = np.asarray(grasp_frame(jnp.asarray(g.approach), jnp.asarray(q)))
@@ -69,3 +72,36 @@ def test_internal_two_jaw_and_expandable_use_the_expandable_gripper(valve):
         assert pose.executable
     three = poses.grasp_pose(grasps[("three_jaw", "1")], obj)
     assert three.gripper == "barrett" and three.executable
+
+
+@pytest.mark.parametrize("key", [("three_jaw", "1"), ("two_jaw", "1-1")])
+def test_cylinder_grasp_turns_its_fingers_off_the_ports(valve, key):
+    obj, grasps = valve
+    g = grasps[key]
+    pose = poses.grasp_pose(g, obj)
+    rot = np.asarray(pose.rotation)
+    np.testing.assert_allclose(rot.T @ rot, np.eye(3), atol=1e-9)
+    assert np.linalg.det(rot) == pytest.approx(1.0)
+    np.testing.assert_allclose(abs(rot[2, 2]), 1.0, atol=1e-9)  # still along the axis
+    # the ports stand out along +-y (x in [-10, 10] mm); the rule's direction was along y
+    assert abs(rot[1, 0]) < 0.9, rot[:, 0]
+    gripper = load_gripper(pose.gripper)
+    lateral = 0.5 * (gripper.palm_size[1] if gripper.num_fingers >= 3 else gripper.pad_width)
+    pts = (poses._dense_points(obj, exclude={1}) - np.asarray(pose.position)) @ rot
+    assert len(pts) > 100
+    in_sweep = ((np.abs(pts[:, 0]) > 0.5 * pose.width + 1e-3)  # the rims lie at width / 2
+                & (np.abs(pts[:, 0]) <= 0.5 * pose.width + 0.01 + gripper.finger_thickness)
+                & (np.abs(pts[:, 1]) <= lateral)
+                & (pts[:, 2] >= -gripper.finger_depth) & (pts[:, 2] <= 0.5 * gripper.pad_height))
+    assert not np.any(in_sweep)
+
+
+def test_clear_cylinder_keeps_the_rules_direction():
+    from jaxgrasp.compose.labels import hollow_cylinder_object
+
+    obj = hollow_cylinder_object(0.04, 0.02, 0.08).description
+    g = next(g for g in rules.potential_grasps(obj)
+             if g.gripper == "three_jaw" and g.surfaces == (1,) * len(g.surfaces))
+    rot = np.asarray(poses.grasp_pose(g, obj).rotation)
+    closing = np.asarray(g.closing) - (np.asarray(g.closing) @ rot[:, 2]) * rot[:, 2]
+    np.testing.assert_allclose(rot[:, 0], closing / np.linalg.norm(closing), atol=1e-9)

@@ -17,6 +17,8 @@ contacts, +z the approach, +x the closing axis):
   surface's centroid, or the area centroid of a surface with holes), +x any direction in the
   surface (world x made orthogonal, else world y); width 0.
 
+Turn (our addition): a grasp on one cylinder approached along its axis is turned about the
+axis so the open fingers miss the rest of the part (``_clear_yaw``).
 Reach (our addition; the paper checks no collisions): along -z the origin moves back until
 the palm, ``finger_depth - pad_height / 2`` behind it, clears the part's outline points, and
 forward again no further than the fingertips staying 2 mm above the workbench (the part's
@@ -108,6 +110,69 @@ def _frame(approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], 1)
 
 
+_YAW_STEPS = 12  # candidate turns about the approach, 15 degrees apart (180 degrees)
+_FINGER_MARGIN = 0.005  # m around a finger's sweep
+
+
+def _dense_points(obj: ObjectDescription, per_edge: int = 6, exclude=()) -> np.ndarray:
+    """Outline points of the surfaces not in ``exclude``, flat edges subdivided ``per_edge``."""
+    out = [np.zeros((0, 3))]
+    t = np.linspace(0.0, 1.0, per_edge, endpoint=False)[:, None]
+    for s in obj.surfaces:
+        if s.id in exclude:
+            continue
+        out.append(_surface_points(s))
+        if s.kind == "flat":
+            ring = np.asarray(s.boundary, float)
+            nxt = np.roll(ring, -1, axis=0)
+            out.append((ring[:, None] + t[None] * (nxt - ring)[:, None]).reshape(-1, 3))
+    return np.concatenate(out)
+
+
+def _clear_yaw(grasp: PotentialGrasp, obj: ObjectDescription, gripper: GripperSpec,
+               centre: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """The turn about the approach that keeps the open fingers off the rest of the part.
+
+    Only for a grasp on one cylindrical surface approached along its axis (three-jaw on a
+    cylinder, two-jaw "1-1"): there the turn about the axis is free (every turn grips the
+    same surface), and the rule's closing direction is arbitrary. Each of ``_YAW_STEPS``
+    turns counts the outline points of the part's other surfaces inside the fingers' sweep: along the closing
+    axis from 1 mm outside the surface (width / 2) to width / 2 + 1 cm of pre-grasp clearance + the
+    finger's thickness, across it the pad's width (a parallel jaw) or the palm's (a hand of
+    three fingers: two fingers side by side), along the approach from the palm to the
+    fingertips, each widened by ``_FINGER_MARGIN``. The turn with the fewest points wins,
+    ties to the smallest turn (the rule's direction when nothing is in the way). Our
+    addition: the paper checks no collisions; on the valve housing the rule's direction
+    put a finger on a port (a premature contact in simulation).
+    """
+    ids = set(grasp.surfaces)
+    if len(ids) != 1:
+        return rot
+    surface = next(s for s in obj.surfaces if s.id in ids)
+    if surface.kind != "cylindrical" or abs(float(np.dot(surface.axis, rot[:, 2]))) < 0.99:
+        return rot
+    # the other surfaces' points in the grasp frame of the rule's direction
+    pts = (_dense_points(obj, exclude=ids) - centre) @ rot
+    inner = 0.5 * grasp.width + 0.001  # beyond the grasped surface (its rims lie at width / 2)
+    outer = 0.5 * grasp.width + 0.01 + gripper.finger_thickness + _FINGER_MARGIN
+    lateral = (0.5 * gripper.palm_size[1] if gripper.num_fingers >= 3
+               else 0.5 * gripper.pad_width) + _FINGER_MARGIN
+    along = (pts[:, 2] >= -gripper.finger_depth) & (pts[:, 2] <= 0.5 * gripper.pad_height)
+    best, best_yaw = None, 0.0
+    for k in range(_YAW_STEPS):
+        yaw = math.pi * k / _YAW_STEPS
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        x = c * pts[:, 0] + s_ * pts[:, 1]
+        y = -s_ * pts[:, 0] + c * pts[:, 1]
+        hits = int(np.sum(along & (np.abs(x) >= inner) & (np.abs(x) <= outer)
+                          & (np.abs(y) <= lateral)))
+        if best is None or hits < best:
+            best, best_yaw = hits, yaw
+    c, s_ = math.cos(best_yaw), math.sin(best_yaw)
+    turn = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    return rot @ turn
+
+
 def grasp_pose(grasp: PotentialGrasp, obj: ObjectDescription, *,
                gripper: GripperSpec | None = None) -> GraspPose:
     """The executable pose of ``grasp`` on ``obj`` (see the module docstring).
@@ -124,6 +189,8 @@ def grasp_pose(grasp: PotentialGrasp, obj: ObjectDescription, *,
     approach /= np.linalg.norm(approach)
     rot = _frame(approach, np.asarray(grasp.closing, float))
     centre = np.asarray(grasp.centre, float)
+    if not gripper.is_surface_gripper:
+        rot = _clear_yaw(grasp, obj, gripper, centre, rot)
     if gripper.is_surface_gripper:
         return GraspPose(gripper.name, tuple(map(float, centre)),
                          tuple(tuple(map(float, r)) for r in rot), 0.0, True)
