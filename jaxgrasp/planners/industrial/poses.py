@@ -136,11 +136,12 @@ def _clear_yaw(grasp: PotentialGrasp, obj: ObjectDescription, gripper: GripperSp
     Only for a grasp on one cylindrical surface approached along its axis (three-jaw on a
     cylinder, two-jaw "1-1"): there the turn about the axis is free (every turn grips the
     same surface), and the rule's closing direction is arbitrary. Each of ``_YAW_STEPS``
-    turns counts the outline points of the part's other surfaces inside the fingers' sweep: along the closing
-    axis from 1 mm outside the surface (width / 2) to width / 2 + 1 cm of pre-grasp clearance + the
-    finger's thickness, across it the pad's width (a parallel jaw) or the palm's (a hand of
-    three fingers: two fingers side by side), along the approach from the palm to the
-    fingertips, each widened by ``_FINGER_MARGIN``. The turn with the fewest points wins,
+    turns counts the outline points of the part's other surfaces inside the fingers'
+    sweep: along the closing axis from 1 mm outside the surface (width / 2) to width / 2
+    + 1 cm of pre-grasp clearance + the finger's thickness, across it the pad's width (a
+    parallel jaw) or the palm's (a hand of three fingers: two fingers side by side), along
+    the approach from the palm to the fingertips; the across and outer bounds widened by
+    ``_FINGER_MARGIN``. The turn with the fewest points wins,
     ties to the smallest turn (the rule's direction when nothing is in the way). Our
     addition: the paper checks no collisions; on the valve housing the rule's direction
     put a finger on a port (a premature contact in simulation).
