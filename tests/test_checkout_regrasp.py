@@ -103,3 +103,86 @@ def test_control_label_facing_down_is_read_in_the_exposing_maneuver():
         assert all(v.pitch_deg > 0 for v in robot.result.views)  # read in the maneuver
     finally:
         world.close()
+
+
+def _two_grasps(x, y):
+    """Two feasible top-down grasps on the soap box: A (score 2) and B (score 1), B turned
+    90 degrees about the vertical and offset 2 cm."""
+    a = (0.0, 1.0, 0.0, 0.0)
+    c = np.sqrt(0.5)
+    b = (0.0, c, c, 0.0)
+    return Grasps(position=jnp.asarray([(x, y, 0.02), (x + 0.02, y, 0.02)], jnp.float32),
+                  quaternion=jnp.asarray([a, b], jnp.float32),
+                  width=jnp.asarray([0.06, 0.06], jnp.float32),
+                  score=jnp.asarray([2.0, 1.0], jnp.float32),
+                  valid=jnp.asarray([True, True]))
+
+
+def test_a_failed_grasp_is_never_tried_again_until_the_item_moves():
+    from jaxgrasp.checkout.machine import Event
+    from jaxgrasp.checkout.pipeline import GraspMemory
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL, render=False)
+    x, y, _ = world.item_positions()[0]
+    grasps = _two_grasps(x, y)
+    memory = GraspMemory()
+    with DecodePool(workers=0) as pool:
+        robot = CheckoutRobot(world, pool, jax.random.key(0), config=SMALL,
+                              plan_fn=lambda batch, key: (grasps, 0), memory=memory)
+        assert robot.plan() == Event.OK
+        np.testing.assert_allclose(robot._grasp[0], (x, y, 0.02), atol=1e-6)  # best first
+        assert robot.plan() == Event.OK  # A failed: the next-ranked distinct grasp
+        np.testing.assert_allclose(robot._grasp[0], (x + 0.02, y, 0.02), atol=1e-6)
+        assert robot.plan() == Event.NO_GRASP  # both tried on the item as it lies
+        assert robot.result.repeats_skipped == 1 + 2
+        # A new robot on the same scene (the next run) shares the memory.
+        other = CheckoutRobot(world, pool, jax.random.key(1), config=SMALL,
+                              plan_fn=lambda batch, key: (grasps, 0), memory=memory)
+        assert other.plan() == Event.NO_GRASP
+        # The item moved 5 cm: the tried grasps moved with it; A is a new grasp now.
+        world.data.qpos[world.obj_qadr[0]] += 0.05
+        import mujoco
+
+        mujoco.mj_forward(world.model, world.data)
+        assert robot.plan() == Event.OK
+        np.testing.assert_allclose(robot._grasp[0], (x, y, 0.02), atol=1e-6)
+    assert memory.repeats(world, np.zeros((0, 3)), np.zeros((0, 4))).shape == (0,)
+    with pytest.raises(ValueError, match="angle"):
+        GraspMemory(angle=95.0)
+
+
+def test_grasp_memory_matches_a_numpy_reference_of_the_rule():
+    """A tried grasp and candidates at known offsets: the distance, approach-axis and
+    closing-axis tolerances (the closing axis either sign)."""
+    from jaxgrasp.checkout.pipeline import GraspMemory
+    from jaxgrasp.geometry import matrix_to_quat
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL, render=False)
+    x, y, _ = world.item_positions()[0]
+    down = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])
+    memory = GraspMemory(distance=0.015, angle=25.0)
+    memory.add(world, (x, y, 0.02), matrix_to_quat(down))
+
+    def rz(deg):
+        t = np.radians(deg)
+        return np.array([[np.cos(t), -np.sin(t), 0], [np.sin(t), np.cos(t), 0], [0, 0, 1.0]])
+
+    def rx(deg):
+        t = np.radians(deg)
+        return np.array([[1.0, 0, 0], [0, np.cos(t), -np.sin(t)], [0, np.sin(t), np.cos(t)]])
+
+    cases = [((x, y, 0.02), down, True), ((x + 0.01, y, 0.02), down, True),
+             ((x + 0.02, y, 0.02), down, False), ((x, y, 0.02), rz(20) @ down, True),
+             ((x, y, 0.02), rz(40) @ down, False), ((x, y, 0.02), rz(180) @ down, True),
+             ((x, y, 0.02), rx(40) @ down, False)]
+    pos = np.array([c[0] for c in cases])
+    quat = np.array([matrix_to_quat(c[1]) for c in cases])
+    got = memory.repeats(world, pos, quat)
+    assert got.tolist() == [c[2] for c in cases]
+    # A NaN or zero quaternion never matches (and never raises).
+    bad = memory.repeats(world, pos[:2], np.array([[np.nan] * 4, [0.0] * 4]))
+    assert bad.tolist() == [False, False]

@@ -5,7 +5,10 @@ persists across the loop: an item put back stays where it lands), a
 :class:`~jaxgrasp.checkout.barcodes.DecodePool` and a PRNG key. Its actions, per Fig. 14:
   perceive: a depth frame from the depth camera (MuJoCo's renderer);
   plan: ``jaxgrasp.planners.plan_from_depth(config.planner, ...)`` (planar_slices), the
-    best-scoring valid candidate that the simulator's feasibility check accepts;
+    best-scoring valid candidate that the simulator's feasibility check accepts and that is
+    not a grasp already tried on the same item in the same place (:class:`GraspMemory`):
+    after a failed grasp the next attempt takes the next-ranked distinct candidate, or a
+    re-plan of a scene that changed, never the same pose again;
   grasp: the simulator's protocol (compliant approach, close, lift) in MuJoCo C;
   present: carry the item to the scan point;
   scan: wrist rolls in ``wrist_step`` increments, then the exposing maneuver (pitches with
@@ -35,8 +38,8 @@ from jaxgrasp.checkout.machine import Event, MachineRun, run_machine
 from jaxgrasp.checkout.scenes import CheckoutScene
 from jaxgrasp.checkout.world import World
 
-__all__ = ["CheckoutRobot", "ItemResult", "SceneResult", "View", "confirmed_codes",
-           "run_scene"]
+__all__ = ["CheckoutRobot", "GraspMemory", "ItemResult", "SceneResult", "View",
+           "confirmed_codes", "run_scene"]
 
 
 @dataclasses.dataclass
@@ -60,6 +63,7 @@ class ItemResult:
     unconfirmed: list[str] = dataclasses.field(default_factory=list)
     hidden_regrasps: int = 0
     two_lifted: int = 0
+    repeats_skipped: int = 0
     views_rendered: int = 0
     views: list[View] = dataclasses.field(default_factory=list)
 
@@ -78,6 +82,70 @@ class SceneResult:
     sim_seconds: float
 
 
+class GraspMemory:
+    """The grasps already tried in a scene, each in the frame of the item it was aimed at, so
+    that a failed grasp is never executed again on that item while it lies as it did.
+
+    A candidate repeats a tried grasp when, mapped through the item's pose now, its origin
+    lies within ``distance`` (m) of the tried one's, its approach axis within ``angle``
+    (degrees) of the tried one's and its closing axis within ``angle`` of it (either sign:
+    a parallel jaw is symmetric). An item that moved or turned since (nudged by a miss, put
+    back in another orientation) maps the tried grasp elsewhere, so a re-plan of the changed
+    scene may approach it from the same world direction again. Our rule; the paper only
+    says that a failed grasp is followed by a regrasp.
+
+    Args:
+      distance: origin tolerance (m).
+      angle: axis tolerance (degrees).
+    """
+
+    def __init__(self, *, distance: float = 0.015, angle: float = 25.0):
+        if not distance > 0 or not 0 < angle < 90:
+            raise ValueError(f"distance must be > 0 and angle in (0, 90), got {distance!r}, "
+                             f"{angle!r}")
+        self.distance, self.cos = float(distance), math.cos(math.radians(angle))
+        self.tried: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
+
+    @staticmethod
+    def _frames(world: World) -> tuple[np.ndarray, np.ndarray]:
+        from jaxgrasp.geometry import quat_to_matrix
+
+        rot = np.stack([quat_to_matrix(q) for q in world.item_quats()])
+        return world.item_positions(), rot
+
+    def add(self, world: World, position, quaternion) -> None:
+        """Records a grasp (world frame) as tried on the item nearest its origin."""
+        from jaxgrasp.geometry import quat_to_matrix
+
+        pos, rot = self._frames(world)
+        p = np.asarray(position, float)
+        i = int(np.argmin(np.linalg.norm(pos - p, axis=1)))
+        g = quat_to_matrix(np.asarray(quaternion, float))
+        self.tried.append((i, rot[i].T @ (p - pos[i]), rot[i].T @ g[:, 2], rot[i].T @ g[:, 0]))
+
+    def repeats(self, world: World, positions, quaternions) -> np.ndarray:
+        """``[K]`` bool: candidate k repeats a tried grasp."""
+        from jaxgrasp.geometry import quat_to_matrix
+
+        p = np.asarray(positions, float).reshape(-1, 3)
+        out = np.zeros(len(p), bool)
+        if not self.tried or not len(p):
+            return out
+        q = np.asarray(quaternions, float).reshape(-1, 4)
+        norm = np.linalg.norm(q, axis=1, keepdims=True)
+        ok = np.isfinite(q).all(axis=1) & (norm[:, 0] > 0)
+        g = np.stack([quat_to_matrix(qq / n) if good else np.eye(3)
+                      for qq, n, good in zip(q, norm[:, 0], ok)])
+        pos, rot = self._frames(world)
+        for i, lp, la, lc in self.tried:
+            wp, wa, wc = rot[i] @ lp + pos[i], rot[i] @ la, rot[i] @ lc
+            near = np.linalg.norm(p - wp, axis=1) < self.distance
+            same_axis = g[:, :, 2] @ wa > self.cos
+            same_close = np.abs(g[:, :, 0] @ wc) > self.cos
+            out |= near & same_axis & same_close & ok
+        return out
+
+
 class CheckoutRobot:
     """The :class:`~jaxgrasp.checkout.machine.Robot` of a simulated checkout station.
 
@@ -87,11 +155,14 @@ class CheckoutRobot:
       key: JAX PRNG key (planning); split at every plan.
       config: the checkout settings.
       plan_fn: ``(batch, key) -> (Grasps [K], status)``; default: the registry's planner.
+      memory: the scene's :class:`GraspMemory` (shared by the runs on one scene; default a
+        new one).
     """
 
     def __init__(self, world: World, pool: DecodePool, key, *, config: CheckoutConfig,
-                 plan_fn=None):
+                 plan_fn=None, memory: GraspMemory | None = None):
         self.world, self.pool, self.config = world, pool, config
+        self.memory = memory if memory is not None else GraspMemory()
         self.key = key
         self.plan_fn = plan_fn if plan_fn is not None else self._registry_plan
         self.timers = {"plan": 0.0, "simulate": 0.0, "render": 0.0, "decode": 0.0}
@@ -154,11 +225,17 @@ class CheckoutRobot:
         pos, quat, width, valid, _ = grasp_arrays(grasps)
         ok = feasibility(self.world.scene, pos, quat, width, valid,
                          gripper=self.world.gripper, config=self.world.sim)
-        score = np.where(ok, np.asarray(grasps.score, float), -np.inf)
+        repeat = self.memory.repeats(self.world, pos, quat) & ok
+        self.result.repeats_skipped += int(repeat.sum())
+        score = np.asarray(grasps.score, float)
+        score = np.where(ok & ~repeat & np.isfinite(score), score, -np.inf)
         if not np.isfinite(score).any():
             return Event.NO_GRASP
         k = int(np.argmax(score))
         self._grasp = (pos[k], quat[k], float(width[k]))
+        # Recorded before it runs: whatever happens, this pose on this item is not tried
+        # again while the item lies as it does (a success bags the item: no retry arises).
+        self.memory.add(self.world, pos[k], quat[k])
         return Event.OK
 
     def grasp(self) -> Event:
@@ -295,6 +372,7 @@ def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool,
 
     t0 = time.perf_counter()
     world = World(scene.scene, scene.items, config=config, render=render)
+    memory = GraspMemory()
     timers = {"plan": 0.0, "simulate": 0.0, "render": 0.0, "decode": 0.0}
     runs: list[ItemResult] = []
     wrong = 0
@@ -305,7 +383,8 @@ def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool,
         n = len(scene.items)
         for _ in range(max_runs if max_runs is not None else n + (1 if n > 1 else 0)):
             key, sub = jax.random.split(key)
-            robot = CheckoutRobot(world, pool, sub, config=config, plan_fn=plan_fn)
+            robot = CheckoutRobot(world, pool, sub, config=config, plan_fn=plan_fn,
+                                  memory=memory)
             robot.result.run = run_machine(robot, max_attempts=config.max_attempts)
             for k, v in robot.timers.items():
                 timers[k] += v
