@@ -132,3 +132,17 @@ def test_a_code_needs_two_independent_reads():
     assert confirmed_codes([(0, det(misread, "zxing", 0.0)), (3, det(misread, "zxing", 0.0))]
                            ) == {misread}  # read again in another view: confirmed
     assert confirmed_codes([]) == set()
+
+
+def test_the_half_turn_beyond_180_reads_nothing_new():
+    """The cut rotations: zxing-cpp reads a label at r + 180 exactly when it reads it at r."""
+    assert barcodes.rotation_angles(45.0) == [0.0, 45.0, 90.0, 135.0]
+    assert barcodes.rotation_angles(50.0) == [0.0, 50.0, 100.0, 150.0]
+    code = barcodes.ean13_from_prefix("200000000404")
+    image, _ = barcodes.label_image(code)
+    gray = np.pad(barcodes._to_gray(image), 60, constant_values=255)
+    for r in (0.0, 45.0, 90.0, 135.0):
+        a = barcodes.decode_image(barcodes.rotate_image(gray, r), decoders=("zxing",))
+        b = barcodes.decode_image(barcodes.rotate_image(gray, r + 180.0), decoders=("zxing",))
+        assert [d.text for d in a] == [d.text for d in b]
+    assert {d.text for d in barcodes.decode_rotations(gray, stop_at_first=False)} == {code}

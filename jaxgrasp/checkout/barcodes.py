@@ -17,6 +17,13 @@ is off (it then scans rows only), so it reads every one of the rotated images. O
 detector localises a code at any angle by itself, so it reads the rotations below 90
 degrees only (0 and 45 with the default step): at 90, 180, 270 it would see the same
 image again. This is :data:`OPENCV_MAX_ROTATION`; it cuts the decode cost about in half.
+
+Which rotations: ``0, step, 2 step, ... < 180`` (:data:`ROTATION_SPAN`). An image turned by
+r + 180 holds the same scan lines as at r, backwards, and zxing-cpp decodes an EAN-13 row in
+either direction (measured: a label reads at 0 and 180, at no other multiple of 45), so the
+half turn beyond 180 reads nothing new; :func:`~jaxgrasp.checkout.pipeline.confirmed_codes`
+already counts r and r + 180 as one read. The paper's 45-degree increment is kept; the cut
+halves the zxing tasks per view (measured time in experiments/seed002_checkout.py).
 """
 
 from __future__ import annotations
@@ -40,10 +47,18 @@ __all__ = [
     "is_valid_ean13",
     "label_image",
     "rotate_image",
+    "rotation_angles",
+    "ROTATION_SPAN",
 ]
 
 DECODERS = ("zxing", "opencv")
 OPENCV_MAX_ROTATION = 90.0  # OpenCV reads the rotations below this (it is angle-invariant)
+ROTATION_SPAN = 180.0  # rotations r and r + 180 read the same rows backwards
+
+
+def rotation_angles(step_degrees: float) -> list[float]:
+    """The in-plane rotations decoded per image: ``0, step, ... < ROTATION_SPAN``."""
+    return [float(a) for a in np.arange(0.0, ROTATION_SPAN, step_degrees)]
 
 
 def ean13_check_digit(first12: str) -> int:
@@ -185,7 +200,7 @@ def _rotation_task(gray: np.ndarray, degrees: float, decoders: tuple[str, ...]):
 def decode_rotations(image: np.ndarray, *, step_degrees: float = 45.0,
                      decoders: tuple[str, ...] = DECODERS,
                      stop_at_first: bool = True) -> list[Detection]:
-    """Decodes ``image`` at every in-plane rotation ``0, step, 2 step, ... < 360`` (serially).
+    """Decodes ``image`` at every in-plane rotation of :func:`rotation_angles` (serially).
 
     Args:
       image: ``[H, W, 3]`` RGB or ``[H, W]`` grey uint8.
@@ -197,8 +212,8 @@ def decode_rotations(image: np.ndarray, *, step_degrees: float = 45.0,
         raise ValueError(f"step_degrees must be in (0, 360], got {step_degrees}")
     gray = _to_gray(image)
     found: list[Detection] = []
-    for degrees in np.arange(0.0, 360.0, step_degrees):
-        found += _rotation_task(gray, float(degrees), tuple(decoders))
+    for degrees in rotation_angles(step_degrees):
+        found += _rotation_task(gray, degrees, tuple(decoders))
         if found and stop_at_first:
             break
     return found
@@ -255,7 +270,7 @@ class DecodePool:
         :class:`Detection` (the caller goes on simulating and rendering meanwhile: the
         paper's pipelining). Without workers the tasks run now and the futures are done."""
         gray = _to_gray(image)
-        angles = [float(a) for a in np.arange(0.0, 360.0, self.step_degrees)]
+        angles = rotation_angles(self.step_degrees)
         if self._executor is None:
             futures = []
             for a in angles:
@@ -268,7 +283,7 @@ class DecodePool:
     def decode(self, image: np.ndarray) -> list[Detection]:
         """Every detection in ``image`` over all rotations (all tasks run; order: rotation)."""
         gray = _to_gray(image)
-        angles = [float(a) for a in np.arange(0.0, 360.0, self.step_degrees)]
+        angles = rotation_angles(self.step_degrees)
         if self._executor is None:
             results = [_rotation_task(gray, a, self.decoders) for a in angles]
         else:
