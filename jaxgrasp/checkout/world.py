@@ -340,9 +340,26 @@ class World:
         n = self.rotation.T @ self.scan_direction()
         return math.atan2(n[1], n[0])
 
+    def wrist_move(self, roll: float, pitch: float) -> tuple[np.ndarray, float]:
+        """The servo targets and the duration of a wrist turn to ``roll``, ``pitch`` (rad):
+        the roll by the shorter way round (the same hand pose), the time ``turn_time`` per
+        ``wrist_step`` of the larger joint change (at least one ``turn_time``), so that
+        every turn has the angular speed of one 30-degree step.
+
+        Why: a single ``turn_time`` for any change swung the wrist from the last roll (330
+        degrees) to the exposing maneuver's roll and a 90-degree pitch in 0.2 s; on seed 11
+        (dev), 9 of 30 single-item trials dropped the item at that turn."""
+        now = self.data.ctrl[self.wrist_act].copy()
+        target_roll = now[0] + math.remainder(roll - now[0], 2.0 * math.pi)
+        target = np.array([target_roll, pitch])
+        steps = float(np.max(np.abs(target - now))) / math.radians(self.config.wrist_step)
+        return target, self.config.turn_time * max(1.0, steps)
+
     def turn_wrist(self, roll: float, pitch: float) -> None:
-        """Turns the wrist to ``roll``, ``pitch`` (rad) and holds still."""
-        self._ramp(self.wrist_act, np.array([roll, pitch]), self.config.turn_time)
+        """Turns the wrist to ``roll``, ``pitch`` (rad) at the speed of :meth:`wrist_move`
+        and holds still."""
+        target, seconds = self.wrist_move(roll, pitch)
+        self._ramp(self.wrist_act, target, seconds)
         self.step_for(self.config.settle_time)
 
     def place_back(self, pitch: float, xy) -> None:
@@ -351,7 +368,7 @@ class World:
         cfg = self.config
         above = np.array([xy[0], xy[1], self.scene.table_height + 0.2])
         self._ramp(self.arm_act, self._slides_for(above), cfg.move_time)
-        self._ramp(self.wrist_act, np.array([self.data.ctrl[self.wrist_act[0]], pitch]), 0.3)
+        self._ramp(self.wrist_act, *self.wrist_move(self.data.ctrl[self.wrist_act[0]], pitch))
         self.step_for(0.1)
         low = self._lowest_point()
         drop = low - (self.scene.table_height + 0.01)
@@ -373,14 +390,28 @@ class World:
         return low
 
     def drop_in_bag(self) -> None:
-        """Carries the hand above the bag, opens it and parks it."""
-        above = np.asarray(self.config.bag_center) + [0.0, 0.0, self.config.bag_half_size[2]
-                                                      + 0.1]
-        self._ramp(self.wrist_act, np.zeros(2), 0.4)
-        self._ramp(self.arm_act, self._slides_for(above), 2.0 * self.config.move_time)
-        self.step_for(self.config.settle_time)
+        """Carries the hand above the bag, lowers the item into it, opens and parks.
+
+        The wrist first pitches back to zero (keeping its roll: the item hangs below the
+        hand) at the speed of :meth:`wrist_move`, the hand moves 0.1 m above the bag's rim
+        in ``2 move_time``, then lowers until the lowest point of the item or the fingers is
+        ``0.03`` m above the bag's floor (never below the rim's height minus the bag's
+        depth), and opens there. Before: opened 0.1 m above the rim, long items tipped on
+        the rim and fell beside the bag."""
+        cfg = self.config
+        centre, half = np.asarray(cfg.bag_center), np.asarray(cfg.bag_half_size)
+        above = centre + [0.0, 0.0, half[2] + 0.1]
+        self._ramp(self.wrist_act, *self.wrist_move(self.data.ctrl[self.wrist_act[0]], 0.0))
+        self._ramp(self.arm_act, self._slides_for(above), 2.0 * cfg.move_time)
+        self.step_for(cfg.settle_time)
+        floor = centre[2] - half[2]
+        drop = float(np.clip(self._lowest_point() - (floor + 0.03), 0.0, 2.0 * half[2]))
+        self._ramp(self.arm_act, self._slides_for(above - [0.0, 0.0, drop]), cfg.move_time)
+        self.step_for(cfg.settle_time)
         self.data.ctrl[self.finger_act] = self.gripper.max_width / 2
         self.step_for(0.6)
+        up = self.data.ctrl[self.arm_act] + self.rotation.T @ np.array([0.0, 0.0, drop])
+        self._ramp(self.arm_act, up, cfg.move_time)
         self.park()
         self.step_for(0.2)
 
