@@ -35,10 +35,18 @@ class CheckoutConfig:
       workers: decoding worker processes (0 = decode in the main process).
       depth_width, depth_height: depth camera image for planning.
       num_grasps: K planned candidates; the best valid one is executed.
-      max_attempts: grasp attempts per item before the trial gives up (the paper's loop
-        runs "until the barcode is found"; a bound keeps a trial finite).
+      max_attempts: the attempt budget of one machine run: every recovery edge of Fig. 14
+        back to perception (no grasp, a grasp that lifted nothing, an item dropped on the
+        way, a scan that found no code and put the item back, a missed bag) counts one;
+        at ``max_attempts`` the run gives up (the paper's loop runs "until the barcode is
+        found"; a bound keeps a trial finite; ours, 4). A run that gave up in clutter
+        leaves one more run for the items still on the table. Within a scene no grasp
+        pose is executed twice on an item that lies as it did
+        (:class:`~jaxgrasp.checkout.pipeline.GraspMemory`): the next attempt takes the
+        next-ranked distinct candidate, or a re-plan of a scene that changed.
       move_time: seconds of a hand transfer (table to camera, camera to bag).
-      turn_time: seconds of one wrist step.
+      turn_time: seconds of one wrist step (``wrist_step`` degrees); a larger turn takes
+        proportionally longer (``World.wrist_move``).
       settle_time: seconds held still before each render.
       bag_center, bag_half_size: the bag's opening (world, m) and its inner half sizes.
       planner: the registered depth planner (the paper's planar_slices).
