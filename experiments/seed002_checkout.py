@@ -108,6 +108,41 @@ def timing(records: list[dict]) -> list[str]:
             f"{med:.1f} s |"]
 
 
+FAILURE_CLASSES = ("no grasp planned", "grasp lifted nothing", "dropped before a code was read",
+                   "lifted, no code confirmed", "code read, missed the bag",
+                   "bagged with another item")
+
+
+def failure_class(record: dict, name: str) -> str | None:
+    """Why item ``name`` of a trial failed (None: it succeeded), from its runs' records."""
+    if record["success"][name]:
+        return None
+    code = record["codes"][name]
+    held = [run for run in record["runs"] if name in run["held"]]
+    if not held:
+        events = [e for run in record["runs"] for e in run["events"]]
+        return "grasp lifted nothing" if "missed" in events else "no grasp planned"
+    if not any(code in run["decoded"] for run in held):
+        dropped = any(e in ("dropped", "lost") for run in held for e in run["events"])
+        return "dropped before a code was read" if dropped else "lifted, no code confirmed"
+    if not any(name in run["bagged"] for run in held):
+        return "code read, missed the bag"
+    return "bagged with another item"
+
+
+def failures(records: list[dict]) -> list[str]:
+    counts = {c: 0 for c in FAILURE_CLASSES}
+    for r in records:
+        for name in r["items"]:
+            c = failure_class(r, name)
+            if c is not None:
+                counts[c] += 1
+    skipped = sum(run.get("repeated_grasps_skipped", 0) for r in records for run in r["runs"])
+    return (["| " + " | ".join(FAILURE_CLASSES) + " |", "|" + "---|" * len(FAILURE_CLASSES),
+             "| " + " | ".join(str(counts[c]) for c in FAILURE_CLASSES) + " |", "",
+             f"Candidates skipped as repeats of a tried grasp (GraspMemory): {skipped}."])
+
+
 def markdown(doc: dict) -> str:
     lines = ["# Seed 002 checkout robot in simulation (Tables II and III)", "",
              f"Machine: {doc['machine']}. Scan camera {doc['config']['scan_width']}x"
@@ -120,6 +155,7 @@ def markdown(doc: dict) -> str:
             continue
         rows, total = fn(recs)
         lines += [f"## Table {table.upper()}", ""] + rows + [""]
+        lines += ["Failed items by cause:", ""] + failures(recs) + [""]
         lines += ["Time per trial (mean):", ""] + timing(recs) + [""]
     wrong = sum(r["wrong_codes"] for recs in doc["tables"].values() for r in recs)
     lines.append(f"Wrong codes (a decoded code that is not a held item's): {wrong}.")
