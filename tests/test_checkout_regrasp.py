@@ -186,3 +186,19 @@ def test_grasp_memory_matches_a_numpy_reference_of_the_rule():
     # A NaN or zero quaternion never matches (and never raises).
     bad = memory.repeats(world, pos[:2], np.array([[np.nan] * 4, [0.0] * 4]))
     assert bad.tolist() == [False, False]
+
+
+def test_wrist_turns_take_the_short_way_at_one_steps_speed():
+    """The turn into the exposing maneuver (from the last roll, 330 degrees) is no faster
+    than a 30-degree step, and rolls the shorter way round."""
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    config = CheckoutConfig(turn_time=0.2, wrist_step=30.0)
+    world = World(scene, (soap,), config=config, render=False)
+    world.data.ctrl[world.wrist_act] = (np.radians(330.0), 0.0)
+    target, seconds = world.wrist_move(np.radians(45.0), np.radians(90.0))
+    np.testing.assert_allclose(target, np.radians([405.0, 90.0]))  # +75 degrees, not -285
+    assert seconds == pytest.approx(0.2 * 3.0)  # the 90-degree pitch: three steps' time
+    target, seconds = world.wrist_move(np.radians(0.0), 0.0)
+    np.testing.assert_allclose(target, np.radians([360.0, 0.0]))
+    assert seconds == pytest.approx(0.2)  # one 30-degree step
