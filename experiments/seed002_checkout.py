@@ -39,7 +39,7 @@ from jaxgrasp.checkout.report import (
     trial_record,
     write_contact_sheet,
 )
-from jaxgrasp.checkout.trials import run_trials
+from jaxgrasp.checkout.trials import open_pool, run_trials
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.runtime import enable_compilation_cache
 
@@ -206,18 +206,23 @@ def main(argv=None) -> int:
             plan.append(("iii", "very_cluttered", args.first_scene, args.scenes))
     results = []
     t_start = time.perf_counter()
-    for table, kind, start, count in plan:
-        for result, seconds in run_trials(kind, count, seed=args.seed, config=config,
-                                          start=start):
-            rec = trial_record(result)
-            rec["wall_seconds"] = round(seconds, 3)
-            doc["tables"].setdefault(table, []).append(rec)
-            results.append(result)
-            s = rec["seconds"]
-            print(f"{table:>3} {result.scene:<18} {rec['successes']}/{rec['num_items']} "
-                  f"plan {s['plan']:.1f} sim {s['simulate']:.1f} render {s['render']:.1f} "
-                  f"decode {s['decode']:.1f} wall {seconds:.1f} s", flush=True)
-            atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
+    pool = open_pool(config).__enter__()  # one pool (workers started once) for every series
+    doc["pool_start_seconds"] = round(time.perf_counter() - t_start, 2)
+    try:
+        for table, kind, start, count in plan:
+            for result, seconds in run_trials(kind, count, seed=args.seed, config=config,
+                                              start=start, pool=pool):
+                rec = trial_record(result)
+                rec["wall_seconds"] = round(seconds, 3)
+                doc["tables"].setdefault(table, []).append(rec)
+                results.append(result)
+                s = rec["seconds"]
+                print(f"{table:>3} {result.scene:<18} {rec['successes']}/{rec['num_items']} "
+                      f"plan {s['plan']:.1f} sim {s['simulate']:.1f} render {s['render']:.1f} "
+                      f"decode {s['decode']:.1f} wall {seconds:.1f} s", flush=True)
+                atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
+    finally:
+        pool.close()
     doc["total_seconds"] = round(time.perf_counter() - t_start, 1)
     atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
     text = markdown(doc)

@@ -254,6 +254,12 @@ class DecodePool:
 
             self._executor = concurrent.futures.ProcessPoolExecutor(
                 max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+            # Start every worker and import the decoders now (about 6 s on 2 loaded cores),
+            # not inside the first trial's decode wait.
+            blank = np.full((32, 32), 255, np.uint8)
+            for f in [self._executor.submit(_rotation_task, blank, 0.0, self.decoders)
+                      for _ in range(self.workers)]:
+                f.result()
         return self
 
     def __exit__(self, *exc) -> None:

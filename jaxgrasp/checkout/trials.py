@@ -10,7 +10,7 @@ from jaxgrasp.checkout.items import ITEMS
 from jaxgrasp.checkout.pipeline import SceneResult, run_scene
 from jaxgrasp.checkout.scenes import CheckoutScene, clutter_scene, single_scene
 
-__all__ = ["SCENE_KINDS", "run_trials", "trial_scene"]
+__all__ = ["SCENE_KINDS", "open_pool", "run_trials", "trial_scene"]
 
 SCENE_KINDS = ("single", "cluttered", "very_cluttered")
 
@@ -27,19 +27,27 @@ def trial_scene(kind: str, index: int, *, seed: int = 0) -> CheckoutScene:
     return clutter_scene(kind, index, seed=seed)
 
 
-def run_trials(kind: str, trials: int, *, seed: int = 0, config: CheckoutConfig,
-               start: int = 0) -> Iterator[tuple[SceneResult, float]]:
-    """Runs trials ``start .. start + trials - 1`` of ``kind``; yields (result, wall seconds)
-    as each finishes. One decoding pool (``config.workers`` processes) serves them all."""
-    import jax
-
+def open_pool(config: CheckoutConfig):
+    """The decoding pool of ``config`` (a context manager; its workers start on entry)."""
     from jaxgrasp.checkout.barcodes import DecodePool
+
+    return DecodePool(workers=config.workers, step_degrees=config.rotation_step,
+                      decoders=config.decoders)
+
+
+def run_trials(kind: str, trials: int, *, seed: int = 0, config: CheckoutConfig,
+               start: int = 0, pool=None) -> Iterator[tuple[SceneResult, float]]:
+    """Runs trials ``start .. start + trials - 1`` of ``kind``; yields (result, wall seconds)
+    as each finishes. One decoding pool (``config.workers`` processes) serves them all:
+    ``pool`` (an open one, reused across series) or one opened here."""
+    import contextlib
+
+    import jax
 
     if not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials must be a positive int, got {trials!r}")
     key = jax.random.key(seed)
-    with DecodePool(workers=config.workers, step_degrees=config.rotation_step,
-                    decoders=config.decoders) as pool:
+    with (contextlib.nullcontext(pool) if pool is not None else open_pool(config)) as pool:
         for index in range(start, start + trials):
             t0 = time.perf_counter()
             scene = trial_scene(kind, index, seed=seed)
