@@ -307,6 +307,17 @@ class CheckoutRobot:
             f.cancel()
         self.timers["decode"] += time.perf_counter() - t0
         self.result.views += [v for v in views if v.detections]
+        # Whatever rose with the hand is in the images too (an item resting on or wedged
+        # against the grasped one, not touching a finger): it counts as lifted, so a code
+        # read off it is a two-items-lifted failure, as in the paper, not a wrong code.
+        extra = [w.items[i].name for i in np.where(w.carried())[0]
+                 if w.items[i].name not in self.result.held]
+        if extra:
+            if len(self.result.held) == 1:
+                self.result.two_lifted += 1
+            self.result.held = self.result.held + extra
+            self._lifted = tuple(self._lifted) + tuple(
+                i for i in np.where(w.carried())[0] if int(i) not in self._lifted)
         confirmed = confirmed_codes(found)
         self.result.unconfirmed += sorted({d.text for _, d in found} - confirmed)
         if confirmed:
@@ -393,7 +404,7 @@ def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool,
             held_codes = {codes[n] for n in result.held}
             wrong += sum(1 for c in result.decoded if c not in held_codes)
             for name in result.bagged:
-                if codes[name] in result.decoded:
+                if codes[name] in result.decoded and len(result.bagged) == 1:
                     success[name] = True
             if result.run.reason == "empty" or not world.on_table().any():
                 break

@@ -210,6 +210,13 @@ class World:
         return (np.abs(p[:, 0]) < hx) & (np.abs(p[:, 1]) < hy) & (p[:, 2] > top - 0.005) & (
             p[:, 2] < top + 0.15)
 
+    def carried(self) -> np.ndarray:
+        """``[n]`` bool: item off the table and within 0.25 m of the hand origin (in the
+        hand, or resting on what the hand holds): what the scan camera may see with it."""
+        p = self.item_positions()
+        near = np.linalg.norm(p - self.hand_origin(), axis=1) < 0.25
+        return near & (p[:, 2] > self.scene.table_height + 0.1) & ~self.in_bag()
+
     def held(self) -> np.ndarray:
         """``[n]`` bool: item touching a finger and near the hand (in the grasp)."""
         d = self.data
