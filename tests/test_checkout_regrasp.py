@@ -202,3 +202,22 @@ def test_wrist_turns_take_the_short_way_at_one_steps_speed():
     target, seconds = world.wrist_move(np.radians(0.0), 0.0)
     np.testing.assert_allclose(target, np.radians([360.0, 0.0]))
     assert seconds == pytest.approx(0.2)  # one 30-degree step
+
+
+def test_a_new_holding_clears_the_codes_read_for_the_last_one():
+    """A code read for one item, then dropped on the way to the bag, is not reported with
+    the next item grasped in the same run (it was scored as a wrong code before)."""
+    from jaxgrasp.checkout.machine import Event
+    from jaxgrasp.geometry import matrix_to_quat
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL, render=False)
+    x, y, _ = world.item_positions()[0]
+    rot = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    with DecodePool(workers=0) as pool:
+        robot = CheckoutRobot(world, pool, jax.random.key(0), config=SMALL)
+        robot.result.decoded = ["2000000002026"]
+        robot._grasp = (np.array([x, y, 0.02]), matrix_to_quat(rot), 0.058)
+        assert robot.grasp() == Event.OK
+        assert robot.result.held == ["soap"] and robot.result.decoded == []

@@ -248,6 +248,9 @@ class CheckoutRobot:
         if len(outcome.lifted) > 1:
             self.result.two_lifted += 1
         self.result.held = [self.world.items[i].name for i in outcome.lifted]
+        # A new holding: codes confirmed for an earlier one in this run (read, then dropped
+        # on the way to the bag) no longer describe what is in the hand.
+        self.result.decoded = []
         return Event.OK
 
     def present(self) -> Event:
