@@ -39,7 +39,7 @@ from jaxgrasp.checkout.report import (
     trial_record,
     write_contact_sheet,
 )
-from jaxgrasp.checkout.trials import run_trials
+from jaxgrasp.checkout.trials import open_pool, run_trials
 from jaxgrasp.io import atomic_write_text
 from jaxgrasp.runtime import enable_compilation_cache
 
@@ -108,6 +108,41 @@ def timing(records: list[dict]) -> list[str]:
             f"{med:.1f} s |"]
 
 
+FAILURE_CLASSES = ("no grasp planned", "grasp lifted nothing", "dropped before a code was read",
+                   "lifted, no code confirmed", "code read, missed the bag",
+                   "bagged with another item")
+
+
+def failure_class(record: dict, name: str) -> str | None:
+    """Why item ``name`` of a trial failed (None: it succeeded), from its runs' records."""
+    if record["success"][name]:
+        return None
+    code = record["codes"][name]
+    held = [run for run in record["runs"] if name in run["held"]]
+    if not held:
+        events = [e for run in record["runs"] for e in run["events"]]
+        return "grasp lifted nothing" if "missed" in events else "no grasp planned"
+    if not any(code in run["decoded"] for run in held):
+        dropped = any(e in ("dropped", "lost") for run in held for e in run["events"])
+        return "dropped before a code was read" if dropped else "lifted, no code confirmed"
+    if not any(name in run["bagged"] for run in held):
+        return "code read, missed the bag"
+    return "bagged with another item"
+
+
+def failures(records: list[dict]) -> list[str]:
+    counts = {c: 0 for c in FAILURE_CLASSES}
+    for r in records:
+        for name in r["items"]:
+            c = failure_class(r, name)
+            if c is not None:
+                counts[c] += 1
+    skipped = sum(run.get("repeated_grasps_skipped", 0) for r in records for run in r["runs"])
+    return (["| " + " | ".join(FAILURE_CLASSES) + " |", "|" + "---|" * len(FAILURE_CLASSES),
+             "| " + " | ".join(str(counts[c]) for c in FAILURE_CLASSES) + " |", "",
+             f"Candidates skipped as repeats of a tried grasp (GraspMemory): {skipped}."])
+
+
 def markdown(doc: dict) -> str:
     lines = ["# Seed 002 checkout robot in simulation (Tables II and III)", "",
              f"Machine: {doc['machine']}. Scan camera {doc['config']['scan_width']}x"
@@ -120,6 +155,7 @@ def markdown(doc: dict) -> str:
             continue
         rows, total = fn(recs)
         lines += [f"## Table {table.upper()}", ""] + rows + [""]
+        lines += ["Failed items by cause:", ""] + failures(recs) + [""]
         lines += ["Time per trial (mean):", ""] + timing(recs) + [""]
     wrong = sum(r["wrong_codes"] for recs in doc["tables"].values() for r in recs)
     lines.append(f"Wrong codes (a decoded code that is not a held item's): {wrong}.")
@@ -170,18 +206,23 @@ def main(argv=None) -> int:
             plan.append(("iii", "very_cluttered", args.first_scene, args.scenes))
     results = []
     t_start = time.perf_counter()
-    for table, kind, start, count in plan:
-        for result, seconds in run_trials(kind, count, seed=args.seed, config=config,
-                                          start=start):
-            rec = trial_record(result)
-            rec["wall_seconds"] = round(seconds, 3)
-            doc["tables"].setdefault(table, []).append(rec)
-            results.append(result)
-            s = rec["seconds"]
-            print(f"{table:>3} {result.scene:<18} {rec['successes']}/{rec['num_items']} "
-                  f"plan {s['plan']:.1f} sim {s['simulate']:.1f} render {s['render']:.1f} "
-                  f"decode {s['decode']:.1f} wall {seconds:.1f} s", flush=True)
-            atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
+    pool = open_pool(config).__enter__()  # one pool (workers started once) for every series
+    doc["pool_start_seconds"] = round(time.perf_counter() - t_start, 2)
+    try:
+        for table, kind, start, count in plan:
+            for result, seconds in run_trials(kind, count, seed=args.seed, config=config,
+                                              start=start, pool=pool):
+                rec = trial_record(result)
+                rec["wall_seconds"] = round(seconds, 3)
+                doc["tables"].setdefault(table, []).append(rec)
+                results.append(result)
+                s = rec["seconds"]
+                print(f"{table:>3} {result.scene:<18} {rec['successes']}/{rec['num_items']} "
+                      f"plan {s['plan']:.1f} sim {s['simulate']:.1f} render {s['render']:.1f} "
+                      f"decode {s['decode']:.1f} wall {seconds:.1f} s", flush=True)
+                atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
+    finally:
+        pool.close()
     doc["total_seconds"] = round(time.perf_counter() - t_start, 1)
     atomic_write_text(out / "checkout.json", json.dumps(doc, indent=1))
     text = markdown(doc)
