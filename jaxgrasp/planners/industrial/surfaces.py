@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 import shapely
-import yaml
 from shapely.geometry import Polygon
 
 __all__ = [
@@ -379,13 +378,10 @@ def load_object_yaml(path: str | Path) -> ObjectDescription:
       FileNotFoundError: no such file.
       ValueError: malformed YAML or bad fields (the message names the file and the field).
     """
+    from jaxgrasp.config import load_yaml
+
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"object: no such file {str(path)!r}")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ValueError(f"object: {str(path)!r} is not valid YAML: {e}") from e
+    data = load_yaml(path, what="object")  # the one YAML loader: names the argument and the file
     return object_from_dict(data, source=str(path))
 
 
