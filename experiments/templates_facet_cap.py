@@ -1,7 +1,7 @@
 """Does the hull-facet cap change the template planner's chosen grasps? (issue 13, item 4)
 
-For single-object scenes of the seed 004 test families (``seed004_table1.test_families``:
-every family but the seven PR2 training ones, one random stable pose each, rendered as the
+For single-object scenes of the seed 004 test families (``seed004_table1.ROW_A_FAMILIES``
+and ``HARD_FAMILIES``, one random stable pose each, rendered as the
 Table 1 script renders them), plans with the packaged PR2 library twice: with the config's
 cap (``max_facets``, 16 hull facets facing the camera per object, largest first) and
 uncapped (``max_facets`` = 1024, more than any 256-point hull has facing the camera), and
@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from make_demos import render_depth  # noqa: E402
-from seed004_table1 import test_families  # noqa: E402
+from seed004_table1 import HARD_FAMILIES, ROW_A_FAMILIES  # noqa: E402
 
 from jaxgrasp import io  # noqa: E402
 from jaxgrasp.grippers import pr2_gripper  # noqa: E402
@@ -76,7 +76,8 @@ def main(argv=None) -> int:
     gripper = pr2_gripper()
     base = tp.TemplateConfig().for_gripper(gripper)
     configs = (base, dataclasses.replace(base, max_facets=UNCAPPED))
-    families = test_families()[:2] if args.smoke else test_families()
+    everything = list(ROW_A_FAMILIES) + list(HARD_FAMILIES)  # seed 004's test sets
+    families = everything[:2] if args.smoke else everything
     rows = []
     for i, family in enumerate(families):
         rows.append(compare(family, args.seed + i, gripper, configs))
