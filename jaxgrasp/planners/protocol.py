@@ -48,6 +48,8 @@ __all__ = [
     "plan_from_depth",
     "plan_images",
     "register",
+    "weights_of",
+    "with_weights",
 ]
 
 MAX_NUM_GRASPS = 4096
@@ -240,3 +242,21 @@ def plan_images(name: str, images: Any, *, gripper: Any, pixel_size: Any, key: j
     planner = entry.make(entry.default_config(num_grasps))
     inputs = planner.prepare(images, gripper=gripper, pixel_size=pixel_size)
     return batched(planner)(planner.init_params(), inputs, key)
+
+
+def weights_of(params: Any, fields: tuple[str, ...]) -> dict[str, jax.Array]:
+    """The named cost weights of a ``params`` pytree as a flat dict of float32 arrays.
+
+    What gradient tuning moves (each planner's ``tuning.TUNED_FIELDS``); ``params`` is any
+    planner's parameter value (a pytree dataclass or a NamedTuple).
+    """
+    return {k: jnp.asarray(getattr(params, k), jnp.float32) for k in fields}
+
+
+def with_weights(params: Any, fields: tuple[str, ...], weights: dict[str, Any]) -> Any:
+    """``params`` with the weights ``fields`` replaced by ``weights`` (float32): the inverse
+    of :func:`weights_of`."""
+    changes = {k: jnp.asarray(weights[k], jnp.float32) for k in fields}
+    if dataclasses.is_dataclass(params):
+        return dataclasses.replace(params, **changes)
+    return params._replace(**changes)  # NamedTuple params (industrial)

@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
+from jaxgrasp.planners import protocol
 from jaxgrasp.planners.industrial.config import PlannerParams
 from jaxgrasp.types import PlanResult
 
@@ -40,12 +41,12 @@ class PostFeatures(NamedTuple):
 
 def tunable(params: PlannerParams) -> dict[str, Array]:
     """The class weights as ``{"task_weights": [5]}``."""
-    return {"task_weights": jnp.asarray(params.task_weights, jnp.float32)}
+    return protocol.weights_of(params, TUNED_FIELDS)
 
 
 def with_tunable(params: PlannerParams, weights: dict[str, Array]) -> PlannerParams:
     """``params`` with the class weights replaced."""
-    return params._replace(task_weights=jnp.asarray(weights["task_weights"], jnp.float32))
+    return protocol.with_weights(params, TUNED_FIELDS, weights)
 
 
 def project(weights: dict[str, Array]) -> dict[str, Array]:

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
 from jaxgrasp.perception.frames import result_in_camera_frame
+from jaxgrasp.planners import protocol
 from jaxgrasp.planners.planar_slices.config import PlanarSlicesConfig, PlanarSlicesParams
 from jaxgrasp.planners.planar_slices.pairs import nms
 from jaxgrasp.planners.planar_slices.plan import PlanarSlicesInputs, _finish_one, _pairs_one
@@ -59,14 +60,12 @@ class PairFeatures(NamedTuple):
 
 def tunable(params: PlanarSlicesParams) -> dict[str, Array]:
     """The tuned weights of ``params`` as a flat dict of float32 arrays."""
-    return {"theta": jnp.asarray(params.theta, jnp.float32),
-            "discount_scale": jnp.asarray(params.discount_scale, jnp.float32)}
+    return protocol.weights_of(params, TUNED_FIELDS)
 
 
 def with_tunable(params: PlanarSlicesParams, weights: dict[str, Array]) -> PlanarSlicesParams:
     """``params`` with the tuned weights replaced."""
-    return params.replace(theta=jnp.asarray(weights["theta"], jnp.float32),
-                          discount_scale=jnp.asarray(weights["discount_scale"], jnp.float32))
+    return protocol.with_weights(params, TUNED_FIELDS, weights)
 
 
 def project(weights: dict[str, Array]) -> dict[str, Array]:

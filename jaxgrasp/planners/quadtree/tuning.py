@@ -13,6 +13,7 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from jaxgrasp.planners import protocol
 from jaxgrasp.planners.quadtree.config import QuadtreeParams
 from jaxgrasp.planners.quadtree.search import grasp_cost
 from jaxgrasp.types import PlanResult
@@ -41,12 +42,12 @@ class CostFeatures(NamedTuple):
 
 def tunable(params: QuadtreeParams) -> dict[str, Array]:
     """a, b, c as a flat dict of float32 scalars."""
-    return {k: jnp.asarray(getattr(params, k), jnp.float32) for k in TUNED_FIELDS}
+    return protocol.weights_of(params, TUNED_FIELDS)
 
 
 def with_tunable(params: QuadtreeParams, weights: dict[str, Array]) -> QuadtreeParams:
     """``params`` with a, b, c replaced."""
-    return params.replace(**{k: jnp.asarray(weights[k], jnp.float32) for k in TUNED_FIELDS})
+    return protocol.with_weights(params, TUNED_FIELDS, weights)
 
 
 def project(weights: dict[str, Array]) -> dict[str, Array]:

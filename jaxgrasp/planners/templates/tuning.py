@@ -25,6 +25,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float
 
+from jaxgrasp.planners import protocol
 from jaxgrasp.planners.templates.config import TemplateConfig, TemplateParams
 from jaxgrasp.planners.templates.distances import (
     _candidate_terms,
@@ -76,12 +77,12 @@ class MatchFeatures(NamedTuple):
 
 def tunable(params: TemplateParams) -> dict[str, Array]:
     """The tuned weights as a flat dict of float32 scalars."""
-    return {name: jnp.asarray(getattr(params, name), jnp.float32) for name in TUNED_FIELDS}
+    return protocol.weights_of(params, TUNED_FIELDS)
 
 
 def with_tunable(params: TemplateParams, weights: dict[str, Array]) -> TemplateParams:
     """``params`` with the tuned weights replaced."""
-    return params.replace(**{k: jnp.asarray(weights[k], jnp.float32) for k in TUNED_FIELDS})
+    return protocol.with_weights(params, TUNED_FIELDS, weights)
 
 
 def project(weights: dict[str, Array]) -> dict[str, Array]:
