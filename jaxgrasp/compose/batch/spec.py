@@ -373,6 +373,14 @@ def _planner(raw: Any, where: str) -> PlannerSpec:
     return PlannerSpec(name, num_grasps, tuple(sorted(options.items())), label)
 
 
+def _check_unique(values: list, where: str, field: str) -> None:
+    """ValueError naming ``where[i].field`` when a value repeats an earlier entry's."""
+    for i, value in enumerate(values):
+        first = values.index(value)
+        if first != i:
+            raise ValueError(f"{where}[{i}].{field}: {value!r} is used by {where}[{first}] too")
+
+
 def spec_from_mapping(raw: Any, *, source: str = "spec") -> BatchSpec:
     """Validates a spec mapping (the YAML schema of the module docstring) and returns it.
 
@@ -402,20 +410,13 @@ def spec_from_mapping(raw: Any, *, source: str = "spec") -> BatchSpec:
     if not isinstance(scenes_raw, list) or not scenes_raw:
         raise ValueError("scenes: must be a non-empty list of scene groups")
     scenes = tuple(_scene_group(g, f"scenes[{i}]") for i, g in enumerate(scenes_raw))
-    names = [g.name for g in scenes]
-    for i, n in enumerate(names):
-        if names.index(n) != i:
-            raise ValueError(f"scenes[{i}].name: {n!r} is used by scenes[{names.index(n)}] too")
+    _check_unique([g.name for g in scenes], "scenes", "name")
 
     planners_raw = raw.get("planners")
     if not isinstance(planners_raw, list) or not planners_raw:
         raise ValueError("planners: must be a non-empty list of planners")
     planners = tuple(_planner(p, f"planners[{i}]") for i, p in enumerate(planners_raw))
-    labels = [p.label for p in planners]
-    for i, label in enumerate(labels):
-        if labels.index(label) != i:
-            raise ValueError(f"planners[{i}].label: {label!r} is used by "
-                             f"planners[{labels.index(label)}] too")
+    _check_unique([p.label for p in planners], "planners", "label")
 
     grippers_raw = raw.get("grippers", ["pr2"])
     if isinstance(grippers_raw, str):
