@@ -27,9 +27,11 @@ CHECKED_MODULES = (
     "jaxgrasp.planners.baselines",
     "jaxgrasp.planners.protocol",
     "jaxgrasp.planners.planar_slices",
+    "jaxgrasp.types",
 )
-# Not yet: jaxgrasp.types (DepthBatch.__init__'s depth check failed in test_baselines' hole
-# and bad-input tests; not investigated); jaxgrasp.scene.noise (apply_noise's "*b H W" shape
+# jaxgrasp.types joined after test_baselines' bad-input test was made to accept DepthBatch's
+# own shape check rejecting a bad depth first (a TypeError naming the field).
+# Not yet: jaxgrasp.scene.noise (apply_noise's "*b H W" shape
 # would raise a TypeCheckError where test_render expects its ValueError naming the depth);
 # jaxgrasp.scene (not tried; e.g. GeomSpec annotates as tuples what its __post_init__ converts).
 if os.environ.get("JAXGRASP_NO_JAXTYPING") != "1":

@@ -389,9 +389,12 @@ def test_plan_from_depth_rejects_bad_input(case):
         kwargs["num_grasps"] = 0
     elif case == "focal":
         cam = cam.replace(fx=jnp.asarray(-1.0))
-    batch = DepthBatch(jnp.asarray(d) if d.ndim else d, cam,
-                       None if s is None else jnp.asarray(s))
+    # Under the test suite's jaxtyping hook, DepthBatch's own shape check may reject a bad
+    # depth or segmentation first (a TypeError naming the field); either way the argument
+    # is named.
     with pytest.raises((ValueError, TypeError)) as info:
+        batch = DepthBatch(jnp.asarray(d) if d.ndim else d, cam,
+                           None if s is None else jnp.asarray(s))
         bl.plan_from_depth(batch, **kwargs)
     names = {"1d": "depth", "size": "depth", "negative": "depth", "inf": "depth", "int": "depth",
              "seg_shape": "segmentation", "gripper": "gripper", "planner": "planner",
