@@ -97,3 +97,27 @@ def test_batched_scenes_match_c(config):
     c = evaluate(scenes, g, gripper=pr2_gripper(), config=config, backend="mujoco")
     np.testing.assert_array_equal(np.asarray(c.failure), np.asarray(out.failure))
     assert jax.tree.structure(out) == jax.tree.structure(c)
+
+
+def test_scenes_of_mixed_structure_are_grouped(config):
+    """A list of scenes whose models differ in structure (a box, a cylinder, a box) runs as one
+    stacked rollout per structure; each scene's outcomes equal MuJoCo C's."""
+    box = lambda s: ObjectSpec(name="box", family="box", geoms=(GeomSpec("box", s),), mass=0.2)
+    cyl = ObjectSpec(name="can", family="cylinder", geoms=(GeomSpec("cylinder", (0.03, 0.05)),),
+                     mass=0.2)
+    scenes = [SceneSpec(objects=(PlacedObject(box((0.025, 0.03, 0.04)), (0.0, 0.0, 0.04)),)),
+              SceneSpec(objects=(PlacedObject(cyl, (0.0, 0.0, 0.05)),)),
+              SceneSpec(objects=(PlacedObject(box((0.03, 0.025, 0.05)), (0.0, 0.0, 0.05)),))]
+    pos = np.array([[[0, 0, 0.05], [0, 0, 0.3], [0.0, 0.0, 0.05]],
+                    [[0, 0, 0.07], [0, 0, 0.3], [0.0, 0.0, 0.07]],
+                    [[0, 0, 0.075], [0, 0, 0.3], [0.0, 0.0, 0.075]]], np.float32)
+    width = np.array([[0.05, 0.05, 0.02], [0.07, 0.07, 0.02], [0.06, 0.06, 0.02]], np.float32)
+    g = Grasps(position=jnp.asarray(pos),
+               quaternion=jnp.tile(jnp.array([0.0, 1, 0, 0]), (3, 3, 1)),
+               width=jnp.asarray(width), score=jnp.zeros((3, 3)), valid=jnp.ones((3, 3), bool))
+    out = evaluate(scenes, g, gripper=pr2_gripper(), config=config, backend="mjx")
+    assert out.failure.shape == (3, 3)
+    c = evaluate(scenes, g, gripper=pr2_gripper(), config=config, backend="mujoco")
+    np.testing.assert_array_equal(np.asarray(c.failure), np.asarray(out.failure))
+    assert np.asarray(out.failure)[:, 1].tolist() == [Failure.NO_CONTACT] * 3
+    assert np.asarray(out.failure)[0, 0] == Failure.NONE

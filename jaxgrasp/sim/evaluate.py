@@ -82,8 +82,9 @@ def evaluate(
     INFEASIBLE and not simulated (MJX simulates a safe dummy pose and overrides it).
 
     Args:
-      scene: one scene for grasps ``[K]``, or a list of B scenes of the same topology (same
-        object geoms in the same order) for grasps ``[B, K]``.
+      scene: one scene for grasps ``[K]``, or a list of B scenes for grasps ``[B, K]``. With
+        ``"mjx"`` the scenes whose models share their structure (the same object geoms in the
+        same order, the same mesh sizes) run as one stacked rollout, one per structure.
       grasps: :class:`jaxgrasp.types.Grasps` ``[K]`` or ``[B, K]`` in the world frame.
       gripper: the gripper.
       config: the protocol (default ``configs/sim.yaml``).

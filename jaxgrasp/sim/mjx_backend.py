@@ -332,14 +332,43 @@ def evaluate_mjx(scene: SceneSpec | Sequence[SceneSpec], grasps: Grasps, *,
     if not isinstance(scene, (list, tuple)):
         return make_evaluator(scene, gripper=gripper, config=config, target=target)(grasps)
     scenes = list(scene)
-    topo = topology_key(scenes[0])
-    for i, s in enumerate(scenes[1:], 1):
-        if topology_key(s) != topo:
-            raise ValueError(f"scene: scene {i} does not have the topology of scene 0 (object "
-                             "geoms must match in number, kind and order)")
     sims = [get_sim_model(s, gripper=gripper, config=config, sensors=False, mjx=True)
             for s in scenes]
     models = [_put_model(sim) for sim in sims]
+    # Scenes batch together when their MJX models have the same structure: the same geom
+    # kinds (topology_key), the same static fields (MJX keeps a mesh's convex data as static
+    # NumPy metadata, so meshes of other sizes differ here) and the same array shapes. Each
+    # such group is one stacked rollout.
+    groups: dict = {}
+    for i, (s, mx) in enumerate(zip(scenes, models)):
+        key = (topology_key(s), jax.tree.structure(mx),
+               tuple(np.shape(a) for a in jax.tree.leaves(mx)))
+        groups.setdefault(key, []).append(i)
+    if len(groups) == 1:
+        return _evaluate_stacked(scenes, sims, models, grasps, next(iter(groups)),
+                                 gripper=gripper, config=config, target=target)
+    result = None
+    for key, members in groups.items():
+        idx = np.asarray(members)
+        out = _evaluate_stacked([scenes[i] for i in members], [sims[i] for i in members],
+                                [models[i] for i in members],
+                                jax.tree.map(lambda x: x[idx], grasps), key,
+                                gripper=gripper, config=config, target=target)
+        if result is None:
+            result = jax.tree.map(
+                lambda x: np.zeros((len(scenes),) + np.shape(x)[1:], np.asarray(x).dtype), out)
+        result = jax.tree.map(lambda r, x: _scatter(r, idx, x), result, out)
+    return jax.tree.map(jnp.asarray, result)
+
+
+def _scatter(into: np.ndarray, idx: np.ndarray, values) -> np.ndarray:
+    into[idx] = np.asarray(values)
+    return into
+
+
+def _evaluate_stacked(scenes: list, sims: list, models: list, grasps: Grasps, topo: tuple, *,
+                      gripper: GripperSpec, config: SimConfig, target: int | None) -> Outcomes:
+    """One stacked rollout over scenes whose models share their structure (``topo``)."""
     batched, axes = _stack_models(models)
     axes_key = ("batched", hash(tuple(jax.tree.leaves(
         jax.tree.map(lambda a: -1 if a is None else a, axes, is_leaf=lambda x: x is None)))))

@@ -258,7 +258,6 @@ def _simulate(spec: BatchSpec, scenes: list, selected: dict, grippers: tuple, co
     import jax.numpy as jnp
 
     from jaxgrasp.sim import evaluate
-    from jaxgrasp.sim.model import topology_key
     from jaxgrasp.types import Grasps
 
     n = len(scenes)
@@ -280,19 +279,10 @@ def _simulate(spec: BatchSpec, scenes: list, selected: dict, grippers: tuple, co
                                   target=target) for s in range(n)]
             result = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *per_scene)
         else:
-            by_topology: dict = {}
-            for s in range(n):
-                by_topology.setdefault(topology_key(scenes[s]), []).append(s)
-            result = None
-            for members in by_topology.values():
-                sub = jax.tree.map(lambda x, m=members: jnp.asarray(x[np.asarray(m)]), grasps)
-                out = evaluate([scenes[s] for s in members], sub, gripper=gripper,
-                               config=config, backend="mjx", target=target)
-                out = jax.tree.map(np.asarray, out)
-                if result is None:
-                    result = jax.tree.map(lambda x: np.zeros((n,) + x.shape[1:], x.dtype), out)
-                for field in dataclasses.fields(out):
-                    getattr(result, field.name)[np.asarray(members)] = getattr(out, field.name)
+            # evaluate groups the scenes by model structure itself: one stacked rollout each
+            out = evaluate(scenes, grasps, gripper=gripper, config=config, backend="mjx",
+                           target=target)
+            result = jax.tree.map(np.asarray, out)
         k = spec.top_k
         for j, key in enumerate(keys):
             outcomes[key] = jax.tree.map(lambda x, j=j, k=k: x[:, j * k:(j + 1) * k], result)
