@@ -294,7 +294,9 @@ def main(argv=None) -> int:
         for g, row in tr.heldout.items():
             print(f"{g:<10} n={row['test_examples']:>4}  exact {row['exact']:.3f}  within one "
                   f"{row['within_one_level']:.3f}  commonest class '{row['majority_label']}'"
-                  f" {row['majority_baseline']:.3f} (within one {row['majority_within_one']:.3f})")
+                  f" {row['majority_baseline']:.3f} (within one {row['majority_within_one']:.3f})"
+                  f"; balanced exact {row.get('balanced_exact', float('nan')):.3f} (commonest "
+                  f"{row.get('balanced_majority', float('nan')):.3f})")
         if source == "physics":
             lists = {"yaml": _rank_physics(yaml_obj, tr.networks),
                      "mesh": _rank_physics(mesh_obj, tr.networks)}

@@ -861,8 +861,11 @@ def simulate_labels(examples: list[Example], objects: list[ExampleObject], *,
 
 def cached_labels(examples: list[Example], objects: list[ExampleObject], *,
                   path: str | Path = "out/industrial/labels.csv", with_rates: bool = False,
-                  **sim_options):
+                  chunk: int = 100, **sim_options):
     """Labels from the cache CSV, computing (and caching) the missing ones in the simulator.
+
+    The missing examples are simulated ``chunk`` at a time and the cache rewritten after
+    each chunk (atomically), so a stopped run resumes where it was.
 
     Returns:
       ``{(example_id, gripper): level}``, or ``(levels, success_rates)`` with ``with_rates``.
@@ -878,11 +881,16 @@ def cached_labels(examples: list[Example], objects: list[ExampleObject], *,
                 if row.get("success_rate"):
                     rates[(row["example_id"], row["gripper"])] = float(row["success_rate"])
     missing = [e for e in examples if (e.example_id, e.gripper) not in labels]
-    if missing:
-        new_levels, new_rates = simulate_labels(missing, objects, **sim_options)
+    progress = sim_options.pop("progress", None)
+    # written after every chunk: a long run that is stopped keeps what it simulated
+    for start in range(0, len(missing), chunk):
+        part = missing[start:start + chunk]
+        new_levels, new_rates = simulate_labels(part, objects, **sim_options)
         labels.update(new_levels)
         rates.update(new_rates)
         write_labels_csv(path, labels, extra=rates)
+        if progress is not None:
+            progress(start + len(part), len(missing))
     wanted = {(e.example_id, e.gripper) for e in examples}
     levels = {k: v for k, v in labels.items() if k in wanted}
     if with_rates:

@@ -259,7 +259,16 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
         baseline = float(np.mean(y[test] == majority)) if n_test else float("nan")
         base_within = (float(np.mean(np.abs(y[test] - majority) <= 1)) if n_test
                        else float("nan"))
+        balanced = float("nan")
+        if n_test:
+            # the mean over the test split's classes of the exact rate: the commonest-class
+            # answer scores 1 / (classes present), whatever the imbalance
+            _, pred, _ = rbf.predict(params, x[test])
+            pred, truth = np.asarray(pred), y[test]
+            balanced = float(np.mean([np.mean(pred[truth == c] == c) for c in np.unique(truth)]))
         held[g] = dict(test_examples=n_test, exact=exact, within_one_level=within,
+                       balanced_exact=balanced,
+                       balanced_majority=1.0 / len(np.unique(y[test])) if n_test else float("nan"),
                        majority_baseline=baseline, majority_within_one=base_within,
                        majority_label=rbf.JUDGEMENTS[majority], spread=cfg.spread,
                        spread_selection=spread_scores,

@@ -14,7 +14,10 @@ example that gave the largest error when the neuron was added.
 Training, as the paper (and MATLAB's ``newrb``): start with no hidden neuron; repeatedly add
 one neuron centred on the training example with the largest sum-squared output error and
 solve the output layer by least squares, until the sum-squared error over the training set
-falls below ``error_goal`` or ``max_neurons`` is reached (:func:`grow_network`). Around it
+falls below ``error_goal`` or ``max_neurons`` is reached (:func:`grow_network`). Examples
+with the same inputs as a centre are never centres again (the families repeat inputs: 320
+magnetic examples hold 171 distinct vectors, and a copied neuron only made the least
+squares singular). Around it
 runs the iterative training/validation procedure of Fig. 7 (:func:`train_network`): a first
 training set TS1 trains the network; the examples of the validation set VS1 that the network
 judges wrongly join TS1 to make TS2; the ones judged correctly, with new examples, make
@@ -317,8 +320,8 @@ def _grow(x, targets, mask, spread, error_goal, ridge, *, max_neurons):
         return sum_squared_error(p, x, targets, mask=mask)
 
     def cond(state):
-        p, _, n, sse, broken = state
-        return (n < max_neurons) & (sse > error_goal) & (n < jnp.sum(mask)) & ~broken
+        p, used, n, sse, broken = state
+        return (n < max_neurons) & (sse > error_goal) & jnp.any(~used) & ~broken
 
     def body(state):
         p, used, n, sse, _ = state
@@ -332,8 +335,10 @@ def _grow(x, targets, mask, spread, error_goal, ridge, *, max_neurons):
         broken = ~jnp.isfinite(new_sse)
         keep = lambda a, b: jnp.where(broken, a, b)
         q = jax.tree_util.tree_map(keep, p, q)
-        return (q, used.at[idx].set(True), jnp.where(broken, n, n + 1), keep(sse, new_sse),
-                broken)
+        # examples with the same inputs as the new centre cannot be centres any more: a
+        # second neuron there would be a copy of the first (a singular least squares)
+        same = jnp.all(x == x[idx][None, :], axis=-1)
+        return (q, used | same, jnp.where(broken, n, n + 1), keep(sse, new_sse), broken)
 
     state = (params, used, jnp.int32(0), sse_of(params), jnp.bool_(False))
     params, _, n, sse, _ = jax.lax.while_loop(cond, body, state)
