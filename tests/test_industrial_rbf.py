@@ -124,3 +124,20 @@ def test_growth_stops_at_the_goal_on_a_separable_toy_set():
     assert sse_fewer > 0.5
     _, pred, _ = rbf.predict(params, jnp.asarray(x, jnp.float32))
     np.testing.assert_array_equal(np.asarray(pred), levels)
+
+
+def test_growth_never_centres_two_neurons_on_one_input():
+    # 6 distinct inputs, each repeated 5 times with its one label: at most 6 neurons, all on
+    # distinct inputs, and the solve stays finite (a copied neuron made it singular)
+    rng = np.random.default_rng(4)
+    distinct = rng.uniform(size=(6, 3)).astype(np.float32)
+    x = np.repeat(distinct, 5, axis=0)
+    levels = np.repeat(np.array([0, 2, 4, 6, 8, 3]), 5)
+    cfg = rbf.TrainConfig(max_neurons=30, error_goal=0.0, spread=0.05, ridge=1e-9)
+    params, sse = rbf.grow_network(x, rbf.label_targets(levels), config=cfg)
+    n = params.num_neurons
+    assert 1 <= n <= 6 and np.isfinite(sse)
+    centres = np.asarray(params.centres)[np.asarray(params.active)]
+    assert len(np.unique(centres.round(6), axis=0)) == n
+    _, pred, _ = rbf.predict(params, jnp.asarray(x))
+    np.testing.assert_array_equal(np.asarray(pred), levels)

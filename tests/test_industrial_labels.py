@@ -1,0 +1,35 @@
+"""The physics labels' cache: written per chunk, so a stopped run resumes where it was."""
+
+import pytest
+
+from jaxgrasp.compose import labels
+from jaxgrasp.compose.labels import build_examples, example_objects, load_labels_csv
+
+
+def test_cache_is_written_per_chunk_and_resumed(tmp_path, monkeypatch):
+    objects = example_objects(families=("box",))[:3]
+    exs = build_examples(objects)[:7]
+    calls = []
+
+    def fake(part, objs, **options):  # the simulator's stand-in: level = position in run
+        calls.append([e.example_id for e in part])
+        if len(calls) == 3:
+            raise RuntimeError("stopped")
+        return ({(e.example_id, e.gripper): 2 * (len(calls) % 5) for e in part},
+                {(e.example_id, e.gripper): 0.5 for e in part})
+
+    monkeypatch.setattr(labels, "simulate_labels", fake)
+    path = tmp_path / "labels.csv"
+    with pytest.raises(RuntimeError, match="stopped"):
+        labels.cached_labels(exs, objects, path=path, chunk=3, num_perturbations=2)
+    kept = load_labels_csv(path)
+    assert len(kept) == 6  # the two finished chunks survived the stop
+    assert [len(c) for c in calls] == [3, 3, 1]
+    monkeypatch.setattr(labels, "simulate_labels", lambda part, objs, **o: (
+        {(e.example_id, e.gripper): 8 for e in part}, {(e.example_id, e.gripper): 1.0
+                                                       for e in part}))
+    levels, rates = labels.cached_labels(exs, objects, path=path, chunk=3, with_rates=True,
+                                         num_perturbations=2)
+    assert len(levels) == 7 and sum(v == 8 for v in levels.values()) == 1
+    assert {k: v for k, v in levels.items() if v != 8} == kept
+    assert sorted(rates.values()) == [0.5] * 6 + [1.0]
