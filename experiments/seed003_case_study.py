@@ -22,10 +22,13 @@
    grasp with its executable pose and matching gripper, success (papers' rule and strict)
    next to the network's judgement; with the physics source, the rank correlation
    (Spearman) between the rubric networks' judgement and the measured success rate over the
-   held-out examples (parts never trained on).
+   rubric networks' held-out examples (never trained on), and over the subset whose part
+   has no example at all in the training pool.
 
 Writes ``OUT/table5.json``, ``OUT/table6.json``, ``OUT/heldout.json``, ``OUT/sim.json`` and
-the networks to ``OUT/networks/<source>/<gripper>.npz``; prints the tables. ``--smoke``:
+the networks to ``OUT/networks/<source>/<gripper>.npz``; prints the tables.
+``--rubric-networks DIR`` / ``--physics-networks DIR`` take networks trained before (same
+seed and arguments) and rebuild their held-out splits instead of training. ``--smoke``:
 rubric only, 12 examples per class, no spread selection, the top grasp simulated.
 """
 
@@ -113,11 +116,19 @@ def _rank_physics(obj, nets) -> list[dict]:
                                 g.width / scales["width"], obj.mass / scales["mass"]]])
         _, level, score = rbf.predict(nets[g.gripper], jnp.asarray(x[None], jnp.float32))
         rows.append(dict(surfaces=g.label, gripper=g.gripper, judgement=rbf.JUDGEMENTS[
-            int(level[0])], score=float(score[0]), parameters=[float(v) for v in p]))
+            int(level[0])], score=float(score[0]), parameters=[float(v) for v in p],
+            coverage=_coverage(nets[g.gripper], x)))
     rows.sort(key=lambda r: -r["score"])
     for i, r in enumerate(rows):
         r["rank"] = i + 1
     return rows
+
+
+def _coverage(net, x) -> float:
+    """How well the training covered an input: the largest hidden activation (1 on a
+    centre, 0.5 at one spread from the nearest centre; towards 0 far from every centre,
+    where the output falls back to the bias, the training set's mean target)."""
+    return float(jnp.max(rbf._hidden(net, jnp.asarray(x, jnp.float32))))
 
 
 def _compare_table6(ranked: list[dict]) -> tuple[list[dict], dict]:
@@ -128,12 +139,13 @@ def _compare_table6(ranked: list[dict]) -> tuple[list[dict], dict]:
     rank_of = {(_canonical(r["surfaces"]), r["gripper"]): i + 1 for i, r in enumerate(own)}
     judge_of = {(_canonical(r["surfaces"]), r["gripper"]): r["judgement"] for r in own}
     all_rank = {(_canonical(r["surfaces"]), r["gripper"]): r["rank"] for r in ranked}
+    cover_of = {(_canonical(r["surfaces"]), r["gripper"]): r.get("coverage") for r in own}
     rows = []
     for rank, surf, g, judge in PAPER_TABLE6:
         k = (_canonical(surf), g)
         rows.append(dict(paper_rank=rank, surfaces=surf, gripper=g, paper_judgement=judge,
                          rank=rank_of.get(k), rank_every_class=all_rank.get(k),
-                         judgement=judge_of.get(k)))
+                         judgement=judge_of.get(k), coverage=cover_of.get(k)))
     pairs = [(r["paper_rank"], r["rank"]) for r in rows if r["rank"]]
     tau = float(kendalltau(*zip(*pairs)).statistic) if len(pairs) > 1 else float("nan")
     top4 = [(_canonical(s), g) for _, s, g, _ in PAPER_TABLE6[:4]]
@@ -185,20 +197,6 @@ def _simulate_ranked(ranked, obj, *, limit: int | None) -> list[dict]:
     return sorted(rows, key=lambda r: r["rank"])
 
 
-def _load_trained(folder: Path):
-    """A TrainedNetworks of the networks in ``folder`` and their recorded figures."""
-    from jaxgrasp.compose.networks import TrainedNetworks
-
-    nets, table5, held = {}, {}, {}
-    for g in GRIPPERS:
-        params, _, meta = rbf.load_network(folder / f"{g}.npz")
-        nets[g], table5[g], held[g] = params, meta["table5"], meta["heldout"]
-    return TrainedNetworks(networks=nets, table5=table5, heldout=held,
-                           labels_source=meta.get("labels", "rubric"), num_examples=0,
-                           train_seconds={}, splits={}, examples={}, levels={},
-                           source="rubric")
-
-
 def _spearman(a, b) -> float:
     from scipy.stats import spearmanr
 
@@ -233,6 +231,10 @@ def main(argv=None) -> int:
                         help="take the rubric networks (and their recorded Table 5 and "
                              "held-out figures) from this folder, e.g. jaxgrasp/data/industrial "
                              "built by `python -m jaxgrasp.data.build`, instead of training")
+    parser.add_argument("--physics-networks", type=Path, default=None,
+                        help="take the physics networks from this folder (written by an "
+                             "earlier run's OUT/networks/physics with the same arguments) "
+                             "and rebuild their held-out split instead of training")
     parser.add_argument("--physics-max-examples", type=int, default=None,
                         help="cap per class of the physics source's examples")
     args = parser.parse_args(argv)
@@ -252,9 +254,13 @@ def main(argv=None) -> int:
     trained = {}
     for source in sources:
         if source == "rubric" and args.rubric_networks is not None:
-            trained[source] = _load_trained(args.rubric_networks)
-            print(f"\n[rubric] networks and their Table 5 / held-out records from "
-                  f"{args.rubric_networks} (trained by train_networks, same seed)", flush=True)
+            # the same held-out split rebuilt and scored; Table 5 from the files' records
+            trained[source] = train_networks(
+                seed=args.seed, labels="rubric", heldout=args.heldout, config_path=args.config,
+                trained={g: rbf.load_network(args.rubric_networks / f"{g}.npz")[::2]
+                         for g in GRIPPERS})
+            print(f"\n[rubric] networks from {args.rubric_networks} (trained by "
+                  f"train_networks, same seed); held-out split rebuilt and scored", flush=True)
             continue
         trained[source] = train_networks(
             seed=args.seed, labels="rubric" if source == "csv" else source,
@@ -264,14 +270,18 @@ def main(argv=None) -> int:
             workers=args.workers, config_path=args.config, progress=progress,
             max_examples=12 if args.smoke else (args.physics_max_examples
                                                  if source == "physics" else None),
-            choose_spread=not args.smoke)
+            choose_spread=not args.smoke,
+            trained=({g: rbf.load_network(args.physics_networks / f"{g}.npz")[::2]
+                      for g in GRIPPERS}
+                     if source == "physics" and args.physics_networks is not None else None))
         tr = trained[source]
         print(f"\n[{source}] {tr.num_examples} examples; labels: {tr.labels_source}",
               flush=True)
         for g in GRIPPERS:
             tr.table5[g]["train_seconds"] = tr.train_seconds[g]
             rbf.save_network(args.out / "networks" / source / f"{g}.npz", tr.networks[g],
-                             gripper=g, metadata={"table5": tr.table5[g], "labels": source})
+                             gripper=g, metadata={"table5": tr.table5[g], "labels": source,
+                                                  "heldout": tr.heldout[g]})
     table5, heldout, table6, sims = {}, {}, {}, {}
     yaml_obj = load_object_yaml("configs/objects/valve_housing.yaml")
     mesh_obj, mapping = _renumber(surfaces_from_mesh(examples.valve_housing_mesh()), yaml_obj)
@@ -303,7 +313,8 @@ def main(argv=None) -> int:
         else:
             lists = {name: [dict(rank=r.rank, surfaces=r.surfaces, gripper=r.gripper,
                                  judgement=r.judgement, score=r.score,
-                                 parameters=list(r.parameters))
+                                 parameters=list(r.parameters),
+                                 coverage=_coverage(tr.networks[r.gripper], r.parameters))
                             for r in rank_grasps(obj, tr.networks, task="none")]
                      for name, obj in (("yaml", yaml_obj), ("mesh", mesh_obj))}
         table6[source] = {}
@@ -319,8 +330,8 @@ def main(argv=None) -> int:
             m = mesh_rows[(_canonical(r["surfaces"]), r["gripper"])]
             print(f"{r['paper_rank']:>3} {r['surfaces']:<6} {r['gripper']:<9} "
                   f"{r['paper_judgement']:<22} | {str(r['rank']):>4} {str(r['judgement']):<22}"
-                  f" {str(r['rank_every_class']):>4} | mesh {str(m['rank']):>4} "
-                  f"{str(m['judgement'])}")
+                  f" {str(r['rank_every_class']):>4} cover {r['coverage'] or float('nan'):.2f}"
+                  f" | mesh {str(m['rank']):>4} {str(m['judgement'])}")
         for name in ("yaml", "mesh"):
             sm = table6[source][name]["summary"]
             print(f"[{source}/{name}] Kendall tau {sm['kendall_tau']:.3f} over {sm['matched']} "
@@ -349,25 +360,36 @@ def main(argv=None) -> int:
     if "rubric" in trained and "physics" in trained:
         rub, phy = trained["rubric"], trained["physics"]
         corr = {}
-        xs, ys = [], []
+        xs, ys, xu, yu = [], [], [], []
         for g in GRIPPERS:
-            test, _ = phy.splits[g]
-            exs = [phy.examples[g][i] for i in test]
+            # the rubric networks' held-out examples (never trained on) that were simulated
+            test, pool = rub.splits[g]
+            exs = [rub.examples[g][i] for i in test]
             rates = [phy.success_rates.get((e.example_id, e.gripper), np.nan) for e in exs]
             x = np.array([e.parameters for e in exs], np.float32)
             if not len(x):
                 continue
             _, level, score = rbf.predict(rub.networks[g], jnp.asarray(x))
             ok = np.isfinite(rates)
+            seen = {rub.examples[g][i].object_name for i in pool}
+            part_out = ok & np.array([e.object_name not in seen for e in exs])
             corr[g] = dict(n=int(ok.sum()), spearman=_spearman(np.asarray(score)[ok],
-                                                               np.asarray(rates)[ok]))
+                                                               np.asarray(rates)[ok]),
+                           n_parts_unseen=int(part_out.sum()),
+                           spearman_parts_unseen=_spearman(np.asarray(score)[part_out],
+                                                           np.asarray(rates)[part_out]))
             xs += list(np.asarray(score)[ok])
             ys += list(np.asarray(rates)[ok])
-        corr["all"] = dict(n=len(xs), spearman=_spearman(xs, ys))
+            xu += list(np.asarray(score)[part_out])
+            yu += list(np.asarray(rates)[part_out])
+        corr["all"] = dict(n=len(xs), spearman=_spearman(xs, ys), n_parts_unseen=len(xu),
+                           spearman_parts_unseen=_spearman(xu, yu))
         sims["heldout_rank_correlation"] = corr
-        print("\nRubric networks' judgement vs measured success rate on the physics source's "
-              "held-out examples (Spearman): " + ", ".join(
-                  f"{g} {v['spearman']:.3f} (n={v['n']})" for g, v in corr.items()))
+        print("\nRubric networks' judgement vs measured success rate on the rubric networks' "
+              "held-out examples that were simulated (Spearman): " + ", ".join(
+                  f"{g} {v['spearman']:.3f} (n={v['n']}; parts never trained on "
+                  f"{v['spearman_parts_unseen']:.3f}, n={v['n_parts_unseen']})"
+                  for g, v in corr.items()))
     common = dict(backend=jax.default_backend(), quick=args.quick, smoke=args.smoke,
                   seconds=time.time() - t0, sources=sources)
     _write_json(args.out / "table5.json", dict(table5=table5, **common))

@@ -130,7 +130,8 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
                    heldout: float = 0.2, labels_csv: str | Path | None = None,
                    cache: str | Path | None = None, workers: int = 1,
                    config_path: str | Path = DEFAULT_CONFIG, max_examples: int | None = None,
-                   choose_spread: bool = True, progress=None) -> TrainedNetworks:
+                   choose_spread: bool = True, progress=None,
+                   trained: dict | None = None) -> TrainedNetworks:
     """The Table 5 networks of every class, from the rubric, the simulator or a user's CSV.
 
     Args:
@@ -152,6 +153,10 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
         ``training.selection.spreads`` on an inner split of the training pool
         (:func:`select_spread`); False: the YAML's ``spread``.
       progress: optional ``(done, total)`` callback while simulating.
+      trained: ``{gripper: (RBFParams, metadata)}`` of networks made before by this function
+        with the same arguments (``save_network``'s files): nothing is trained; the same
+        held-out split is rebuilt and scored, and Table 5 comes from each file's recorded
+        ``table5`` (so the held-out rank correlation can be reported without retraining).
     Returns:
       :class:`TrainedNetworks`.
     """
@@ -228,15 +233,32 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
         selection = training.get("selection") or {}
         spread_scores = {}
         if choose_spread and selection.get("spreads") and len(pool) >= 10:
-            key, k_sel = jax.random.split(key)
+            key, k_sel = jax.random.split(key)  # drawn either way: the same later keys
+        if trained is not None:
+            params, meta = trained[g]
+            _, pred, _ = rbf.predict(params, x[test])
+            pred = np.asarray(pred)
+            exact = float(np.mean(pred == y[test])) if n_test else float("nan")
+            within = float(np.mean(np.abs(pred - y[test]) <= 1)) if n_test else float("nan")
+            recorded = meta.get("heldout", {})
+            cfg = dataclasses.replace(cfg, spread=float(recorded.get("spread", cfg.spread)))
+            report = rbf.TrainReport(**{k: meta["table5"][k] for k in (
+                "training_set_size", "neurons", "sse", "sse_refined", "goal_reached",
+                "rounds")}, validation_errors=tuple(meta["table5"]["validation_errors"]),
+                validation_sizes=())
+            spread_scores = recorded.get("spread_selection", {})
+        elif choose_spread and selection.get("spreads") and len(pool) >= 10:
             cfg, spread_scores = select_spread(k_sel, x, y, pool, config=cfg,
                                                spreads=tuple(selection["spreads"]),
                                                fraction=float(selection["inner_fraction"]))
-        params, report, exact, within = train_and_score(k_train, x, y, pool, test, config=cfg)
+        if trained is None:
+            params, report, exact, within = train_and_score(k_train, x, y, pool, test,
+                                                            config=cfg)
         # the final training must reach Table 5's goal: else the next spread in the inner
         # ranking (a training-set criterion; the test split decides nothing)
-        ranking = sorted(spread_scores, key=lambda k: (spread_scores[k][2], spread_scores[k][0],
-                                                       -spread_scores[k][1]), reverse=True)
+        ranking = [] if trained is not None else sorted(
+            spread_scores, key=lambda k: (spread_scores[k][2], spread_scores[k][0],
+                                          -spread_scores[k][1]), reverse=True)
         for alt in ranking[1:]:
             if report.goal_reached:
                 break
