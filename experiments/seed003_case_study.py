@@ -299,7 +299,7 @@ def main(argv=None) -> int:
                   f"{row['max_neurons']:>7} {row['neurons']:>4} | {fmt(p['neurons']):>4} "
                   f"{row['neurons'] / max(row['pool'], 1):>6.2f} {row['sse']:>7.2f} "
                   f"{row['sse_refined']:>7.2f} {str(row['goal_reached']):>5} "
-                  f"{tr.heldout[g]['spread']:>6}")
+                  f"{str(tr.heldout[g]['spread']):>6}")
         print(f"Held-out [{source}] (examples never seen in training)")
         for g, row in tr.heldout.items():
             print(f"{g:<10} n={row['test_examples']:>4}  exact {row['exact']:.3f}  within one "

@@ -1,8 +1,10 @@
-"""The physics labels' cache: written per chunk, so a stopped run resumes where it was."""
+"""The physics labels' cache (written per chunk, so a stopped run resumes where it was) and
+networks read back from files keeping their held-out split."""
 
 import pytest
 
 from jaxgrasp.compose import labels
+from jaxgrasp.compose.networks import train_networks
 from jaxgrasp.compose.labels import build_examples, example_objects, load_labels_csv
 
 
@@ -33,3 +35,19 @@ def test_cache_is_written_per_chunk_and_resumed(tmp_path, monkeypatch):
     assert len(levels) == 7 and sum(v == 8 for v in levels.values()) == 1
     assert {k: v for k, v in levels.items() if v != 8} == kept
     assert sorted(rates.values()) == [0.5] * 6 + [1.0]
+
+
+def test_networks_from_files_rebuild_the_same_heldout_split():
+    options = dict(seed=2, labels="rubric", grippers=("magnetic", "expandable"),
+                   max_examples=12, choose_spread=False)
+    first = train_networks(**options)
+    files = {g: (first.networks[g], {"table5": first.table5[g], "heldout": first.heldout[g]})
+             for g in first.networks}
+    again = train_networks(**options, trained=files)
+    for g in first.networks:
+        test, pool = first.splits[g]
+        assert list(again.splits[g][0]) == list(test) and len(test) > 0
+        assert again.heldout[g]["exact"] == first.heldout[g]["exact"]
+        assert again.heldout[g]["majority_baseline"] == first.heldout[g]["majority_baseline"]
+        assert again.table5[g]["neurons"] == first.table5[g]["neurons"]
+        assert again.networks[g] is first.networks[g]  # nothing was trained

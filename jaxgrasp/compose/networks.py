@@ -292,7 +292,9 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
                        balanced_exact=balanced,
                        balanced_majority=1.0 / len(np.unique(y[test])) if n_test else float("nan"),
                        majority_baseline=baseline, majority_within_one=base_within,
-                       majority_label=rbf.JUDGEMENTS[majority], spread=cfg.spread,
+                       majority_label=rbf.JUDGEMENTS[majority],
+                       spread=(cfg.spread if trained is None
+                               else trained[g][1].get("heldout", {}).get("spread")),
                        spread_selection=spread_scores,
                        neurons_per_example=report.neurons / max(report.training_set_size, 1),
                        goal_reached=report.goal_reached)
