@@ -117,9 +117,14 @@ def prepare(depth, fx, fy, cx, cy, cfg):
     return dense, pts, nrm, measured & nvalid, measured
 
 
-def rotate(dense, points, nrm, contact, measured, angles):
+def canvas_side(h, w, canvas="full"):
+    """The canvas side: the whole image's diagonal ("full") or max(h, w) ("inscribed")."""
+    return int(math.ceil(math.hypot(h, w))) if canvas == "full" else int(max(h, w))
+
+
+def rotate(dense, points, nrm, contact, measured, angles, canvas="full"):
     h, w = dense.shape
-    size = int(math.ceil(math.hypot(h, w)))
+    size = canvas_side(h, w, canvas)
     centre = 0.5 * (size - 1)
     out = {k: [] for k in ("depth", "points", "normals", "contact", "hole")}
     for angle in angles:
@@ -330,10 +335,10 @@ def finger_floor(canvas, cfg, g):
     return min(finger, palm + cfg.max_grasp_depth)
 
 
-def rotate_fast(dense, points, nrm, contact, measured, angles):
+def rotate_fast(dense, points, nrm, contact, measured, angles, canvas="full"):
     """:func:`rotate` with NumPy index arrays instead of pixel loops (same result)."""
     h, w = dense.shape
-    size = int(math.ceil(math.hypot(h, w)))
+    size = canvas_side(h, w, canvas)
     centre = 0.5 * (size - 1)
     dr, dq = np.meshgrid(np.arange(size) - centre, np.arange(size) - centre, indexing="ij")
     out = {k: [] for k in ("depth", "points", "normals", "contact", "hole")}
@@ -396,7 +401,8 @@ def search_reference_fast(depth, fx, fy, cx, cy, cfg, theta):
     fx, fy, cx, cy = fx / f, fy / f, (cx - off) / f, (cy - off) / f
     pts = deproject(dense, fx, fy, cx, cy)
     nrm, nvalid = normals_fast(dense, fx, fy, cx, cy)
-    canvas = rotate_fast(dense, pts, nrm, measured & nvalid, measured, cfg.angles)
+    canvas = rotate_fast(dense, pts, nrm, measured & nvalid, measured, cfg.angles,
+                         cfg.canvas_kind())
     return planar_search(np.asarray(theta, np.float64), canvas, cfg)
 
 
@@ -417,3 +423,18 @@ def fill_lowest(depth, known, iterations):
                     new_d[r, c], new_k[r, c] = max(vals), True
         d, k = new_d, new_k
     return d, k
+
+
+def inverse_cdf_draw(log_weight, u):
+    """Plain-NumPy inverse-CDF draw (the pair stage's sampler): for each uniform u in (0, 1],
+    the first index whose cumulative weight reaches u x the total. ``log_weight`` ``[n]`` (one
+    distribution for every u) or ``[S, n]`` (one per row); -inf = weight 0."""
+    log_weight = np.asarray(log_weight, np.float64)
+    rows = log_weight if log_weight.ndim == 2 else np.broadcast_to(log_weight, (len(u), len(log_weight)))
+    out = []
+    for lw, x in zip(rows, np.asarray(u, np.float64)):
+        finite = np.isfinite(lw)
+        top = lw[finite].max() if finite.any() else 0.0
+        cdf = np.cumsum(np.where(finite, np.exp(np.where(finite, lw, 0.0) - top), 0.0))
+        out.append(min(int(np.sum(cdf < x * cdf[-1])), len(lw) - 1))
+    return np.asarray(out)

@@ -121,7 +121,7 @@ def canvas_of(depth, cfg=CFG, camera=CAM):
 def ref_canvas(depth, cfg=CFG, camera=CAM):
     prepared = ref.prepare(np.asarray(depth, np.float64), float(camera.fx), float(camera.fy),
                            float(camera.cx), float(camera.cy), cfg)
-    return ref.rotate(*prepared, cfg.angles)
+    return ref.rotate(*prepared, cfg.angles, cfg.canvas_kind())
 
 
 @jax.jit
@@ -175,7 +175,9 @@ def test_dense_depth_matches_reference():
 def test_canvas_matches_reference(box_scene):
     _, stages, r_canvas = box_scene
     canvas = stages["canvas"]
-    assert canvas.depth.shape == (4, ps.canvas_size(40, 48), ps.canvas_size(40, 48))
+    side = ps.canvas_size(40, 48, CFG.canvas_kind())
+    assert CFG.canvas_kind() == "full" and side == 63  # the camera view's default
+    assert canvas.depth.shape == (4, side, side)
     np.testing.assert_array_equal(np.asarray(canvas.contact), r_canvas["contact"])
     np.testing.assert_array_equal(np.asarray(canvas.hole), r_canvas["hole"])
     np.testing.assert_allclose(np.asarray(canvas.depth), r_canvas["depth"], atol=2e-5)
@@ -188,6 +190,60 @@ def test_canvas_matches_reference(box_scene):
                             CFG.smooth_radius)[0]
     np.testing.assert_allclose(np.asarray(canvas.depth[0, r0:r0 + 40, c0:c0 + 48]), dense,
                                atol=2e-5)
+
+
+def test_inscribed_canvas_matches_reference_jit_vmap(box_scene):
+    """The top view's default canvas (max(h, w)): the reference's, under jit and vmap."""
+    depth = box_scene[0]
+    cfg = CFG.replace(canvas="inscribed")
+    assert cfg.canvas_kind() == "inscribed" and CFG.replace(view="top").canvas_kind() == \
+        "inscribed"
+    r_canvas = ref_canvas(depth, cfg)
+    one = jax.jit(lambda d: canvas_of(d, cfg))(jnp.asarray(depth))
+    two = jax.jit(jax.vmap(lambda d: canvas_of(d, cfg)))(jnp.stack([jnp.asarray(depth)] * 2))
+    assert one.depth.shape == (4, 48, 48)
+    for canvas in (one, jax.tree.map(lambda x: x[1], two)):
+        np.testing.assert_array_equal(np.asarray(canvas.contact), r_canvas["contact"])
+        np.testing.assert_array_equal(np.asarray(canvas.hole), r_canvas["hole"])
+        np.testing.assert_allclose(np.asarray(canvas.depth), r_canvas["depth"], atol=2e-5)
+        np.testing.assert_allclose(np.asarray(canvas.points), r_canvas["points"], atol=2e-5)
+    # 0 degrees keeps the whole image; at 45 degrees only the central disc is on the canvas.
+    assert int(r_canvas["contact"][0].sum()) >= int(r_canvas["contact"][1].sum())
+    dense = ref.dense_depth(depth, 1, cfg.fill_iterations, cfg.smooth_sigma,
+                            cfg.smooth_radius)[0]
+    np.testing.assert_allclose(np.asarray(one.depth[0, 4:44, :]), dense, atol=2e-5)
+    best, best_k = jax.jit(lambda c: ps.planar_search(PARAMS, c, config=cfg))(one)
+    r_best, _ = ref.planar_search(np.ones(3), r_canvas, cfg)
+    assert (np.isfinite(np.asarray(best)) != np.isfinite(r_best)).mean() < 2e-3
+
+
+def test_pair_sampler_matches_reference_jit_vmap():
+    """The inverse-CDF draw of sample_pairs: the NumPy reference's indices (same uniforms),
+    frequencies in proportion to the weights, never an entry of weight 0."""
+    from jaxgrasp.planners.planar_slices.pairs import _draw
+
+    rng = np.random.default_rng(1)
+    w = rng.uniform(0.1, 2.0, 40)
+    w[rng.random(40) < 0.4] = 0.0
+    lw = np.where(w > 0, np.log(np.where(w > 0, w, 1.0)), -np.inf).astype(np.float32)
+    key = jax.random.key(5)
+    u = np.asarray(jax.random.uniform(key, (4000,), minval=1e-7, maxval=1.0))
+    one = np.asarray(jax.jit(lambda k, x: _draw(k, x, (4000,)))(key, jnp.asarray(lw)))
+    np.testing.assert_array_equal(one, ref.inverse_cdf_draw(lw, u))
+    assert np.all(w[one] > 0)
+    freq = np.bincount(one, minlength=40) / 4000
+    np.testing.assert_allclose(freq, w / w.sum(), atol=0.025)
+    # one distribution per row, and under vmap over keys and weights
+    rows = np.stack([lw, lw[::-1], np.full(40, -np.inf, np.float32)])
+    per_row = np.asarray(jax.jit(lambda k, x: _draw(k, x, (3,)))(key, jnp.asarray(rows)))
+    u3 = np.asarray(jax.random.uniform(key, (3,), minval=1e-7, maxval=1.0))
+    np.testing.assert_array_equal(per_row, ref.inverse_cdf_draw(rows, u3))
+    keys = jax.random.split(key, 2)
+    batched = np.asarray(jax.jit(jax.vmap(lambda k, x: _draw(k, x, (50,))))(
+        keys, jnp.stack([jnp.asarray(lw)] * 2)))
+    for b in range(2):
+        ub = np.asarray(jax.random.uniform(keys[b], (50,), minval=1e-7, maxval=1.0))
+        np.testing.assert_array_equal(batched[b], ref.inverse_cdf_draw(lw, ub))
 
 
 def test_planar_search_matches_reference(box_scene):

@@ -12,8 +12,11 @@ written for one depth map:
    measured pixels is kept; contacts are only ever placed on measured pixels.
 2. Rotated slices (:func:`rotate_maps`, ``views.py``): for each search angle the dense depth,
    its 3D points and normals (camera frame, computed once on the unrotated map) are resampled
-   (nearest neighbour) on a square canvas of side ``ceil(hypot(h, w))`` that holds any
-   rotation of the image. Canvas column direction at angle a is (cos a, sin a) in (row,
+   (nearest neighbour) on a square canvas: in the top view of side ``max(h, w)``
+   (``canvas="inscribed"``: every rotation of the central disc of that diameter, half the
+   pixels of the full canvas; the grid's corners outside the disc, table at the edge of the
+   top view, are searched at 0 and 90 degrees only), in the camera view of side
+   ``ceil(hypot(h, w))`` (``canvas="full"``), which holds any rotation of the whole image. Canvas column direction at angle a is (cos a, sin a) in (row,
    column) of the image, so 0 degrees searches down the image columns and 90 degrees along the
    rows, as in Fig. 5.
 3. Planar grasps (:func:`planar_search`, ``planar.py``): along every canvas column, every

@@ -69,6 +69,14 @@ class PlanarSlicesConfig:
         scene (the world points binned on a ``grid_size``^2 grid of ``grid_resolution`` metres
         per cell around their centroid, height = highest point per cell; world +z must be the
         table normal), ``"camera"`` searches the camera's own depth map.
+      canvas: side of the rotated slices' square canvas: ``"inscribed"`` (``max(h, w)`` of
+        the searched map, which holds every rotation of the central disc of that diameter:
+        half the pixels, so half the search time, of ``"full"``; the map's corners outside
+        the disc are searched at 0 and 90 degrees only), ``"full"`` (``ceil(hypot(h, w))``:
+        every rotation of the whole map, the layout before issue 12) or ``"auto"`` (default:
+        ``"inscribed"`` for the top view, a square grid centred on the scene's points whose
+        corners are table, ``"full"`` for the camera view, where an object may fill the
+        image's corners). :meth:`canvas_kind` resolves it.
       grid_size: the top view's grid side (cells, static).
       grid_resolution: the top view's metres per cell when the kernel runs on this config
         alone (:meth:`Sizes.of_config`); the planner's ``prepare`` chooses it per scene, as an
@@ -153,6 +161,7 @@ class PlanarSlicesConfig:
 
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
     view: str = "top"
+    canvas: str = "auto"
     approach: str = "vertical"
     grid_size: int = 160
     grid_resolution: float = 0.006
@@ -206,6 +215,7 @@ class PlanarSlicesConfig:
             raise ValueError(f"PlanarSlicesConfig.angles must be finite numbers, got {angles}")
         object.__setattr__(self, "angles", angles)
         validate(self, view=Bound(choices=("top", "camera")),
+                 canvas=Bound(choices=("auto", "inscribed", "full")),
                  approach=Bound(choices=("contacts", "vertical")),
                  top_fill=Bound(choices=("lowest", "average")),
                  placement=Bound(choices=("wrap", "enclose", "contacts")),
@@ -233,6 +243,12 @@ class PlanarSlicesConfig:
         if self.num_samples < self.nms_pool:
             raise ValueError(f"PlanarSlicesConfig.num_samples ({self.num_samples}) must be >= "
                              f"nms_pool ({self.nms_pool})")
+
+    def canvas_kind(self) -> str:
+        """``"inscribed"`` or ``"full"``: :attr:`canvas` with ``"auto"`` resolved by the view."""
+        if self.canvas != "auto":
+            return self.canvas
+        return "inscribed" if self.view == "top" else "full"
 
     def replace(self, **changes: Any) -> PlanarSlicesConfig:
         """A copy with ``changes`` (validated again)."""

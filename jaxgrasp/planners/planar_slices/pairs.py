@@ -32,9 +32,39 @@ def _log_weight(score, mask):
     return jnp.where(ok, jnp.log(jnp.where(ok, score, 1.0)), -jnp.inf)
 
 
+def _draw(key, log_weight, shape: tuple[int]):
+    """Indices into the last axis of ``log_weight`` drawn in proportion to exp(log_weight).
+
+    Inverse-CDF sampling: one uniform per draw against the cumulative weights (the count of
+    cumulative sums below it), instead of ``jax.random.categorical``'s Gumbel noise for every
+    (draw, entry) pair, which dominated the pair stage on CPU. ``log_weight`` ``[n]`` gives
+    ``shape`` = ``[S]`` draws from one distribution; ``[S, n]`` one draw per row (``shape``
+    = ``[S]``). Entries of weight 0 are never drawn while some
+    weight is positive; with none the index is arbitrary (callers mask it).
+    """
+    finite = jnp.isfinite(log_weight)
+    top = jnp.max(jnp.where(finite, log_weight, -1e30), -1, keepdims=True)
+    w = jnp.where(finite, jnp.exp(jnp.where(finite, log_weight, 0.0) - top), 0.0)
+    cdf = jnp.cumsum(w, -1)
+    total = cdf[..., -1:]
+    u = jax.random.uniform(key, shape, minval=1e-7, maxval=1.0)
+    if cdf.ndim == 1:  # one distribution for every draw
+        index = jnp.sum(cdf[None, :] < u[:, None] * total[None, :], -1)
+    else:  # one distribution per row
+        index = jnp.sum(cdf < u[:, None] * total, -1)
+    return jnp.minimum(index, log_weight.shape[-1] - 1).astype(jnp.int32)
+
+
 def sample_pairs(key, planar: PlanarGrasp, *, config: PlanarSlicesConfig,
                  sizes: Sizes | None = None):
     """Draws ``num_samples`` pairs (mu, eta) of similar planar grasps, weighted by J_g.
+
+    g^eta is drawn among the planar grasps of g^mu's search angle: ``planar`` is laid out
+    angle-major as :func:`~jaxgrasp.planners.planar_slices.planar.top_planar` flattens it
+    (N = A n, the n grasps of angle a at ``a n .. a n + n - 1``), so each draw looks at the
+    n grasps of one block instead of all N (A times less work and fewer random numbers than
+    the [S, N] draw it replaces; the same distribution). A flat array of any other length is
+    searched whole (one block).
 
     Args:
       key: PRNG key.
@@ -46,29 +76,32 @@ def sample_pairs(key, planar: PlanarGrasp, *, config: PlanarSlicesConfig,
     key_mu, key_eta = jax.random.split(key)
     score = jax.lax.stop_gradient(planar.score)
     weight = _log_weight(score, planar.feasible)
-    mu = jax.random.categorical(key_mu, weight, shape=(config.num_samples,))
+    mu = _draw(key_mu, weight, (config.num_samples,))
+    n = score.shape[0]
+    num_angles = len(config.angles)
+    block = n // num_angles if n % num_angles == 0 else n
+    cand = (mu // block * block)[:, None] + jnp.arange(block)[None, :]  # [S, n]
     centre = jax.lax.stop_gradient(planar.centre)
-    sep_vec = centre[None, :, :] - centre[mu][:, None, :]
+    sep_vec = centre[cand] - centre[mu][:, None, :]
     sep = safe_norm(sep_vec)
     direction = safe_normalize(sep_vec)
     cosine = jnp.abs(jnp.sum(direction * planar.closing[mu][:, None, :], -1))
     target = sizes.pad_width + config.pad_margin
-    n = score.shape[0]
     compatible = (
-        planar.feasible[None, :]
-        & (planar.angle[None, :] == planar.angle[mu][:, None])
-        & (jnp.arange(n)[None, :] != mu[:, None])
-        & (jnp.abs(planar.grasp_depth[None, :] - planar.grasp_depth[mu][:, None])
+        planar.feasible[cand]
+        & (planar.angle[cand] == planar.angle[mu][:, None])
+        & (cand != mu[:, None])
+        & (jnp.abs(planar.grasp_depth[cand] - planar.grasp_depth[mu][:, None])
            <= config.similar_grasp_depth)
-        & (jnp.abs(planar.spread[None, :] - planar.spread[mu][:, None]) <= config.similar_spread)
+        & (jnp.abs(planar.spread[cand] - planar.spread[mu][:, None]) <= config.similar_spread)
         & (jnp.abs(sep - target) <= config.separation_tolerance)
         & (cosine <= config.max_pair_cosine)
     )
-    eta_weight = jnp.where(compatible, jnp.broadcast_to(weight[None, :], compatible.shape),
-                           -jnp.inf)
-    eta = jax.random.categorical(key_eta, eta_weight, axis=-1)
+    eta_weight = jnp.where(compatible, weight[cand], -jnp.inf)
+    local = _draw(key_eta, eta_weight, (config.num_samples,))
+    eta = jnp.take_along_axis(cand, local[:, None], axis=1)[:, 0]
     ok = jnp.isfinite(weight[mu]) & jnp.any(compatible & jnp.isfinite(eta_weight), -1)
-    ok = ok & compatible[jnp.arange(config.num_samples), eta]
+    ok = ok & jnp.take_along_axis(compatible, local[:, None], axis=1)[:, 0]
     return mu, eta, ok
 
 

@@ -51,9 +51,19 @@ class Canvas(NamedTuple):
 # ----------------------------------------------------------------------------- stage 1-2
 
 
-def canvas_size(height: int, width: int) -> int:
-    """Side of the square canvas that holds any rotation of an ``height x width`` image."""
-    return int(math.ceil(math.hypot(height, width)))
+def canvas_size(height: int, width: int, canvas: str = "full") -> int:
+    """Side of the square canvas of an ``height x width`` image.
+
+    ``canvas="full"``: ``ceil(hypot(h, w))``, which holds any rotation of the whole image;
+    ``"inscribed"``: ``max(h, w)``, which holds every rotation of the disc of diameter
+    ``max(h, w)`` about the image centre (the image's corners outside that disc are searched
+    only at the angles that keep them on the canvas: 0 and 90 degrees for a square).
+    """
+    if canvas == "full":
+        return int(math.ceil(math.hypot(height, width)))
+    if canvas == "inscribed":
+        return int(max(height, width))
+    raise ValueError(f"canvas must be 'full' or 'inscribed', got {canvas!r}")
 
 
 def downsample_factor(config: PlanarSlicesConfig, width: int) -> int:
@@ -182,10 +192,11 @@ def rotate_maps(dense, points, normals, contact, measured, *, config: PlanarSlic
     """Resamples the maps of one scene on one square canvas per search angle (nearest).
 
     Returns:
-      :class:`Canvas` with arrays ``[A, D, D, ...]``, D = :func:`canvas_size`.
+      :class:`Canvas` with arrays ``[A, D, D, ...]``, D = :func:`canvas_size` of
+      ``config.canvas`` (:meth:`PlanarSlicesConfig.canvas_kind`).
     """
     h, w = dense.shape
-    size = canvas_size(h, w)
+    size = canvas_size(h, w, config.canvas_kind())
     idx = [_rotation_indices(h, w, a, size) for a in config.angles]
     rows = jnp.asarray(np.stack([i[0] for i in idx]))
     cols = jnp.asarray(np.stack([i[1] for i in idx]))
