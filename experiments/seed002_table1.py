@@ -52,7 +52,8 @@ OBJECTS = ("mug", "dome", "link", "foam_block", "cup", "bowl")
 PAPER_NAMES = {"mug": "Mug", "dome": "Helmet", "link": "Robot arm", "foam_block": "Foam",
                "cup": "Cup", "bowl": "Bowl"}
 PAPER = {"mug": 90, "dome": 95, "link": 85, "foam_block": 95, "cup": 90, "bowl": 95}
-PLANNERS = ("planar_slices", "pca", "antipodal")
+ALL_PLANNERS = ("planar_slices", "pca", "antipodal")
+PLANNERS: list[str] = list(ALL_PLANNERS)  # --planners narrows it (planar_slices first)
 
 
 PLANAR_OPTIONS: dict = {}
@@ -167,8 +168,9 @@ def markdown(result: dict) -> str:
              f"{result['camera'][1]} x {result['camera'][0]} depth, sensor noise on. Each "
              "cell: success under the papers' rule (lifted and held) / the strict rule (no "
              "touch on the approach, no slip).", "",
-             "| object | paper (Klingbeil 2011) | planar_slices | PCA | antipodal |",
-             "|---|---|---|---|---|"]
+             "| object | paper (Klingbeil 2011) | " + " | ".join(
+                 {"pca": "PCA"}.get(p, p) for p in PLANNERS) + " |",
+             "|---|---|" + "---|" * len(PLANNERS)]
     means = {p: [] for p in PLANNERS}
     for obj in OBJECTS:
         if obj not in result["objects"]:
@@ -238,10 +240,17 @@ def main(argv=None) -> int:
                         help="depth image width (height = 3/4 of it)")
     parser.add_argument("--planar-options", default="{}",
                         help='JSON options for planar_slices, e.g. \'{"approach": "vertical"}\'')
+    parser.add_argument("--planners", nargs="*", default=list(ALL_PLANNERS),
+                        help="planners to run on the same scenes (default: all three; "
+                             "planar_slices, if named, is the contact sheet's)")
     parser.add_argument("--compare-stiff", action="store_true",
                         help="also execute each grasp with the stiff approach (before issue 13)")
     args = parser.parse_args(argv)
     COMPARE_STIFF[0] = args.compare_stiff
+    unknown_planners = sorted(set(args.planners) - set(ALL_PLANNERS))
+    if unknown_planners or not args.planners:
+        parser.error(f"--planners: unknown {unknown_planners}; known: {list(ALL_PLANNERS)}")
+    PLANNERS[:] = [p for p in ALL_PLANNERS if p in args.planners]
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     PLANAR_OPTIONS.update(json.loads(args.planar_options))
     if args.quick:
@@ -261,7 +270,8 @@ def main(argv=None) -> int:
     result = dict(format_version=FORMAT_VERSION, experiment="seed002_table1",
                   trials=args.trials, seed=args.seed, backend="mujoco",
                   camera=[camera.height, camera.width],
-                  gripper=gripper.name, planar_options=PLANAR_OPTIONS, objects={},
+                  gripper=gripper.name, planar_options=PLANAR_OPTIONS, planners=PLANNERS,
+                  objects={},
                   per_trial={}, paper=PAPER)
     t_start = time.time()
     for obj in args.objects:

@@ -298,7 +298,7 @@ def score_pair(theta, discount_scale, canvas, cfg, mu, eta):
     if cfg.placement == "wrap":  # below the widest point: the interior pixels by the contacts
         edge = max(edge_depth(canvas, g) for g in (mu, eta))
         want = max(want, edge + cfg.wrap_margin)
-    tip = min(want, top + cfg.max_grasp_depth - cfg.floor_margin, floor - cfg.floor_margin)
+    tip = min(want, top + cfg.max_grasp_depth - cfg.palm_margin, floor - cfg.floor_margin)
     if tip - top < cfg.min_enclosed:
         score = -np.inf
     target = centre.copy()

@@ -87,7 +87,8 @@ Reconstructions (the paper gives the quantities in words and figures only):
   ``finger_gap .. finger_reach`` outside each contact of both planar grasps: where the
   opened fingers descend); ``floor_p`` = the nearest surface within ``palm_reach`` outside the
   contacts (the palm is delta_max = finger_depth behind the fingertips);
-  ``tip = min(top + delta_des, floor_f - floor_margin, floor_p + delta_max - floor_margin)``.
+  ``tip = min(top + delta_des, floor_f - floor_margin, floor_p + delta_max - floor_margin,
+  top + delta_max - palm_margin)``.
   The pair is invalid when ``tip - top < min_enclosed``. The fingertips go to the pair centre
   moved along the view axis to depth ``tip``; the origin (pad centre) is ``pad_standoff`` =
   pad_height / 2 back along the approach. ``width = spread + 2 width_margin`` (the measured

@@ -55,6 +55,7 @@ _POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "des
 _NON_NEGATIVE_FLOATS = ("smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                         "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
                         "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin",
+                        "palm_margin",
                         "min_enclosed")
 _ANY_FLOATS = ("min_normal_alignment", "max_pair_cosine", "nms_angle")
 
@@ -155,6 +156,8 @@ class PlanarSlicesConfig:
       palm_reach: pixels up to this far outside each contact are under the palm.
       finger_pixels: static number of pixels scanned outside each contact.
       floor_margin: fingertips (and palm) stay this far above the surfaces below them.
+      palm_margin: the palm (delta_max behind the fingertips) stays this far above the
+        object's top between the contacts: tip <= top + delta_max - palm_margin.
       min_enclosed: smallest enclosed length ``tip - top`` of a valid grasp.
       surrogate_temperature: softmax temperature of :func:`surrogate_score`.
     """
@@ -206,6 +209,7 @@ class PlanarSlicesConfig:
     finger_pixels: int = 12
     floor_margin: float = 0.005
     wrap_margin: float = 0.005
+    palm_margin: float = 0.005
     min_enclosed: float = 0.005
     surrogate_temperature: float = 0.1
 

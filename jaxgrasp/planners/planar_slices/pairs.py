@@ -208,7 +208,7 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
     interior pixels next to the contacts (the widest point seen from above: a lying
     cylinder's equator, so that the fingers close under it instead of pushing on its upper
     half); tip = min(max(top + delta_des, edge + wrap_margin), top + delta_max -
-    floor_margin, floor - floor_margin); enclosed = tip - top.
+    palm_margin, floor - floor_margin); enclosed = tip - top.
     """
     size = canvas.depth.shape[1]
 
@@ -244,7 +244,7 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
     want = top + config.desired_grasp_depth
     if config.placement == "wrap":
         want = jnp.maximum(want, jnp.maximum(edge_of(g_mu), edge_of(g_eta)) + config.wrap_margin)
-    palm = top + sizes.max_grasp_depth - config.floor_margin  # the palm stays above the top
+    palm = top + sizes.max_grasp_depth - config.palm_margin  # the palm stays above the top
     tip = jnp.minimum(jnp.minimum(want, palm), floor - config.floor_margin)
     return tip, tip - top
 
