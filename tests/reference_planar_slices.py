@@ -430,7 +430,8 @@ def inverse_cdf_draw(log_weight, u):
     the first index whose cumulative weight reaches u x the total. ``log_weight`` ``[n]`` (one
     distribution for every u) or ``[S, n]`` (one per row); -inf = weight 0."""
     log_weight = np.asarray(log_weight, np.float64)
-    rows = log_weight if log_weight.ndim == 2 else np.broadcast_to(log_weight, (len(u), len(log_weight)))
+    rows = (log_weight if log_weight.ndim == 2
+            else np.broadcast_to(log_weight, (len(u), len(log_weight))))
     out = []
     for lw, x in zip(rows, np.asarray(u, np.float64)):
         finite = np.isfinite(lw)

@@ -16,9 +16,9 @@ written for one depth map:
    (``canvas="inscribed"``: every rotation of the central disc of that diameter, half the
    pixels of the full canvas; the grid's corners outside the disc, table at the edge of the
    top view, are searched at 0 and 90 degrees only), in the camera view of side
-   ``ceil(hypot(h, w))`` (``canvas="full"``), which holds any rotation of the whole image. Canvas column direction at angle a is (cos a, sin a) in (row,
-   column) of the image, so 0 degrees searches down the image columns and 90 degrees along the
-   rows, as in Fig. 5.
+   ``ceil(hypot(h, w))`` (``canvas="full"``), which holds any rotation of the whole image.
+   Canvas column direction at angle a is (cos a, sin a) in (row, column) of the image, so 0
+   degrees searches down the image columns and 90 degrees along the rows, as in Fig. 5.
 3. Planar grasps (:func:`planar_search`, ``planar.py``): along every canvas column, every
    pixel pair (i, j = i + k), 1 <= k <= B (the band, an array chosen per scene in
    ``prepare``, at most the static bucket ``config.band``), is scored with the paper's
