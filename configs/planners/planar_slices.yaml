@@ -6,6 +6,7 @@ format_version: 1
 config:
   angles: [0.0, 45.0, 90.0, 135.0]   # search angles (paper: 0, 45, 90, 135)
   view: top                # virtual top-down depth map of the scene ("camera": the camera's own)
+  canvas: auto             # rotated slices' canvas: top view "inscribed" (max(h, w): the central disc at every angle), camera view "full" (ceil(hypot(h, w)))
   approach: vertical       # +z = world down; "contacts": normal of the contacts' plane (u)
   grid_size: 160           # top view: cells per side
   grid_resolution: 0.006   # top view: metres per cell (prepare chooses it per scene, as an array)
@@ -49,6 +50,7 @@ config:
   palm_reach: 0.04         # palm: pixels up to this far outside each contact stay finger_depth below it
   finger_pixels: 12        # static number of pixels scanned outside each contact
   floor_margin: 0.005      # fingertips stay this far above the floor
+  palm_margin: 0.005       # the palm (finger_depth behind the tips) stays this far above the object's top
   wrap_margin: 0.005       # placement wrap: fingertips this far below the widest point seen from above
   min_enclosed: 0.005      # a grasp must enclose at least this much of the object (tip - top)
   surrogate_temperature: 0.1

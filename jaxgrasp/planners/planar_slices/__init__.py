@@ -12,10 +12,13 @@ written for one depth map:
    measured pixels is kept; contacts are only ever placed on measured pixels.
 2. Rotated slices (:func:`rotate_maps`, ``views.py``): for each search angle the dense depth,
    its 3D points and normals (camera frame, computed once on the unrotated map) are resampled
-   (nearest neighbour) on a square canvas of side ``ceil(hypot(h, w))`` that holds any
-   rotation of the image. Canvas column direction at angle a is (cos a, sin a) in (row,
-   column) of the image, so 0 degrees searches down the image columns and 90 degrees along the
-   rows, as in Fig. 5.
+   (nearest neighbour) on a square canvas: in the top view of side ``max(h, w)``
+   (``canvas="inscribed"``: every rotation of the central disc of that diameter, half the
+   pixels of the full canvas; the grid's corners outside the disc, table at the edge of the
+   top view, are searched at 0 and 90 degrees only), in the camera view of side
+   ``ceil(hypot(h, w))`` (``canvas="full"``), which holds any rotation of the whole image.
+   Canvas column direction at angle a is (cos a, sin a) in (row, column) of the image, so 0
+   degrees searches down the image columns and 90 degrees along the rows, as in Fig. 5.
 3. Planar grasps (:func:`planar_search`, ``planar.py``): along every canvas column, every
    pixel pair (i, j = i + k), 1 <= k <= B (the band, an array chosen per scene in
    ``prepare``, at most the static bucket ``config.band``), is scored with the paper's
@@ -84,7 +87,8 @@ Reconstructions (the paper gives the quantities in words and figures only):
   ``finger_gap .. finger_reach`` outside each contact of both planar grasps: where the
   opened fingers descend); ``floor_p`` = the nearest surface within ``palm_reach`` outside the
   contacts (the palm is delta_max = finger_depth behind the fingertips);
-  ``tip = min(top + delta_des, floor_f - floor_margin, floor_p + delta_max - floor_margin)``.
+  ``tip = min(top + delta_des, floor_f - floor_margin, floor_p + delta_max - floor_margin,
+  top + delta_max - palm_margin)``.
   The pair is invalid when ``tip - top < min_enclosed``. The fingertips go to the pair centre
   moved along the view axis to depth ``tip``; the origin (pad centre) is ``pad_standoff`` =
   pad_height / 2 back along the approach. ``width = spread + 2 width_margin`` (the measured

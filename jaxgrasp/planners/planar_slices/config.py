@@ -55,6 +55,7 @@ _POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "des
 _NON_NEGATIVE_FLOATS = ("smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                         "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
                         "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin",
+                        "palm_margin",
                         "min_enclosed")
 _ANY_FLOATS = ("min_normal_alignment", "max_pair_cosine", "nms_angle")
 
@@ -69,6 +70,14 @@ class PlanarSlicesConfig:
         scene (the world points binned on a ``grid_size``^2 grid of ``grid_resolution`` metres
         per cell around their centroid, height = highest point per cell; world +z must be the
         table normal), ``"camera"`` searches the camera's own depth map.
+      canvas: side of the rotated slices' square canvas: ``"inscribed"`` (``max(h, w)`` of
+        the searched map, which holds every rotation of the central disc of that diameter:
+        half the pixels, so half the search time, of ``"full"``; the map's corners outside
+        the disc are searched at 0 and 90 degrees only), ``"full"`` (``ceil(hypot(h, w))``:
+        every rotation of the whole map, the layout before issue 12) or ``"auto"`` (default:
+        ``"inscribed"`` for the top view, a square grid centred on the scene's points whose
+        corners are table, ``"full"`` for the camera view, where an object may fill the
+        image's corners). :meth:`canvas_kind` resolves it.
       grid_size: the top view's grid side (cells, static).
       grid_resolution: the top view's metres per cell when the kernel runs on this config
         alone (:meth:`Sizes.of_config`); the planner's ``prepare`` chooses it per scene, as an
@@ -147,12 +156,15 @@ class PlanarSlicesConfig:
       palm_reach: pixels up to this far outside each contact are under the palm.
       finger_pixels: static number of pixels scanned outside each contact.
       floor_margin: fingertips (and palm) stay this far above the surfaces below them.
+      palm_margin: the palm (delta_max behind the fingertips) stays this far above the
+        object's top between the contacts: tip <= top + delta_max - palm_margin.
       min_enclosed: smallest enclosed length ``tip - top`` of a valid grasp.
       surrogate_temperature: softmax temperature of :func:`surrogate_score`.
     """
 
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
     view: str = "top"
+    canvas: str = "auto"
     approach: str = "vertical"
     grid_size: int = 160
     grid_resolution: float = 0.006
@@ -197,6 +209,7 @@ class PlanarSlicesConfig:
     finger_pixels: int = 12
     floor_margin: float = 0.005
     wrap_margin: float = 0.005
+    palm_margin: float = 0.005
     min_enclosed: float = 0.005
     surrogate_temperature: float = 0.1
 
@@ -206,6 +219,7 @@ class PlanarSlicesConfig:
             raise ValueError(f"PlanarSlicesConfig.angles must be finite numbers, got {angles}")
         object.__setattr__(self, "angles", angles)
         validate(self, view=Bound(choices=("top", "camera")),
+                 canvas=Bound(choices=("auto", "inscribed", "full")),
                  approach=Bound(choices=("contacts", "vertical")),
                  top_fill=Bound(choices=("lowest", "average")),
                  placement=Bound(choices=("wrap", "enclose", "contacts")),
@@ -233,6 +247,12 @@ class PlanarSlicesConfig:
         if self.num_samples < self.nms_pool:
             raise ValueError(f"PlanarSlicesConfig.num_samples ({self.num_samples}) must be >= "
                              f"nms_pool ({self.nms_pool})")
+
+    def canvas_kind(self) -> str:
+        """``"inscribed"`` or ``"full"``: :attr:`canvas` with ``"auto"`` resolved by the view."""
+        if self.canvas != "auto":
+            return self.canvas
+        return "inscribed" if self.view == "top" else "full"
 
     def replace(self, **changes: Any) -> PlanarSlicesConfig:
         """A copy with ``changes`` (validated again)."""
