@@ -15,6 +15,7 @@ from jaxgrasp.geometry import depth_to_pointcloud, quat_to_matrix
 from jaxgrasp.grippers import pr2_gripper
 from jaxgrasp.planners import templates as tp
 from jaxgrasp.planners.templates import Heightmap, TileType
+from jaxgrasp.planners.templates import config as tpc
 from jaxgrasp.planners.templates import library as tl
 
 N_TILES, WIDTH, HRANGE = 8, 0.08, (-0.08, 0.04)
@@ -187,7 +188,8 @@ def test_match_costs_match_reference_loops(distance):
             return np.inf
         return base(ch_, ct_, lh_, lt_)
 
-    k1, k2 = (3.0, 10.0) if distance == "A" else (1.0, 1.0)
+    k1, k2 = (3.0, 10.0) if distance == "A" else (tpc.B_FEEDBACK_K1,
+                                                   tpc.B_FEEDBACK_K2)
     env = np.asarray(lib.envelope)
     fvalid = np.asarray(lib.failure_valid)
     owner = np.asarray(lib.failure_entry)

@@ -138,7 +138,20 @@ class TemplateParams:
       k_surface, k_void, k_occlusion, k_background: distance B region weights, the paper's
         k_s = 2, k_v = 1, k_o = 0, k_b = 1.
       k0: distance B shape weight, the paper's k0 = 500.
-      k1, k2: matching-cost shapes for beta and gamma (eq. 6): 3 and 10 with A, 1 and 1 with B.
+      k1, k2: matching-cost shapes for beta and gamma (eq. 6), f_k(x) = 1 - exp(-k x^2):
+        the paper's 3 and 10 with A; with B 0.011 and 0.037 here (the paper's 1 and 1, see
+        below).
+
+    Reconstruction (k1, k2 with distance B): the paper sets k1 = k2 = 1 for B (section 2.6)
+    without the magnitudes of its kappa values, which depend on units and tile counts it
+    does not give. Here kappa is about 16 times sigma of A: on development objects (egg,
+    hex prism, mug, bolt, banana, cone; 3-finger hand, 12 scenes, never a test family) the
+    best match has median sigma_A = 0.185 and median kappa = 3.03. With k = 1, f(kappa) is
+    1 - exp(-9) for every failure, so failures never changed a ranking (Fig. 8: the first
+    12 trials identical with and without feedback). B's k1, k2 are therefore the paper's A
+    shapes moved to B's scale, k_B = k_A (0.185 / 3.03)^2: a failure as far from a
+    candidate (beta) or from its template (gamma) as a typical best match scales the cost
+    by the same factor under both distances (1 / f = 10 for beta, 3.5 for gamma).
     """
 
     w1: Float[Array, ""]
@@ -152,11 +165,17 @@ class TemplateParams:
     k2: Float[Array, ""]
 
 
+# Distance B's eq. 6 shapes: the paper's A shapes (3, 10) at B's measured scale (see
+# TemplateParams; the paper's own B values are k1 = k2 = 1).
+B_FEEDBACK_K1 = 0.011
+B_FEEDBACK_K2 = 0.037
+
+
 def default_params(distance: str) -> TemplateParams:
     """The paper's weights (section 3.1.3) for distance "A" or "B"."""
     if distance not in ("A", "B"):
         raise ValueError(f"distance must be 'A' or 'B', got {distance!r}")
-    k1, k2 = (3.0, 10.0) if distance == "A" else (1.0, 1.0)
+    k1, k2 = (3.0, 10.0) if distance == "A" else (B_FEEDBACK_K1, B_FEEDBACK_K2)
     f = lambda v: jnp.asarray(v, jnp.float32)
     return TemplateParams(
         w1=f(50.0), w2=f(12.0), k_surface=f(2.0), k_void=f(1.0), k_occlusion=f(0.0),
