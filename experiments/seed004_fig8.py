@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -52,18 +53,21 @@ RUNS = {  # name: (gripper factory, library file, family, trials, paper start/en
 
 
 def run(library, gripper, family, trials, *, feedback: bool, seed: int, distance: str,
-        log: list, tiles: list | None = None):
+        log: list, tiles: list | None = None, params=None):
     """Outcomes (1 success under the papers' rule / 0 otherwise) of ``trials`` attempts, a
     new pose each time; per-trial records (both rules) are appended to ``log``."""
     results = []
     for trial in progress(range(trials), desc=family, unit="trial"):
         scene = sample_scene(jax.random.key(seed + trial), layout="single", families=[family])
         batch = render_depth(scene)
-        outcome, res, record = attempt(scene, batch, template_planner(library, distance),
+        outcome, res, record = attempt(scene, batch, template_planner(library, distance, params),
                                        gripper, jax.random.key(trial))
         results.append(1 if outcome == "success" else 0)
+        entry = (res.info or {}).get("entry")
         log.append({"object": f"{family} ({'feedback' if feedback else 'no feedback'})",
-                    "trial": trial, "outcome": outcome, **record})
+                    "trial": trial, "outcome": outcome, **record,
+                    "entry": None if entry is None or outcome == "infeasible"
+                    else library.names[int(np.asarray(entry)[0])]})
         if tiles is not None:
             tiles.append(report.Tile(
                 depth=np.asarray(batch.depth), camera=batch.camera, grasps=res.grasps,
@@ -98,13 +102,29 @@ def main(argv=None) -> int:
     parser.add_argument("--distance", default="B", choices=["A", "B"])
     parser.add_argument("--seed", type=int, default=8000)
     parser.add_argument("--runs", default=",".join(RUNS))
+    parser.add_argument("--dev", default=None, metavar="FAMILY[,FAMILY]",
+                        help="development runs instead: the 3-finger hand on these families "
+                             "(never the paper's test objects), --dev-trials trials each")
+    parser.add_argument("--dev-trials", type=int, default=30)
+    parser.add_argument("--feedback-k", default=None, metavar="K1,K2",
+                        help="eq. 6 shapes k1, k2 instead of the defaults (development)")
     args = parser.parse_args(argv)
+    if args.dev:
+        for family in args.dev.split(","):
+            RUNS[f"dev_{family}_barrett"] = (barrett_hand, "barrett.npz", family,
+                                             args.dev_trials, None)
+        args.runs = ",".join(f"dev_{family}_barrett" for family in args.dev.split(","))
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary = {}
     lib_dir = Path(args.libraries) if args.libraries else tp.DEFAULT_LIBRARY_DIR
     runs = ["rock_barrett"] if args.smoke else args.runs.split(",")
+    params = None
+    if args.feedback_k:
+        k1, k2 = (float(v) for v in args.feedback_k.split(","))
+        params = tp.default_params(args.distance).replace(k1=jnp.float32(k1),
+                                                          k2=jnp.float32(k2))
     logs: dict[str, list] = {}
     for name in runs:
         if name not in RUNS:
@@ -117,7 +137,7 @@ def main(argv=None) -> int:
         log: list = []
         tiles: list = []
         with_fb, final = run(library, gripper, family, trials, feedback=True, seed=args.seed,
-                             distance=args.distance, log=log, tiles=tiles)
+                             distance=args.distance, log=log, tiles=tiles, params=params)
         without, _ = run(library, gripper, family, trials, feedback=False, seed=args.seed,
                          distance=args.distance, log=log)
         logs[name] = log

@@ -127,10 +127,10 @@ def attempt(scene, batch, planner, gripper, key, *, sim_gripper=None):
     return "fail", res, record
 
 
-def template_planner(library, distance):
+def template_planner(library, distance, params=None):
     def plan(batch, *, gripper, key):
         return tp.plan_from_depth(batch, gripper=gripper, key=key, library=library,
-                                  distance=distance)
+                                  distance=distance, params=params)
     plan.library = library
     return plan
 
