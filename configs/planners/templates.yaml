@@ -35,8 +35,8 @@ params:
     k_occlusion: 0.0         # k_o: occluded regions carry no information
     k_background: 1.0        # k_b
     k0: 500.0                # shape weight
-    k1: 0.011                # eq. 6 with B: the paper's 1.0 at its scale; here the A shapes
-    k2: 0.037                #   (3, 10) moved to B's scale (TemplateParams docstring)
+    k1: 0.011                # eq. 6 with B: the paper's 1.0 at its scale; here A's 3 moved to
+    k2: 1.0                  #   B's scale (TemplateParams docstring); k2 the paper's
 library:
   path: null                 # null = the packaged jaxgrasp/data/templates/{gripper}.npz (python -m jaxgrasp.data.build)
   failure_capacity: 128      # slots of the failure pool (ring buffer)

@@ -139,19 +139,26 @@ class TemplateParams:
         k_s = 2, k_v = 1, k_o = 0, k_b = 1.
       k0: distance B shape weight, the paper's k0 = 500.
       k1, k2: matching-cost shapes for beta and gamma (eq. 6), f_k(x) = 1 - exp(-k x^2):
-        the paper's 3 and 10 with A; with B 0.011 and 0.037 here (the paper's 1 and 1, see
-        below).
+        the paper's 3 and 10 with A; with B k1 = 0.011 here and the paper's k2 = 1 (the
+        paper's k1 = 1, see below).
 
-    Reconstruction (k1, k2 with distance B): the paper sets k1 = k2 = 1 for B (section 2.6)
+    Reconstruction (k1 with distance B): the paper sets k1 = k2 = 1 for B (section 2.6)
     without the magnitudes of its kappa values, which depend on units and tile counts it
     does not give. Here kappa is about 16 times sigma of A: on development objects (egg,
     hex prism, mug, bolt, banana, cone; 3-finger hand, 12 scenes, never a test family) the
-    best match has median sigma_A = 0.185 and median kappa = 3.03. With k = 1, f(kappa) is
-    1 - exp(-9) for every failure, so failures never changed a ranking (Fig. 8: the first
-    12 trials identical with and without feedback). B's k1, k2 are therefore the paper's A
-    shapes moved to B's scale, k_B = k_A (0.185 / 3.03)^2: a failure as far from a
-    candidate (beta) or from its template (gamma) as a typical best match scales the cost
-    by the same factor under both distances (1 / f = 10 for beta, 3.5 for gamma).
+    best match has median sigma_A = 0.185 and median kappa = 3.03, and a failure on another
+    pose of the same object lies at beta = 4.3 from the new candidates. With k1 = 1, f(beta)
+    is 1 - exp(-18) there, so failures changed a ranking only on a retry of the very same
+    view (Fig. 8: the first 12 trials identical with and without feedback). B's k1 is
+    therefore the paper's A shape moved to B's scale, k1_B = 3 (0.185 / 3.03)^2 = 0.011: a
+    failure as far from a candidate as a typical best match scales its cost by the same
+    factor (about 10) under both distances. gamma keeps the paper's k2 = 1: gamma penalises
+    every candidate of the entry, and at the same rescaling (k2 = 0.037) one failure at a
+    typical distance condemned an entry for good; on the development objects (egg, hex
+    prism, mug, banana, Fig. 8 protocol, 30 trials each, papers' rule, with / without
+    feedback) k1 = 0.011, k2 = 1 gave 24/26, 24/17, 13/15, 1/5 and k2 = 0.037 (without
+    the banana) 24/26, 24/17, 7/15: feedback helps the hex prism and costs the others a few
+    trials, with either; it is not a gain on average.
     """
 
     w1: Float[Array, ""]
@@ -165,10 +172,10 @@ class TemplateParams:
     k2: Float[Array, ""]
 
 
-# Distance B's eq. 6 shapes: the paper's A shapes (3, 10) at B's measured scale (see
-# TemplateParams; the paper's own B values are k1 = k2 = 1).
+# Distance B's eq. 6 shapes: k1 is the paper's A shape (3) at B's measured scale, k2 the
+# paper's B value (see TemplateParams; the paper's own B values are k1 = k2 = 1).
 B_FEEDBACK_K1 = 0.011
-B_FEEDBACK_K2 = 0.037
+B_FEEDBACK_K2 = 1.0
 
 
 def default_params(distance: str) -> TemplateParams:
