@@ -123,11 +123,12 @@ def test_distances_and_matching_cost_hand_computed():
     assert float(tp.distance_a(c, l, pa)) == pytest.approx(0.43, rel=1e-5)
     # B: o = (2 (2 - 1) + 1 (1 - 1) + 0 (1 - 0) + 1 (1 - 0)) / 4 = 0.75; s = 0.04 / 4.
     assert float(tp.distance_b(c, l, pb)) == pytest.approx(500 * 0.01 + 0.75, rel=1e-5)
-    # eq. 6 with k1 = 3, k2 = 10: sigma / (1 - exp(-3 beta^2)) when F_l gives gamma = inf.
+    # eq. 6 with k1 = 3: sigma / (1 - exp(-3 beta^2)) when F_l gives gamma = inf.
     m = tp.matching_cost(jnp.float32(0.43), jnp.float32(0.5), jnp.float32(jnp.inf), pa)
     assert float(m) == pytest.approx(0.43 / (1 - np.exp(-0.75)), rel=1e-5)
-    m2 = tp.matching_cost(jnp.float32(1.0), jnp.float32(0.2), jnp.float32(0.1), pb)
-    assert float(m2) == pytest.approx(1 / ((1 - np.exp(-0.04)) * (1 - np.exp(-0.01))), rel=1e-4)
+    m2 = tp.matching_cost(jnp.float32(1.0), jnp.float32(2.0), jnp.float32(1.0), pb)
+    k1, k2 = tpc.B_FEEDBACK_K1, tpc.B_FEEDBACK_K2
+    assert float(m2) == pytest.approx(1 / ((1 - np.exp(-4 * k1)) * (1 - np.exp(-k2))), rel=1e-4)
     assert float(tp.matching_cost(jnp.float32(1.0), jnp.float32(0.0), jnp.inf, pb)) == 1e4
     # No surface overlap: o_sigma capped at 1000.
     c0 = Heightmap(jnp.zeros(4), jnp.array([S, V, V, V]))
@@ -188,8 +189,8 @@ def test_match_costs_match_reference_loops(distance):
             return np.inf
         return base(ch_, ct_, lh_, lt_)
 
-    k1, k2 = (3.0, 10.0) if distance == "A" else (tpc.B_FEEDBACK_K1,
-                                                   tpc.B_FEEDBACK_K2)
+    k1, k2 = ((3.0, tpc.A_FEEDBACK_K2) if distance == "A"
+              else (tpc.B_FEEDBACK_K1, tpc.B_FEEDBACK_K2))
     env = np.asarray(lib.envelope)
     fvalid = np.asarray(lib.failure_valid)
     owner = np.asarray(lib.failure_entry)

@@ -139,26 +139,29 @@ class TemplateParams:
         k_s = 2, k_v = 1, k_o = 0, k_b = 1.
       k0: distance B shape weight, the paper's k0 = 500.
       k1, k2: matching-cost shapes for beta and gamma (eq. 6), f_k(x) = 1 - exp(-k x^2):
-        the paper's 3 and 10 with A; with B k1 = 0.011 here and the paper's k2 = 1 (the
-        paper's k1 = 1, see below).
+        with A the paper's k1 = 3 and k2 = 268 here (the paper's 10); with B k1 = 0.011
+        here (the paper's 1) and the paper's k2 = 1. See below.
 
-    Reconstruction (k1 with distance B): the paper sets k1 = k2 = 1 for B (section 2.6)
-    without the magnitudes of its kappa values, which depend on units and tile counts it
-    does not give. Here kappa is about 16 times sigma of A: on development objects (egg,
-    hex prism, mug, bolt, banana, cone; 3-finger hand, 12 scenes, never a test family) the
-    best match has median sigma_A = 0.185 and median kappa = 3.03, and a failure on another
-    pose of the same object lies at beta = 4.3 from the new candidates. With k1 = 1, f(beta)
-    is 1 - exp(-18) there, so failures changed a ranking only on a retry of the very same
-    view (Fig. 8: the first 12 trials identical with and without feedback). B's k1 is
-    therefore the paper's A shape moved to B's scale, k1_B = 3 (0.185 / 3.03)^2 = 0.011: a
-    failure as far from a candidate as a typical best match scales its cost by the same
-    factor (about 10) under both distances. gamma keeps the paper's k2 = 1: gamma penalises
-    every candidate of the entry, and at the same rescaling (k2 = 0.037) one failure at a
-    typical distance condemned an entry for good; on the development objects (egg, hex
-    prism, mug, banana, Fig. 8 protocol, 30 trials each, papers' rule, with / without
-    feedback) k1 = 0.011, k2 = 1 gave 24/26, 24/17, 13/15, 1/5 and k2 = 0.037 (without
-    the banana) 24/26, 24/17, 7/15: feedback helps the hex prism and costs the others a few
-    trials, with either; it is not a gain on average.
+    Reconstruction (eq. 6 shapes): the paper gives k1 = 3, k2 = 10 for distance A and
+    k1 = k2 = 1 for B (section 2.6, Fig. 6) without the magnitudes of its distances, which
+    depend on units and tile counts it does not give. Here kappa is about 16 times sigma:
+    on development objects (egg, hex prism, mug, bolt, banana, cone; 3-finger hand, 12
+    scenes, never a test family) the best match has median sigma_A = 0.185 and median
+    kappa = 3.03, and a failure on another pose of the same object lies at beta_B = 4.3
+    from the new candidates. With B's k1 = 1, f(beta) is 1 - exp(-18) there, so failures
+    changed a ranking only on a retry of the very same view (Fig. 8: the first 12 trials
+    identical with and without feedback), while A's k1 = 3 demotes such candidates about
+    tenfold. The two papers' settings thus disagree by the scale factor (3.03 / 0.185)^2 =
+    268; each distance here takes beta's shape from A's setting and gamma's from B's, each
+    moved to its own scale: k1 = 3 (A), 3 / 268 = 0.011 (B); k2 = 268 (A), 1 (B). beta
+    acts per candidate (candidates like a failed one are demoted, by about 10 at a typical
+    match distance); gamma penalises every candidate of an entry, and at A's k2 = 10 (or
+    B's rescaled to 0.037) one failure at a typical distance condemned an entry for good.
+    Measured on development families (3-finger hand, Fig. 8 protocol, 30 trials each,
+    papers' rule; egg, hex prism, mug, banana): with feedback under A, k2 = 10 lifted 21,
+    22, 8, 0 and k2 = 268 21, 22, 15, 1 (no feedback 20, 21, 12, 4); under B, k2 = 0.037
+    24, 24, 7 (egg, hex prism, mug) and k2 = 1 24, 24, 13, 1 (no feedback 26, 17, 15, 5).
+    Feedback helps some objects and costs others a few trials; it is not a gain on average.
     """
 
     w1: Float[Array, ""]
@@ -172,8 +175,9 @@ class TemplateParams:
     k2: Float[Array, ""]
 
 
-# Distance B's eq. 6 shapes: k1 is the paper's A shape (3) at B's measured scale, k2 the
-# paper's B value (see TemplateParams; the paper's own B values are k1 = k2 = 1).
+# eq. 6 shapes (TemplateParams docstring): beta's from the paper's A setting (k1 = 3),
+# gamma's from its B setting (k2 = 1), each moved to the other distance's measured scale.
+A_FEEDBACK_K2 = 268.0
 B_FEEDBACK_K1 = 0.011
 B_FEEDBACK_K2 = 1.0
 
@@ -182,7 +186,7 @@ def default_params(distance: str) -> TemplateParams:
     """The paper's weights (section 3.1.3) for distance "A" or "B"."""
     if distance not in ("A", "B"):
         raise ValueError(f"distance must be 'A' or 'B', got {distance!r}")
-    k1, k2 = (3.0, 10.0) if distance == "A" else (B_FEEDBACK_K1, B_FEEDBACK_K2)
+    k1, k2 = (3.0, A_FEEDBACK_K2) if distance == "A" else (B_FEEDBACK_K1, B_FEEDBACK_K2)
     f = lambda v: jnp.asarray(v, jnp.float32)
     return TemplateParams(
         w1=f(50.0), w2=f(12.0), k_surface=f(2.0), k_void=f(1.0), k_occlusion=f(0.0),
