@@ -15,7 +15,13 @@ rule (lifted and held), and the strict rule's rates are printed beside them. Wri
 (object x failure class under both rules, per run and feedback setting) and
 ``fig8_<run>.png`` (contact sheets of the feedback run's trials).
 
+Development runs (how the eq. 6 shapes were chosen, on families that are none of the
+paper's test objects): ``--dev egg,hex_prism,mug,banana [--dev-trials 30]`` runs the same
+protocol with the 3-finger hand on those families instead, and ``--feedback-k K1,K2``
+replaces the default k1, k2 of eq. 6.
+
 Usage:  python experiments/seed004_fig8.py [--smoke | --quick] [--out DIR]
+        python experiments/seed004_fig8.py --dev FAMILY[,FAMILY] [--feedback-k K1,K2]
 """
 
 from __future__ import annotations
