@@ -192,7 +192,7 @@ def main(argv=None) -> int:
     doc = dict(format_version=FORMAT_VERSION, seed=args.seed,
                machine=f"{platform.machine()} {platform.processor() or ''}, "
                        "2-core CPU shared by 8 helpers (EGL software rendering)",
-               config={k: getattr(config, k) for k in config.__dataclass_fields__},
+               config=config.as_dict(),
                tables={})
     plan: list[tuple[str, str, int, int]] = []  # (table, kind, start, count)
     if args.smoke:

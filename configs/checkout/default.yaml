@@ -23,3 +23,59 @@ settle_time: 0.12
 bag_center: [0.8, 0.0, -0.1]
 bag_half_size: [0.16, 0.16, 0.1]
 planner: planar_slices
+# The planar_slices settings the checkout robot plans with, pinned here in full (the
+# resolved default_config(16) of configs/planners/planar_slices.yaml as of this commit),
+# so that the checkout tables do not move when the planner's defaults change.
+# num_grasps is the one above (K); every other field of PlanarSlicesConfig is listed.
+planner_settings:
+  config:
+    angles: [0.0, 45.0, 90.0, 135.0]
+    view: top
+    approach: vertical
+    grid_size: 160
+    grid_resolution: 0.006
+    min_grid_resolution: 0.003
+    band: 32
+    downsample: 0
+    fill_iterations: 16
+    smooth_sigma: 1.0
+    smooth_radius: 2
+    max_spread: 0.09
+    min_spread: 0.005
+    desired_spread: 0.05
+    max_grasp_depth: 0.045
+    min_grasp_depth: 0.005
+    desired_grasp_depth: 0.03
+    min_normal_alignment: 0.5
+    max_hole_fraction: 0.25
+    planar_per_angle: 128
+    num_samples: 1024
+    pad_width: 0.022
+    pad_margin: 0.008
+    separation_tolerance: 0.008
+    similar_grasp_depth: 0.01
+    similar_spread: 0.01
+    max_pair_cosine: 0.5
+    num_interior: 7
+    num_exterior: 4
+    exterior_length: 0.03
+    nms_pool: 256
+    nms_distance: 0.02
+    nms_angle: 30.0
+    pad_standoff: 0.015
+    placement: wrap
+    deep_contacts: wall
+    top_contacts: filled
+    top_fill: lowest
+    width_margin: 0.005
+    finger_gap: 0.0075
+    finger_reach: 0.02
+    palm_reach: 0.04
+    finger_pixels: 12
+    floor_margin: 0.005
+    wrap_margin: 0.005
+    min_enclosed: 0.005
+    surrogate_temperature: 0.1
+  params:
+    theta: [1.0, 1.0, 1.0]
+    discount_scale: 0.01

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
+from typing import Any
 
 import yaml
 
@@ -50,6 +53,13 @@ class CheckoutConfig:
       settle_time: seconds held still before each render.
       bag_center, bag_half_size: the bag's opening (world, m) and its inner half sizes.
       planner: the registered depth planner (the paper's planar_slices).
+      planner_settings: the planner's settings pinned for the checkout robot, a mapping
+        ``{"config": {...}, "params": {...}}`` of ``PlanarSlicesConfig`` fields (every one
+        but ``num_grasps``, which is K above) and ``PlanarSlicesParams`` values (the paper's
+        theta, the discount scale); the YAML lists them in full, so that the checkout
+        tables do not move when the planner's own defaults change. ``None`` (the dataclass
+        default): the planner's current defaults (``plan_from_depth``). Only planar_slices
+        can be pinned.
     """
 
     scan_width: int = 1600
@@ -72,6 +82,7 @@ class CheckoutConfig:
     bag_center: tuple[float, float, float] = (0.8, 0.0, -0.1)
     bag_half_size: tuple[float, float, float] = (0.16, 0.16, 0.1)
     planner: str = "planar_slices"
+    planner_settings: Mapping[str, Mapping[str, Any]] | None = None
 
     def __post_init__(self):
         for name in ("scan_width", "scan_height", "depth_width", "depth_height", "num_grasps",
@@ -96,6 +107,43 @@ class CheckoutConfig:
         object.__setattr__(self, "bag_half_size", tuple(float(v) for v in self.bag_half_size))
         object.__setattr__(self, "expose_pitches", tuple(float(v) for v in self.expose_pitches))
         object.__setattr__(self, "decoders", tuple(self.decoders))
+        if self.planner_settings is not None:
+            settings = self.planner_settings
+            if self.planner != "planar_slices":
+                raise ValueError("CheckoutConfig.planner_settings: only planar_slices settings "
+                                 f"can be pinned, planner is {self.planner!r}")
+            if not isinstance(settings, Mapping) or set(settings) - {"config", "params"}:
+                raise ValueError("CheckoutConfig.planner_settings must be a mapping with keys "
+                                 f"'config' and 'params', got {settings!r}")
+            pinned = {k: MappingProxyType(dict(settings.get(k) or {}))
+                      for k in ("config", "params")}
+            if "num_grasps" in pinned["config"]:
+                raise ValueError("CheckoutConfig.planner_settings.config: num_grasps is "
+                                 "CheckoutConfig.num_grasps, not a pinned setting")
+            object.__setattr__(self, "planner_settings", MappingProxyType(pinned))
+            self.planner_config()  # named errors now, not at the first plan
+
+    def planner_config(self):
+        """``(PlanarSlicesConfig, PlanarSlicesParams)`` of the pinned settings (K =
+        ``num_grasps``), or None without pinned settings."""
+        if self.planner_settings is None:
+            return None
+        from jaxgrasp.planners.planar_slices import PlanarSlicesConfig, PlanarSlicesParams
+
+        cfg = dict(self.planner_settings["config"])
+        fields = {f.name for f in dataclasses.fields(PlanarSlicesConfig)}
+        unknown = set(cfg) - fields
+        if unknown:
+            raise ValueError(f"CheckoutConfig.planner_settings.config: unknown keys "
+                             f"{sorted(unknown)}")
+        cfg = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()}
+        params = dict(self.planner_settings["params"])
+        unknown = set(params) - {"theta", "discount_scale"}
+        if unknown:
+            raise ValueError(f"CheckoutConfig.planner_settings.params: unknown keys "
+                             f"{sorted(unknown)}")
+        return (PlanarSlicesConfig(num_grasps=self.num_grasps, **cfg),
+                PlanarSlicesParams.create(**params))
 
     @property
     def num_views(self) -> int:
@@ -116,3 +164,13 @@ class CheckoutConfig:
             raise ValueError(f"{path}: unknown keys {sorted(unknown)}")
         data.update(overrides)
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+    def as_dict(self) -> dict[str, Any]:
+        """The settings as plain JSON-ready values (for the logs)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, Mapping):
+                v = {k: dict(m) for k, m in v.items()}
+            out[f.name] = v
+        return out

@@ -168,6 +168,7 @@ class CheckoutRobot:
         self.timers = {"plan": 0.0, "simulate": 0.0, "render": 0.0, "decode": 0.0}
         self.result = ItemResult(run=MachineRun())
         self._batch = None
+        self._pinned = None
         self._grasp = None
         self._lifted: tuple[int, ...] = ()
         self._puts = 0
@@ -185,9 +186,20 @@ class CheckoutRobot:
         from jaxgrasp.grippers import pr2_gripper
         from jaxgrasp.planners import plan_from_depth
 
-        result = plan_from_depth(self.config.planner, batch, gripper=pr2_gripper(), key=key,
-                                 num_grasps=self.config.num_grasps)
         import jax
+
+        pinned = self.config.planner_config()
+        if pinned is None:
+            result = plan_from_depth(self.config.planner, batch, gripper=pr2_gripper(), key=key,
+                                     num_grasps=self.config.num_grasps)
+        else:  # the settings pinned in configs/checkout/default.yaml
+            from jaxgrasp.planners import batched
+            from jaxgrasp.planners.planar_slices import make_planar_slices
+
+            if self._pinned is None:
+                self._pinned = (make_planar_slices(pinned[0]), pinned[1])
+            planner, params = self._pinned
+            result = batched(planner)(params, planner.prepare(batch, gripper=pr2_gripper()), key)
 
         jax.block_until_ready(result.grasps.position)
         return result.grasps, int(np.asarray(result.status))

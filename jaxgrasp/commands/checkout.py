@@ -89,7 +89,7 @@ def run(args) -> int:
         totals["ok"] += record["successes"]
         totals["wrong"] += result.wrong_codes
         meta = dict(scene_kind=args.scene, seed=args.seed, start=args.start,
-                    config={k: getattr(config, k) for k in config.__dataclass_fields__})
+                    config=config.as_dict())
         write_log(out / "trials.json", records, meta=meta)
     sheet = write_contact_sheet(out / "contact_sheet.png", results)
     print(f"overall {totals['ok']}/{totals['items']} items checked out (grasped, lifted, code "
