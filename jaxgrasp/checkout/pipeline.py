@@ -64,6 +64,7 @@ class ItemResult:
     hidden_regrasps: int = 0
     two_lifted: int = 0
     repeats_skipped: int = 0
+    covering_skipped: int = 0
     views_rendered: int = 0
     views: list[View] = dataclasses.field(default_factory=list)
 
@@ -105,6 +106,7 @@ class GraspMemory:
                              f"{angle!r}")
         self.distance, self.cos = float(distance), math.cos(math.radians(angle))
         self.tried: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
+        self.scanned: list[tuple[int, np.ndarray, np.ndarray]] = []
 
     @staticmethod
     def _frames(world: World) -> tuple[np.ndarray, np.ndarray]:
@@ -143,6 +145,44 @@ class GraspMemory:
             same_axis = g[:, :, 2] @ wa > self.cos
             same_close = np.abs(g[:, :, 0] @ wc) > self.cos
             out |= near & same_axis & same_close & ok
+        return out
+
+    def add_scan_failure(self, world: World, index: int) -> None:
+        """Records that a scan of item ``index``, held as the hand holds it now, read no
+        code: the faces under the fingers (the hand's closing axis, in the item's frame)
+        and the face towards the palm (its approach axis) may hold the label, so later
+        grasps of that item should leave them free (:meth:`covers`)."""
+        _, rot = self._frames(world)
+        g = world.hand_rotation()
+        self.scanned.append((int(index), rot[index].T @ g[:, 2], rot[index].T @ g[:, 0]))
+
+    def covers(self, world: World, positions, quaternions) -> np.ndarray:
+        """``[K]`` bool: candidate k, aimed at the item nearest its origin, would put the
+        fingers on the faces a failed scan of that item had under its fingers (closing axis
+        within ``angle`` of the failed grasp's, in the item's frame, either sign) or the
+        palm on the face that faced the palm then (approach axis within ``angle`` of it).
+        Such candidates are ranked after the others (:meth:`CheckoutRobot.plan`): the
+        robot does not know where the label is, only which faces it has not seen. Our
+        rule (the paper regrasps "in a different orientation")."""
+        from jaxgrasp.geometry import quat_to_matrix
+
+        p = np.asarray(positions, float).reshape(-1, 3)
+        out = np.zeros(len(p), bool)
+        if not self.scanned or not len(p):
+            return out
+        q = np.asarray(quaternions, float).reshape(-1, 4)
+        norm = np.linalg.norm(q, axis=1, keepdims=True)
+        ok = np.isfinite(q).all(axis=1) & (norm[:, 0] > 0) & np.isfinite(p).all(axis=1)
+        g = np.stack([quat_to_matrix(qq / n) if good else np.eye(3)
+                      for qq, n, good in zip(q, norm[:, 0], ok)])
+        pos, rot = self._frames(world)
+        target = np.argmin(np.linalg.norm(np.where(ok[:, None], p, 0.0)[:, None] - pos[None],
+                                          axis=2), axis=1)
+        for i, la, lc in self.scanned:
+            wa, wc = rot[i] @ la, rot[i] @ lc
+            same_palm = g[:, :, 2] @ wa > self.cos
+            same_fingers = np.abs(g[:, :, 0] @ wc) > self.cos
+            out |= (target == i) & (same_palm | same_fingers) & ok
         return out
 
 
@@ -243,7 +283,11 @@ class CheckoutRobot:
         score = np.where(ok & ~repeat & np.isfinite(score), score, -np.inf)
         if not np.isfinite(score).any():
             return Event.NO_GRASP
-        k = int(np.argmax(score))
+        # The best candidate that leaves the faces a failed scan did not see free, else the
+        # best of the rest.
+        free = np.isfinite(score) & ~self.memory.covers(self.world, pos, quat)
+        self.result.covering_skipped += int((np.isfinite(score) & ~free).sum()) if free.any() else 0
+        k = int(np.argmax(np.where(free, score, -np.inf) if free.any() else score))
         self._grasp = (pos[k], quat[k], float(width[k]))
         # Recorded before it runs: whatever happens, this pose on this item is not tried
         # again while the item lies as it does (a success bags the item: no retry arises).
@@ -342,6 +386,8 @@ class CheckoutRobot:
             held = self._held_now()
             if any(w.label_hidden_by_gripper(i) for i in held):
                 self.result.hidden_regrasps += 1
+            for i in held:
+                self.memory.add_scan_failure(w, int(i))
         return event
 
     def put_back(self) -> Event:

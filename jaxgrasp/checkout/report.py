@@ -39,6 +39,7 @@ def trial_record(result: SceneResult) -> dict:
             attempts=r.run.attempts, regrasps=r.run.regrasps,
             regrasps_label_hidden_by_gripper=r.hidden_regrasps,
             two_items_lifted=r.two_lifted, repeated_grasps_skipped=r.repeats_skipped,
+            covering_grasps_skipped=r.covering_skipped,
             views_rendered=r.views_rendered, held=r.held,
             decoded=r.decoded, bagged=r.bagged, unconfirmed_reads=r.unconfirmed,
             seconds_per_state={k: round(v, 4) for k, v in r.run.seconds.items()},

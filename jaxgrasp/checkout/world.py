@@ -196,6 +196,10 @@ class World:
         """The grasp-frame origin of the hand (between the fingertips), world frame."""
         return self.data.xpos[self.hand_body].copy()
 
+    def hand_rotation(self) -> np.ndarray:
+        """``[3, 3]`` the hand's orientation now (columns: closing axis x, y, approach z)."""
+        return self.data.xmat[self.hand_body].reshape(3, 3).copy()
+
     def in_bag(self) -> np.ndarray:
         """``[n]`` bool: item centre inside the bag's box."""
         c, h = np.asarray(self.config.bag_center), np.asarray(self.config.bag_half_size)
