@@ -16,7 +16,7 @@ workers: 2
 depth_width: 320
 depth_height: 240
 num_grasps: 16
-max_attempts: 4
+max_attempts: 6
 move_time: 0.6
 turn_time: 0.2
 settle_time: 0.12
@@ -25,7 +25,10 @@ bag_half_size: [0.16, 0.16, 0.1]
 planner: planar_slices
 # The planar_slices settings the checkout robot plans with, pinned here in full (the
 # resolved default_config(16) of configs/planners/planar_slices.yaml as of this commit),
-# so that the checkout tables do not move when the planner's defaults change.
+# so that the checkout tables do not move when the planner's defaults change. Two values
+# differ from the planner's defaults (marked): the checkout robot's choice, measured on the
+# development seeds 7 and 11 (top-ranked grasp lifted its item in 43/50 single-item scenes
+# of seed 11 with the defaults, 45/50 with these; one of the top three in 46/50 vs 49/50).
 # num_grasps is the one above (K); every other field of PlanarSlicesConfig is listed.
 planner_settings:
   config:
@@ -73,8 +76,8 @@ planner_settings:
     palm_reach: 0.04
     finger_pixels: 12
     floor_margin: 0.005
-    wrap_margin: 0.005
-    min_enclosed: 0.005
+    wrap_margin: 0.02       # planner default 0.005: lying bottles were gripped above their widest point (dev seeds 7, 11)
+    min_enclosed: 0.015     # planner default 0.005: grasps holding a bottle's top 5 mm lifted nothing (dev seeds 7, 11)
     surrogate_temperature: 0.1
   params:
     theta: [1.0, 1.0, 1.0]

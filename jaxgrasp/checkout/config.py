@@ -42,7 +42,8 @@ class CheckoutConfig:
         back to perception (no grasp, a grasp that lifted nothing, an item dropped on the
         way, a scan that found no code and put the item back, a missed bag) counts one;
         at ``max_attempts`` the run gives up (the paper's loop runs "until the barcode is
-        found"; a bound keeps a trial finite; ours, 4). A run that gave up in clutter
+        found"; a bound keeps a trial finite; ours, 6: with 4, 2 of 50 single-item
+        trials of dev seed 7 gave up holding the item after two put-backs). A run that gave up in clutter
         leaves one more run for the items still on the table. Within a scene no grasp
         pose is executed twice on an item that lies as it did
         (:class:`~jaxgrasp.checkout.pipeline.GraspMemory`): the next attempt takes the
@@ -75,7 +76,7 @@ class CheckoutConfig:
     depth_width: int = 320
     depth_height: int = 240
     num_grasps: int = 16
-    max_attempts: int = 4
+    max_attempts: int = 6
     move_time: float = 0.6
     turn_time: float = 0.2
     settle_time: float = 0.12
