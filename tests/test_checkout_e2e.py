@@ -1,6 +1,7 @@
 """One end-to-end checkout trial through the CLI at a small scan image (planar_slices, MuJoCo
 C, renders, both decoders), and the command's parser staying light."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -67,4 +68,8 @@ def test_bad_arguments_are_named(tmp_path, capsys):
 
 
 def test_yaml_defaults_equal_the_dataclass_defaults():
-    assert CheckoutConfig.from_yaml() == CheckoutConfig()
+    # All but the planner's pinned settings, which only the YAML lists (the dataclass
+    # default None plans with the planner's current defaults).
+    pinned = CheckoutConfig.from_yaml()
+    assert pinned.planner_settings is not None
+    assert dataclasses.replace(pinned, planner_settings=None) == CheckoutConfig()
