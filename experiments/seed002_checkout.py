@@ -191,7 +191,7 @@ def main(argv=None) -> int:
             raise SystemExit(f"--tables: unknown table {t!r} (ii, iii)")
     doc = dict(format_version=FORMAT_VERSION, seed=args.seed,
                machine=f"{platform.machine()} {platform.processor() or ''}, "
-                       "2-core CPU shared by 8 helpers (EGL software rendering)",
+                       "2-core CPU shared with other jobs (EGL software rendering)",
                config=config.as_dict(),
                tables={})
     plan: list[tuple[str, str, int, int]] = []  # (table, kind, start, count)
