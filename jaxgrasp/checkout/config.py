@@ -43,9 +43,9 @@ class CheckoutConfig:
         way, a scan that found no code and put the item back, a missed bag) counts one;
         at ``max_attempts`` the run gives up (the paper's loop runs "until the barcode is
         found"; a bound keeps a trial finite; ours, 6: with 4, 2 of 50 single-item
-        trials of dev seed 7 gave up holding the item after two put-backs). A run that gave up in clutter
-        leaves one more run for the items still on the table. Within a scene no grasp
-        pose is executed twice on an item that lies as it did
+        trials of dev seed 7 gave up holding the item after two put-backs). A run that
+        gave up in clutter leaves one more run for the items still on the table. Within
+        a scene no grasp pose is executed twice on an item that lies as it did
         (:class:`~jaxgrasp.checkout.pipeline.GraspMemory`): the next attempt takes the
         next-ranked distinct candidate, or a re-plan of a scene that changed.
       move_time: seconds of a hand transfer (table to camera, camera to bag).

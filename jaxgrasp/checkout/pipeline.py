@@ -223,10 +223,10 @@ class CheckoutRobot:
             self.timers[bucket] += time.perf_counter() - t0
 
     def _registry_plan(self, batch, key):
+        import jax
+
         from jaxgrasp.grippers import pr2_gripper
         from jaxgrasp.planners import plan_from_depth
-
-        import jax
 
         pinned = self.config.planner_config()
         if pinned is None:
