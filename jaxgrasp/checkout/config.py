@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
+from typing import Any
 
 import yaml
 
@@ -39,9 +42,10 @@ class CheckoutConfig:
         back to perception (no grasp, a grasp that lifted nothing, an item dropped on the
         way, a scan that found no code and put the item back, a missed bag) counts one;
         at ``max_attempts`` the run gives up (the paper's loop runs "until the barcode is
-        found"; a bound keeps a trial finite; ours, 4). A run that gave up in clutter
-        leaves one more run for the items still on the table. Within a scene no grasp
-        pose is executed twice on an item that lies as it did
+        found"; a bound keeps a trial finite; ours, 6: with 4, 2 of 50 single-item
+        trials of dev seed 7 gave up holding the item after two put-backs). A run that
+        gave up in clutter leaves one more run for the items still on the table. Within
+        a scene no grasp pose is executed twice on an item that lies as it did
         (:class:`~jaxgrasp.checkout.pipeline.GraspMemory`): the next attempt takes the
         next-ranked distinct candidate, or a re-plan of a scene that changed.
       move_time: seconds of a hand transfer (table to camera, camera to bag).
@@ -50,6 +54,13 @@ class CheckoutConfig:
       settle_time: seconds held still before each render.
       bag_center, bag_half_size: the bag's opening (world, m) and its inner half sizes.
       planner: the registered depth planner (the paper's planar_slices).
+      planner_settings: the planner's settings pinned for the checkout robot, a mapping
+        ``{"config": {...}, "params": {...}}`` of ``PlanarSlicesConfig`` fields (every one
+        but ``num_grasps``, which is K above) and ``PlanarSlicesParams`` values (the paper's
+        theta, the discount scale); the YAML lists them in full, so that the checkout
+        tables do not move when the planner's own defaults change. ``None`` (the dataclass
+        default): the planner's current defaults (``plan_from_depth``). Only planar_slices
+        can be pinned.
     """
 
     scan_width: int = 1600
@@ -65,13 +76,14 @@ class CheckoutConfig:
     depth_width: int = 320
     depth_height: int = 240
     num_grasps: int = 16
-    max_attempts: int = 4
+    max_attempts: int = 6
     move_time: float = 0.6
     turn_time: float = 0.2
     settle_time: float = 0.12
     bag_center: tuple[float, float, float] = (0.8, 0.0, -0.1)
     bag_half_size: tuple[float, float, float] = (0.16, 0.16, 0.1)
     planner: str = "planar_slices"
+    planner_settings: Mapping[str, Mapping[str, Any]] | None = None
 
     def __post_init__(self):
         for name in ("scan_width", "scan_height", "depth_width", "depth_height", "num_grasps",
@@ -96,6 +108,43 @@ class CheckoutConfig:
         object.__setattr__(self, "bag_half_size", tuple(float(v) for v in self.bag_half_size))
         object.__setattr__(self, "expose_pitches", tuple(float(v) for v in self.expose_pitches))
         object.__setattr__(self, "decoders", tuple(self.decoders))
+        if self.planner_settings is not None:
+            settings = self.planner_settings
+            if self.planner != "planar_slices":
+                raise ValueError("CheckoutConfig.planner_settings: only planar_slices settings "
+                                 f"can be pinned, planner is {self.planner!r}")
+            if not isinstance(settings, Mapping) or set(settings) - {"config", "params"}:
+                raise ValueError("CheckoutConfig.planner_settings must be a mapping with keys "
+                                 f"'config' and 'params', got {settings!r}")
+            pinned = {k: MappingProxyType(dict(settings.get(k) or {}))
+                      for k in ("config", "params")}
+            if "num_grasps" in pinned["config"]:
+                raise ValueError("CheckoutConfig.planner_settings.config: num_grasps is "
+                                 "CheckoutConfig.num_grasps, not a pinned setting")
+            object.__setattr__(self, "planner_settings", MappingProxyType(pinned))
+            self.planner_config()  # named errors now, not at the first plan
+
+    def planner_config(self):
+        """``(PlanarSlicesConfig, PlanarSlicesParams)`` of the pinned settings (K =
+        ``num_grasps``), or None without pinned settings."""
+        if self.planner_settings is None:
+            return None
+        from jaxgrasp.planners.planar_slices import PlanarSlicesConfig, PlanarSlicesParams
+
+        cfg = dict(self.planner_settings["config"])
+        fields = {f.name for f in dataclasses.fields(PlanarSlicesConfig)}
+        unknown = set(cfg) - fields
+        if unknown:
+            raise ValueError(f"CheckoutConfig.planner_settings.config: unknown keys "
+                             f"{sorted(unknown)}")
+        cfg = {k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()}
+        params = dict(self.planner_settings["params"])
+        unknown = set(params) - {"theta", "discount_scale"}
+        if unknown:
+            raise ValueError(f"CheckoutConfig.planner_settings.params: unknown keys "
+                             f"{sorted(unknown)}")
+        return (PlanarSlicesConfig(num_grasps=self.num_grasps, **cfg),
+                PlanarSlicesParams.create(**params))
 
     @property
     def num_views(self) -> int:
@@ -116,3 +165,13 @@ class CheckoutConfig:
             raise ValueError(f"{path}: unknown keys {sorted(unknown)}")
         data.update(overrides)
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+    def as_dict(self) -> dict[str, Any]:
+        """The settings as plain JSON-ready values (for the logs)."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, Mapping):
+                v = {k: dict(m) for k, m in v.items()}
+            out[f.name] = v
+        return out
