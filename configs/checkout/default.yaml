@@ -34,6 +34,7 @@ planner_settings:
   config:
     angles: [0.0, 45.0, 90.0, 135.0]
     view: top
+    canvas: full            # the canvas Tables II and III were measured with (planner default: auto)
     approach: vertical
     grid_size: 160
     grid_resolution: 0.006
@@ -76,6 +77,7 @@ planner_settings:
     palm_reach: 0.04
     finger_pixels: 12
     floor_margin: 0.005
+    palm_margin: 0.005
     wrap_margin: 0.02       # planner default 0.005: lying bottles were gripped above their widest point (dev seeds 7, 11)
     min_enclosed: 0.015     # planner default 0.005: grasps holding a bottle's top 5 mm lifted nothing (dev seeds 7, 11)
     surrogate_temperature: 0.1
