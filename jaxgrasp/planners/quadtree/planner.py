@@ -36,6 +36,15 @@ __all__ = ["DEFAULT_PIXEL_SIZE", "DepthInputs", "ImageInputs", "RepresentationIn
 
 DEFAULT_PIXEL_SIZE = 0.0005
 """Metres per pixel of a binary image when the caller gives none (the YAML's old default)."""
+CROP_SIZES = (128, 256, 512)
+"""The crop buckets of :func:`prepare_depth`: the top view is cut to the smallest square
+side that holds every object pixel of every scene of the batch with ``CROP_MARGIN`` pixels
+around (capped at the image's size; larger parts keep the full image). The planner sees only
+the crop; a part whose extent crosses a bucket's edge compiles once more (at most four
+programs per image shape, none for new camera distances or grippers within a bucket)."""
+CROP_MARGIN = 4
+"""Pixels kept around the object pixels: the shell (1 px), and the smoothing and Sobel
+neighbourhoods (2 px more) see the same pixels in the crop as in the full image."""
 _FRAME_KEY = 0x5F2A  # fixed key of the support-plane RANSAC in prepare (the planner has none)
 
 
@@ -82,8 +91,10 @@ class DepthInputs:
     """Prepared depth maps: the binary top view and what lifts its grasps to 3D.
 
     Attributes:
-      image: ``[*batch, H, W]`` uint8 top view, 255 where the surface stands more than
-        ``min_height`` above the table.
+      image: ``[*batch, h, w]`` uint8 top view, 255 where the surface stands more than
+        ``min_height`` above the table, cut to a crop bucket (:data:`CROP_SIZES`) that holds
+        every such pixel; 0 outside it.
+      origin: ``[*batch, 2]`` int32 (row, col) of the crop in the full image.
       pixel_size: ``[*batch]`` metric size of a pixel at the parts' top face.
       gripper: :class:`GripperGeometry` ``[*batch]``.
       fx, fy, cx, cy: ``[*batch]`` intrinsics.
@@ -97,9 +108,11 @@ class DepthInputs:
         frame (``[*batch, 3]``, ``[*batch]``, ``[*batch]``; zeros with a pose).
       pose_known: static, the camera's ``pose_known``: without a pose grasps go back to the
         camera frame and ``info`` reports the support plane (one program per value).
+      image_shape: static (H, W) of the full depth map.
     """
 
-    image: UInt8[Array, "*batch H W"]
+    image: UInt8[Array, "*batch h w"]
+    origin: Int[Array, "*batch 2"]
     pixel_size: Float[Array, "*batch"]
     gripper: GripperGeometry
     fx: Float[Array, "*batch"]
@@ -115,6 +128,7 @@ class DepthInputs:
     plane_offset: Float[Array, "*batch"]
     plane_inlier_fraction: Float[Array, "*batch"]
     pose_known: bool = static_field()
+    image_shape: tuple[int, int] = static_field()
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -197,6 +211,35 @@ def prepare_representation(rep: ImageRepresentation, *, gripper: Any,
                                 gripper=_geometry(gripper, batch_shape))
 
 
+def crop_window(masks: np.ndarray) -> tuple[tuple[int, int], np.ndarray]:
+    """The crop of :func:`prepare_depth`: ((h, w), origins ``[n, 2]`` int32) of ``[n, H, W]``
+    bool masks (see :data:`CROP_SIZES`; every True pixel lies inside its scene's crop with
+    ``CROP_MARGIN`` pixels around, or the crop edge is the image's)."""
+    n, height, width = masks.shape
+    rows_any, cols_any = masks.any(2), masks.any(1)  # [n, H], [n, W]
+    extent = 1
+    bounds = []
+    for r_any, c_any in zip(rows_any, cols_any, strict=True):
+        if not r_any.any():
+            bounds.append(None)
+            continue
+        r = np.flatnonzero(r_any)[[0, -1]]
+        c = np.flatnonzero(c_any)[[0, -1]]
+        bounds.append((r, c))
+        extent = max(extent, int(r[1] - r[0]) + 1, int(c[1] - c[0]) + 1)
+    need = extent + 2 * CROP_MARGIN
+    side = next((s for s in CROP_SIZES if s >= need), None)
+    crop_h, crop_w = (height, width) if side is None else (min(side, height), min(side, width))
+    origins = np.zeros((n, 2), np.int32)
+    for i, b in enumerate(bounds):
+        if b is None:
+            continue
+        for axis, (lo, hi), size, full in ((0, b[0], crop_h, height), (1, b[1], crop_w, width)):
+            slack = size - (int(hi - lo) + 1 + 2 * CROP_MARGIN)
+            origins[i, axis] = min(max(int(lo) - CROP_MARGIN - slack // 2, 0), full - size)
+    return (crop_h, crop_w), origins
+
+
 def _median(values: np.ndarray, default: float) -> float:
     return float(np.median(values)) if values.size else default
 
@@ -250,8 +293,9 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
     rows = np.arange(height, dtype=np.float32)[:, None]
     cols = np.arange(width, dtype=np.float32)[None, :]
     flat = lambda a: a.reshape(-1, *a.shape[len(batch_shape):])  # noqa: E731
-    image = np.zeros((int(np.prod(batch_shape)), height, width), np.uint8)
-    stats = np.zeros((image.shape[0], 3), np.float32)  # pixel size, mid depth, thickness
+    n = int(np.prod(batch_shape))
+    masks = np.zeros((n, height, width), bool)
+    stats = np.zeros((n, 3), np.float32)  # pixel size, mid depth, thickness
     for i, (di, vi, pi, fx, fy, cx, cy) in enumerate(zip(
             flat(d), flat(valid), flat(pose), *(flat(intr[k]) for k in ("fx", "fy", "cx", "cy")),
             strict=True)):
@@ -267,11 +311,14 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
         else:
             top_depth = _median(di[vi], 1.0)
             thickness = min_height
-        image[i] = np.where(above, np.uint8(255), np.uint8(0))
+        masks[i] = above
         stats[i] = (top_depth / float(fx), top_depth + 0.5 * thickness, thickness)
+    (crop_h, crop_w), origins = crop_window(masks)
+    image = np.stack([np.where(m[r:r + crop_h, c:c + crop_w], np.uint8(255), np.uint8(0))
+                      for m, (r, c) in zip(masks, origins, strict=True)])
     unflat = lambda a: jnp.asarray(a.reshape((*batch_shape, *a.shape[1:])))  # noqa: E731
     return DepthInputs(
-        image=unflat(image), pixel_size=unflat(stats[:, 0]),
+        image=unflat(image), origin=unflat(origins), pixel_size=unflat(stats[:, 0]),
         gripper=_geometry(gripper, batch_shape),
         **{k: jnp.asarray(v, jnp.float32) for k, v in intr.items()},
         world_from_camera=jnp.asarray(pose), mid_depth=unflat(stats[:, 1]),
@@ -279,17 +326,19 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
         depth_reason=jnp.asarray(np.broadcast_to(reason, batch_shape), jnp.int32),
         plane_found=jnp.asarray(found), plane_normal=jnp.asarray(normal),
         plane_offset=jnp.asarray(offset), plane_inlier_fraction=jnp.asarray(fraction),
-        pose_known=bool(cam.pose_known))
+        pose_known=bool(cam.pose_known), image_shape=(int(height), int(width)))
 
 
 # ------------------------------------------------------------------ plan (pure, one example)
 
 
 def _plan_final(params: QuadtreeParams, final, solid, pixel_size, gripper,
-                config: QuadtreeConfig) -> PlanResult:
-    """Stages 2-4 of one image: image-plane grasps, status, reason and info."""
+                config: QuadtreeConfig, origin=None, full_shape=None) -> PlanResult:
+    """Stages 2-4 of one image (or a crop at ``origin`` of a ``full_shape`` image):
+    image-plane grasps, status, reason and info."""
     hand = hand_pixels(gripper, pixel_size, config=config)
-    best, valid, info = search(params, final, solid, hand, config=config)
+    best, valid, info = search(params, final, solid, hand, config=config, origin=origin,
+                               full_shape=full_shape)
     grasps = image_plane_grasps(info["contacts"], info["cost"], valid, pixel_size)
     info["opening_m"] = info["opening_px"] * pixel_size
     # an image with no object pixel is BAD_IMAGE (the contract of jaxgrasp.types.Reason)
@@ -317,9 +366,14 @@ def plan_image(params: QuadtreeParams, inputs: ImageInputs, key: Array, *,
       ``grasp_level``.
     """
     del key
-    rep = represent_one(inputs.image, config=config)
-    result = _plan_final(params, rep.final, rep.solid, inputs.pixel_size, inputs.gripper,
-                         config)
+    return _plan_image(params, inputs.image, inputs.pixel_size, inputs.gripper, config)
+
+
+def _plan_image(params, image, pixel_size, gripper, config, origin=None, full_shape=None):
+    """Stages 1-4 of one image (or crop, as :func:`_plan_final`)."""
+    rep = represent_one(image, config=config)
+    result = _plan_final(params, rep.final, rep.solid, pixel_size, gripper, config, origin,
+                         full_shape)
     result.info["cc_converged"] = rep.converged
     return result
 
@@ -348,8 +402,8 @@ def plan_depth(params: QuadtreeParams, inputs: DepthInputs, key: Array, *,
       (camera frame), as :func:`jaxgrasp.perception.frames.result_in_camera_frame`.
     """
     del key
-    result = plan_image(params, ImageInputs(image=inputs.image, pixel_size=inputs.pixel_size,
-                                            gripper=inputs.gripper), None, config=config)
+    result = _plan_image(params, inputs.image, inputs.pixel_size, inputs.gripper, config,
+                         inputs.origin, jnp.asarray(inputs.image_shape, jnp.int32))
     info = dict(result.info)
     grasps = camera_grasps(info["contacts"], info["cost"], result.grasps.valid,
                            fx=inputs.fx, fy=inputs.fy, cx=inputs.cx, cy=inputs.cy,

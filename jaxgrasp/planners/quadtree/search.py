@@ -7,6 +7,7 @@ size); the loops are laid out for the config's static maxima and masked to those
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -84,19 +85,28 @@ def _lookup(table: np.ndarray, grey):
 
 @pytree_dataclass
 class _Tables:
-    """Per-image look-up structures of the sampler (all fixed shape)."""
+    """Per-image look-up structures of the sampler (all fixed shape).
 
-    final: Array  # [H, W] uint8
-    flat: Array  # [H*W] int32 grey levels
-    count_sat: Array  # [H+1, W+1] int32 summed-area table of shell pixels
-    cos_sat: Array  # [H+1, W+1] int32 of cos(2 o) * 4096 on the shell
-    sin_sat: Array  # [H+1, W+1] int32 of sin(2 o) * 4096 on the shell
-    next_down: Array  # [H, W] first shell row >= r in column c (H if none)
-    next_right: Array  # [H, W] first shell column >= c in row r (W if none)
+    The images may be a crop ``[h, w]`` of the full ``[H, W]`` image at ``origin`` (what
+    ``prepare`` passes: every pixel outside the crop is exterior, 0). Every position the
+    search sees (rows, columns, ``bbox``, ``centre``) is in the FULL image's pixels, and
+    every look-up below answers as the full image's table would, so a crop changes no
+    result (tests/test_quadtree.py checks crop against full image).
+    """
+
+    final: Array  # [h, w] uint8
+    flat: Array  # [h*w] int32 grey levels
+    count_sat: Array  # [h+1, w+1] int32 summed-area table of shell pixels
+    cos_sat: Array  # [h+1, w+1] int32 of cos(2 o) * 4096 on the shell
+    sin_sat: Array  # [h+1, w+1] int32 of sin(2 o) * 4096 on the shell
+    next_down: Array  # [h, w] first shell row >= r in column c (full H if none)
+    next_right: Array  # [h, w] first shell column >= c in row r (full W if none)
     bbox: Array  # [4] int32 (row0, col0, height, width) of the solid
     centre: Array  # [2] float32 (row, col) centre of area
     size: Array  # float32 half-diagonal of the bounding box
     area: Array  # int32 number of solid pixels
+    origin: Array  # [2] int32 (row, col) of the crop's first pixel in the full image
+    full_shape: Array  # [2] int32 (H, W) of the full image
 
 
 def _sat(x):
@@ -105,30 +115,42 @@ def _sat(x):
     return jnp.pad(s, ((1, 0), (1, 0)))
 
 
-def _tables(final, solid) -> _Tables:
-    """Builds the sampler's tables from the final image and the solid mask."""
+def _tables(final, solid, origin=None, full_shape=None) -> _Tables:
+    """Builds the sampler's tables from the final image and the solid mask.
+
+    ``origin`` ``[2]`` and ``full_shape`` ``[2]`` (int32) place a crop in the full image
+    (default: the image is the full image).
+    """
     height, width = final.shape
+    origin = (jnp.zeros(2, jnp.int32) if origin is None
+              else jnp.asarray(origin, jnp.int32).reshape(2))
+    full_shape = (jnp.asarray([height, width], jnp.int32) if full_shape is None
+                  else jnp.asarray(full_shape, jnp.int32).reshape(2))
     grey = final.astype(jnp.int32)
     shell = (grey >= 1) & (grey <= 254)
-    rows = jnp.arange(height, dtype=jnp.int32)[:, None]
-    cols = jnp.arange(width, dtype=jnp.int32)[None, :]
-    next_down = suffix_min(jnp.where(shell, rows, height), 0)
-    next_right = suffix_min(jnp.where(shell, cols, width), 1)
+    local_rows = jnp.arange(height, dtype=jnp.int32)
+    local_cols = jnp.arange(width, dtype=jnp.int32)
+    rows = (local_rows + origin[0])[:, None]  # full-image positions
+    cols = (local_cols + origin[1])[None, :]
+    next_down = suffix_min(jnp.where(shell, rows, full_shape[0]), 0)
+    next_right = suffix_min(jnp.where(shell, cols, full_shape[1]), 1)
     row_any = jnp.any(solid, 1)
     col_any = jnp.any(solid, 0)
-    r_idx = jnp.arange(height, dtype=jnp.int32)
-    c_idx = jnp.arange(width, dtype=jnp.int32)
-    r0 = jnp.min(jnp.where(row_any, r_idx, height))
-    r1 = jnp.max(jnp.where(row_any, r_idx, -1)) + 1
-    c0 = jnp.min(jnp.where(col_any, c_idx, width))
-    c1 = jnp.max(jnp.where(col_any, c_idx, -1)) + 1
+    r0 = jnp.min(jnp.where(row_any, local_rows, height))
+    r1 = jnp.max(jnp.where(row_any, local_rows, -1)) + 1
+    c0 = jnp.min(jnp.where(col_any, local_cols, width))
+    c1 = jnp.max(jnp.where(col_any, local_cols, -1)) + 1
     empty = r1 <= r0
     bbox = jnp.where(empty, jnp.zeros(4, jnp.int32),
-                     jnp.stack([r0, c0, r1 - r0, c1 - c0]).astype(jnp.int32))
+                     jnp.stack([r0 + origin[0], c0 + origin[1], r1 - r0, c1 - c0]
+                               ).astype(jnp.int32))
     area = jnp.sum(solid.astype(jnp.int32))
     safe_area = jnp.maximum(area, 1).astype(jnp.float32)
-    row_sum = jnp.sum(jnp.where(solid, rows, 0)).astype(jnp.float32)
-    col_sum = jnp.sum(jnp.where(solid, cols, 0)).astype(jnp.float32)
+    # integer sums (exact), so a crop gives the full image's centre to the last bit
+    row_sum = (jnp.sum(jnp.where(solid, local_rows[:, None], 0))
+               + area * origin[0]).astype(jnp.float32)
+    col_sum = (jnp.sum(jnp.where(solid, local_cols[None, :], 0))
+               + area * origin[1]).astype(jnp.float32)
     centre = jnp.stack([row_sum / safe_area, col_sum / safe_area])
     hb = bbox[2].astype(jnp.float32)
     wb = bbox[3].astype(jnp.float32)
@@ -139,7 +161,7 @@ def _tables(final, solid) -> _Tables:
         cos_sat=_sat(_lookup(COS2_LUT, final)),
         sin_sat=_sat(_lookup(SIN2_LUT, final)),
         next_down=next_down, next_right=next_right, bbox=bbox, centre=centre, size=size,
-        area=area,
+        area=area, origin=origin, full_shape=full_shape,
     )
 
 
@@ -154,8 +176,11 @@ def _window_bounds(tables: _Tables, ij, level):
     return r0, r1, c0, c1
 
 
-def _window_sum(sat, r0, r1, c0, c1):
-    """Sum over windows [r0, r1) x [c0, c1) from a summed-area table."""
+def _window_sum(tables: _Tables, sat, r0, r1, c0, c1):
+    """Sum over windows [r0, r1) x [c0, c1) (full-image pixels) from a summed-area table."""
+    height, width = tables.final.shape
+    r0, r1 = (jnp.clip(r - tables.origin[0], 0, height) for r in (r0, r1))
+    c0, c1 = (jnp.clip(c - tables.origin[1], 0, width) for c in (c0, c1))
     return sat[r1, c1] - sat[r0, c1] - sat[r1, c0] + sat[r0, c0]
 
 
@@ -165,7 +190,7 @@ def _expand(tables: _Tables, nodes, node_valid, level, max_nodes):
     ij = (2 * nodes[:, None, :] + child[None, :, :]).reshape(-1, 2)
     parent_ok = jnp.repeat(node_valid, 4)
     r0, r1, c0, c1 = _window_bounds(tables, ij, level)
-    count = _window_sum(tables.count_sat, r0, r1, c0, c1)
+    count = _window_sum(tables, tables.count_sat, r0, r1, c0, c1)
     keep = parent_ok & (count > 0)
     total = jnp.sum(keep.astype(jnp.int32))
     (index,) = jnp.nonzero(keep, size=max_nodes, fill_value=0)
@@ -174,11 +199,29 @@ def _expand(tables: _Tables, nodes, node_valid, level, max_nodes):
 
 
 def _gather(tables: _Tables, row, col):
-    """Grey level at pixels (row, col); 0 outside the image."""
+    """Grey level at full-image pixels (row, col); 0 outside the image (or the crop)."""
     height, width = tables.final.shape
+    row = row - tables.origin[0]
+    col = col - tables.origin[1]
     inside = (row >= 0) & (row < height) & (col >= 0) & (col < width)
     flat = jnp.clip(row, 0, height - 1) * width + jnp.clip(col, 0, width - 1)
     return jnp.where(inside, tables.flat[flat], 0)
+
+
+def _next_shell(tables: _Tables, table, row, col, *, along: int):
+    """``table`` (``next_down``, along 0, or ``next_right``, along 1) at full-image pixels
+    (row, col) clipped into the full image, as the full image's table would answer: before
+    the crop along the scan the crop's first entry, beside or after it "none"."""
+    height, width = tables.final.shape
+    full_h, full_w = tables.full_shape[0], tables.full_shape[1]
+    r = jnp.clip(row, 0, full_h - 1) - tables.origin[0]
+    c = jnp.clip(col, 0, full_w - 1) - tables.origin[1]
+    if along == 0:
+        outside, none = (r >= height) | (c < 0) | (c >= width), full_h
+    else:
+        outside, none = (c >= width) | (r < 0) | (r >= height), full_w
+    value = table[jnp.clip(r, 0, height - 1), jnp.clip(c, 0, width - 1)]
+    return jnp.where(outside, none, value)
 
 
 def _first(mask, axis=-1):
@@ -190,20 +233,17 @@ def _first(mask, axis=-1):
 
 def _sample_points(tables: _Tables, nodes, node_valid, level):
     """The x- and y-midline boundary points of each node: (rows, cols, ok, sigma_g) [2M]."""
-    height, width = tables.final.shape
     r0, r1, c0, c1 = _window_bounds(tables, nodes, level)
     nonempty = node_valid & (r1 > r0) & (c1 > c0)
     mid_col = (c0 + c1 - 1) // 2
     mid_row = (r0 + r1 - 1) // 2
-    rr0 = jnp.clip(r0, 0, height - 1)
-    cc0 = jnp.clip(c0, 0, width - 1)
-    x_row = tables.next_down[rr0, jnp.clip(mid_col, 0, width - 1)]
+    x_row = _next_shell(tables, tables.next_down, r0, mid_col, along=0)
     x_ok = nonempty & (x_row < r1)
-    y_col = tables.next_right[jnp.clip(mid_row, 0, height - 1), cc0]
+    y_col = _next_shell(tables, tables.next_right, mid_row, c0, along=1)
     y_ok = nonempty & (y_col < c1)
-    count = _window_sum(tables.count_sat, r0, r1, c0, c1).astype(jnp.float32)
-    sum_cos = _window_sum(tables.cos_sat, r0, r1, c0, c1).astype(jnp.float32)
-    sum_sin = _window_sum(tables.sin_sat, r0, r1, c0, c1).astype(jnp.float32)
+    count = _window_sum(tables, tables.count_sat, r0, r1, c0, c1).astype(jnp.float32)
+    sum_cos = _window_sum(tables, tables.cos_sat, r0, r1, c0, c1).astype(jnp.float32)
+    sum_sin = _window_sum(tables, tables.sin_sat, r0, r1, c0, c1).astype(jnp.float32)
     denom = jnp.maximum(count, 1.0) * _FIX
     resultant = jnp.minimum(jnp.sqrt(sum_cos * sum_cos + sum_sin * sum_sin) / denom, 1.0)
     sigma = 0.5 * jnp.sqrt(2.0 * (1.0 - resultant))
@@ -371,6 +411,19 @@ def _merge(best: dict, new: dict, count: int):
     return picked
 
 
+def node_stages(config: QuadtreeConfig) -> tuple[tuple[int, int], ...]:
+    """(last level, node capacity) of each stage of the breadth-first search.
+
+    Level l has at most 4^l nodes, so levels 1-2 run with 16 node slots, level 3 with 64 and
+    level 4 with 256 before the loop with ``config.max_nodes`` slots takes the deeper
+    levels: the same nodes in the same order (nothing is dropped where 4^l fits), so the same
+    result, with each early level sized for what it can hold instead of ``max_nodes``.
+    """
+    stages = [(last, cap) for last, cap in ((2, 16), (3, 64), (4, 256))
+              if cap < config.max_nodes and last < config.max_levels]
+    return (*stages, (config.max_levels, config.max_nodes))
+
+
 def grasp_cost(params: QuadtreeParams, sigma_g, theta_n, d_cm):
     """The paper's cost a * sigma_g + b * theta_n + c * d_cm (differentiable in params).
 
@@ -384,7 +437,8 @@ def grasp_cost(params: QuadtreeParams, sigma_g, theta_n, d_cm):
 
 
 def search(params: QuadtreeParams, final: Array, solid: Array, hand: HandPixels, *,
-           config: QuadtreeConfig) -> tuple[dict, Array, dict]:
+           config: QuadtreeConfig, origin: Array | None = None,
+           full_shape: Array | None = None) -> tuple[dict, Array, dict]:
     """Stages 2-3 on one final image: the quadtree search (the paper's planning time).
 
     The search (a while loop, not reverse-differentiable) runs on stopped-gradient weights;
@@ -395,13 +449,16 @@ def search(params: QuadtreeParams, final: Array, solid: Array, hand: HandPixels,
       final: ``[H, W]`` uint8 final image; solid: ``[H, W]`` bool.
       hand: the gripper in pixels (:func:`hand_pixels`).
       config: static settings.
+      origin, full_shape: ``[2]`` int32, where ``final`` and ``solid`` lie when they are a
+        crop of a larger image (every pixel outside the crop exterior): positions in the
+        result are the full image's, and equal to a search on the full image.
     Returns:
       (best, valid, info): ``best`` the K cheapest candidates (contact pixels, features,
       cost; best first), ``valid`` ``[K]`` (cost below ``max_cost``), ``info`` the per-level
       and stage counts and the per-grasp fields documented in :func:`..planner.plan`.
     """
     search_params = jax.tree_util.tree_map(lax.stop_gradient, params)
-    tables = _tables(final, solid)
+    tables = _tables(final, solid, origin, full_shape)
     levels = config.max_levels
     k = config.num_grasps
     pixel_level = jnp.maximum(tables.bbox[2], tables.bbox[3])
@@ -417,15 +474,16 @@ def search(params: QuadtreeParams, final: Array, solid: Array, hand: HandPixels,
         collision_free=jnp.zeros((levels,), jnp.int32),
         best_cost=jnp.full((levels,), jnp.inf, jnp.float32),
     )
-    nodes0 = jnp.zeros((config.max_nodes, 2), jnp.int32)
-    valid0 = (jnp.arange(config.max_nodes) == 0) & (tables.area > 0)
-    state0 = dict(level=jnp.int32(0), nodes=nodes0, valid=valid0, best=best, stats=stats0,
-                  done=tables.area == 0, truncated=jnp.array(False))
+    stages = node_stages(config)
+    nodes0 = jnp.zeros((stages[0][1], 2), jnp.int32)
+    valid0 = (jnp.arange(stages[0][1]) == 0) & (tables.area > 0)
+    state = dict(level=jnp.int32(0), nodes=nodes0, valid=valid0, best=best, stats=stats0,
+                 done=tables.area == 0, truncated=jnp.array(False))
 
-    def body(state):
+    def body(state, capacity):
         level = state["level"] + 1
         nodes, valid, total, truncated = _expand(tables, state["nodes"], state["valid"], level,
-                                                 config.max_nodes)
+                                                 capacity)
         top, level_stats = _evaluate_level(search_params, tables, nodes, valid, level, hand,
                                            config)
         stats = dict(state["stats"])
@@ -439,7 +497,14 @@ def search(params: QuadtreeParams, final: Array, solid: Array, hand: HandPixels,
         return dict(level=level, nodes=nodes, valid=valid, best=merged, stats=stats, done=done,
                     truncated=state["truncated"] | truncated)
 
-    state = lax.while_loop(lambda s: ~s["done"], body, state0)
+    for index, (last_level, capacity) in enumerate(stages):
+        if index:  # the kept nodes, padded to this stage's capacity
+            grow = capacity - state["nodes"].shape[0]
+            state = dict(state, nodes=jnp.pad(state["nodes"], ((0, grow), (0, 0))),
+                         valid=jnp.pad(state["valid"], (0, grow)))
+        state = lax.while_loop(
+            lambda s, last=last_level: ~s["done"] & (s["level"] < last),
+            functools.partial(body, capacity=capacity), state)
     best = dict(state["best"])
     found = jnp.isfinite(best["cost"])
     best["cost"] = jnp.where(found, grasp_cost(params, best["sigma_g"], best["theta_n"],
