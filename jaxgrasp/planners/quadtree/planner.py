@@ -9,6 +9,8 @@ inputs, so new camera distances and new parallel-jaw grippers reuse the compiled
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from typing import Any
 
 import jax
@@ -138,6 +140,13 @@ class DepthInputs:
 # ------------------------------------------------------------------ prepare (host side)
 
 
+@functools.lru_cache(maxsize=64)
+def _spec_geometry(spec: GripperSpec) -> dict[str, np.ndarray]:
+    """:meth:`GripperGeometry.of` as float32 host arrays (one spec; specs are hashable)."""
+    return {k: np.asarray(v, np.float32) for k, v in dataclasses.asdict(
+        GripperGeometry.of(spec)).items()}
+
+
 def _geometry(gripper: Any, batch_shape: tuple[int, ...]) -> GripperGeometry:
     """A parallel-jaw gripper's geometry broadcast to the data's ``batch_shape``.
 
@@ -148,7 +157,9 @@ def _geometry(gripper: Any, batch_shape: tuple[int, ...]) -> GripperGeometry:
         if gripper.num_fingers != 2:
             raise ValueError(f"gripper must be a parallel-jaw gripper, got kind "
                              f"{gripper.kind}")
-        gripper = GripperGeometry.of(gripper)
+        geometry = _spec_geometry(gripper)  # host arrays, cached per spec
+        return GripperGeometry(**jax.device_put(
+            {k: np.broadcast_to(v, (*batch_shape, *v.shape)) for k, v in geometry.items()}))
     elif isinstance(gripper, list | tuple) and gripper and all(
             isinstance(g, GripperSpec) for g in gripper):
         for g in gripper:
@@ -314,19 +325,21 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
         masks[i] = above
         stats[i] = (top_depth / float(fx), top_depth + 0.5 * thickness, thickness)
     (crop_h, crop_w), origins = crop_window(masks)
-    image = np.stack([np.where(m[r:r + crop_h, c:c + crop_w], np.uint8(255), np.uint8(0))
-                      for m, (r, c) in zip(masks, origins, strict=True)])
-    unflat = lambda a: jnp.asarray(a.reshape((*batch_shape, *a.shape[1:])))  # noqa: E731
-    return DepthInputs(
+    image = np.stack([m[r:r + crop_h, c:c + crop_w] for m, (r, c) in zip(
+        masks, origins, strict=True)]).view(np.uint8) * np.uint8(255)
+    unflat = lambda a: a.reshape((*batch_shape, *a.shape[1:]))  # noqa: E731
+    leaves = dict(
         image=unflat(image), origin=unflat(origins), pixel_size=unflat(stats[:, 0]),
-        gripper=_geometry(gripper, batch_shape),
-        **{k: jnp.asarray(v, jnp.float32) for k, v in intr.items()},
-        world_from_camera=jnp.asarray(pose), mid_depth=unflat(stats[:, 1]),
+        **{k: np.asarray(v, np.float32) for k, v in intr.items()},
+        world_from_camera=np.asarray(pose, np.float32), mid_depth=unflat(stats[:, 1]),
         thickness=unflat(stats[:, 2]),
-        depth_reason=jnp.asarray(np.broadcast_to(reason, batch_shape), jnp.int32),
-        plane_found=jnp.asarray(found), plane_normal=jnp.asarray(normal),
-        plane_offset=jnp.asarray(offset), plane_inlier_fraction=jnp.asarray(fraction),
-        pose_known=bool(cam.pose_known), image_shape=(int(height), int(width)))
+        depth_reason=np.broadcast_to(np.asarray(reason, np.int32), batch_shape),
+        plane_found=np.asarray(found), plane_normal=np.asarray(normal, np.float32),
+        plane_offset=np.asarray(offset, np.float32),
+        plane_inlier_fraction=np.asarray(fraction, np.float32))
+    # one host -> device transfer of every leaf (not one dispatch per array)
+    return DepthInputs(**jax.device_put(leaves), gripper=_geometry(gripper, batch_shape),
+                       pose_known=bool(cam.pose_known), image_shape=(int(height), int(width)))
 
 
 # ------------------------------------------------------------------ plan (pure, one example)
