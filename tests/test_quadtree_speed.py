@@ -27,7 +27,7 @@ from jaxgrasp.planners.quadtree import search as qs
 from jaxgrasp.types import Camera, DepthBatch
 
 CFG = qt.QuadtreeConfig(max_nodes=256, num_grasps=4, collision_candidates=32)
-HEIGHT, WIDTH, F = 180, 240, 300.0
+HEIGHT, WIDTH, F = 240, 320, 300.0
 
 
 def _scene(blocks, distance=0.5):
@@ -53,7 +53,7 @@ def _leaves_equal(a, b):
 
 @pytest.mark.parametrize("blocks", [
     [(70, 110, 90, 150)],  # in the middle
-    [(150, 180, 200, 240)],  # at the corner: the crop ends with the image
+    [(210, 240, 270, 320)],  # at the corner: the crop ends with the image
     [(60, 64, 60, 64), (80, 120, 100, 160)],  # a second, small blob: both inside the crop
 ])
 def test_crop_plans_as_the_full_top_view(blocks):
@@ -61,10 +61,11 @@ def test_crop_plans_as_the_full_top_view(blocks):
     run = protocol.batched(planner)
     params = planner.init_params()
     inputs = planner.prepare(_scene(blocks), gripper=pr2_gripper())
-    assert inputs.image.shape == (128, 128) and inputs.image_shape == (HEIGHT, WIDTH)
+    side = qp.CROP_SIZES[0]
+    assert inputs.image.shape == (side, side) and inputs.image_shape == (HEIGHT, WIDTH)
     row, col = (int(v) for v in np.asarray(inputs.origin))
     full = np.zeros((HEIGHT, WIDTH), np.uint8)
-    full[row:row + 128, col:col + 128] = np.asarray(inputs.image)
+    full[row:row + side, col:col + side] = np.asarray(inputs.image)
     mask = np.asarray(_scene(blocks).depth) < 0.495
     assert np.array_equal(full > 0, mask)  # every object pixel is inside the crop
     uncropped = dataclasses.replace(inputs, image=jnp.asarray(full),
@@ -78,9 +79,9 @@ def test_crop_plans_as_the_full_top_view(blocks):
 def test_crop_window_margins_and_buckets():
     masks = np.zeros((2, 300, 700), bool)
     masks[0, 10:20, 5:15] = True
-    masks[1, 100:230, 600:700] = True  # 130 px tall: the 256 bucket, capped at 300 rows
+    masks[1, 60:260, 600:700] = True  # 200 px tall: the 384 bucket, capped at 300 rows
     (h, w), origins = qp.crop_window(masks)
-    assert (h, w) == (256, 256)
+    assert (h, w) == (300, 384)
     for m, (r, c) in zip(masks, origins, strict=True):
         rows, cols = np.nonzero(m)
         assert 0 <= r <= 300 - h and 0 <= c <= 700 - w
@@ -90,14 +91,15 @@ def test_crop_window_margins_and_buckets():
         assert cols.min() - c >= qp.CROP_MARGIN or c == 0
         assert c + w - 1 - cols.max() >= qp.CROP_MARGIN or c + w == 700
         assert rows.max() < r + h and cols.max() < c + w
-    assert origins[1, 1] == 700 - 256  # the part at the right edge: the crop ends there
+    assert origins[1, 1] == 700 - 384  # the part at the right edge: the crop ends there
     big = np.ones((1, 600, 700), bool)
     assert qp.crop_window(big)[0] == (600, 700)  # beyond the last bucket: the full image
 
 
-@pytest.mark.parametrize("max_cost, max_nodes", [(0.3, 256), (0.0, 256), (0.0, 40)])
+@pytest.mark.parametrize("max_cost, max_nodes", [(0.3, 256), (0.0, 256), (0.0, 100)])
 def test_node_stages_search_as_one_stage(monkeypatch, max_cost, max_nodes):
-    """max_cost 0 runs every level (stages switch at 2, 3, 4); 40 slots drop nodes."""
+    """max_cost 0 runs every level (the stages switch after level 3); 100 slots drop
+    nodes."""
     config = dataclasses.replace(CFG, max_cost=max_cost, max_nodes=max_nodes, max_levels=7)
     rng = np.random.default_rng(3)
     image = np.zeros((96, 96), np.uint8)
@@ -120,5 +122,5 @@ def test_node_stages_search_as_one_stage(monkeypatch, max_cost, max_nodes):
     assert _leaves_equal(staged, single)
     if max_cost == 0.0:
         assert int(staged[2]["stop_level"]) >= 5
-    if max_nodes == 40:
+    if max_nodes == 100:
         assert bool(staged[2]["truncated"])

@@ -38,12 +38,14 @@ __all__ = ["DEFAULT_PIXEL_SIZE", "DepthInputs", "ImageInputs", "RepresentationIn
 
 DEFAULT_PIXEL_SIZE = 0.0005
 """Metres per pixel of a binary image when the caller gives none (the YAML's old default)."""
-CROP_SIZES = (128, 256, 512)
+CROP_SIZES = (192, 384)
 """The crop buckets of :func:`prepare_depth`: the top view is cut to the smallest square
 side that holds every object pixel of every scene of the batch with ``CROP_MARGIN`` pixels
 around (capped at the image's size; larger parts keep the full image). The planner sees only
-the crop; a part whose extent crosses a bucket's edge compiles once more (at most four
-programs per image shape, none for new camera distances or grippers within a bucket)."""
+the crop; a part whose extent crosses a bucket's edge compiles once more (at most three
+programs per image shape). 192 pixels hold every part of :mod:`jaxgrasp.scene.planar_parts`
+seen from 0.45 m or further with a 600 px focal length (the largest spans 168 px), so the
+camera distances of ``experiments/bench_quadtree.py`` share one program."""
 CROP_MARGIN = 4
 """Pixels kept around the object pixels: the shell (1 px), and the smoothing and Sobel
 neighbourhoods (2 px more) see the same pixels in the crop as in the full image."""

@@ -414,12 +414,13 @@ def _merge(best: dict, new: dict, count: int):
 def node_stages(config: QuadtreeConfig) -> tuple[tuple[int, int], ...]:
     """(last level, node capacity) of each stage of the breadth-first search.
 
-    Level l has at most 4^l nodes, so levels 1-2 run with 16 node slots, level 3 with 64 and
-    level 4 with 256 before the loop with ``config.max_nodes`` slots takes the deeper
-    levels: the same nodes in the same order (nothing is dropped where 4^l fits), so the same
-    result, with each early level sized for what it can hold instead of ``max_nodes``.
+    Level l has at most 4^l nodes, so levels 1-3 run with 64 node slots before the loop with
+    ``config.max_nodes`` slots takes the deeper levels: the same nodes in the same order
+    (nothing is dropped where 4^l fits), so the same result, with the early levels (where
+    most searches stop) sized for what they can hold instead of ``max_nodes``. One early
+    stage only: each stage is one more copy of the level's program to compile.
     """
-    stages = [(last, cap) for last, cap in ((2, 16), (3, 64), (4, 256))
+    stages = [(last, cap) for last, cap in ((3, 64),)
               if cap < config.max_nodes and last < config.max_levels]
     return (*stages, (config.max_levels, config.max_nodes))
 
