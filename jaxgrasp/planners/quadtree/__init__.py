@@ -61,7 +61,8 @@ file per stage: :mod:`.represent` (section II), :mod:`.search` (section III), :m
 
 Two registry entries: ``quadtree`` (``InputKind.DEPTH``: ``prepare`` builds the binary top view
 of a top-down depth map, the support frame when the pose is unknown, the pixel size as an
-array) and ``quadtree_image`` (``InputKind.BINARY_IMAGE``: image, pixel size, gripper).
+array, and cuts the top view to a crop bucket, ``planner.CROP_SIZES``, that holds every
+object pixel: the plan is the full image's, bit for bit, on fewer pixels) and ``quadtree_image`` (``InputKind.BINARY_IMAGE``: image, pixel size, gripper).
 
 Image-plane frame: x = column * pixel_size, y = row * pixel_size, z = 0 on the part's top face
 and +z into the image (for a top-down camera, the viewing direction: the approach). A grasp's
