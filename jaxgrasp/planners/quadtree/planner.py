@@ -144,9 +144,10 @@ class DepthInputs:
 
 @functools.lru_cache(maxsize=64)
 def _spec_geometry(spec: GripperSpec) -> dict[str, np.ndarray]:
-    """:meth:`GripperGeometry.of` as float32 host arrays (one spec; specs are hashable)."""
-    return {k: np.asarray(v, np.float32) for k, v in dataclasses.asdict(
-        GripperGeometry.of(spec)).items()}
+    """:meth:`GripperGeometry.of` as float32 host arrays (one spec; specs are hashable): the
+    spec's fields of the geometry's names, without a JAX operation (nothing to compile)."""
+    return {f.name: np.asarray(getattr(spec, f.name), np.float32)
+            for f in dataclasses.fields(GripperGeometry)}
 
 
 def _geometry(gripper: Any, batch_shape: tuple[int, ...]) -> GripperGeometry:
@@ -161,7 +162,8 @@ def _geometry(gripper: Any, batch_shape: tuple[int, ...]) -> GripperGeometry:
                              f"{gripper.kind}")
         geometry = _spec_geometry(gripper)  # host arrays, cached per spec
         return GripperGeometry(**jax.device_put(
-            {k: np.broadcast_to(v, (*batch_shape, *v.shape)) for k, v in geometry.items()}))
+            {k: np.array(np.broadcast_to(v, (*batch_shape, *v.shape)))  # a copy, 0-d kept
+             for k, v in geometry.items()}))
     elif isinstance(gripper, list | tuple) and gripper and all(
             isinstance(g, GripperSpec) for g in gripper):
         for g in gripper:
