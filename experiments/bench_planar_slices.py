@@ -193,7 +193,7 @@ def bench_size(height, width, *, batch_size, repeats, ref_repeats, rng):
         height=height, width=width, downsample=config.downsample, band=config.band,
         angles=list(config.angles),
         canvas=ps.canvas_size(-(-height // config.downsample), -(-width // config.downsample),
-                              config.canvas_kind()),
+                              canvas=config.canvas_kind()),
         compile_single_s=compile_one, compile_batch_s=compile_batch,
         latency_ms_median=1e3 * med, latency_ms_min=1e3 * float(np.min(single)),
         batch_size=batch_size, batch_s_median=float(np.median(batched)),

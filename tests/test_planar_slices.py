@@ -175,7 +175,7 @@ def test_dense_depth_matches_reference():
 def test_canvas_matches_reference(box_scene):
     _, stages, r_canvas = box_scene
     canvas = stages["canvas"]
-    side = ps.canvas_size(40, 48, CFG.canvas_kind())
+    side = ps.canvas_size(40, 48, canvas=CFG.canvas_kind())
     assert CFG.canvas_kind() == "full" and side == 63  # the camera view's default
     assert canvas.depth.shape == (4, side, side)
     np.testing.assert_array_equal(np.asarray(canvas.contact), r_canvas["contact"])

@@ -255,8 +255,10 @@ def test_bad_arguments_raise(box, config):
         evaluate([box, box], g, gripper=pr2_gripper())
     with pytest.raises(TypeError, match="scene"):
         evaluate("box", g, gripper=pr2_gripper())
-    bad = dataclasses.replace(g, width=jnp.zeros(3))
-    with pytest.raises(ValueError, match="width"):
+    # Under the suite's jaxtyping hook, Grasps' own shape check may reject the bad width
+    # first (a TypeError naming the field); either way the argument is named.
+    with pytest.raises((ValueError, TypeError), match="width"):
+        bad = dataclasses.replace(g, width=jnp.zeros(3))
         evaluate(box, bad, gripper=pr2_gripper(), config=config)
 
 

@@ -51,7 +51,7 @@ class Canvas(NamedTuple):
 # ----------------------------------------------------------------------------- stage 1-2
 
 
-def canvas_size(height: int, width: int, canvas: str = "full") -> int:
+def canvas_size(height: int, width: int, *, canvas: str = "full") -> int:
     """Side of the square canvas of an ``height x width`` image.
 
     ``canvas="full"``: ``ceil(hypot(h, w))``, which holds any rotation of the whole image;
@@ -196,7 +196,7 @@ def rotate_maps(dense, points, normals, contact, measured, *, config: PlanarSlic
       ``config.canvas`` (:meth:`PlanarSlicesConfig.canvas_kind`).
     """
     h, w = dense.shape
-    size = canvas_size(h, w, config.canvas_kind())
+    size = canvas_size(h, w, canvas=config.canvas_kind())
     idx = [_rotation_indices(h, w, a, size) for a in config.angles]
     rows = jnp.asarray(np.stack([i[0] for i in idx]))
     cols = jnp.asarray(np.stack([i[1] for i in idx]))
