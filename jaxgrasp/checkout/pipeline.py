@@ -83,6 +83,19 @@ class SceneResult:
     sim_seconds: float
 
 
+def _candidate_rotations(quaternions) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation matrices ``[K, 3, 3]`` of candidate grasps and ``[K]`` bool: the quaternion is
+    finite and non-zero (the identity stands in where it is not)."""
+    from jaxgrasp.geometry import quat_to_matrix
+
+    q = np.asarray(quaternions, float).reshape(-1, 4)
+    norm = np.linalg.norm(q, axis=1)
+    ok = np.isfinite(q).all(axis=1) & (norm > 0)
+    g = np.stack([quat_to_matrix(qq / n) if good else np.eye(3)
+                  for qq, n, good in zip(q, norm, ok)]) if len(q) else np.zeros((0, 3, 3))
+    return g, ok
+
+
 class GraspMemory:
     """The grasps already tried in a scene, each in the frame of the item it was aimed at, so
     that a failed grasp is never executed again on that item while it lies as it did.
@@ -127,17 +140,11 @@ class GraspMemory:
 
     def repeats(self, world: World, positions, quaternions) -> np.ndarray:
         """``[K]`` bool: candidate k repeats a tried grasp."""
-        from jaxgrasp.geometry import quat_to_matrix
-
         p = np.asarray(positions, float).reshape(-1, 3)
         out = np.zeros(len(p), bool)
         if not self.tried or not len(p):
             return out
-        q = np.asarray(quaternions, float).reshape(-1, 4)
-        norm = np.linalg.norm(q, axis=1, keepdims=True)
-        ok = np.isfinite(q).all(axis=1) & (norm[:, 0] > 0)
-        g = np.stack([quat_to_matrix(qq / n) if good else np.eye(3)
-                      for qq, n, good in zip(q, norm[:, 0], ok)])
+        g, ok = _candidate_rotations(quaternions)
         pos, rot = self._frames(world)
         for i, lp, la, lc in self.tried:
             wp, wa, wc = rot[i] @ lp + pos[i], rot[i] @ la, rot[i] @ lc
@@ -164,17 +171,12 @@ class GraspMemory:
         Such candidates are ranked after the others (:meth:`CheckoutRobot.plan`): the
         robot does not know where the label is, only which faces it has not seen. Our
         rule (the paper regrasps "in a different orientation")."""
-        from jaxgrasp.geometry import quat_to_matrix
-
         p = np.asarray(positions, float).reshape(-1, 3)
         out = np.zeros(len(p), bool)
         if not self.scanned or not len(p):
             return out
-        q = np.asarray(quaternions, float).reshape(-1, 4)
-        norm = np.linalg.norm(q, axis=1, keepdims=True)
-        ok = np.isfinite(q).all(axis=1) & (norm[:, 0] > 0) & np.isfinite(p).all(axis=1)
-        g = np.stack([quat_to_matrix(qq / n) if good else np.eye(3)
-                      for qq, n, good in zip(q, norm[:, 0], ok)])
+        g, ok = _candidate_rotations(quaternions)
+        ok &= np.isfinite(p).all(axis=1)
         pos, rot = self._frames(world)
         target = np.argmin(np.linalg.norm(np.where(ok[:, None], p, 0.0)[:, None] - pos[None],
                                           axis=2), axis=1)
