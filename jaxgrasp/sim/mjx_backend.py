@@ -344,26 +344,15 @@ def evaluate_mjx(scene: SceneSpec | Sequence[SceneSpec], grasps: Grasps, *,
         key = (topology_key(s), jax.tree.structure(mx),
                tuple(np.shape(a) for a in jax.tree.leaves(mx)))
         groups.setdefault(key, []).append(i)
-    if len(groups) == 1:
-        return _evaluate_stacked(scenes, sims, models, grasps, next(iter(groups)),
-                                 gripper=gripper, config=config, target=target)
-    result = None
-    for key, members in groups.items():
-        idx = np.asarray(members)
-        out = _evaluate_stacked([scenes[i] for i in members], [sims[i] for i in members],
-                                [models[i] for i in members],
-                                jax.tree.map(lambda x: x[idx], grasps), key,
-                                gripper=gripper, config=config, target=target)
-        if result is None:
-            result = jax.tree.map(
-                lambda x: np.zeros((len(scenes),) + np.shape(x)[1:], np.asarray(x).dtype), out)
-        result = jax.tree.map(lambda r, x: _scatter(r, idx, x), result, out)
-    return jax.tree.map(jnp.asarray, result)
-
-
-def _scatter(into: np.ndarray, idx: np.ndarray, values) -> np.ndarray:
-    into[idx] = np.asarray(values)
-    return into
+    groups = {key: np.asarray(members) for key, members in groups.items()}
+    outs = [_evaluate_stacked([scenes[i] for i in members], [sims[i] for i in members],
+                              [models[i] for i in members],
+                              jax.tree.map(lambda x, m=members: x[m], grasps), key,
+                              gripper=gripper, config=config, target=target)
+            for key, members in groups.items()]
+    # back to the scenes' order: group by group, then the inverse of that permutation
+    inverse = np.argsort(np.concatenate(list(groups.values())))
+    return jax.tree.map(lambda *xs: jnp.concatenate(xs)[inverse], *outs)
 
 
 def _evaluate_stacked(scenes: list, sims: list, models: list, grasps: Grasps, topo: tuple, *,
