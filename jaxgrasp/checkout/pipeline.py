@@ -371,14 +371,14 @@ class CheckoutRobot:
         # Whatever rose with the hand is in the images too (an item resting on or wedged
         # against the grasped one, not touching a finger): it counts as lifted, so a code
         # read off it is a two-items-lifted failure, as in the paper, not a wrong code.
-        extra = [w.items[i].name for i in np.where(w.carried())[0]
-                 if w.items[i].name not in self.result.held]
+        carried = np.flatnonzero(w.carried())
+        extra = [w.items[i].name for i in carried if w.items[i].name not in self.result.held]
         if extra:
             if len(self.result.held) == 1:
                 self.result.two_lifted += 1
             self.result.held = self.result.held + extra
             self._lifted = tuple(self._lifted) + tuple(
-                i for i in np.where(w.carried())[0] if int(i) not in self._lifted)
+                i for i in carried if int(i) not in self._lifted)
         confirmed = confirmed_codes(found)
         self.result.unconfirmed += sorted({d.text for _, d in found} - confirmed)
         if confirmed:
