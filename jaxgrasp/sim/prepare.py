@@ -46,7 +46,8 @@ class Prepared:
     plan: Plan
 
 
-def grasp_arrays(grasps: Grasps) -> tuple[np.ndarray, ...]:
+def grasp_arrays(grasps: Grasps) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                          np.ndarray | None]:
     """(position ``[K, 3]``, quaternion ``[K, 4]``, width ``[K]``, valid ``[K]``, fingers or
     None) as float64 NumPy, validating the shapes (un-batched ``[K]`` grasps)."""
     if not isinstance(grasps, Grasps):

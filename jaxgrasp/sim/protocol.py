@@ -41,10 +41,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Bool, Float
 
 from jaxgrasp.sim.config import SimConfig
-from jaxgrasp.types import Failure, Outcomes, pytree_dataclass
+from jaxgrasp.types import Array, Failure, Outcomes, pytree_dataclass
 
 __all__ = ["Plan", "Summary", "approach_force", "classify", "compliant_targets", "phase_steps",
            "step_targets"]
@@ -63,7 +63,8 @@ def phase_steps(config: SimConfig) -> dict[str, tuple[int, int]]:
 
 @pytree_dataclass
 class Plan:
-    """Per-grasp quantities that the per-step targets depend on (one rollout).
+    """Per-grasp quantities that the per-step targets depend on (one rollout; a leading
+    ``*b`` for a batch of them).
 
     Attributes:
       lift_dir: world +z in the grasp frame, ``[3]``.
@@ -73,11 +74,11 @@ class Plan:
       ctrl_closed: finger servo targets while closed, ``[A]``.
     """
 
-    lift_dir: Float[Array, "3"]
-    shake_dir: Float[Array, "3"]
-    approach_z: Float[Array, ""]
-    ctrl_open: Float[Array, " A"]
-    ctrl_closed: Float[Array, " A"]
+    lift_dir: Float[Array, "*b 3"]
+    shake_dir: Float[Array, "*b 3"]
+    approach_z: Float[Array, "*b"]
+    ctrl_open: Float[Array, "*b A"]
+    ctrl_closed: Float[Array, "*b A"]
 
 
 def step_targets(step: Array, plan: Plan, *, config: SimConfig) -> tuple[Array, Array]:
@@ -145,7 +146,8 @@ def approach_force(qfrc_constraint_arm):
 
 @pytree_dataclass
 class Summary:
-    """What a rollout records for classification (one rollout; n objects, F fingers).
+    """What a rollout records for classification (one rollout; n objects, F fingers;
+    a leading ``*b`` for a batch of them).
 
     Attributes:
       feasible: the grasp passed the pre-checks ``[]``.
@@ -158,15 +160,15 @@ class Summary:
       hand_close, hand_end: hand position in the world ``[3]`` at the same times.
     """
 
-    feasible: Bool[Array, ""]
-    unstable: Bool[Array, ""]
-    approach_contact: Bool[Array, ""]
-    finger_contact: Bool[Array, "F n"]
-    obj_start: Float[Array, "n 3"]
-    obj_close: Float[Array, "n 3"]
-    obj_end: Float[Array, "n 3"]
-    hand_close: Float[Array, "3"]
-    hand_end: Float[Array, "3"]
+    feasible: Bool[Array, "*b"]
+    unstable: Bool[Array, "*b"]
+    approach_contact: Bool[Array, "*b"]
+    finger_contact: Bool[Array, "*b F n"]
+    obj_start: Float[Array, "*b n 3"]
+    obj_close: Float[Array, "*b n 3"]
+    obj_end: Float[Array, "*b n 3"]
+    hand_close: Float[Array, "*b 3"]
+    hand_end: Float[Array, "*b 3"]
 
 
 def _classify_one(summary: Summary, config: SimConfig, target: int | None) -> Outcomes:
