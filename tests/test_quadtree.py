@@ -320,7 +320,7 @@ def test_under_callers_jit_and_vmap(images, params):
     batch = jnp.asarray(np.stack(images[:2]))
     planner = qt.make_quadtree_image(CFG)
     inputs = planner.prepare(batch, gripper=HAND, pixel_size=PS)
-    res = jax.jit(jax.vmap(lambda x: planner.plan(params, x, None)))(inputs)
+    res = jax.jit(jax.vmap(lambda x: planner.plan(params, x, jax.random.key(0))))(inputs)
     want = plan(params, np.stack(images[:2]), config=CFG)
     np.testing.assert_array_equal(np.asarray(res.info["contacts"]),
                                   np.asarray(want.info["contacts"]))
