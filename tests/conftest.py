@@ -19,6 +19,7 @@ os.environ["JAXGRASP_NO_COMPILE_CACHE"] = "1"
 # JAXGRASP_JAXTYPING=jaxgrasp.scene,jaxgrasp.geometry to check just those).
 # JAXGRASP_NO_JAXTYPING=1 turns the checks off.
 CHECKED_MODULES = (
+    "jaxgrasp.compose",
     "jaxgrasp.config",
     "jaxgrasp.geometry",
     "jaxgrasp.grippers",
@@ -27,11 +28,18 @@ CHECKED_MODULES = (
     "jaxgrasp.planners.baselines",
     "jaxgrasp.planners.protocol",
     "jaxgrasp.planners.planar_slices",
+    "jaxgrasp.planners.quadtree",
+    "jaxgrasp.sim",
     "jaxgrasp.types",
 )
 # jaxgrasp.types joined after test_baselines' bad-input test was made to accept DepthBatch's
 # own shape check rejecting a bad depth first (a TypeError naming the field).
-# Not yet: jaxgrasp.scene.noise (apply_noise's "*b H W" shape
+# jaxgrasp.sim, .compose and .planners.quadtree joined in session 6 (sim's Plan / Summary
+# annotated with a leading *b and the host-or-device Array).
+# Not yet: jaxgrasp.planners.templates and .industrial (tried in session 6: e.g. Surface.axis
+# annotated tuple[float, float, float] is given lists and arrays, Heightmap fields and
+# extract_heightmap's width annotated float are given arrays and tracers);
+# jaxgrasp.scene.noise (apply_noise's "*b H W" shape
 # would raise a TypeCheckError where test_render expects its ValueError naming the depth);
 # jaxgrasp.scene (not tried; e.g. GeomSpec annotates as tuples what its __post_init__ converts).
 if os.environ.get("JAXGRASP_NO_JAXTYPING") != "1":
