@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -478,9 +479,19 @@ class GripperGeometry:
 
     @classmethod
     def of(cls, spec: GripperSpec) -> GripperGeometry:
-        """The geometry of one spec (float32 arrays, batch shape ``()``)."""
-        f32 = lambda v: jnp.asarray(v, jnp.float32)
-        return cls(**{f.name: f32(getattr(spec, f.name)) for f in dataclasses.fields(cls)})
+        """The geometry of one spec (float32 arrays, batch shape ``()``): the cached host
+        arrays of :meth:`host_arrays` put on the device in one transfer."""
+        return cls(**jax.device_put(cls.host_arrays(spec)))
+
+    @staticmethod
+    def host_arrays(spec: GripperSpec) -> dict[str, np.ndarray]:
+        """The geometry of one spec as float32 NumPy arrays (batch shape ``()``), by field.
+
+        Cached per spec (specs are frozen and hashable): a planner's ``prepare`` builds its
+        inputs on the host from these and hands them to the device in one ``device_put``.
+        The arrays are read-only; copy before changing one.
+        """
+        return _geometry_host_arrays(spec)
 
     @classmethod
     def stack(cls, specs: list[GripperSpec]) -> GripperGeometry:
@@ -488,7 +499,19 @@ class GripperGeometry:
         kinds = {spec.kind for spec in specs}
         if len(kinds) != 1:
             raise ValueError(f"specs: grippers of one kind can be stacked, got {sorted(kinds)}")
-        return jax.tree.map(lambda *xs: jnp.stack(xs), *[cls.of(spec) for spec in specs])
+        hosts = [cls.host_arrays(spec) for spec in specs]
+        return cls(**jax.device_put({k: np.stack([h[k] for h in hosts]) for k in hosts[0]}))
+
+
+@functools.lru_cache(maxsize=64)
+def _geometry_host_arrays(spec: GripperSpec) -> dict[str, np.ndarray]:
+    """:meth:`GripperGeometry.host_arrays` (cached; no JAX operation, nothing dispatched)."""
+    out = {}
+    for field in dataclasses.fields(GripperGeometry):
+        value = np.array(getattr(spec, field.name), np.float32)
+        value.flags.writeable = False
+        out[field.name] = value
+    return out
 
 
 def open_hand_box(geometry: GripperGeometry, opening: Float[Array, "*k"]

@@ -76,6 +76,43 @@ def test_crop_plans_as_the_full_top_view(blocks):
     assert _leaves_equal(cropped_result, full_result)
 
 
+@pytest.mark.parametrize("blocks", [
+    [(10, 14, 10, 14), (150, 200, 200, 260)],  # a far blob that the crop cuts off
+    [(100, 110, 50, 200), (150, 200, 200, 260)],  # a long thin blob, partly in the crop
+    [(20, 71, 20, 80), (150, 200, 200, 260)],  # the largest blob is not the last one
+])
+def test_crop_around_the_largest_blob_plans_as_the_full_top_view(blocks):
+    """The crop holds the largest blob only; other blobs may be cut or left out, and the
+    plan on the crop equals the plan on the whole top view with every blob in it."""
+    planner = qt.make_quadtree(CFG)
+    run = protocol.batched(planner)
+    params = planner.init_params()
+    batch = _scene(blocks)
+    inputs = planner.prepare(batch, gripper=pr2_gripper())
+    side = qp.CROP_SIZES[0]
+    assert inputs.image.shape == (side, side)
+    mask = np.asarray(batch.depth) < 0.495
+    full = dataclasses.replace(inputs, image=jnp.asarray(mask.astype(np.uint8) * 255),
+                               origin=jnp.zeros(2, jnp.int32))
+    cropped_result = run(params, inputs, jax.random.key(0))
+    full_result = run(params, full, jax.random.key(0))
+    assert bool(jnp.any(full_result.grasps.valid))
+    assert _leaves_equal(cropped_result, full_result)
+
+
+def test_largest_blob_matches_the_jax_rule():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        mask = rng.random((40, 50)) < 0.45
+        blob = qp.largest_blob(mask)
+        ref, _ = qt.largest_component(mask)
+        assert np.array_equal(blob, np.asarray(ref))
+    tie = np.zeros((10, 10), bool)
+    tie[1:3, 1:3] = tie[6:8, 6:8] = True
+    assert np.array_equal(qp.largest_blob(tie), np.asarray(qt.largest_component(tie)[0]))
+    assert not qp.largest_blob(np.zeros((5, 5), bool)).any()
+
+
 def test_crop_window_margins_and_buckets():
     masks = np.zeros((2, 300, 700), bool)
     masks[0, 10:20, 5:15] = True

@@ -46,9 +46,11 @@ __all__ = [
     "SupportFrame",
     "estimate_support_frame",
     "invert_pose",
+    "planning_frame_of_pose",
     "prepare_planning_frame",
     "result_in_camera_frame",
     "result_in_output_frame",
+    "support_planning_frame",
     "transform_grasps",
 ]
 
@@ -248,6 +250,31 @@ class PlanningFrame:
                                inlier_fraction=zeros, found=jnp.ones(shape, bool)))
 
 
+def planning_frame_of_pose(world_from_camera: Any, *, device: bool = True) -> PlanningFrame:
+    """:meth:`PlanningFrame.identity` of a known pose ``[*batch, 4, 4]`` built in NumPy on
+    the host and put on the device in one transfer (host side, for ``prepare``); with
+    ``device=False`` the NumPy frame itself (for a caller that transfers its inputs at
+    once)."""
+    pose = np.asarray(world_from_camera, np.float32)
+    shape = pose.shape[:-2]
+    zeros = np.zeros(shape, np.float32)
+    frame = PlanningFrame(
+        output_from_planning=np.broadcast_to(np.eye(4, dtype=np.float32), (*shape, 4, 4)),
+        found=np.ones(shape, bool), planning_from_camera=pose,
+        plane=Plane(normal=np.zeros((*shape, 3), np.float32), offset=zeros,
+                    inlier_fraction=zeros, found=np.ones(shape, bool)))
+    return jax.device_put(frame) if device else frame
+
+
+@jax.jit
+def support_planning_frame(key: Array, depth: Array, camera: Camera
+                           ) -> tuple[Array, PlanningFrame]:
+    """:func:`estimate_support_frame` and its :class:`PlanningFrame` in one jitted call:
+    (``world_from_camera`` ``[*batch, 4, 4]``, the frame)."""
+    frame = estimate_support_frame(key, depth, camera)
+    return frame.world_from_camera, PlanningFrame.from_support(frame)
+
+
 def prepare_planning_frame(batch: DepthBatch) -> tuple[Camera, PlanningFrame]:
     """The camera to plan with and the :class:`PlanningFrame`; host side, for ``prepare``.
 
@@ -255,18 +282,25 @@ def prepare_planning_frame(batch: DepthBatch) -> tuple[Camera, PlanningFrame]:
     identity. Without, :func:`estimate_support_frame` runs once here (a fixed key,
     ``jax.random.key(_FRAME_KEY_TAG)``: ``prepare`` takes no key, and the same depth gives the
     same frame), the camera gets the estimated pose (``pose_known=True``) and the frame
-    takes the grasps back to the camera frame. Either way the returned camera has
+    takes the grasps back to the camera frame. With a pose the frame's leaves are NumPy
+    arrays (the caller puts its inputs on the device in one transfer); without, they are
+    the device arrays of the one jitted call. Either way the returned camera has
     ``pose_known=True``, so the two cases share one compiled planner.
     """
     camera = batch.camera
-    batch_shape = tuple(jnp.shape(batch.depth)[:-2])
+    batch_shape = tuple(np.shape(batch.depth)[:-2])
     if camera.pose_known:
-        pose = jnp.broadcast_to(jnp.asarray(camera.world_from_camera, jnp.float32),
-                                (*batch_shape, 4, 4))
-        return camera, PlanningFrame.identity(pose)
-    frame = estimate_support_frame(jax.random.key(_FRAME_KEY_TAG), batch.depth, camera)
-    camera = camera.replace(world_from_camera=frame.world_from_camera, pose_known=True)
-    return camera, PlanningFrame.from_support(frame)
+        pose = np.broadcast_to(np.asarray(camera.world_from_camera, np.float32),
+                               (*batch_shape, 4, 4))
+        return camera, planning_frame_of_pose(pose, device=False)
+    pose, frame = support_planning_frame(_frame_key(), batch.depth, camera)
+    return camera.replace(world_from_camera=pose, pose_known=True), frame
+
+
+@functools.cache
+def _frame_key() -> Array:
+    """``jax.random.key(_FRAME_KEY_TAG)``, made once (a key is immutable)."""
+    return jax.random.key(_FRAME_KEY_TAG)
 
 
 def result_in_output_frame(result: PlanResult, frame: PlanningFrame) -> PlanResult:

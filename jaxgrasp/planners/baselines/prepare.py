@@ -86,8 +86,14 @@ class CloudInputs:
 
 def gripper_geometry(gripper: Any) -> GripperGeometry:
     """A parallel-jaw GripperSpec (or a list of them, or a GripperGeometry) as arrays."""
+    return jax.device_put(_host_geometry(gripper))
+
+
+def _host_geometry(gripper: Any) -> GripperGeometry:
+    """:func:`gripper_geometry` with float32 NumPy leaves (the cached per-spec host arrays;
+    a GripperGeometry given is read back to the host)."""
     if isinstance(gripper, GripperGeometry):
-        return jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), gripper)
+        return jax.tree.map(lambda x: np.asarray(x, np.float32), gripper)
     specs = list(gripper) if isinstance(gripper, Sequence) else [gripper]
     for spec in specs:
         if not isinstance(spec, GripperSpec):
@@ -98,16 +104,20 @@ def gripper_geometry(gripper: Any) -> GripperGeometry:
                              f"{spec.kind.value!r}")
     if not specs:
         raise ValueError("gripper: an empty list of grippers")
+    hosts = [GripperGeometry.host_arrays(spec) for spec in specs]
     if isinstance(gripper, Sequence):
-        return GripperGeometry.stack(specs)
-    return GripperGeometry.of(specs[0])
+        return GripperGeometry(**{k: np.stack([h[k] for h in hosts]) for k in hosts[0]})
+    return GripperGeometry(**hosts[0])
 
 
 def _broadcast(tree: Any, leaf_rank: Any, batch_shape: tuple[int, ...]) -> Any:
-    """Broadcasts every leaf of ``tree`` to ``batch_shape`` + its trailing ``leaf_rank`` axes."""
+    """Broadcasts every leaf of ``tree`` to ``batch_shape`` + its trailing ``leaf_rank`` axes
+    (NumPy leaves with NumPy, on the host; device leaves with jax.numpy)."""
     def one(x, rank):
-        x = jnp.asarray(x)
-        return jnp.broadcast_to(x, (*batch_shape, *x.shape[x.ndim - rank:]))
+        if isinstance(x, jax.Array):
+            return jnp.broadcast_to(x, (*batch_shape, *x.shape[x.ndim - rank:]))
+        x = np.asarray(x)
+        return np.broadcast_to(x, (*batch_shape, *x.shape[x.ndim - rank:]))
     return jax.tree.map(one, tree, leaf_rank)
 
 
@@ -168,15 +178,20 @@ def depth_inputs(batch: DepthBatch, *, gripper: Any) -> DepthInputs:
     For callers that validated already and for tests of the traced path (bad depth then
     gives a status inside ``plan`` instead of an error here). Host side.
     """
-    depth = jnp.asarray(batch.depth, jnp.float32)
-    geometry = gripper_geometry(gripper)
+    # Every leaf is built on the host (NumPy; a float32 device depth is kept as it is) and
+    # the pytree goes to the device in one transfer: no eager device operation per leaf.
+    if isinstance(batch.depth, jax.Array) and batch.depth.dtype == jnp.float32:
+        depth = batch.depth
+    else:
+        depth = np.asarray(batch.depth, np.float32)
+    geometry = _host_geometry(gripper)
     try:
         batch_shape = tuple(np.broadcast_shapes(depth.shape[:-2], _geometry_batch(geometry)))
     except ValueError:
         raise ValueError(f"gripper: batch shape {_geometry_batch(geometry)} does not broadcast "
                          f"with the depth's {depth.shape[:-2]}") from None
     camera, frame = prepare_planning_frame(batch.replace(depth=depth))
-    f32 = lambda v: jnp.asarray(v, jnp.float32)
+    f32 = lambda v: v if isinstance(v, jax.Array) else np.asarray(v, np.float32)
     camera = Camera(fx=f32(camera.fx), fy=f32(camera.fy), cx=f32(camera.cx), cy=f32(camera.cy),
                     world_from_camera=f32(camera.world_from_camera), height=camera.height,
                     width=camera.width, pose_known=True)
@@ -184,13 +199,14 @@ def depth_inputs(batch: DepthBatch, *, gripper: Any) -> DepthInputs:
     frame = _broadcast(frame, _ranks(frame, output_from_planning=2, planning_from_camera=2,
                                      normal=1), batch_shape)
     seg = batch.segmentation
-    return DepthInputs(
-        depth=jnp.broadcast_to(depth, (*batch_shape, *depth.shape[-2:])),
+    image_shape = (*batch_shape, *depth.shape[-2:])
+    return jax.device_put(DepthInputs(
+        depth=_broadcast(depth, 2, batch_shape),
         camera=camera,
-        segmentation=None if seg is None else jnp.broadcast_to(
-            jnp.asarray(seg, jnp.int32), (*batch_shape, *depth.shape[-2:])),
+        segmentation=None if seg is None else np.broadcast_to(
+            np.asarray(seg, np.int32), image_shape),
         gripper=_broadcast(geometry, _geometry_ranks(geometry), batch_shape),
-        frame=frame)
+        frame=frame))
 
 
 def prepare_cloud(cloud: PointCloud, *, gripper: Any, table_height: Any = 0.0,

@@ -121,7 +121,7 @@ def _geometry(gripper: Any) -> GripperGeometry:
     if gripper.kind != GripperKind.PARALLEL_JAW:
         raise ValueError(f"gripper: planar_slices plans for a parallel jaw, got "
                          f"{gripper.kind.value!r}")
-    return GripperGeometry.of(gripper)
+    return GripperGeometry(**GripperGeometry.host_arrays(gripper))  # host arrays, cached
 
 
 def _scene_statistic(depth: np.ndarray, q: float) -> np.ndarray:
@@ -144,6 +144,20 @@ def _scene_statistic(depth: np.ndarray, q: float) -> np.ndarray:
 def _f32(x, shape) -> jax.Array:
     """A float32 (not weakly typed) device array broadcast to ``shape``."""
     return jnp.asarray(np.broadcast_to(np.asarray(x, np.float32), shape))
+
+
+def _host_f32(x, shape) -> np.ndarray:
+    """``x`` as float32 NumPy broadcast to ``shape`` (put on the device by ``prepare``'s one
+    transfer)."""
+    return np.broadcast_to(np.asarray(x, np.float32), shape)
+
+
+def _host_camera(camera: Camera, batch_shape) -> Camera:
+    """``camera`` (pose known) with its fields broadcast to ``batch_shape``, float32 NumPy."""
+    return camera.replace(
+        fx=_host_f32(camera.fx, batch_shape), fy=_host_f32(camera.fy, batch_shape),
+        cx=_host_f32(camera.cx, batch_shape), cy=_host_f32(camera.cy, batch_shape),
+        world_from_camera=_host_f32(camera.world_from_camera, (*batch_shape, 4, 4)))
 
 
 def _camera(camera: Camera, batch_shape, pose=None) -> Camera:
@@ -218,30 +232,40 @@ def prepare_inputs(batch: DepthBatch, *, gripper: GripperSpec | GripperGeometry,
         near = np.maximum(_scene_statistic(depth, 2), _NEAREST_DEPTH)
         band = auto_band(max_spread, focal, near)
     band = np.minimum(band, config.band)
+    # Built on the host (NumPy) and handed to the device in one transfer at the end.
     sizes = Sizes(
-        band=jnp.asarray(np.broadcast_to(np.asarray(band, np.int32), batch_shape)),
-        grid_resolution=_f32(resolution, batch_shape),
-        max_spread=_f32(max_spread, batch_shape), min_spread=_f32(min_spread, batch_shape),
-        max_grasp_depth=_f32(g["finger_depth"], batch_shape),
-        pad_width=_f32(g["pad_width"], batch_shape),
-        pad_standoff=_f32(g["pad_height"] / 2, batch_shape),
-        finger_reach=_f32(0.01 + g["finger_thickness"], batch_shape))
+        band=np.broadcast_to(np.asarray(band, np.int32), batch_shape),
+        grid_resolution=_host_f32(resolution, batch_shape),
+        max_spread=_host_f32(max_spread, batch_shape),
+        min_spread=_host_f32(min_spread, batch_shape),
+        max_grasp_depth=_host_f32(g["finger_depth"], batch_shape),
+        pad_width=_host_f32(g["pad_width"], batch_shape),
+        pad_standoff=_host_f32(g["pad_height"] / 2, batch_shape),
+        finger_reach=_host_f32(0.01 + g["finger_thickness"], batch_shape))
     if isinstance(batch.depth, jax.Array) and batch.depth.dtype == jnp.float32:
         device_depth = batch.depth  # no copy
     else:
-        device_depth = jnp.asarray(depth, jnp.float32)
+        device_depth = jax.device_put(np.asarray(depth, np.float32))
     support = None
     if not cam.pose_known:
-        support = estimate_support_frame(jax.random.key(_FRAME_KEY_TAG), device_depth, cam)
+        support = estimate_support_frame(_frame_key(), device_depth, cam)
         pose = support.world_from_camera
         support = jax.tree.map(lambda x: jnp.broadcast_to(
             x, (*batch_shape, *x.shape[len(depth_shape):])), support)
-        cam = _camera(cam, batch_shape, jnp.broadcast_to(pose, (*batch_shape, 4, 4)))
-        cam = cam.replace(pose_known=True)
+        cam = _host_camera(cam.replace(world_from_camera=np.eye(4, dtype=np.float32)),
+                           batch_shape).replace(
+            world_from_camera=jnp.broadcast_to(pose, (*batch_shape, 4, 4)), pose_known=True)
     else:
-        cam = _camera(cam, batch_shape)
+        cam = _host_camera(cam, batch_shape)
     device_depth = jnp.broadcast_to(device_depth, (*batch_shape, *depth.shape[-2:]))
-    return PlanarSlicesInputs(depth=device_depth, camera=cam, sizes=sizes, support=support)
+    return jax.device_put(PlanarSlicesInputs(depth=device_depth, camera=cam, sizes=sizes,
+                                             support=support))
+
+
+@functools.cache
+def _frame_key() -> jax.Array:
+    """``jax.random.key(_FRAME_KEY_TAG)``, made once (a key is immutable)."""
+    return jax.random.key(_FRAME_KEY_TAG)
 
 
 def inputs_of_config(batch: DepthBatch, config: PlanarSlicesConfig) -> PlanarSlicesInputs:

@@ -9,10 +9,10 @@ inputs, so new camera distances and new parallel-jaw grippers reuse the compiled
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from typing import Any
 
+import cv2
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -33,19 +33,24 @@ from jaxgrasp.planners.quadtree.search import hand_pixels, search
 from jaxgrasp.types import DepthBatch, PlanResult, Reason, pytree_dataclass, static_field
 
 __all__ = ["DEFAULT_PIXEL_SIZE", "DepthInputs", "ImageInputs", "RepresentationInputs",
-           "plan_depth", "plan_image", "plan_representation", "prepare_depth",
+           "largest_blob", "plan_depth", "plan_image", "plan_representation", "prepare_depth",
            "prepare_image", "prepare_representation"]
 
 DEFAULT_PIXEL_SIZE = 0.0005
 """Metres per pixel of a binary image when the caller gives none (the YAML's old default)."""
 CROP_SIZES = (192, 384)
 """The crop buckets of :func:`prepare_depth`: the top view is cut to the smallest square
-side that holds every object pixel of every scene of the batch with ``CROP_MARGIN`` pixels
-around (capped at the image's size; larger parts keep the full image). The planner sees only
+side that holds the largest 8-connected blob of every scene of the batch with
+``CROP_MARGIN`` pixels around (capped at the image's size; larger parts keep the full
+image). The blob is found on the host (:func:`largest_blob`, OpenCV) only to place the
+crop: the planner still runs the paper's blob analysis on the crop, and finds the same blob
+there (a blob cut by the crop edge only shrinks, so the largest stays the largest, and the
+tie rule compares row-major indices, whose order a crop keeps). The planner sees only
 the crop; a part whose extent crosses a bucket's edge compiles once more (at most three
 programs per image shape). 192 pixels hold every part of :mod:`jaxgrasp.scene.planar_parts`
 seen from 0.45 m or further with a 600 px focal length (the largest spans 168 px), so the
-camera distances of ``experiments/bench_quadtree.py`` share one program."""
+camera distances of ``experiments/bench_quadtree.py`` share one program, and each object of
+the default tabletop scene (whose objects together span 380 px)."""
 CROP_MARGIN = 4
 """Pixels kept around the object pixels: the shell (1 px), and the smoothing and Sobel
 neighbourhoods (2 px more) see the same pixels in the crop as in the full image."""
@@ -97,7 +102,7 @@ class DepthInputs:
     Attributes:
       image: ``[*batch, h, w]`` uint8 top view, 255 where the surface stands more than
         ``min_height`` above the table, cut to a crop bucket (:data:`CROP_SIZES`) that holds
-        every such pixel; 0 outside it.
+        the largest blob of such pixels (other blobs may be cut); 0 outside the image.
       origin: ``[*batch, 2]`` int32 (row, col) of the crop in the full image.
       pixel_size: ``[*batch]`` metric size of a pixel at the parts' top face.
       gripper: :class:`GripperGeometry` ``[*batch]``.
@@ -142,28 +147,23 @@ class DepthInputs:
 # ------------------------------------------------------------------ prepare (host side)
 
 
-@functools.lru_cache(maxsize=64)
-def _spec_geometry(spec: GripperSpec) -> dict[str, np.ndarray]:
-    """:meth:`GripperGeometry.of` as float32 host arrays (one spec; specs are hashable): the
-    spec's fields of the geometry's names, without a JAX operation (nothing to compile)."""
-    return {f.name: np.asarray(getattr(spec, f.name), np.float32)
-            for f in dataclasses.fields(GripperGeometry)}
-
-
-def _geometry(gripper: Any, batch_shape: tuple[int, ...]) -> GripperGeometry:
+def _geometry(gripper: Any, batch_shape: tuple[int, ...], *, host: bool = False
+              ) -> GripperGeometry:
     """A parallel-jaw gripper's geometry broadcast to the data's ``batch_shape``.
 
     A spec gives batch shape ``()``; a list of specs or a ``GripperGeometry`` with leading
     axes (e.g. ``[G]``) must broadcast to ``batch_shape`` (the data carries the gripper axis).
+    ``host``: a spec's geometry as NumPy arrays (the caller transfers them with its other
+    inputs).
     """
     if isinstance(gripper, GripperSpec):
         if gripper.num_fingers != 2:
             raise ValueError(f"gripper must be a parallel-jaw gripper, got kind "
                              f"{gripper.kind}")
-        geometry = _spec_geometry(gripper)  # host arrays, cached per spec
-        return GripperGeometry(**jax.device_put(
-            {k: np.array(np.broadcast_to(v, (*batch_shape, *v.shape)))  # a copy, 0-d kept
-             for k, v in geometry.items()}))
+        geometry = GripperGeometry(**{  # host arrays, cached per spec
+            k: np.array(np.broadcast_to(v, (*batch_shape, *v.shape)))  # a copy, 0-d kept
+            for k, v in GripperGeometry.host_arrays(gripper).items()})
+        return geometry if host else jax.device_put(geometry)
     elif isinstance(gripper, list | tuple) and gripper and all(
             isinstance(g, GripperSpec) for g in gripper):
         for g in gripper:
@@ -255,6 +255,32 @@ def crop_window(masks: np.ndarray) -> tuple[tuple[int, int], np.ndarray]:
     return (crop_h, crop_w), origins
 
 
+def largest_blob(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected component of a bool mask ``[H, W]`` (host side, OpenCV).
+
+    The rule of :func:`~jaxgrasp.planners.quadtree.represent.largest_component`: ties
+    between components of equal area go to the one whose largest row-major pixel index is
+    smallest. An empty mask gives an empty mask.
+    """
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(
+        mask.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    if count <= 1:
+        return np.zeros_like(mask)
+    area = stats[1:, cv2.CC_STAT_AREA]
+    tied = np.flatnonzero(area == area.max()) + 1
+    if len(tied) > 1:  # the component whose last pixel (row-major) comes first
+        flat = labels.reshape(-1)
+        last = [int(np.flatnonzero(flat == label)[-1]) for label in tied]
+        tied = tied[[int(np.argmin(last))]]
+    return labels == tied[0]
+
+
+@functools.cache
+def _frame_key() -> jax.Array:
+    """``jax.random.key(_FRAME_KEY)``, made once (a key is immutable)."""
+    return jax.random.key(_FRAME_KEY)
+
+
 def _median(values: np.ndarray, default: float) -> float:
     return float(np.median(values)) if values.size else default
 
@@ -298,7 +324,7 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
         normal = np.zeros((*batch_shape, 3), np.float32)
         offset = fraction = np.zeros(batch_shape, np.float32)
     else:
-        frame = estimate_support_frame(jax.random.key(_FRAME_KEY), jnp.asarray(depth), cam)
+        frame = estimate_support_frame(_frame_key(), jax.device_put(depth), cam)
         pose = np.asarray(frame.world_from_camera, np.float32)
         found = np.asarray(frame.plane.found, bool)
         normal, offset, fraction = (np.asarray(a, np.float32) for a in (
@@ -328,7 +354,7 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
             thickness = min_height
         masks[i] = above
         stats[i] = (top_depth / float(fx), top_depth + 0.5 * thickness, thickness)
-    (crop_h, crop_w), origins = crop_window(masks)
+    (crop_h, crop_w), origins = crop_window(np.stack([largest_blob(m) for m in masks]))
     image = np.stack([m[r:r + crop_h, c:c + crop_w] for m, (r, c) in zip(
         masks, origins, strict=True)]).view(np.uint8) * np.uint8(255)
     unflat = lambda a: a.reshape((*batch_shape, *a.shape[1:]))  # noqa: E731
@@ -341,9 +367,10 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
         plane_found=np.asarray(found), plane_normal=np.asarray(normal, np.float32),
         plane_offset=np.asarray(offset, np.float32),
         plane_inlier_fraction=np.asarray(fraction, np.float32))
+    leaves["gripper"] = _geometry(gripper, batch_shape, host=True)
     # one host -> device transfer of every leaf (not one dispatch per array)
-    return DepthInputs(**jax.device_put(leaves), gripper=_geometry(gripper, batch_shape),
-                       pose_known=bool(cam.pose_known), image_shape=(int(height), int(width)))
+    return DepthInputs(**jax.device_put(leaves), pose_known=bool(cam.pose_known),
+                       image_shape=(int(height), int(width)))
 
 
 # ------------------------------------------------------------------ plan (pure, one example)

@@ -13,6 +13,9 @@ from jaxgrasp.planners.templates.config import TemplateParams
 from jaxgrasp.planners.templates.heightmap import Heightmap, TileType, apply_envelope
 
 __all__ = [
+    "ACCELERATOR_CHUNK_PAIRS",
+    "CPU_CHUNK_PAIRS",
+    "auto_chunk_size",
     "distance_a",
     "distance_b",
     "failure_gamma",
@@ -145,6 +148,34 @@ def _fast_distance(
     return jnp.where(has_surface, params.k0 * jnp.sum(diff, -1) / t + o_kappa / t, jnp.inf)
 
 
+CPU_CHUNK_PAIRS = 1 << 18
+"""Tile pairs per chunk of the |C| x |L| matching on a CPU backend (the auto chunk size).
+
+The pairs of a chunk are materialised several times over (the masked heights, the packed
+type codes: about five ``[B, L, T]`` arrays), so a chunk that fits a CPU's caches runs
+several times faster than one that streams through memory. Measured on the 2-core CPU
+(C = 512 candidates, L = 16 entries, one failure, n = 30; process CPU time, load 17):
+one chunk (the old 2^25 rule) 143 ms, 256 candidates per chunk 90 ms, 64: 33 ms, 16 (this
+rule): 22 ms, 4: 20 ms. Results agree to 1 ulp (XLA sums a chunk's tiles in an order that
+depends on its shape).
+"""
+ACCELERATOR_CHUNK_PAIRS = 1 << 25
+"""Tile pairs per chunk on a GPU or TPU, where larger chunks keep the device busy (the
+H100 row of README's speed table: 10^4 x 10^3 x 64 at 6.2 TFLOP/s)."""
+
+
+def auto_chunk_size(num_candidates: int, num_tiles: int, num_maps: int) -> int:
+    """Candidates per chunk when ``chunk_size`` is None: the largest power of two whose
+    chunk holds at most :data:`CPU_CHUNK_PAIRS` tile pairs on a CPU backend
+    (:data:`ACCELERATOR_CHUNK_PAIRS` elsewhere), at least 1 and at most the candidates.
+    ``num_maps`` is the templates plus the failure slots each candidate is compared with.
+    A static choice made at trace time (the backend is known then; the result is the same
+    up to the summation order of a chunk)."""
+    budget = CPU_CHUNK_PAIRS if jax.default_backend() == "cpu" else ACCELERATOR_CHUNK_PAIRS
+    most = max(1, budget // max(1, num_tiles * num_maps))
+    return max(1, min(num_candidates, 1 << (most.bit_length() - 1)))
+
+
 def match_costs(
     candidates: Heightmap,
     library: Any,
@@ -163,7 +194,7 @@ def match_costs(
       library: a :class:`~jaxgrasp.planners.templates.library.TemplateLibrary` with L entries
         and a failure pool of P slots (``failure_entry`` names the owning entry).
       params: weights; distance: "A" or "B" (static); chunk_size: candidates per chunk
-        (static; None: chunks of about 2^25 tile pairs).
+        (static; None: :func:`auto_chunk_size`).
     Returns:
       (m ``[C, L]``, sigma ``[C, L]``, beta ``[C, L]``, gamma ``[L]``); beta/gamma are inf
       for an entry without failures.
@@ -190,8 +221,8 @@ def match_costs(
         return sigma, beta
 
     num, t = candidates.heights.shape
-    if chunk_size is None:  # chunks of about 2^25 tile pairs
-        chunk_size = max(1, min(num, (1 << 25) // max(1, t * (num_entries + owner.shape[0]))))
+    if chunk_size is None:
+        chunk_size = auto_chunk_size(num, t, num_entries + owner.shape[0])
     pad = (-num) % chunk_size
     padded = jax.tree_util.tree_map(
         lambda a: jnp.concatenate([a, jnp.repeat(a[:1], pad, 0)]), candidates

@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import math
 import os
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +23,9 @@ from jaxgrasp.geometry import deproject, matrix_to_quat
 from jaxgrasp.grippers import GripperGeometry, GripperKind, GripperSpec, open_hand_corners
 from jaxgrasp.perception.frames import (
     PlanningFrame,
-    estimate_support_frame,
+    planning_frame_of_pose,
     result_in_output_frame,
+    support_planning_frame,
 )
 from jaxgrasp.perception.segmentation import segment_scene, subsample
 from jaxgrasp.perception.validate import check_depth_batch, plan_status
@@ -32,8 +34,16 @@ from jaxgrasp.planners.templates.distances import match_costs
 from jaxgrasp.planners.templates.frames import rotation_frames
 from jaxgrasp.planners.templates.heightmap import extract_heightmap
 from jaxgrasp.planners.templates.hull import hull_frames
-from jaxgrasp.planners.templates.library import TemplateLibrary, compact_failures, load_library
-from jaxgrasp.types import DepthBatch, Grasps, PlanResult, Reason, pytree_dataclass, static_field
+from jaxgrasp.planners.templates.library import TemplateLibrary, load_library
+from jaxgrasp.types import (
+    Camera,
+    DepthBatch,
+    Grasps,
+    PlanResult,
+    Reason,
+    pytree_dataclass,
+    static_field,
+)
 
 __all__ = [
     "GRIPPER_KINDS",
@@ -50,6 +60,7 @@ __all__ = [
 GRIPPER_KINDS = (GripperKind.PARALLEL_JAW.value, GripperKind.THREE_FINGER.value)
 _MIN_RETREAT_RISE = 0.3
 _MIN_LIBRARY_BUCKET = 8
+_MIN_FRAME_BUCKET = 16  # frames: the smallest frame bucket (TemplateInputs)
 _SEGMENT_POINTS = 1024
 _PREPARE_KEY = 4  # the fixed key prepare uses when given none (RANSAC, subsampling)
 _DEFAULT_GRIPPER_OF_KIND = {GripperKind.PARALLEL_JAW: "pr2", GripperKind.THREE_FINGER: "barrett"}
@@ -80,20 +91,49 @@ class LibraryArrays:
     failure_valid: Bool[Array, "*b P"]
 
 
-def library_arrays(library: TemplateLibrary) -> LibraryArrays:
-    """The library's arrays for planning: failures compacted, entries padded (host side)."""
-    lib = compact_failures(library)
+def _host_library_arrays(library: TemplateLibrary) -> dict[str, np.ndarray]:
+    """:func:`library_arrays` as NumPy arrays by field (host side, no JAX operation)."""
     num = library.num_entries
     size = max(_MIN_LIBRARY_BUCKET, 1 << max(num - 1, 0).bit_length())
     take = np.r_[np.arange(num), np.zeros(size - num, np.int64)].astype(np.int32)
-    pick = lambda a: jnp.asarray(np.asarray(a)[take])
-    return LibraryArrays(
-        heights=pick(lib.heights), types=pick(lib.types), envelope=pick(lib.envelope),
-        template_from_grasp=pick(lib.template_from_grasp), fingers=pick(lib.fingers),
-        entry_valid=jnp.asarray(np.arange(size) < num),
-        failure_heights=lib.failure_heights, failure_types=lib.failure_types,
-        failure_entry=lib.failure_entry, failure_valid=lib.failure_valid,
-    )
+    # the failure pool cut to its valid failures, padded to a power of two (as
+    # library.compact_failures, in NumPy: no device dispatch per array)
+    fvalid = np.asarray(library.failure_valid, bool)
+    idx = np.flatnonzero(fvalid)
+    pool = 1 << max(0, int(np.ceil(np.log2(max(1, len(idx))))))
+    ftake = np.concatenate([idx, np.zeros(pool - len(idx), np.int64)]).astype(np.int32)
+    pick = lambda a, t: np.asarray(a)[t]
+    return dict(
+        heights=pick(library.heights, take), types=pick(library.types, take),
+        envelope=pick(library.envelope, take),
+        template_from_grasp=pick(library.template_from_grasp, take),
+        fingers=pick(library.fingers, take), entry_valid=np.arange(size) < num,
+        failure_heights=pick(library.failure_heights, ftake),
+        failure_types=pick(library.failure_types, ftake),
+        failure_entry=pick(library.failure_entry, ftake),
+        failure_valid=np.arange(pool) < len(idx))
+
+
+_LIBRARY_CACHE: dict[int, tuple[Any, dict[str, np.ndarray]]] = {}
+
+
+def _cached_library_arrays(library: TemplateLibrary) -> dict[str, np.ndarray]:
+    """:func:`_host_library_arrays`, kept per library object (weakly: a library that is
+    dropped is dropped here too; libraries are frozen, a changed one is a new object)."""
+    hit = _LIBRARY_CACHE.get(id(library))
+    if hit is not None and hit[0]() is library:
+        return hit[1]
+    arrays = _host_library_arrays(library)
+    for key in [k for k, (ref, _) in _LIBRARY_CACHE.items() if ref() is None]:
+        del _LIBRARY_CACHE[key]
+    _LIBRARY_CACHE[id(library)] = (weakref.ref(library), arrays)
+    return arrays
+
+
+def library_arrays(library: TemplateLibrary) -> LibraryArrays:
+    """The library's arrays for planning: failures compacted, entries padded (host side,
+    one transfer)."""
+    return LibraryArrays(**jax.device_put(_cached_library_arrays(library)))
 
 
 @pytree_dataclass
@@ -143,10 +183,10 @@ class TemplateInputs:
 # ----------------------------------------------------------------------------- prepare (host)
 
 
-@functools.partial(jax.jit, static_argnames=("num_points", "max_clusters", "num_object_points"))
 def _segment_and_sample(key, points, valid, viewpoint, *, num_points, max_clusters,
                         num_object_points):
-    """Segmentation plus a per-cluster subsample of ``num_object_points`` points."""
+    """Segmentation plus a per-cluster subsample of ``num_object_points`` points (one
+    scene; traced inside :func:`_segment_scenes` and :func:`_segment_cloud`)."""
     k_seg, k_sub = jax.random.split(key)
     seg = segment_scene(k_seg, points, valid, viewpoint, num_points=num_points,
                         max_clusters=max_clusters)
@@ -160,51 +200,113 @@ def _segment_and_sample(key, points, valid, viewpoint, *, num_points, max_cluste
     return seg.table.normal, seg.table.offset, obj, ok
 
 
+@functools.partial(jax.jit, static_argnames=("height", "width", "num_points", "max_clusters",
+                                              "num_object_points"))
+def _segment_scenes(keys, depth, fx, fy, cx, cy, poses, *, height, width, num_points,
+                    max_clusters, num_object_points):
+    """World points, segmentation and cluster subsamples of ``n`` depth maps ``[n, H, W]``
+    in one jitted call (vmapped over the scenes; each scene has its own key). Also returns
+    the number of clusters with points per scene (the cluster bucket is chosen from it)."""
+
+    def one(key, d, fx, fy, cx, cy, pose):
+        cam = Camera(fx=fx, fy=fy, cx=cx, cy=cy, world_from_camera=pose, height=height,
+                     width=width, pose_known=True)
+        points, valid = _world_points(d, cam)
+        viewpoint = pose[:3, 3]
+        return (*_segment_and_sample(key, points, valid, viewpoint, num_points=num_points,
+                                     max_clusters=max_clusters,
+                                     num_object_points=num_object_points), viewpoint)
+
+    n = keys.shape[0]
+    depth = jnp.reshape(depth, (n, height, width))
+    poses = jnp.reshape(poses, (n, 4, 4))
+    normal, offset, obj, ok, viewpoint = jax.vmap(one)(keys, depth, fx, fy, cx, cy, poses)
+    return normal, offset, obj, ok, viewpoint, jnp.sum(jnp.any(ok, -1), -1)
+
+
+@functools.partial(jax.jit, static_argnames=("num_points", "max_clusters", "num_object_points"))
+def _segment_cloud(key, points, valid, viewpoint, *, num_points, max_clusters,
+                   num_object_points):
+    """:func:`_segment_and_sample` of one world point cloud, with its cluster count."""
+    normal, offset, obj, ok = _segment_and_sample(
+        key, points, valid, viewpoint, num_points=num_points, max_clusters=max_clusters,
+        num_object_points=num_object_points)
+    return normal[None], offset[None], obj[None], ok[None], viewpoint[None], jnp.sum(
+        jnp.any(ok, -1))[None]
+
+
 @functools.partial(jax.jit, static_argnames=("num_clusters", "max_facets"))
-def _frames_of_clusters(obj, ok, viewpoint, tile, *, num_clusters: int, max_facets: int):
+def _frames_of_scenes(obj, ok, viewpoint, tile, *, num_clusters: int, max_facets: int):
     """Clusters with points first (``num_clusters`` of them) and their facet frames, valid
-    ones first (jitted: :func:`~jaxgrasp.planners.templates.hull.hull_frames` vmapped over
-    the clusters; the padding frames are the identity and belong to cluster 0)."""
-    has_points = jnp.any(ok, 1)
-    take = jnp.argsort(~has_points, stable=True)[:num_clusters].astype(jnp.int32)
-    kept = jnp.arange(num_clusters) < jnp.sum(has_points)
-    obj, ok = obj[take], ok[take] & kept[:, None]
-    frames, valid = jax.vmap(lambda p, v: hull_frames(p, v, viewpoint, max_facets=max_facets,
-                                                      tile=tile))(obj, ok)
-    valid = valid & kept[:, None]
+    ones first, of ``n`` scenes ``[n, max_objects, N, 3]``, with the valid frames per scene
+    (the frame bucket is chosen from it). The hulls
+    (:func:`~jaxgrasp.planners.templates.hull.hull_frames`) are one vmap over every
+    (scene, cluster) pair: nesting a vmap over scenes around one over clusters ran the
+    hull 9x slower on the CPU. The padding frames are the identity and belong to cluster 0.
+    """
+    n = obj.shape[0]
+    has_points = jnp.any(ok, -1)  # [n, max_objects]
+    take = jnp.argsort(~has_points, axis=1, stable=True)[:, :num_clusters].astype(jnp.int32)
+    kept = jnp.arange(num_clusters)[None, :] < jnp.sum(has_points, 1, keepdims=True)
+    obj = jnp.take_along_axis(obj, take[:, :, None, None], 1)
+    ok = jnp.take_along_axis(ok, take[:, :, None], 1) & kept[:, :, None]
+    views = jnp.repeat(viewpoint, num_clusters, 0)
+    frames, valid = jax.vmap(lambda p, v, vp: hull_frames(p, v, vp, max_facets=max_facets,
+                                                          tile=tile))(
+        obj.reshape(n * num_clusters, *obj.shape[2:]),
+        ok.reshape(n * num_clusters, ok.shape[-1]), views)
+    valid = valid.reshape(n, num_clusters, max_facets) & kept[:, :, None]
     owner = jnp.repeat(jnp.arange(num_clusters, dtype=jnp.int32), max_facets)
-    frames, valid = frames.reshape(-1, 4, 4), valid.reshape(-1)
-    order = jnp.argsort(~valid, stable=True)
-    valid = valid[order]
-    frames = jnp.where(valid[:, None, None], frames[order],
+    frames, valid = frames.reshape(n, -1, 4, 4), valid.reshape(n, -1)
+    order = jnp.argsort(~valid, axis=1, stable=True)
+    valid = jnp.take_along_axis(valid, order, 1)
+    frames = jnp.where(valid[:, :, None, None],
+                       jnp.take_along_axis(frames, order[:, :, None, None], 1),
                        jnp.broadcast_to(jnp.eye(4, dtype=jnp.float32), frames.shape))
     owner = jnp.where(valid, owner[order], 0)
-    return obj, ok, frames, owner, valid
+    return obj, ok, frames, owner, valid, jnp.sum(valid, -1)
 
 
-def _example_inputs(seg, num_clusters, viewpoint, config, width):
-    """Arrays of one scene from its segmentation (see :class:`TemplateInputs`), on device."""
-    normal, offset, obj, ok = seg
-    viewpoint = jnp.asarray(viewpoint, jnp.float32)
-    obj, ok, frames, owner, valid = _frames_of_clusters(
-        obj, ok, viewpoint, jnp.float32(width / config.num_tiles), num_clusters=num_clusters,
-        max_facets=config.max_facets)
-    return dict(object_points=obj, object_valid=ok, frames=frames, frame_object=owner,
-                frame_valid=valid, viewpoint=viewpoint,
-                table_normal=jnp.asarray(normal), table_offset=jnp.asarray(offset))
+@functools.partial(jax.jit, static_argnames=("num_frames", "batch_shape"))
+def _assemble(scene, shared, *, num_frames: int, batch_shape: tuple[int, ...]):
+    """The per-scene arrays cut to the frame bucket and every leaf given the leading axes
+    ``batch_shape`` (the shared arrays broadcast), in one jitted call."""
+    scene = dict(scene)
+    for name in ("frames", "frame_object", "frame_valid"):
+        scene[name] = scene[name][:, :num_frames]
+    scene = jax.tree.map(lambda x: x.reshape((*batch_shape, *x.shape[1:])), scene)
+    shared = jax.tree.map(lambda x: jnp.broadcast_to(x, (*batch_shape, *jnp.shape(x))), shared)
+    return scene, shared
 
 
-def _cluster_bucket(segs, config: TemplateConfig) -> int:
+def _cluster_bucket(counts: np.ndarray, config: TemplateConfig) -> int:
     """K: the next power of two of the most clusters with points (at least 1, at most
     ``max_objects``)."""
-    most = max([int(jnp.sum(jnp.any(ok, 1))) for *_, ok in segs] + [1])  # one scalar each
+    most = max(int(np.max(counts, initial=0)), 1)
     return min(1 << (most - 1).bit_length(), config.max_objects)
 
 
-def _segment(key, points, valid, viewpoint, config):
-    return _segment_and_sample(key, points, valid, viewpoint, num_points=_SEGMENT_POINTS,
-                               max_clusters=config.max_objects,
-                               num_object_points=config.num_object_points)
+def _frame_bucket(counts: np.ndarray, num_clusters: int, config: TemplateConfig) -> int:
+    """F: the candidate facet frames kept per scene, a documented bucket (see
+    :class:`TemplateInputs`): the next power of two of the most valid frames, at least
+    :data:`_MIN_FRAME_BUCKET` and enough for K grasps, at most ``K * max_facets``."""
+    most = max(int(np.max(counts, initial=0)), _MIN_FRAME_BUCKET,
+               -(-config.num_grasps // config.num_rotations))
+    return min(1 << (most - 1).bit_length(), num_clusters * config.max_facets)
+
+
+def _scene_inputs(segmented, config: TemplateConfig, tile: Array) -> dict[str, Array]:
+    """Facet frames of segmented scenes (the two buckets chosen on the host from the
+    counts the jitted calls return: two small device-to-host reads). ``tile``: the tile
+    size (a device scalar), for the hull's duplicate rule."""
+    normal, offset, obj, ok, viewpoint, cluster_counts = segmented
+    num_clusters = _cluster_bucket(jax.device_get(cluster_counts), config)
+    obj, ok, frames, owner, valid, frame_counts = _frames_of_scenes(
+        obj, ok, viewpoint, tile, num_clusters=num_clusters, max_facets=config.max_facets)
+    num_frames = _frame_bucket(jax.device_get(frame_counts), num_clusters, config)
+    return dict(object_points=obj, object_valid=ok, frames=frames, frame_object=owner,
+                frame_valid=valid, viewpoint=viewpoint, table_normal=normal,
+                table_offset=offset), num_frames
 
 
 def _check_gripper(gripper: Any) -> GripperSpec:
@@ -269,22 +371,31 @@ def _library(library: Any, gripper: GripperSpec, config: TemplateConfig) -> Temp
     return library
 
 
-def _broadcast(tree: Any, batch_shape: tuple[int, ...]) -> Any:
-    return jax.tree.map(lambda x: jnp.broadcast_to(x, (*batch_shape, *jnp.shape(x))), tree)
+def _shared_arrays(library: TemplateLibrary, gripper: GripperSpec) -> dict[str, Any]:
+    """The arrays every scene shares (library, template width, height range, gripper
+    geometry) on the host: cached NumPy arrays, no device dispatch."""
+    return dict(
+        library=LibraryArrays(**_cached_library_arrays(library)),
+        template_width=np.float32(library.template_width),
+        height_range=np.asarray(library.height_range, np.float32),
+        gripper=GripperGeometry(**GripperGeometry.host_arrays(gripper)))
 
 
 def prepare(
     data: DepthBatch, *, gripper: GripperSpec, config: TemplateConfig,
     library: TemplateLibrary | str | os.PathLike | None = None, key: Array | None = None,
 ) -> TemplateInputs:
-    """THE host-side step of the template planner (impure: scipy, file reads; un-jitted).
+    """THE host-side step of the template planner (impure: file reads; un-jitted).
 
     Validates once (the shared depth and camera rule, the gripper kind, the library against
     the gripper's template width); without a camera pose builds the planning frame on the
-    support plane (:func:`~jaxgrasp.perception.frames.estimate_support_frame`); segments
-    each scene (jitted, one compile per image size) and computes each object's convex hull
-    facets (scipy, a call per object; the buckets are the cluster count K, a power of two,
-    and the library size, see :class:`TemplateInputs` and :class:`LibraryArrays`).
+    support plane (:func:`~jaxgrasp.perception.frames.support_planning_frame`); then three
+    jitted calls over the whole batch: segmentation of every scene, the convex hull facets
+    of every object (:func:`~jaxgrasp.planners.templates.hull.hull_frames`), and the
+    assembly of the inputs. Between them the two buckets are chosen on the host from two
+    small reads (the cluster count K and the frame count F, powers of two; see
+    :class:`TemplateInputs`; the library size bucket, see :class:`LibraryArrays`). The
+    library and gripper arrays are cached NumPy arrays (per library object and per spec).
 
     Args:
       data: a DepthBatch with any batch shape.
@@ -308,45 +419,52 @@ def prepare(
     library = _library(library, gripper, config)
     batch_shape = tuple(data.batch_shape)
     n = math.prod(batch_shape)
-    key = jax.random.key(_PREPARE_KEY) if key is None else key
-    k_frame, k_seg = jax.random.split(key)
     camera = data.camera
-    depth = jnp.reshape(jnp.asarray(data.depth, jnp.float32), (n, *data.depth.shape[-2:]))
+    height, width = data.depth.shape[-2:]
+    # the scene arrays on the host, then one transfer (a device depth stays where it is)
+    intrinsics = [np.reshape(np.broadcast_to(np.asarray(getattr(camera, k), np.float32),
+                                             batch_shape), (n,)) for k in ("fx", "fy", "cx",
+                                                                           "cy")]
+    host = dict(intrinsics=intrinsics, shared=_shared_arrays(library, gripper),
+                reason=reason.reshape(batch_shape), tile=np.float32(
+                    float(library.template_width) / config.num_tiles))
+    if not (isinstance(data.depth, jax.Array) and data.depth.dtype == jnp.float32):
+        host["depth"] = np.asarray(data.depth, np.float32)
     if camera.pose_known:
-        world_from_camera = jnp.broadcast_to(jnp.asarray(camera.world_from_camera, jnp.float32),
-                                             (*batch_shape, 4, 4))
-        frame = PlanningFrame.identity(world_from_camera)
+        host["pose"] = np.broadcast_to(np.asarray(camera.world_from_camera, np.float32),
+                                       (*batch_shape, 4, 4))
+        host["frame"] = planning_frame_of_pose(host["pose"], device=False)
+    dev = jax.device_put(host)
+    depth = dev.get("depth", data.depth)
+    k_frame, keys = _prepare_keys(_default_key() if key is None else key, n=n)
+    if camera.pose_known:
+        world_from_camera, frame = dev["pose"], dev["frame"]
     else:
-        support = estimate_support_frame(k_frame, data.depth, camera)
-        world_from_camera = support.world_from_camera
-        frame = PlanningFrame.from_support(support)
-    poses = jnp.reshape(world_from_camera, (n, 4, 4))
-    intrinsics = {k: jnp.reshape(jnp.broadcast_to(getattr(camera, k), batch_shape), (n,))
-                  for k in ("fx", "fy", "cx", "cy")}
-    segs, viewpoints = [], []
-    for i, k in enumerate(jax.random.split(k_seg, n)):
-        cam = camera.replace(fx=intrinsics["fx"][i], fy=intrinsics["fy"][i],
-                             cx=intrinsics["cx"][i], cy=intrinsics["cy"][i],
-                             world_from_camera=poses[i], pose_known=True)
-        points, valid = _world_points(depth[i], cam)
-        viewpoints.append(poses[i][:3, 3])
-        segs.append(_segment(k, points, valid, viewpoints[-1], config))
-    num_clusters = _cluster_bucket(segs, config)
-    width = float(library.template_width)
-    scenes = [_example_inputs(s, num_clusters, v, config, width)
-              for s, v in zip(segs, viewpoints)]
-    stacked = {name: jnp.stack([s[name] for s in scenes]).reshape(
-        (*batch_shape, *jnp.shape(scenes[0][name]))) for name in scenes[0]}
-    shared = dict(
-        library=library_arrays(library),
-        template_width=jnp.float32(width),
-        height_range=jnp.asarray(library.height_range, jnp.float32),
-        gripper=GripperGeometry.of(gripper),
-    )
-    return TemplateInputs(
-        **stacked, **_broadcast(shared, batch_shape),
-        frame=frame, depth_reason=jnp.asarray(reason.reshape(batch_shape)),
-        gripper_kind=gripper.kind.value)
+        world_from_camera, frame = support_planning_frame(k_frame, depth, camera)
+    segmented = _segment_scenes(
+        keys, depth, *dev["intrinsics"], world_from_camera, height=int(height),
+        width=int(width), num_points=_SEGMENT_POINTS, max_clusters=config.max_objects,
+        num_object_points=config.num_object_points)
+    scene, num_frames = _scene_inputs(segmented, config, dev["tile"])
+    scene, shared = _assemble(scene, dev["shared"], num_frames=num_frames,
+                              batch_shape=batch_shape)
+    return TemplateInputs(**scene, **shared, frame=frame, depth_reason=dev["reason"],
+                          gripper_kind=gripper.kind.value)
+
+
+@functools.cache
+def _default_key() -> Array:
+    """The fixed key of :func:`prepare` when it is given none (made once; keys are
+    immutable)."""
+    return jax.random.key(_PREPARE_KEY)
+
+
+@functools.partial(jax.jit, static_argnames=("n",))
+def _prepare_keys(key: Array, *, n: int) -> tuple[Array, Array]:
+    """The support-frame key and one segmentation key per scene ``[n]`` (one jitted call;
+    the same keys as ``k_frame, k_seg = split(key)`` then ``split(k_seg, n)``)."""
+    k_frame, k_seg = jax.random.split(key)
+    return k_frame, jax.random.split(k_seg, n)
 
 
 @jax.jit
@@ -369,24 +487,27 @@ def prepare_inputs(
 ) -> TemplateInputs:
     """:class:`TemplateInputs` of one point cloud (world frame, pose known; host side).
 
-    Segmentation (jitted), hulls and facet frames (scipy), as :func:`prepare` does for each
-    depth map, from points instead of a depth map.
+    Segmentation, hulls and facet frames (jitted), as :func:`prepare` does for each depth
+    map, from points instead of a depth map.
     """
     gripper = _check_gripper(gripper)
     library = _library(library, gripper, config)
-    seg = _segment(key, jnp.asarray(points, jnp.float32), jnp.asarray(valid),
-                   jnp.asarray(viewpoint, jnp.float32), config)
-    scene = _example_inputs(seg, _cluster_bucket([seg], config), viewpoint, config,
-                            float(library.template_width))
-    return TemplateInputs(
-        **{k: jnp.asarray(v) for k, v in scene.items()}, library=library_arrays(library),
-        template_width=jnp.float32(library.template_width),
-        height_range=jnp.asarray(library.height_range, jnp.float32),
-        gripper=GripperGeometry.of(gripper),
-        # a world-frame cloud: grasps stay in the world; the camera is only its viewpoint
-        frame=PlanningFrame.identity(jnp.eye(4).at[:3, 3].set(jnp.asarray(viewpoint))),
-        depth_reason=jnp.int32(Reason.NONE),
-        gripper_kind=gripper.kind.value)
+    viewpoint = np.asarray(viewpoint, np.float32)
+    # a world-frame cloud: grasps stay in the world; the camera is only its viewpoint
+    pose = np.eye(4, dtype=np.float32)
+    pose[:3, 3] = viewpoint
+    dev = jax.device_put(dict(
+        points=np.asarray(points, np.float32), valid=np.asarray(valid, bool),
+        viewpoint=viewpoint, shared=_shared_arrays(library, gripper),
+        frame=planning_frame_of_pose(pose, device=False), reason=np.int32(Reason.NONE),
+        tile=np.float32(float(library.template_width) / config.num_tiles)))
+    segmented = _segment_cloud(key, dev["points"], dev["valid"], dev["viewpoint"],
+                               num_points=_SEGMENT_POINTS, max_clusters=config.max_objects,
+                               num_object_points=config.num_object_points)
+    scene, num_frames = _scene_inputs(segmented, config, dev["tile"])
+    scene, shared = _assemble(scene, dev["shared"], num_frames=num_frames, batch_shape=())
+    return TemplateInputs(**scene, **shared, frame=dev["frame"], depth_reason=dev["reason"],
+                          gripper_kind=gripper.kind.value)
 
 
 def library_hand_corners(library: TemplateLibrary | LibraryArrays, *, gripper: GripperSpec,
