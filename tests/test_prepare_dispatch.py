@@ -53,7 +53,7 @@ def test_the_counter_sees_eager_operations(monkeypatch):
     jnp.broadcast_to(x, (2, 3)).block_until_ready()
     jax.device_put(np.zeros(2))
     assert counts.eager and counts.puts == 1
-    with jax.transfer_guard_host_to_device("disallow"), pytest.raises(Exception):
+    with jax.transfer_guard_host_to_device("disallow"), pytest.raises(jax.errors.JaxRuntimeError):
         jnp.asarray(np.ones(3)) + 1  # an implicit transfer is refused
 
 
