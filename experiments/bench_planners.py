@@ -5,8 +5,10 @@ the default scene): the first call (compile included), the warm call (median of 
 warm-up, ``block_until_ready``), its two halves (the host-side ``prepare`` and the jitted
 batched ``plan``) and the batched throughput of the whole call (scenes/s) for batch sizes 1,
 8 and ``--batch`` (the scene repeated; 256 by default, as the H100 figures of issue 12).
-Writes ``bench_planners.json`` under ``--out DIR`` naming the machine (platform, JAX
-backend, device kind) and prints the device. Runs unchanged on CPU and GPU.
+Each warm time is given as wall time and as process CPU time (all threads; the steadier
+figure on a shared machine), with the load average. Writes ``bench_planners.json`` under
+``--out DIR`` naming the machine (platform, JAX backend, device kind) and prints the
+device. Runs unchanged on CPU and GPU.
 
     python experiments/bench_planners.py [--repeats 5] [--batch 256] [--out out/]
     python experiments/bench_planners.py --smoke   # 160x120, batch size 2, 1 repeat
@@ -45,22 +47,36 @@ def _timed(fn) -> float:
     return time.perf_counter() - t
 
 
+def _timed_both(fn, repeats: int) -> tuple[float, float]:
+    """Median wall time and median process CPU time (all threads) of ``repeats`` calls.
+
+    The CPU time is the steadier figure on a shared, loaded machine (its wall times count
+    the other processes' turns too)."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        w, c = time.perf_counter(), time.process_time()
+        jax.block_until_ready(fn())
+        walls.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
+    return statistics.median(walls), statistics.median(cpus)
+
+
 def bench(name: str, batch, *, repeats: int, batch_sizes: tuple[int, ...], num_grasps: int):
     """First-call, warm and batched times of planner ``name`` (seconds, scenes/s)."""
     gripper, key = pr2_gripper(), jax.random.key(0)
     call = lambda b: protocol.plan_from_depth(name, b, gripper=gripper, key=key,
                                               num_grasps=num_grasps)
     first = _timed(lambda: call(batch))
-    warm = statistics.median(_timed(lambda: call(batch)) for _ in range(repeats))
+    warm, warm_cpu = _timed_both(lambda: call(batch), repeats)
     # The two halves of a warm call: the host-side prepare, and the jitted batched plan.
     entry = protocol.get_planner(name)
     planner = entry.make(entry.default_config(num_grasps))
     params = planner.init_params()
-    prepare_s = statistics.median(
-        _timed(lambda: planner.prepare(batch, gripper=gripper)) for _ in range(repeats))
+    prepare_s, prepare_cpu = _timed_both(lambda: planner.prepare(batch, gripper=gripper),
+                                         repeats)
     inputs = planner.prepare(batch, gripper=gripper)
     run = protocol.batched(planner)
-    plan_s = statistics.median(_timed(lambda: run(params, inputs, key)) for _ in range(repeats))
+    plan_s, plan_cpu = _timed_both(lambda: run(params, inputs, key), repeats)
     throughput = {}
     for size in batch_sizes:
         stacked = jax.tree.map(lambda x, n=size: jnp.broadcast_to(x, (n, *jnp.shape(x))), batch)
@@ -68,7 +84,9 @@ def bench(name: str, batch, *, repeats: int, batch_sizes: tuple[int, ...], num_g
         seconds = statistics.median(_timed(lambda b=stacked: call(b)) for _ in range(repeats))
         throughput[str(size)] = size / seconds
     return {"planner": name, "first_call_s": first, "warm_s": warm, "prepare_s": prepare_s,
-            "batched_plan_s": plan_s, "scenes_per_s": throughput}
+            "batched_plan_s": plan_s, "warm_cpu_s": warm_cpu, "prepare_cpu_s": prepare_cpu,
+            "batched_plan_cpu_s": plan_cpu, "load_average": os.getloadavg(),
+            "scenes_per_s": throughput}
 
 
 def main(argv=None) -> int:
@@ -104,11 +122,14 @@ def main(argv=None) -> int:
         rates = ", ".join(f"b{k}: {v:.1f}/s" for k, v in row["scenes_per_s"].items())
         print(f"{row['planner']:14s} first {row['first_call_s']:6.1f} s  warm "
               f"{1e3 * row['warm_s']:7.1f} ms (prepare {1e3 * row['prepare_s']:6.1f} ms, "
-              f"plan {1e3 * row['batched_plan_s']:6.1f} ms)  {rates}", flush=True)
+              f"plan {1e3 * row['batched_plan_s']:6.1f} ms)  CPU time warm "
+              f"{1e3 * row['warm_cpu_s']:7.1f} ms (prepare {1e3 * row['prepare_cpu_s']:6.1f}, "
+              f"plan {1e3 * row['batched_plan_cpu_s']:6.1f})  {rates}  load "
+              f"{row['load_average'][0]:.1f}", flush=True)
     report = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
                           "cpu_count": os.cpu_count(), "jax_backend": jax.default_backend(),
                           "device_kind": device.device_kind, "jax": jax.__version__},
-              "format": "jaxgrasp.bench_planners", "format_version": 2,
+              "format": "jaxgrasp.bench_planners", "format_version": 3,
               "image": f"{width}x{height}", "repeats": repeats, "batch_sizes": list(sizes),
               "rows": rows}
     out = Path(args.out)
