@@ -3,9 +3,10 @@
 Pipeline (paper section 2, Fig. 2):
 
 1. Segment the table and the objects (:mod:`jaxgrasp.perception.segmentation`).
-2. Candidate frames (2.2): the convex hull of each object's points (scipy, outside jit,
-   padded to ``max_facets`` with a mask); facets whose outward normal faces the viewpoint
-   give a height axis at their centre; ``num_rotations`` (the paper's r) rotations about it.
+2. Candidate frames (2.2): the convex hull of each object's points (the fixed-size jitted
+   hull of :mod:`.hull`, in ``prepare``, padded to ``max_facets`` with a mask); facets
+   whose outward normal faces the viewpoint give a height axis at their centre;
+   ``num_rotations`` (the paper's r) rotations about it.
 3. Heightmaps (2.3, :func:`extract_heightmap`, jitted and vmapped over all frames): an
    n x n grid of side ``template_width`` in the plane Z through the facet centre, heights
    measured along the height axis (outwards positive, so object points are <= 0):

@@ -145,8 +145,13 @@ class TemplateInputs:
         object_valid ``[K, N]``. K is the cluster bucket: the next power of two of the
         largest number of clusters with points in the batch (at most ``max_objects``).
       frames: ``[F, 4, 4]`` planning-from-template facet frames (rotation 0), the valid ones
-        first; F = K * ``max_facets``. frame_object ``[F]`` int32 cluster of each frame;
-        frame_valid ``[F]``.
+        first. F is the frame bucket (``_frame_bucket``): the next power of two of the most
+        valid frames of a scene in the batch, at least 16 and at least
+        ``ceil(num_grasps / num_rotations)``, at most K * ``max_facets`` (the slots the
+        hulls fill). Cutting the invalid tail changes no grasp (candidates past it have
+        infinite cost and come last in ``top_k``; ``tests/test_templates_speed.py``) and
+        halves the heightmap and matching work on the default scene (20 valid frames of
+        64). frame_object ``[F]`` int32 cluster of each frame; frame_valid ``[F]``.
       viewpoint: ``[3]`` camera centre; table_normal ``[3]`` (up); table_offset ``[]``.
       library: :class:`LibraryArrays`.
       template_width: ``[]`` heightmap side (metres); height_range ``[2]`` (low, high).
