@@ -77,16 +77,22 @@ def bench(name: str, batch, *, repeats: int, batch_sizes: tuple[int, ...], num_g
     inputs = planner.prepare(batch, gripper=gripper)
     run = protocol.batched(planner)
     plan_s, plan_cpu = _timed_both(lambda: run(params, inputs, key), repeats)
-    throughput = {}
+    throughput, plan_throughput = {}, {}
     for size in batch_sizes:
         stacked = jax.tree.map(lambda x, n=size: jnp.broadcast_to(x, (n, *jnp.shape(x))), batch)
         _timed(lambda b=stacked: call(b))  # compile for this batch shape
         seconds = statistics.median(_timed(lambda b=stacked: call(b)) for _ in range(repeats))
         throughput[str(size)] = size / seconds
+        # the jitted plan alone on the prepared batch (what prepare costs is the difference)
+        prepared = planner.prepare(stacked, gripper=gripper)
+        _timed(lambda p=prepared: run(params, p, key))
+        seconds = statistics.median(_timed(lambda p=prepared: run(params, p, key))
+                                    for _ in range(repeats))
+        plan_throughput[str(size)] = size / seconds
     return {"planner": name, "first_call_s": first, "warm_s": warm, "prepare_s": prepare_s,
             "batched_plan_s": plan_s, "warm_cpu_s": warm_cpu, "prepare_cpu_s": prepare_cpu,
             "batched_plan_cpu_s": plan_cpu, "load_average": os.getloadavg(),
-            "scenes_per_s": throughput}
+            "scenes_per_s": throughput, "plan_scenes_per_s": plan_throughput}
 
 
 def main(argv=None) -> int:
@@ -119,7 +125,8 @@ def main(argv=None) -> int:
         rows.append(bench(name, batch, repeats=repeats, batch_sizes=sizes,
                           num_grasps=args.num_grasps))
         row = rows[-1]
-        rates = ", ".join(f"b{k}: {v:.1f}/s" for k, v in row["scenes_per_s"].items())
+        rates = ", ".join(f"b{k}: {v:.1f}/s (plan {row['plan_scenes_per_s'][k]:.0f}/s)"
+                          for k, v in row["scenes_per_s"].items())
         print(f"{row['planner']:14s} first {row['first_call_s']:6.1f} s  warm "
               f"{1e3 * row['warm_s']:7.1f} ms (prepare {1e3 * row['prepare_s']:6.1f} ms, "
               f"plan {1e3 * row['batched_plan_s']:6.1f} ms)  CPU time warm "
@@ -129,7 +136,7 @@ def main(argv=None) -> int:
     report = {"machine": {"platform": platform.platform(), "processor": platform.processor(),
                           "cpu_count": os.cpu_count(), "jax_backend": jax.default_backend(),
                           "device_kind": device.device_kind, "jax": jax.__version__},
-              "format": "jaxgrasp.bench_planners", "format_version": 3,
+              "format": "jaxgrasp.bench_planners", "format_version": 4,
               "image": f"{width}x{height}", "repeats": repeats, "batch_sizes": list(sizes),
               "rows": rows}
     out = Path(args.out)

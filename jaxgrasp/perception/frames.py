@@ -39,6 +39,7 @@ from jaxtyping import Array, Bool, Float
 
 from jaxgrasp.geometry import deproject, matrix_to_quat, quat_multiply, safe_normalize
 from jaxgrasp.perception.plane import Plane, fit_plane
+from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, Reason, Status, pytree_dataclass
 
 __all__ = [
@@ -221,9 +222,9 @@ class PlanningFrame:
         looked for).
     """
 
-    output_from_planning: Float[Array, "*batch 4 4"]
-    found: Bool[Array, "*batch"]
-    planning_from_camera: Float[Array, "*batch 4 4"]
+    output_from_planning: Float[HostOrDeviceArray, "*batch 4 4"]
+    found: Bool[HostOrDeviceArray, "*batch"]
+    planning_from_camera: Float[HostOrDeviceArray, "*batch 4 4"]
     plane: Plane
 
     @property

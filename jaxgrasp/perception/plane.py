@@ -26,6 +26,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.geometry import safe_normalize
+from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import pytree_dataclass
 
 __all__ = ["Plane", "fit_plane", "least_squares_plane", "ransac_samples"]
@@ -43,10 +44,10 @@ class Plane:
       found: ``[*batch]`` bool, whether the fit met its acceptance criteria.
     """
 
-    normal: Float[Array, "*batch 3"]
-    offset: Float[Array, "*batch"]
-    inlier_fraction: Float[Array, "*batch"] | None = None
-    found: Bool[Array, "*batch"] | None = None
+    normal: Float[HostOrDeviceArray, "*batch 3"]
+    offset: Float[HostOrDeviceArray, "*batch"]
+    inlier_fraction: Float[HostOrDeviceArray, "*batch"] | None = None
+    found: Bool[HostOrDeviceArray, "*batch"] | None = None
 
     def signed_distance(self, points: Float[Array, "*batch N 3"]) -> Float[Array, "*batch N"]:
         """Height of each point above the plane (along the normal)."""

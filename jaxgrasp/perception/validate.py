@@ -32,8 +32,10 @@ jittable.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool, Int
@@ -48,6 +50,7 @@ __all__ = [
     "check_depth_batch",
     "depth_status",
     "plan_status",
+    "valid_percentile",
 ]
 
 MAX_MEDIAN_DEPTH = 20.0  # metres: a scene whose median valid reading is above is not metres
@@ -87,6 +90,59 @@ def _scene_reasons(xp, depth, camera_ok):
     reason = xp.where(inf, int(Reason.NON_FINITE_DEPTH), reason)
     reason = xp.where(camera_ok, reason, int(Reason.BAD_CAMERA))
     return reason.astype(xp.int32)
+
+
+@jax.jit
+def _device_reasons(depth: jax.Array) -> jax.Array:
+    """:func:`_scene_reasons` of a device-resident depth batch (camera checked elsewhere)."""
+    return _scene_reasons(jnp, depth, jnp.ones(depth.shape[:-2], bool))
+
+
+def _reasons(depth: Any) -> np.ndarray:
+    """Reason per scene ``[*b]`` int32 NumPy: on the device for a ``jax.Array`` (one jitted
+    pass; only the codes come back to the host), else in NumPy."""
+    if isinstance(depth, jax.Array):
+        return np.asarray(_device_reasons(depth))
+    return _scene_reasons(np, np.asarray(depth), np.ones(np.shape(depth)[:-2], bool))
+
+
+@functools.partial(jax.jit, static_argnames=("q", "stride"))
+def _device_percentile(depth: jax.Array, q: float, stride: int) -> tuple[jax.Array, jax.Array]:
+    """Per scene: the ``q``-th percentile of the valid readings of the strided subsample, and
+    whether that subsample holds any."""
+    sample = depth[..., ::stride, ::stride]
+    valid = jnp.isfinite(sample) & (sample > 0)
+    values = jnp.where(valid, sample, jnp.nan).reshape(*sample.shape[:-2], -1)
+    return jnp.nanpercentile(values, q, axis=-1), jnp.any(valid, axis=(-2, -1))
+
+
+def valid_percentile(depth: Any, q: float, *, stride: int = 4) -> np.ndarray:
+    """The ``q``-th percentile (linear interpolation, NumPy's default) of each scene's valid
+    readings (finite and > 0), ``[*b]`` float64 NumPy; 1 m for a scene with no reading.
+
+    Taken on the subsample of every ``stride``-th pixel both ways; on all pixels for a scene
+    whose subsample holds no reading. A ``jax.Array`` depth is reduced on its device by one
+    jitted call and only ``[*b]`` values come back (a device batch is never copied to the
+    host); NumPy depth is reduced in NumPy.
+    """
+    shape = np.shape(depth)
+    if isinstance(depth, jax.Array):
+        value, found = (np.asarray(a, np.float64) for a in _device_percentile(depth, q, stride))
+        found = found.astype(bool)
+        flat, out = depth.reshape(-1, *shape[-2:]), value.reshape(-1)
+        for n in np.flatnonzero(~found.reshape(-1)):  # rare: all pixels of that scene
+            out[n] = valid_percentile(np.asarray(flat[n]), q, stride=1)
+        return out.reshape(shape[:-2])
+    depth = np.asarray(depth)
+    flat = depth.reshape(-1, *shape[-2:])
+    out = np.ones(flat.shape[0])
+    for n, scene in enumerate(flat):
+        for sample in (scene[::stride, ::stride], scene):
+            values = sample[np.isfinite(sample) & (sample > 0)]
+            if values.size:
+                out[n] = np.percentile(values, q)
+                break
+    return out.reshape(shape[:-2])
 
 
 def _camera_fields(xp, camera: Camera, batch_shape):
@@ -163,18 +219,21 @@ def check_depth(depth: Any, *, name: str = "batch.depth") -> np.ndarray:
       name: how the message names the argument (``"batch.depth"``, ``"depth"``, a file).
     Returns:
       The reason per scene, ``[*b]`` int32 NumPy: NONE or EMPTY_DEPTH (the only reason that
-      does not raise; the planners answer it with ``Status.BAD_INPUT``).
+      does not raise; the planners answer it with ``Status.BAD_INPUT``). A ``jax.Array``
+      depth is checked on its device (one jitted pass; a device batch is not copied to the
+      host, only the offending scene when one raises).
     Raises:
       ValueError: naming ``name``, for +-inf, negative and not-metres depth (first bad scene
         in raster order; one message per reason, the same from every entry point).
     """
-    depth = np.asarray(depth)
+    if not isinstance(depth, jax.Array):
+        depth = np.asarray(depth)
     batch_shape = depth.shape[:-2]
-    reason = _scene_reasons(np, depth, np.ones(batch_shape, bool))
+    reason = _reasons(depth)
     raised = np.isin(reason, [int(r) for r in RAISED_REASONS])
     if raised.any():
         index = tuple(int(i) for i in np.argwhere(raised)[0]) if batch_shape else ()
-        scene = depth[index]
+        scene = np.asarray(depth[index])  # only the bad scene comes to the host
         where = _where(index)
         code = Reason(int(reason[index]))
         if code == Reason.NON_FINITE_DEPTH:
@@ -199,6 +258,6 @@ def check_depth_batch(batch: DepthBatch, *, name: str = "batch") -> np.ndarray:
     Raises:
       ValueError naming ``{name}.camera`` or ``{name}.depth`` (camera first).
     """
-    depth = np.asarray(batch.depth)
-    check_camera(batch.camera, batch_shape=depth.shape[:-2], name=f"{name}.camera")
+    depth = batch.depth
+    check_camera(batch.camera, batch_shape=np.shape(depth)[:-2], name=f"{name}.camera")
     return check_depth(depth, name=f"{name}.depth")

@@ -151,7 +151,8 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any) -> DepthInputs:
     """
     if not isinstance(batch, DepthBatch):
         raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
-    depth = np.asarray(batch.depth)
+    # a device batch stays on its device (checked there); anything else becomes NumPy
+    depth = batch.depth if isinstance(batch.depth, jax.Array) else np.asarray(batch.depth)
     if depth.dtype == bool or not np.issubdtype(depth.dtype, np.floating):
         raise TypeError(f"batch.depth must be a float array, got dtype {depth.dtype}")
     if depth.ndim < 2 or depth.size == 0:

@@ -20,7 +20,12 @@ from jaxtyping import Array, Float
 from jaxgrasp.geometry import matrix_to_quat
 from jaxgrasp.grippers import GripperGeometry, GripperKind, GripperSpec
 from jaxgrasp.perception.frames import SupportFrame, estimate_support_frame, result_in_camera_frame
-from jaxgrasp.perception.validate import check_depth_batch, depth_status, plan_status
+from jaxgrasp.perception.validate import (
+    check_depth_batch,
+    depth_status,
+    plan_status,
+    valid_percentile,
+)
 from jaxgrasp.planners import check_num_grasps, protocol
 from jaxgrasp.planners.planar_slices.config import (
     _CONFIG_FIELDS,
@@ -89,11 +94,12 @@ class PlanarSlicesInputs:
 # ----------------------------------------------------------------------------- host side
 
 
-def _check_batch(batch: Any) -> np.ndarray:
-    """The depth of a well-formed DepthBatch as NumPy (raises naming the argument)."""
+def _check_batch(batch: Any) -> Any:
+    """The depth of a well-formed DepthBatch (raises naming the argument): a ``jax.Array``
+    stays on its device (checked there), anything else becomes NumPy."""
     if not isinstance(batch, DepthBatch):
         raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
-    depth = np.asarray(batch.depth)
+    depth = batch.depth if isinstance(batch.depth, jax.Array) else np.asarray(batch.depth)
     if depth.ndim < 2 or depth.shape[-1] < 3 or depth.shape[-2] < 3:
         raise ValueError(f"batch.depth must be [*b, H, W] with H, W >= 3, got {depth.shape}")
     if not np.issubdtype(depth.dtype, np.floating):
@@ -124,21 +130,11 @@ def _geometry(gripper: Any) -> GripperGeometry:
     return GripperGeometry(**GripperGeometry.host_arrays(gripper))  # host arrays, cached
 
 
-def _scene_statistic(depth: np.ndarray, q: float) -> np.ndarray:
-    """The ``q``-th percentile of each scene's valid readings ``[*b]`` (1 m for an empty one).
-
-    Taken on a strided subsample (every ``_STATS_STRIDE``-th pixel both ways; all pixels
-    when the subsample has no reading).
-    """
-    flat = depth.reshape(-1, *depth.shape[-2:])
-    out = np.ones(flat.shape[0])
-    for n, scene in enumerate(flat):
-        for sample in (scene[::_STATS_STRIDE, ::_STATS_STRIDE], scene):
-            values = sample[np.isfinite(sample) & (sample > 0)]
-            if values.size:
-                out[n] = np.percentile(values, q) if q != 50 else np.median(values)
-                break
-    return out.reshape(depth.shape[:-2])
+def _scene_statistic(depth: Any, q: float) -> np.ndarray:
+    """The ``q``-th percentile of each scene's valid readings ``[*b]`` (1 m for an empty one),
+    on every ``_STATS_STRIDE``-th pixel both ways (:func:`~jaxgrasp.perception.validate.
+    valid_percentile`: on the device for a device batch)."""
+    return valid_percentile(depth, q, stride=_STATS_STRIDE)
 
 
 def _f32(x, shape) -> jax.Array:
