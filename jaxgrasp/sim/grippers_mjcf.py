@@ -26,22 +26,30 @@ Kinds:
     for wide openings, and the distal link (40 %) on its own hinge at the proximal link's
     tip, at rest bent inwards by 30 degrees (the lower end of its range; its travel is 1 rad
     beyond). The flexion target lies 0.8 rad beyond the open angle (a finger driven on to
-    full flexion slides over a round object). Coupling and breakaway: the BH8 drives both
-    links of a finger from one motor and, once the proximal link is stopped, lets the
-    distal link wind on (the TorqueSwitch). Here the distal link has its own force-limited
-    servo, commanded together with the proximal one (one finger command sets both targets,
-    :func:`finger_controls`), whose torque limit is ``_BARRETT_DISTAL_TORQUE`` (10 %) of the
-    proximal link's: in free space and past a stalled proximal link with nothing pressing on
-    the fingertip the distal link curls in, while a contact on the fingertip holds it at its
-    rest bend (as the BH8's non-backdrivable drive holds a finger whose tip is blocked).
-    The distal link is as heavy as the proximal one (``finger_mass``), its hinge has 10x
-    the proximal armature and the same damping: a light, free-swinging distal link made the
-    fingers chatter (more sim_unstable rollouts, MJX and C apart). Measured on a probe set
-    of 216 top and side grasps on spheres, cylinders and boxes (MuJoCo C, papers' rule,
-    3 seeds of 72): this hand lifts 137; with a light distal link (half the mass, armature
-    0.0005) 127 at a 10 % distal torque, 109 at 25 %, 86 at 60 %; the former one-hinge
-    finger (30-degree bend fixed) 134. A strong distal drive wraps round objects below their
-    equator but pushes fingertip grasps off, so it stays weak.
+    full flexion slides over a round object). Coupling and breakaway as in the BH8 (one
+    motor per finger, the distal link coupled to the proximal one at a fixed ratio, and the
+    TorqueSwitch letting the distal link wind on once the proximal one is stopped), built
+    from two fixed tendons per finger (:func:`_barrett_drive`): the motor is a
+    force-limited servo on ``drive = q_p + g q_d``; the coupling is ``clutch = q_d - c q_p``
+    (c = 0.344, the BH8-280's 48 / 140 degrees) held by dry friction (``frictionloss``),
+    which slips at the breakaway force; the worm gear's self-locking is dry friction on the
+    proximal hinge. The pre-grasp puts every distal link at its rest bend (30 degrees, the
+    lower end of its range; the planners' hand boxes, ``jaxgrasp.grippers``, assume it),
+    and the coupling carries it on from there. The distal link is as heavy as the proximal
+    one (``finger_mass``), its hinge has 5x the proximal armature and the same damping: a
+    light, free-swinging distal link made the fingers chatter (more sim_unstable rollouts,
+    MJX and C apart). Measured on the hand probe (``experiments/seed004_hand_probe.py``:
+    216 top and side grasps on spheres, cylinders and boxes, development seeds 0-2, MuJoCo
+    C, papers' / strict rule): the former hand (the distal link on its own weak servo,
+    10 % of the proximal torque, no coupling) 192 / 178; coupled with distal gear g = 1 and
+    no worm friction, breakaway 0.3: 191 / 148 (the distal link keeps winding during the
+    lift, and the object slips); at breakaway 0.5 and 0.8 the clutch's friction made 13 and
+    31 of the 108 top grasps unstable; g = 0.3, breakaway 0.5: 184 / 165 (g = 0.2: 190 /
+    171), with worm friction 0.3: 193 / 183 (g = 0.5: 190 / 181; g = 1, breakaway 0.3:
+    192 / 177), with worm friction 0.5: 196 / 183 (this hand). Differences of a few grasps
+    in 216 are noise: the coupling matches the former hand on this probe, it does not beat
+    it. A strong distal drive wraps round objects below their equator but pushes fingertip
+    grasps off, so it stays weak (g = 0.3).
   vacuum / magnetic: a cup or plate box of half-side 0.886 ``cup_radius`` (the disc's area)
     at z in [-0.005, 0]; the attraction is an applied force (``jaxgrasp.sim.attraction``).
   expandable: three jaws at 0/120/240 degrees on radial slides, pushed outwards with a
@@ -72,8 +80,19 @@ _BARRETT_BEND = math.radians(30.0)
 _BARRETT_SQUEEZE = 0.8  # rad: flexion target beyond the open angle (torque limit there)
 _BARRETT_OPEN = 0.8  # rad: how far a finger bends outwards past straight
 _BARRETT_DISTAL_TRAVEL = 1.0  # rad: how far the distal link curls in beyond its rest bend
-_BARRETT_DISTAL_SQUEEZE = 0.9  # rad: distal target beyond its rest bend when closing
-_BARRETT_DISTAL_TORQUE = 0.1  # distal torque limit, fraction of the proximal one
+# BH8-280: the distal joint turns 48 degrees while the proximal one turns 140 (0.84 / 2.44
+# rad in Barrett's own joint ranges): the fixed ratio of the finger's cable coupling.
+_BARRETT_COUPLING = 0.344
+# The TorqueSwitch's breakaway, as a fraction of the drive's force limit: the clutch (dry
+# friction on the coupling tendon) slips once the drive pushes harder than this on a
+# stalled proximal link, and the distal link winds on with the rest of the drive's force.
+_BARRETT_BREAKAWAY = 0.5
+# The share of the drive's force that reaches the distal link (the drive tendon's weight on
+# the distal hinge): a strong distal drive pushes fingertip grasps off (see the docstring).
+_BARRETT_DISTAL_GEAR = 0.3
+# The worm gear's self-locking, as dry friction on the proximal hinge (a fraction of the
+# drive's force limit): an object pushing on a stalled finger does not drive it back.
+_BARRETT_WORM_FRICTION = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -270,20 +289,9 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
         finger_joints.append(joint)
         finger_bodies.append(body.name)
         # The thumb opposes two fingers: twice their torque, so the object is not pushed.
-        limit = torque if k < 2 else 2.0 * torque
-        # Soft servo (torque falls as the finger closes): the squeezed object has a stable
-        # equilibrium between the two sides instead of being pushed by the stronger side.
-        # The target is _BARRETT_SQUEEZE beyond the open angle (finger_controls): a finger
-        # driven on towards full flexion slides over a round object and loses it.
-        _servo(spec, f"gripper_finger{k + 1}_servo", joint, limit / _BARRETT_SQUEEZE,
-               -_BARRETT_OPEN - 0.1, 2.5, limit)
-        # The distal link's drive (the BH8's one motor per finger, past its TorqueSwitch):
-        # commanded with the proximal link (finger_controls), it winds on once the proximal
-        # link stalls at its torque limit, with _BARRETT_DISTAL_TORQUE of it.
-        dlimit = _BARRETT_DISTAL_TORQUE * limit
-        _servo(spec, f"gripper_finger{k + 1}_distal_servo", djoint,
-               dlimit / _BARRETT_DISTAL_SQUEEZE, distal_range[0] - 0.05,
-               distal_range[1] + 0.05, dlimit)
+        limit = (torque if k < 2 else 2.0 * torque) / (
+            1.0 + _BARRETT_COUPLING * _BARRETT_DISTAL_GEAR)
+        _barrett_drive(spec, k + 1, joint, djoint, limit)
     for k in range(3):
         finger_joints.append(f"gripper_finger{k + 1}_distal_joint")
     # One spread actuator; the second spread hinge follows through a joint equality.
@@ -300,7 +308,47 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
                 spec.add_exclude(bodyname1=a, bodyname2=b)
     for i in range(2):  # a finger bent outwards turns its knuckle corner into the palm
         spec.add_exclude(bodyname1="gripper_hand", bodyname2=f"gripper_finger{i + 1}")
-    return 7
+    return 4
+
+
+def _barrett_drive(spec, finger: int, joint: str, djoint: str, force: float) -> None:
+    """One finger's BH8 drive: a motor on both links, their coupling and its breakaway.
+
+    The motor is a force-limited position servo (force limit ``F_max = force``) on the fixed
+    tendon ``drive = q_p + g q_d`` (proximal and distal hinge angles, g =
+    ``_BARRETT_DISTAL_GEAR``): its force ``F`` turns the proximal link with F and the distal
+    one with g F. The coupling is a second fixed tendon ``clutch = q_d - c q_p`` (c =
+    ``_BARRETT_COUPLING``) with dry friction (``frictionloss``) ``f_b = b g F_max`` (b =
+    ``_BARRETT_BREAKAWAY``): while the friction holds, the links turn together at the BH8's
+    ratio (the distal link by c per radian of the proximal one, from its rest bend at the
+    pre-grasp) and the proximal link gets F (1 + c g). Once the proximal link is stopped (by
+    the object) and the drive pushes harder than ``b F_max``, the clutch slips and the
+    distal link winds on with ``g F - f_b`` while the proximal one keeps ``F + c f_b`` (the
+    TorqueSwitch). A distal link stopped first stops the finger, apart from the clutch
+    slipping back to the distal link's rest bend (its joint limit). The proximal hinge has
+    dry friction ``_BARRETT_WORM_FRICTION F_max`` (the worm gear, which the object cannot
+    drive back). The servo is soft (``kp = F_max / squeeze``): its force falls as the finger
+    closes, so two opposed sides find an equilibrium instead of the stronger side pushing
+    the object away.
+    """
+    spec.joint(joint).frictionloss = _BARRETT_WORM_FRICTION * force
+    drive = spec.add_tendon(name=f"gripper_finger{finger}_drive")
+    drive.wrap_joint(joint, 1.0)
+    drive.wrap_joint(djoint, _BARRETT_DISTAL_GEAR)
+    clutch = spec.add_tendon(name=f"gripper_finger{finger}_clutch")
+    clutch.wrap_joint(joint, -_BARRETT_COUPLING)
+    clutch.wrap_joint(djoint, 1.0)
+    clutch.frictionloss = _BARRETT_BREAKAWAY * _BARRETT_DISTAL_GEAR * force
+    squeeze = (1.0 + _BARRETT_COUPLING * _BARRETT_DISTAL_GEAR) * _BARRETT_SQUEEZE
+    lo = -_BARRETT_OPEN + _BARRETT_DISTAL_GEAR * _BARRETT_BEND - 0.1
+    hi = 2.5 + _BARRETT_DISTAL_GEAR * (_BARRETT_BEND + _BARRETT_DISTAL_TRAVEL)
+    spec.add_actuator(
+        name=f"gripper_finger{finger}_servo", target=drive.name,
+        trntype=mujoco.mjtTrn.mjTRN_TENDON, gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+        biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+        gainprm=[force / squeeze] + [0.0] * 9, biasprm=[0.0, -force / squeeze, 0.0] + [0.0] * 7,
+        ctrllimited=True, ctrlrange=[lo, hi], forcelimited=True, forcerange=[-force, force],
+    )
 
 
 def _barrett_geometry(gripper: GripperSpec):
@@ -363,10 +411,12 @@ def finger_controls(width: np.ndarray, fingers: np.ndarray | None, *, gripper: G
         np.asarray(fingers, np.float64)[:, 0], 0.0, gripper.max_spread)
     rest = np.full(k, _BARRETT_BEND)
     qpos = np.stack([theta_open] * 3 + [rest] * 3 + [spread, spread], -1)
-    flex_closed = np.minimum(theta_open + _BARRETT_SQUEEZE, 2.4)
-    distal_closed = rest + _BARRETT_DISTAL_SQUEEZE
-    ctrl_open = np.stack([theta_open, rest] * 3 + [spread], -1)
-    closed = np.stack([flex_closed, distal_closed] * 3 + [spread], -1)
+    # drive tendon targets (q_p + q_d): open as posed, closed squeeze further at the ratio
+    drive_open = theta_open + _BARRETT_DISTAL_GEAR * rest
+    drive_closed = drive_open + (1.0 + _BARRETT_COUPLING * _BARRETT_DISTAL_GEAR) * \
+        _BARRETT_SQUEEZE
+    ctrl_open = np.stack([drive_open] * 3 + [spread], -1)
+    closed = np.stack([drive_closed] * 3 + [spread], -1)
     _, z_contact = tip(theta_contact)
     return qpos, ctrl_open, closed, -z_contact
 
