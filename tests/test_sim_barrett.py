@@ -80,28 +80,60 @@ def test_barrett_lifts_from_top_and_side(case, config):
 
 
 def test_finger_layout_and_controls(config):
-    """Three jointed fingers (proximal + distal hinge each), two spread hinges, 7 actuators;
-    the pre-grasp puts each distal link at its rest bend and the spread from the grasp."""
+    """Three jointed fingers (proximal + distal hinge each), two spread hinges; one drive per
+    finger (a tendon servo on both hinges) and the spread: 4 actuators; the pre-grasp puts
+    each distal link at its rest bend and the spread from the grasp."""
     hand = barrett_hand()
     sim = get_sim_model(_scene("box", (0.03, 0.03, 0.05)), gripper=hand, config=config)
     names = sim.layout.finger_joints
     assert names[:3] == tuple(f"gripper_finger{k}_joint" for k in (1, 2, 3))
     assert names[3:6] == tuple(f"gripper_finger{k}_distal_joint" for k in (1, 2, 3))
     assert names[6:] == ("gripper_spread1_joint", "gripper_spread2_joint")
-    assert sim.layout.num_finger_actuators == 7 == sim.model.nu - 3
+    assert sim.layout.num_finger_actuators == 4 == sim.model.nu - 3
+    for k in (1, 2, 3):
+        act = sim.model.actuator(f"gripper_finger{k}_servo")
+        assert act.trntype[0] == mujoco.mjtTrn.mjTRN_TENDON
+        assert sim.model.tendon_frictionloss[sim.model.tendon(f"gripper_finger{k}_clutch").id] > 0
     qpos, ctrl_open, ctrl_closed, approach_z = finger_controls(
         np.array([0.05, 0.15]), np.array([[0.0], [0.6]]), gripper=hand, config=config)
     rest = sim.model.jnt_range[sim.model.joint("gripper_finger1_distal_joint").id][0]
     np.testing.assert_allclose(qpos[:, 3:6], rest)
     np.testing.assert_allclose(qpos[:, 6:], [[0.0, 0.0], [0.6, 0.6]])
     assert np.all(qpos[0, :3] > qpos[1, :3])  # a wider opening: fingers further open
-    assert np.all(ctrl_closed[:, [0, 2, 4]] > ctrl_open[:, [0, 2, 4]])  # proximal closes
-    assert np.all(ctrl_closed[:, [1, 3, 5]] > ctrl_open[:, [1, 3, 5]])  # distal winds on
+    assert np.all(ctrl_closed[:, :3] > ctrl_open[:, :3])  # the drives close
+    np.testing.assert_allclose(ctrl_open[:, 3], [0.0, 0.6])
+    # the drive tendon's length at the pre-grasp is its open target (no jump at the start)
+    data = mujoco.MjData(sim.model)
+    data.qpos[sim.finger_qadr] = qpos[1]
+    mujoco.mj_forward(sim.model, data)
+    drives = [sim.model.tendon(f"gripper_finger{k}_drive").id for k in (1, 2, 3)]
+    np.testing.assert_allclose(data.ten_length[drives], ctrl_open[1, :3], atol=1e-9)
     assert np.all(approach_z < 0)
 
 
-def _trace(scene, grasps, config, hand):
-    """Finger angles ``[T, 8]`` of one C rollout stepped by hand (no compliant stop)."""
+def test_gripper_friction_in_the_compiled_model(config):
+    """Palm and finger friction: every gripper geom of the MuJoCo C model carries the
+    GripperSpec's friction, and a contact with an object uses the larger of the two (MuJoCo's
+    default combination), as seen in the C contact list of a pinch."""
+    hand = barrett_hand(friction=0.7)
+    scene = _scene("box", (0.03, 0.03, 0.05), friction=0.4)
+    sim = get_sim_model(scene, gripper=hand, config=config)
+    for name in sim.layout.gripper_geoms:
+        assert sim.model.geom(name).friction[0] == pytest.approx(0.7), name
+    _, data = _trace(scene, _grasps([(0.0, 0.0, 0.08)], 0.06, DOWN), config, hand,
+                     return_data=True)
+    gripper = set(sim.model.geom(n).id for n in sim.layout.gripper_geoms)
+    obj = set(np.flatnonzero(sim.geom_object >= 0).tolist())
+    pairs = [c for c in data.contact[:data.ncon]
+             if {int(c.geom1), int(c.geom2)} & gripper and {int(c.geom1), int(c.geom2)} & obj]
+    assert len(pairs) >= 3, "the pinch touches the box"
+    for c in pairs:
+        assert c.friction[0] == pytest.approx(0.7)
+
+
+def _trace(scene, grasps, config, hand, *, return_data=False):
+    """Finger angles ``[T, 8]`` of one C rollout of the approach and close phases, stepped by
+    hand (no compliant stop), and the SimModel (or the final MjData)."""
     sim = get_sim_model(scene, gripper=hand, config=config)
     prep = prepare(sim, scene, grasps, gripper=hand, config=config)
     ctrl, _ = target_table(prep.plan, config=config)
@@ -114,23 +146,68 @@ def _trace(scene, grasps, config, hand):
         data.ctrl[:] = ctrl[0, s]
         mujoco.mj_step(sim.model, data)
         out.append(data.qpos[sim.finger_qadr].copy())
-    return np.array(out), sim
+    return np.array(out), (data if return_data else sim)
 
 
-def test_distal_links_wind_on_only_when_unopposed(config):
-    """Closing on nothing, each distal link winds on past its rest bend (its drive is
-    commanded with the proximal one); pinching a box, the contact holds it at its rest bend
-    (the drive's torque is a small fraction of the proximal link's) and the box is lifted."""
+def test_links_coupled_in_free_space(config):
+    """Closing on nothing, each distal link turns with its proximal link at the BH8's ratio
+    (0.344 rad per rad, from its rest bend): the clutch holds."""
     hand = barrett_hand()
     scene = _scene("box", (0.03, 0.03, 0.05))
-    q_free, sim = _trace(scene, _grasps([(0.0, 0.0, 0.4)], 0.06, DOWN), config, hand)
+    q, sim = _trace(scene, _grasps([(0.0, 0.0, 0.4)], 0.06, DOWN), config, hand)
     rest = sim.model.jnt_range[sim.model.joint("gripper_finger1_distal_joint").id][0]
-    assert np.all(q_free[-1, 3:6] > rest + 0.06), f"distal {q_free[-1, 3:6]} (rest {rest:.2f})"
-    grasp = _grasps([(0.0, 0.0, 0.08)], 0.06, DOWN)
-    q_pinch, _ = _trace(scene, grasp, config, hand)
-    assert np.all(np.abs(q_pinch[-1, 3:6] - rest) < 0.04), q_pinch[-1, 3:6]
-    assert np.all(q_pinch[-1, :3] < q_free[-1, :3] - 0.3)  # the proximal links stopped
-    assert bool(evaluate(scene, grasp, gripper=hand, config=config).success_paper[0])
+    dq_p = q[-1, :3] - q[0, :3]
+    assert np.all(dq_p > 0.3), dq_p
+    ratio = (q[-1, 3:6] - rest) / dq_p
+    np.testing.assert_allclose(ratio, 0.344, atol=0.06)
+
+
+def test_breakaway_when_the_proximal_link_is_stopped(config):
+    """A wide box deep in the hand stops the proximal links; the clutch slips and the distal
+    links wind on beyond the coupled angle (the TorqueSwitch), and the box is lifted. A
+    narrow pinch on the fingertips keeps the distal links near the coupled angle."""
+    hand = barrett_hand()
+    wide = _scene("box", (0.06, 0.03, 0.05))
+    grasp = _grasps([(0.0, 0.0, 0.02)], 0.12, DOWN)  # the fingertips 8 cm below the top
+    q, sim = _trace(wide, grasp, config, hand)
+    rest = sim.model.jnt_range[sim.model.joint("gripper_finger1_distal_joint").id][0]
+    coupled = rest + 0.344 * (q[-1, :3] - q[0, :3])
+    assert np.all(q[-1, 3:6] > coupled + 0.1), (q[-1, 3:6], coupled)
+    assert bool(evaluate(wide, grasp, gripper=hand, config=config).success_paper[0])
+    narrow = _scene("box", (0.03, 0.03, 0.05))
+    q, _ = _trace(narrow, _grasps([(0.0, 0.0, 0.08)], 0.06, DOWN), config, hand)
+    coupled = rest + 0.344 * (q[-1, :3] - q[0, :3])
+    assert np.all(np.abs(q[-1, 3:6] - coupled) < 0.1), (q[-1, 3:6], coupled)
+
+
+def _pushed(push_fraction, config):
+    """How far (rad) a finger held at its open target turns under an opening torque of
+    ``push_fraction`` times its drive's force limit, applied for 0.2 s in free space."""
+    hand = barrett_hand()
+    scene = _scene("box", (0.03, 0.03, 0.05))
+    grasps = _grasps([(0.0, 0.0, 0.4)], 0.06, DOWN)
+    sim = get_sim_model(scene, gripper=hand, config=config)
+    prep = prepare(sim, scene, grasps, gripper=hand, config=config)
+    ctrl, _ = target_table(prep.plan, config=config)
+    data = mujoco.MjData(sim.model)
+    data.qpos[:] = prep.qpos0[0]
+    data.mocap_pos[0], data.mocap_quat[0] = prep.mocap_pos[0], prep.mocap_quat[0]
+    joint = sim.model.joint("gripper_finger1_joint")
+    limit = sim.model.actuator("gripper_finger1_servo").forcerange[1]
+    start = data.qpos[joint.qposadr[0]]
+    data.ctrl[:] = ctrl[0, 0]  # open targets: the drive pushes only to hold its length
+    for _ in range(50):
+        data.qfrc_applied[joint.dofadr[0]] = -push_fraction * limit
+        mujoco.mj_step(sim.model, data)
+    return abs(data.qpos[joint.qposadr[0]] - start)
+
+
+def test_fingers_hold_against_a_push(config):
+    """The worm gear's self-locking: a push below the proximal hinge's dry friction (half
+    the drive's force limit) barely turns a finger back (MuJoCo's dry friction is soft: it
+    creeps; 0.04 rad measured, 0.2 rad with the drive alone); a push well above it does."""
+    assert _pushed(0.3, config) < 0.08
+    assert _pushed(1.5, config) > 0.3
 
 
 def test_spread_joints_follow_one_actuator(config):
