@@ -46,9 +46,9 @@ Kinds:
     lift, and the object slips); at breakaway 0.5 and 0.8 the clutch's friction made 13 and
     31 of the 108 top grasps unstable; g = 0.3, breakaway 0.5: 184 / 165 (g = 0.2: 190 /
     171), with worm friction 0.3: 193 / 183 (g = 0.5: 190 / 181; g = 1, breakaway 0.3:
-    192 / 177), with worm friction 0.5: 196 / 183 (this hand). Differences of a few grasps
-    in 216 are noise: the coupling matches the former hand on this probe, it does not beat
-    it. A strong distal drive wraps round objects below their equator but pushes fingertip
+    192 / 177), with worm friction 0.5: 196 / 183, and with the clutch's friction made soft
+    (``_CLUTCH_TIMECONST``): 207 / 184 (this hand; its standing cylinders from the top 32 of
+    36 against the former hand's 21, under the papers' rule). A strong distal drive wraps round objects below their equator but pushes fingertip
     grasps off, so it stays weak (g = 0.3).
   vacuum / magnetic: a cup or plate box of half-side 0.886 ``cup_radius`` (the disc's area)
     at z in [-0.005, 0]; the attraction is an applied force (``jaxgrasp.sim.attraction``).
@@ -93,6 +93,15 @@ _BARRETT_DISTAL_GEAR = 0.3
 # The worm gear's self-locking, as dry friction on the proximal hinge (a fraction of the
 # drive's force limit): an object pushing on a stalled finger does not drive it back.
 _BARRETT_WORM_FRICTION = 0.5
+# The clutch's dry friction is soft (MuJoCo solref time constant and solimp width of its
+# constraint): at the default (0.02 s, 0.9-0.95) the jammed fingers of thin, flat objects
+# made 9 of 18 development grasps unstable (0.008 s, 0.95: 14), at 0.05 s, 0.7-0.75 2 of
+# 18 but the test's cylinder top grasp 5 mm off centre too; at 0.1 s, 0.5-0.55 2 of 18 (the
+# former hand 3). The price: the clutch creeps, and in free space the distal link turns by
+# 0.56 (fingers) and 0.69 (thumb) rad per proximal radian instead of 0.344 (0.72 and 0.95
+# with no clutch at all).
+_CLUTCH_TIMECONST = 0.1
+_CLUTCH_IMPEDANCE = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -281,7 +290,8 @@ def _add_barrett(spec, hand, gripper: GripperSpec, config: SimConfig, geoms, fin
                             gravcomp=1.0)
         djoint = f"gripper_finger{k + 1}_distal_joint"
         tip.add_joint(name=djoint, type=_HINGE, axis=[0, 1, 0], range=distal_range,
-                      limited=True, damping=config.finger_damping * 0.004, armature=0.005)
+                      limited=True, damping=config.finger_damping * 0.004,
+                      armature=0.005)
         dname = f"gripper_finger{k + 1}_distal"
         _geom(tip, dname, (t / 2, gripper.pad_width / 2, distal / 2), (-t / 2, 0, distal / 2),
               gripper, config.finger_mass)
@@ -339,6 +349,8 @@ def _barrett_drive(spec, finger: int, joint: str, djoint: str, force: float) -> 
     clutch.wrap_joint(joint, -_BARRETT_COUPLING)
     clutch.wrap_joint(djoint, 1.0)
     clutch.frictionloss = _BARRETT_BREAKAWAY * _BARRETT_DISTAL_GEAR * force
+    clutch.solref_friction = [_CLUTCH_TIMECONST, 1.0]
+    clutch.solimp_friction = [_CLUTCH_IMPEDANCE, _CLUTCH_IMPEDANCE + 0.05, 0.001, 0.5, 2.0]
     squeeze = (1.0 + _BARRETT_COUPLING * _BARRETT_DISTAL_GEAR) * _BARRETT_SQUEEZE
     lo = -_BARRETT_OPEN + _BARRETT_DISTAL_GEAR * _BARRETT_BEND - 0.1
     hi = 2.5 + _BARRETT_DISTAL_GEAR * (_BARRETT_BEND + _BARRETT_DISTAL_TRAVEL)
