@@ -48,8 +48,8 @@ Kinds:
     171), with worm friction 0.3: 193 / 183 (g = 0.5: 190 / 181; g = 1, breakaway 0.3:
     192 / 177), with worm friction 0.5: 196 / 183, and with the clutch's friction made soft
     (``_CLUTCH_TIMECONST``): 207 / 184 (this hand; its standing cylinders from the top 32 of
-    36 against the former hand's 21, under the papers' rule). A strong distal drive wraps round objects below their equator but pushes fingertip
-    grasps off, so it stays weak (g = 0.3).
+    36 against the former hand's 21, under the papers' rule). A strong distal drive wraps
+    round objects below their equator but pushes fingertip grasps off, so it stays weak.
   vacuum / magnetic: a cup or plate box of half-side 0.886 ``cup_radius`` (the disc's area)
     at z in [-0.005, 0]; the attraction is an applied force (``jaxgrasp.sim.attraction``).
   expandable: three jaws at 0/120/240 degrees on radial slides, pushed outwards with a
