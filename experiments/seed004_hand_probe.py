@@ -11,8 +11,7 @@ Prints, per shape and approach, the successes under the papers' rule and the str
 and the failure classes, and writes ``probe.json`` (format ``jaxgrasp.seed004_hand_probe/1``)
 under ``--out``.
 
-Usage:  python experiments/seed004_hand_probe.py [--seeds 0,1,2] [--backend mujoco|mjx]
-        [--out DIR]
+Usage:  python experiments/seed004_hand_probe.py [--seeds 0,1,2] [--out DIR]
 """
 
 from __future__ import annotations
@@ -81,7 +80,7 @@ def probe_cases(seed: int):
     return cases
 
 
-def run(seeds, *, backend="mujoco", config=None):
+def run(seeds, *, config=None):
     """Outcomes of every case: a list of records (name, seed, both rules, failure codes)."""
     config = config or SimConfig.from_yaml()
     hand = barrett_hand()
@@ -92,7 +91,7 @@ def run(seeds, *, backend="mujoco", config=None):
                             quaternion=jnp.asarray([quat], jnp.float32),
                             width=jnp.asarray([width], jnp.float32), score=jnp.zeros(1),
                             valid=jnp.ones(1, bool), fingers=jnp.zeros((1, 1), jnp.float32))
-            out = evaluate(scene, grasps, gripper=hand, config=config, backend=backend)
+            out = evaluate(scene, grasps, gripper=hand, config=config, backend="mujoco")
             records.append({"case": name, "seed": seed,
                             "success_paper": bool(out.success_paper[0]),
                             "success_strict": bool(out.success_strict[0]),
@@ -119,18 +118,17 @@ def summarise(records):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", default="0,1,2")
-    parser.add_argument("--backend", choices=("mujoco", "mjx"), default="mujoco")
     parser.add_argument("--out", default="out/seed004_probe")
     args = parser.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
     t0 = time.perf_counter()
-    records = run(seeds, backend=args.backend)
+    records = run(seeds)
     lines = summarise(records)
     print("\n".join(lines), flush=True)
     print(f"[{time.perf_counter() - t0:.0f} s]")
     out = Path(args.out)
     atomic_write_text(out / "probe.json", json.dumps(
-        {"format": FORMAT, "seeds": seeds, "backend": args.backend, "records": records,
+        {"format": FORMAT, "seeds": seeds, "backend": "mujoco", "records": records,
          "summary": lines}, indent=1))
     return 0
 
