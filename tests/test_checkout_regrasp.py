@@ -265,3 +265,51 @@ def test_after_a_failed_scan_the_next_grasp_leaves_the_covered_faces_free():
         assert robot.plan() == Event.OK
     np.testing.assert_allclose(robot._grasp[1], quat[3], atol=1e-6)
     assert robot.result.covering_skipped == 3
+
+
+def test_put_back_turns_an_unseen_face_to_the_bottom():
+    """The put-back pitch predicts the hand's turn as MuJoCo's kinematics do (the pitch
+    hinge is the hand's last joint), and of +-90 degrees takes the one that brings the face
+    farthest from every seen face to the bottom (NumPy statement of the rule)."""
+    import mujoco
+
+    from jaxgrasp.checkout.pipeline import GraspMemory
+    from jaxgrasp.geometry import quat_to_matrix
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL, render=False)
+    d = world.data
+    d.qpos[world.wrist_qadr] = (0.7, 0.3)
+    mujoco.mj_forward(world.model, d)
+    hand0 = world.hand_rotation()
+    d.qpos[world.wrist_qadr[1]] = 1.2
+    mujoco.mj_forward(world.model, d)
+    t = 1.2 - 0.3
+    turn = np.array([[np.cos(t), 0, np.sin(t)], [0, 1.0, 0], [-np.sin(t), 0, np.cos(t)]])
+    np.testing.assert_allclose(world.hand_rotation(), hand0 @ turn, atol=1e-9)
+    d.qpos[world.wrist_qadr[1]] = 0.3
+    mujoco.mj_forward(world.model, d)
+
+    memory = GraspMemory()
+    item = quat_to_matrix(world.item_quats()[0])
+    pitches = (np.pi / 2, -np.pi / 2)
+    assert memory.put_back_pitch(world, 0, pitches) == pitches[0]  # nothing seen yet
+
+    def down_after(p):
+        q = p - 0.3
+        r = np.array([[np.cos(q), 0, np.sin(q)], [0, 1.0, 0], [-np.sin(q), 0, np.cos(q)]])
+        return (hand0 @ r @ hand0.T @ item).T @ np.array([0.0, 0, -1.0])
+
+    # The face that +90 would turn down was seen: -90 is taken; and the other way round.
+    memory.seen[0] = [down_after(pitches[0])]
+    assert memory.put_back_pitch(world, 0, pitches) == pitches[1]
+    memory.seen[0] = [down_after(pitches[1])]
+    assert memory.put_back_pitch(world, 0, pitches) == pitches[0]
+    # A view that looked at a finger pad's face or at the palm's is not a seen face.
+    memory = GraspMemory()
+    memory.add_view(world, 0, hand0[:, 0])
+    memory.add_view(world, 0, -hand0[:, 2])
+    assert memory.seen == {}
+    memory.add_view(world, 0, hand0[:, 1])
+    np.testing.assert_allclose(memory.seen[0][0], item.T @ hand0[:, 1])

@@ -15,8 +15,9 @@ persists across the loop: an item put back stays where it lands), a
     the far end turned to the camera); a ``scan_width x scan_height`` RGB render per view,
     queued to the decoding pool (rotations x decoders) while the wrist moves on; stops once
     a code is confirmed (:func:`confirmed_codes`: read twice independently);
-  put_back: lower the item onto the table with the wrist pitched (alternately +-90 degrees),
-    so it lands on another face, and release it;
+  put_back: lower the item onto the table with the wrist pitched by +-90 degrees, the sign
+    that turns the face farthest from every face seen in the scans to the bottom
+    (:meth:`GraspMemory.put_back_pitch`), so it lands on another face, and release it;
   bag: carry it over the bag and let go.
 Stage times are split into plan, simulate, render and decode (decode: the time the main
 process waits for the pool after the last render, plus the pool's own CPU time is not
@@ -120,6 +121,7 @@ class GraspMemory:
         self.distance, self.cos = float(distance), math.cos(math.radians(angle))
         self.tried: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
         self.scanned: list[tuple[int, np.ndarray, np.ndarray]] = []
+        self.seen: dict[int, list[np.ndarray]] = {}
 
     @staticmethod
     def _frames(world: World) -> tuple[np.ndarray, np.ndarray]:
@@ -162,6 +164,53 @@ class GraspMemory:
         _, rot = self._frames(world)
         g = world.hand_rotation()
         self.scanned.append((int(index), rot[index].T @ g[:, 2], rot[index].T @ g[:, 0]))
+
+    # A view direction within about 41 degrees of a finger pad's normal (the closing axis,
+    # either sign) or of the palm's looks at a face the gripper covers.
+    BLOCKED_COS = 0.75
+
+    def add_view(self, world: World, index: int, to_camera) -> None:
+        """Records that a scan view looked at item ``index`` from the world direction
+        ``to_camera`` (unit, item to camera): unless the face that way is under a finger
+        pad or towards the palm (:data:`BLOCKED_COS`), that face, as a direction in the
+        item's frame, has been seen (:meth:`put_back_pitch`). The robot knows its hand's and
+        camera's poses, not where the label is."""
+        _, rot = self._frames(world)
+        n = np.asarray(to_camera, float)
+        h = world.hand_rotation().T @ n
+        if abs(h[0]) > self.BLOCKED_COS or -h[2] > self.BLOCKED_COS:
+            return
+        self.seen.setdefault(int(index), []).append(rot[index].T @ n)
+
+    def put_back_pitch(self, world: World, index: int, pitches) -> float:
+        """The wrist pitch (rad, one of ``pitches``) for putting item ``index`` back: the one
+        that turns the face farthest from every face seen so far (:meth:`add_view`) to the
+        bottom, where the next top-down grasp's exposing maneuver looks; the first of
+        ``pitches`` when nothing was seen. The hand holds the item now; pitching the wrist
+        (the last hinge, about the hand's y axis) from its pitch now to ``p`` turns the
+        held item with it. Our rule (the paper puts the item back "in a different
+        orientation"; alternating +-90 degrees cycled the tums roll between a finger pad
+        and the palm in 6 scans on dev seed 7)."""
+        pitches = [float(p) for p in pitches]
+        seen = self.seen.get(int(index), [])
+        if not seen:
+            return pitches[0]
+        from jaxgrasp.geometry import quat_to_matrix
+
+        hand = world.hand_rotation()
+        item = quat_to_matrix(np.asarray(world.item_quats()[index], float))
+        in_hand = hand.T @ item
+        s = np.stack(seen)
+        best, best_gap = pitches[0], -np.inf
+        for p in pitches:
+            t = p - world.wrist_pitch()
+            c, si = math.cos(t), math.sin(t)
+            turn = np.array([[c, 0.0, si], [0.0, 1.0, 0.0], [-si, 0.0, c]])
+            down = (hand @ turn @ in_hand).T @ np.array([0.0, 0.0, -1.0])
+            gap = float(np.min(1.0 - s @ down))
+            if gap > best_gap + 1e-9:
+                best, best_gap = p, gap
+        return best
 
     def covers(self, world: World, positions, quaternions) -> np.ndarray:
         """``[K]`` bool: candidate k, aimed at the item nearest its origin, would put the
@@ -351,6 +400,8 @@ class CheckoutRobot:
                 break
             image = self._timed("render", w.render_scan)
             self.result.views_rendered += 1
+            for i in self._held_now():
+                self.memory.add_view(w, int(i), w.scan_direction())
             thumb = image[::5, ::5].copy()
             views.append(View(math.degrees(roll), math.degrees(pitch), thumb, []))
             t0 = time.perf_counter()
@@ -394,7 +445,10 @@ class CheckoutRobot:
 
     def put_back(self) -> Event:
         self._puts += 1
-        pitch = math.radians(90.0 if self._puts % 2 else -90.0)
+        held = self._held_now()
+        pitch = (self.memory.put_back_pitch(self.world, int(held[0]),
+                                            (math.radians(90.0), math.radians(-90.0)))
+                 if held else math.radians(90.0))
         xy = np.clip(self._xy0, -0.08, 0.08)
         self._timed("simulate", self.world.place_back, pitch, xy)
         return Event.OK

@@ -200,6 +200,10 @@ class World:
         """``[3, 3]`` the hand's orientation now (columns: closing axis x, y, approach z)."""
         return self.data.xmat[self.hand_body].reshape(3, 3).copy()
 
+    def wrist_pitch(self) -> float:
+        """The wrist's pitch joint angle now (rad)."""
+        return float(self.data.qpos[self.wrist_qadr[1]])
+
     def in_bag(self) -> np.ndarray:
         """``[n]`` bool: item centre inside the bag's box."""
         c, h = np.asarray(self.config.bag_center), np.asarray(self.config.bag_half_size)
