@@ -18,6 +18,12 @@ detector localises a code at any angle by itself, so it reads the rotations belo
 degrees only (0 and 45 with the default step): at 90, 180, 270 it would see the same
 image again. This is :data:`OPENCV_MAX_ROTATION`; it cuts the decode cost about in half.
 
+zxing-cpp's ``try_invert`` (light bars on dark) and ``try_downscale`` (also scan the image
+shrunk, for codes of many pixels per module) are off: the printed labels are dark on light
+and the 2 MP camera gives them about 3 pixels per module. Measured on 126 scan views of dev
+seed 7 (6 with a readable label): the same views and rotations read, zxing's time per view
+148 -> 98 ms (4 rotations, load average 13).
+
 Which rotations: ``0, step, 2 step, ... < 180`` (:data:`ROTATION_SPAN`). An image turned by
 r + 180 holds the same scan lines as at r, backwards, and zxing-cpp decodes an EAN-13 row in
 either direction (measured: a label reads at 0 and 180, at no other multiple of 45), so the
@@ -165,7 +171,8 @@ def decode_image(gray: np.ndarray, *, decoders: tuple[str, ...] = DECODERS,
             import zxingcpp
 
             for r in zxingcpp.read_barcodes(gray, formats=zxingcpp.BarcodeFormat.EAN13,
-                                            try_rotate=False):
+                                            try_rotate=False, try_invert=False,
+                                            try_downscale=False):
                 if is_valid_ean13(r.text):
                     found.append(Detection(r.text, "zxing", rotation))
         elif name == "opencv":
