@@ -5,8 +5,10 @@ Orientation k of a single item is the item's k-th stable resting pose (sorted by
 ``jaxgrasp.scene.sampler.stable_poses``), cycled when an item has fewer than five, each at
 its own yaw (k x 72 degrees plus a seeded jitter), so the five trials show the item on
 different faces and headings. Cluttered scenes hold 4-5 items side by side with 2-6 mm
-gaps or touching; very cluttered ones 5-7, closer and with one item stacked on another. The
-scenes are settled in MuJoCo C (``jaxgrasp.scene.sampler.settle``).
+gaps or touching; very cluttered ones 5-7, closer and with one item stacked on another.
+Scenes 0-4 of each kind hold as many items as the paper's Table III scenes
+(:data:`PAPER_ITEM_COUNTS`: 21 cluttered and 29 very cluttered, 50 in all); further scenes
+draw 4-5 and 5-7. The scenes are settled in MuJoCo C (``jaxgrasp.scene.sampler.settle``).
 """
 
 from __future__ import annotations
@@ -20,9 +22,11 @@ from jaxgrasp.checkout.items import ITEMS, Item
 from jaxgrasp.scene.sampler import rest_pose, settle, stable_poses
 from jaxgrasp.scene.spec import CameraSpec, PlacedObject, SceneSpec
 
-__all__ = ["CLUTTER_KINDS", "CheckoutScene", "clutter_scene", "single_scene"]
+__all__ = ["CLUTTER_KINDS", "PAPER_ITEM_COUNTS", "CheckoutScene", "clutter_scene", "single_scene"]
 
 CLUTTER_KINDS = ("cluttered", "very_cluttered")
+PAPER_ITEM_COUNTS = {"cluttered": (4, 4, 4, 5, 4), "very_cluttered": (6, 5, 5, 6, 7)}
+"""Items in the paper's Table III scenes 1-5 of each kind (the denominators of its cells)."""
 CAMERA = CameraSpec(height=240, width=320, fovy=45.0, pos=(0.0, -0.35, 0.55),
                     lookat=(0.0, 0.0, 0.0))
 
@@ -63,13 +67,16 @@ def _radius(placed: PlacedObject) -> np.ndarray:
 
 def clutter_scene(kind: str, index: int, *, seed: int = 0) -> CheckoutScene:
     """Scene ``index`` of ``kind`` (``cluttered``: 4-5 items; ``very_cluttered``: 5-7, one
-    stacked), drawn without replacement from the ten items (deterministic in the seed)."""
+    stacked), drawn without replacement from the ten items (deterministic in the seed).
+    Scenes 0-4 hold the paper's counts (:data:`PAPER_ITEM_COUNTS`)."""
     if kind not in CLUTTER_KINDS:
         raise ValueError(f"kind must be one of {CLUTTER_KINDS}, got {kind!r}")
     if not isinstance(index, int) or index < 0:
         raise ValueError(f"index must be an int >= 0, got {index!r}")
     rng = np.random.default_rng([seed, index, CLUTTER_KINDS.index(kind)])
     n = int(rng.integers(4, 6)) if kind == "cluttered" else int(rng.integers(5, 8))
+    if index < len(PAPER_ITEM_COUNTS[kind]):
+        n = PAPER_ITEM_COUNTS[kind][index]
     items = tuple(ITEMS[i] for i in rng.permutation(len(ITEMS))[:n])
     if kind == "very_cluttered":  # the stacked one (last) is a box: a cylinder rolls off
         boxes = [k for k, it in enumerate(items) if it.spec.geoms[0].kind == "box"]
@@ -83,9 +90,14 @@ def clutter_scene(kind: str, index: int, *, seed: int = 0) -> CheckoutScene:
         p = rest_pose(item.spec, rng, xy=(0.0, 0.0), yaw=float(rng.uniform(0, 2 * math.pi)))
         if stack and k == n - 1:  # the last one lies on top of a flat earlier one
             base = max(range(k), key=lambda j: np.prod(_radius(placed[j])))
-            top = max(_z_top(placed[base]), 0.0)
-            low = _z_low(p)
             bx, by = placed[base].pos[:2]
+            # Above every item under its footprint, not only the base: dropped onto a taller
+            # neighbour's inside, it started interpenetrating (MuJoCo's unstable QACC steps).
+            r = _radius(p)
+            under = [q for q in placed
+                     if np.all(np.abs(np.asarray(q.pos[:2]) - (bx, by)) < _radius(q) + r)]
+            top = max([_z_top(q) for q in under] + [0.0])
+            low = _z_low(p)
             p = dataclasses.replace(p, pos=(bx, by, p.pos[2] - low + top + 0.003))
             placed.append(p)
             continue
