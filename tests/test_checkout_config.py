@@ -41,3 +41,18 @@ def test_bad_pinned_settings_are_named(settings, match):
 def test_pinning_another_planner_is_refused():
     with pytest.raises(ValueError, match="only planar_slices"):
         CheckoutConfig(planner="pca", planner_settings={"config": {}})
+
+
+def test_table_iii_scenes_hold_the_papers_item_counts():
+    """Scenes 0-4 of each kind hold the items of the paper's Table III scenes (50 in all);
+    every item is a distinct one of the ten."""
+    from jaxgrasp.checkout.report import PAPER_TABLE_III
+    from jaxgrasp.checkout.scenes import PAPER_ITEM_COUNTS, clutter_scene
+
+    paper = {k: tuple(int(c.split("/")[1]) for kind, c in PAPER_TABLE_III if kind == k)
+             for k in PAPER_ITEM_COUNTS}
+    assert paper == PAPER_ITEM_COUNTS and sum(map(sum, paper.values())) == 50
+    for kind, index in (("cluttered", 3), ("very_cluttered", 4)):
+        scene = clutter_scene(kind, index, seed=0)
+        assert len(scene.items) == PAPER_ITEM_COUNTS[kind][index]
+        assert len({item.name for item in scene.items}) == len(scene.items)
