@@ -313,3 +313,47 @@ def test_put_back_turns_an_unseen_face_to_the_bottom():
     assert memory.seen == {}
     memory.add_view(world, 0, hand0[:, 1])
     np.testing.assert_allclose(memory.seen[0][0], item.T @ hand0[:, 1])
+
+
+def test_scan_roi_holds_every_pixel_of_the_held_item():
+    """The decoders' region of interest: every pixel that MuJoCo's segmentation render
+    assigns to the held item (its body's geoms, the label included) lies inside the box,
+    and in the rolls the box is no larger than those pixels' bounding box grown by the pad
+    and the geom bounding boxes' slack."""
+    import mujoco
+
+    from jaxgrasp.geometry import matrix_to_quat
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL)
+    seg = mujoco.Renderer(world.model, height=SMALL.scan_height, width=SMALL.scan_width)
+    seg.enable_segmentation_rendering()
+    try:
+        x, y, _ = world.item_positions()[0]
+        rot = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+        assert world.grasp((x, y, 0.02), matrix_to_quat(rot), 0.058).lifted == (0,)
+        world.present()
+        body_geoms = np.flatnonzero(world.model.geom_bodyid == world.obj_body[0])
+        for roll, pitch in ((0.0, 0.0), (np.radians(60.0), 0.0), (np.radians(90.0), 0.0),
+                            (0.3, np.radians(90.0))):
+            world.turn_wrist(roll, pitch)
+            world.render_scan()
+            x0, y0, x1, y1 = world.scan_roi([0])
+            cam, option = world.scan_camera()
+            seg.update_scene(world.data, camera=cam, scene_option=option)
+            ids = seg.render()
+            mine = np.isin(ids[..., 0], body_geoms) & (ids[..., 1] == mujoco.mjtObj.mjOBJ_GEOM)
+            rows, cols = np.nonzero(mine)
+            assert len(rows) > 100
+            assert x0 <= cols.min() and cols.max() < x1 and y0 <= rows.min() and rows.max() < y1
+            if pitch:  # the end towards the camera: perspective widens the corners' box
+                continue
+            # Not much larger: each side within the pad and a slack of 10 % of the image.
+            sx, sy = 24 + 0.1 * SMALL.scan_width, 24 + 0.1 * SMALL.scan_height
+            assert cols.min() - x0 <= sx and x1 - cols.max() <= sx + 1
+            assert rows.min() - y0 <= sy and y1 - rows.max() <= sy + 1
+        assert world.scan_roi([]) == (0, 0, SMALL.scan_width, SMALL.scan_height)
+    finally:
+        seg.close()
+        world.close()

@@ -13,7 +13,8 @@ persists across the loop: an item put back stays where it lands), a
   present: carry the item to the scan point;
   scan: wrist rolls in ``wrist_step`` increments, then the exposing maneuver (pitches with
     the far end turned to the camera); a ``scan_width x scan_height`` RGB render per view,
-    queued to the decoding pool (rotations x decoders) while the wrist moves on; stops once
+    cropped to the held item's projected box (``World.scan_roi``) and queued to the decoding
+    pool (rotations x decoders) while the wrist moves on; stops once
     a code is confirmed (:func:`confirmed_codes`: read twice independently);
   put_back: lower the item onto the table with the wrist pitched by +-90 degrees, the sign
     that turns the face farthest from every face seen in the scans to the bottom
@@ -405,7 +406,9 @@ class CheckoutRobot:
             thumb = image[::5, ::5].copy()
             views.append(View(math.degrees(roll), math.degrees(pitch), thumb, []))
             t0 = time.perf_counter()
-            pending += [(len(views) - 1, f) for f in self.pool.submit(image)]
+            # The decoders search the held item's box only (World.scan_roi).
+            x0, y0, x1, y1 = w.scan_roi(self._held_now())
+            pending += [(len(views) - 1, f) for f in self.pool.submit(image[y0:y1, x0:x1])]
             collect(block=False)
             if found and not confirmed_codes(found):
                 collect(block=True)  # a read waits for its view's other tasks to confirm it

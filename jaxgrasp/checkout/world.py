@@ -452,6 +452,13 @@ class World:
         """``[H, W, 3]`` uint8 RGB from the scan camera, gripper drawn."""
         if self._scan_renderer is None:
             raise RuntimeError("World was built with render=False")
+        cam, option = self.scan_camera()
+        self._scan_renderer.update_scene(self.data, camera=cam, scene_option=option)
+        return self._scan_renderer.render().copy()
+
+    def scan_camera(self) -> tuple[mujoco.MjvCamera, mujoco.MjvOption]:
+        """The scan camera now (a free camera on the scan point, looking along
+        -:meth:`scan_direction`) and the render options that draw the gripper."""
         n = self.scan_direction()
         cam = mujoco.MjvCamera()
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -461,8 +468,48 @@ class World:
         cam.elevation = math.degrees(math.asin(float(np.clip(-n[2], -1, 1))))
         option = mujoco.MjvOption()
         option.geomgroup[GRIPPER_GEOM_GROUP] = 1
-        self._scan_renderer.update_scene(self.data, camera=cam, scene_option=option)
-        return self._scan_renderer.render().copy()
+        return cam, option
+
+    def _corners(self, geoms) -> np.ndarray:
+        """``[8 len(geoms), 3]`` world corners of the geoms' bounding boxes."""
+        m, d = self.model, self.data
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        pts = [(m.geom_aabb[g, :3] + signs * m.geom_aabb[g, 3:]) @ d.geom_xmat[g].reshape(3, 3).T
+               + d.geom_xpos[g] for g in geoms]
+        return np.concatenate(pts) if pts else np.zeros((0, 3))
+
+    def scan_roi(self, indices, *, pad: int = 24) -> tuple[int, int, int, int]:
+        """The pixel box ``(x0, y0, x1, y1)`` of the last scan image (:meth:`render_scan`)
+        that holds items ``indices``: their geoms' bounding boxes projected through the scan
+        camera, grown by ``pad`` pixels, clipped to the image; the whole image when a corner
+        lies behind the camera or ``indices`` is empty. The robot knows what it holds and
+        where its hand is (here the simulator's item pose stands in for that knowledge), so
+        the decoders need not search the rest of the frame."""
+        w, h = self.config.scan_width, self.config.scan_height
+        full = (0, 0, w, h)
+        geoms = [g for i in indices for g in self.item_geoms[int(i)]]
+        if self._scan_renderer is None or not geoms:
+            return full
+        eyes = self._scan_renderer.scene.camera
+        cam = eyes[0]
+        fwd, up = np.asarray(cam.forward, float), np.asarray(cam.up, float)
+        right = np.cross(fwd, up)
+        # A mono render looks from between the two stereo eyes (they sit ipd apart).
+        head = 0.5 * (np.asarray(eyes[0].pos, float) + np.asarray(eyes[1].pos, float))
+        rel = self._corners(geoms) - head
+        z = rel @ fwd
+        if not np.all(z > cam.frustum_near):
+            return full
+        x = (rel @ right) / z * cam.frustum_near
+        y = (rel @ up) / z * cam.frustum_near
+        # frustum_width 0: the renderer fits the width to the viewport's aspect (mjr_render).
+        half = cam.frustum_width or 0.5 * (w / h) * (cam.frustum_top - cam.frustum_bottom)
+        u = (x - (cam.frustum_center - half)) / (2.0 * half) * w
+        v = (cam.frustum_top - y) / (cam.frustum_top - cam.frustum_bottom) * h
+        x0, x1 = int(np.floor(u.min())) - pad, int(np.ceil(u.max())) + pad
+        y0, y1 = int(np.floor(v.min())) - pad, int(np.ceil(v.max())) + pad
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+        return (x0, y0, x1, y1) if x1 - x0 >= 32 and y1 - y0 >= 32 else full
 
     def label_hidden_by_gripper(self, index: int) -> bool:
         """Whether item ``index``'s label lies under a finger pad or faces the palm: its
