@@ -224,11 +224,12 @@ def test_a_new_holding_clears_the_codes_read_for_the_last_one():
 
 
 def test_after_a_failed_scan_the_next_grasp_leaves_the_covered_faces_free():
-    """A scan that read nothing while the hand held the soap top-down, closing along x:
-    candidates closing along the same item axis (either sign) or with the palm on the same
-    face (top-down, closing along y) are covering; one from the side (approach -x), closing
-    along y, is not; the robot's plan takes the free candidate although the covering ones
-    score higher."""
+    """A scan that read nothing while the hand held the soap top-down, closing along x: the
+    faces +x, -x (pads) and +z (palm) are hidden. A candidate with its pads or palm on one
+    of them covers it: closing along x (either sign), top-down closing along y (palm on
+    +z), from the side along -x (palm on +x), closing along z from the side. Once a later
+    view saw +x, the side approach along -x (palm on +x, pads on +-y) is free; the robot's
+    plan takes it although the covering ones score higher."""
     from jaxgrasp.checkout.machine import Event
     from jaxgrasp.checkout.pipeline import GraspMemory
     from jaxgrasp.geometry import matrix_to_quat
@@ -240,31 +241,39 @@ def test_after_a_failed_scan_the_next_grasp_leaves_the_covered_faces_free():
     down_x = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])  # columns: close, y, approach
     down_y = np.array([[0.0, 1.0, 0], [1.0, 0, 0], [0, 0, -1.0]])
     side = np.array([[0.0, 0, -1.0], [1.0, 0, 0], [0, -1.0, 0]])  # approach -x, close along y
+    side_z = np.stack([[0.0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]], 1)  # close z, approach y
     memory = GraspMemory()
     world.hand_rotation = lambda: down_x  # the hand as it held the item during the scan
     memory.add_scan_failure(world, 0)
-    rots = [down_x, down_x @ np.diag([-1.0, -1.0, 1.0]), down_y, side]
-    pos = np.array([(x, y, 0.02), (x + 0.005, y, 0.02), (x, y, 0.02), (x + 0.02, y, 0.0165)])
+    rots = [down_x, down_x @ np.diag([-1.0, -1.0, 1.0]), down_y, side, side_z]
+    pos = np.array([(x, y, 0.02), (x + 0.005, y, 0.02), (x, y, 0.02), (x + 0.02, y, 0.0165),
+                    (x, y - 0.02, 0.0165)])
     quat = np.array([matrix_to_quat(r) for r in rots])
-    # NumPy statement of the rule, in the item's frame (the soap lies unrotated).
     cos = np.cos(np.radians(25.0))
-    want = [bool(r[:, 2] @ down_x[:, 2] > cos or abs(r[:, 0] @ down_x[:, 0]) > cos)
-            for r in rots]
-    assert want == [True, True, True, False]
-    assert memory.covers(world, pos, quat).tolist() == want
+
+    def rule(hidden):  # NumPy statement, in the item's frame (the soap lies unrotated)
+        return [bool(any(abs(r[:, 0] @ f) > cos or -r[:, 2] @ f > cos for f in hidden))
+                for r in rots]
+
+    hidden = [np.array([1.0, 0, 0]), np.array([-1.0, 0, 0]), np.array([0, 0, 1.0])]
+    assert rule(hidden) == [True] * 5
+    assert memory.covers(world, pos, quat).tolist() == rule(hidden)
     assert memory.covers(world, pos[:1], np.array([[np.nan] * 4])).tolist() == [False]
-    # The plan: scores favour the covering candidates; the free top-down one is taken.
+    memory.seen[0] = [np.array([1.0, 0.0, 0.0])]  # a later view saw +x
+    assert rule(hidden[1:]) == [True, True, True, False, True]
+    assert memory.covers(world, pos, quat).tolist() == rule(hidden[1:])
+    # The plan: scores favour the covering candidates; the free side one is taken.
     grasps = Grasps(position=jnp.asarray(pos, jnp.float32),
                     quaternion=jnp.asarray(quat, jnp.float32),
-                    width=jnp.asarray([0.058, 0.058, 0.045, 0.04], jnp.float32),
-                    score=jnp.asarray([4.0, 3.0, 2.0, 1.0], jnp.float32),
-                    valid=jnp.asarray([True] * 4))
+                    width=jnp.asarray([0.058, 0.058, 0.045, 0.04, 0.04], jnp.float32),
+                    score=jnp.asarray([5.0, 4.0, 3.0, 1.0, 2.0], jnp.float32),
+                    valid=jnp.asarray([True] * 5))
     with DecodePool(workers=0) as pool:
         robot = CheckoutRobot(world, pool, jax.random.key(0), config=SMALL, memory=memory,
                               plan_fn=lambda batch, key: (grasps, 0))
         assert robot.plan() == Event.OK
     np.testing.assert_allclose(robot._grasp[1], quat[3], atol=1e-6)
-    assert robot.result.covering_skipped == 3
+    assert robot.result.covering_skipped == 4
 
 
 def test_put_back_turns_an_unseen_face_to_the_bottom():

@@ -213,13 +213,28 @@ class GraspMemory:
                 best, best_gap = p, gap
         return best
 
+    def hidden_faces(self, index: int) -> np.ndarray:
+        """``[M, 3]`` outward face directions of item ``index`` (its frame) that a failed scan
+        had under a finger pad (the closing axis, both signs) or towards the palm (minus the
+        approach axis), less those that a later view saw (:meth:`add_view`, within
+        ``angle``): where the label may be."""
+        faces = [d for i, la, lc in self.scanned if i == int(index) for d in (lc, -lc, -la)]
+        if not faces:
+            return np.zeros((0, 3))
+        faces = np.stack(faces)
+        seen = self.seen.get(int(index), [])
+        if seen:
+            faces = faces[(faces @ np.stack(seen).T).max(axis=1) <= self.cos]
+        return faces
+
     def covers(self, world: World, positions, quaternions) -> np.ndarray:
-        """``[K]`` bool: candidate k, aimed at the item nearest its origin, would put the
-        fingers on the faces a failed scan of that item had under its fingers (closing axis
-        within ``angle`` of the failed grasp's, in the item's frame, either sign) or the
-        palm on the face that faced the palm then (approach axis within ``angle`` of it).
-        Such candidates are ranked after the others (:meth:`CheckoutRobot.plan`): the
-        robot does not know where the label is, only which faces it has not seen. Our
+        """``[K]`` bool: candidate k, aimed at the item nearest its origin, would put a finger
+        pad (its closing axis, either sign) or the palm (minus its approach axis) on a face
+        of :meth:`hidden_faces` (within ``angle``, in the item's frame): a face a failed scan
+        could not see, whichever part of the hand covered it then (a top grasp of a lying
+        cylinder after a put-back that turned it a quarter turn puts the pads where the
+        palm was). Such candidates are ranked after the others (:meth:`CheckoutRobot.plan`):
+        the robot does not know where the label is, only which faces it has not seen. Our
         rule (the paper regrasps "in a different orientation")."""
         p = np.asarray(positions, float).reshape(-1, 3)
         out = np.zeros(len(p), bool)
@@ -230,11 +245,13 @@ class GraspMemory:
         pos, rot = self._frames(world)
         target = np.argmin(np.linalg.norm(np.where(ok[:, None], p, 0.0)[:, None] - pos[None],
                                           axis=2), axis=1)
-        for i, la, lc in self.scanned:
-            wa, wc = rot[i] @ la, rot[i] @ lc
-            same_palm = g[:, :, 2] @ wa > self.cos
-            same_fingers = np.abs(g[:, :, 0] @ wc) > self.cos
-            out |= (target == i) & (same_palm | same_fingers) & ok
+        for i in sorted({i for i, _, _ in self.scanned}):
+            faces = self.hidden_faces(i) @ rot[i].T  # world directions
+            if not len(faces):
+                continue
+            pads = np.abs(g[:, :, 0] @ faces.T).max(axis=1) > self.cos
+            palm = (-g[:, :, 2] @ faces.T).max(axis=1) > self.cos
+            out |= (target == i) & (pads | palm) & ok
         return out
 
 
