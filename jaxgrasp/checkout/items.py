@@ -131,9 +131,17 @@ def _items() -> tuple[Item, ...]:
     # Soap bar box, 90 x 56 x 32 mm, 110 g.
     add("soap", "Soap Bar", [_box(0.045, 0.028, 0.016)], 0.11, (0.3, 0.7, 0.9, 1.0),
         "200000000606", (0.0, 0.0, -0.016 - _EPS), (0, 0, -1), side_x)
-    # Duct-tape roll, 96 mm across, 40 mm core, 45 mm wide, 150 g; label on a side.
-    add("duct_tape", "Duct Tape", _ring(0.048, 0.02, 0.0225), 0.15, (0.6, 0.6, 0.65, 1.0),
-        "200000000707", (0.0, 0.034, 0.0225 + _EPS), up, side_x, bar_height_mm=7.0)
+    # Duct-tape roll, 96 mm across on the standard 3-inch (76 mm) core, 45 mm wide, 100 g;
+    # label on the outer wrap (the centre of one of the 12 flat outer faces), across the
+    # width. Before: a 40 mm core, label on the flat side; the planner found no grasp on the
+    # roll lying flat (its 96 mm exceed the 90 mm opening, and no pad fits the 40 mm hole),
+    # 0 of 16 candidates valid on dev seeds 7 and 11; with the 76 mm core a pad goes into
+    # the hole: the top candidate lifted the roll in 6 of 6 dev scenes (3 poses x seeds 7, 11).
+    face = 0.048 * math.cos(math.pi / 12)  # the outer faces' distance from the axis
+    normal = (math.cos(math.pi / 12), math.sin(math.pi / 12), 0.0)
+    add("duct_tape", "Duct Tape", _ring(0.048, 0.038, 0.0225), 0.10, (0.6, 0.6, 0.65, 1.0),
+        "200000000707", tuple((face + _EPS) * n for n in normal), normal, ax_z,
+        bar_height_mm=7.0)
     # Apricot-scrub bottle, 70 x 45 x 150 mm with a 30 mm cap, 200 g; label on the back.
     add("apricot_scrub", "Apricot Scrub",
         [_box(0.035, 0.0225, 0.065), _cyl(0.015, 0.012, pos=(0.0, 0.0, 0.077))], 0.2,
