@@ -190,8 +190,8 @@ class GraspMemory:
         ``pitches`` when nothing was seen. The hand holds the item now; pitching the wrist
         (the last hinge, about the hand's y axis) from its pitch now to ``p`` turns the
         held item with it. Our rule (the paper puts the item back "in a different
-        orientation"; alternating +-90 degrees cycled the tums roll between a finger pad
-        and the palm in 6 scans on dev seed 7)."""
+        orientation"; the robot passes ``pitches`` in alternating order, so that a tie
+        alternates the sign as the earlier rule did)."""
         pitches = [float(p) for p in pitches]
         seen = self.seen.get(int(index), [])
         if not seen:
@@ -466,9 +466,12 @@ class CheckoutRobot:
     def put_back(self) -> Event:
         self._puts += 1
         held = self._held_now()
-        pitch = (self.memory.put_back_pitch(self.world, int(held[0]),
-                                            (math.radians(90.0), math.radians(-90.0)))
-                 if held else math.radians(90.0))
+        # Ties (both finger faces unseen, the usual case) alternate the sign: always +90
+        # cycled the tums roll between a pad and the palm (dev seed 7, tums 1 and 3).
+        sign = 1.0 if self._puts % 2 else -1.0
+        pitches = (math.radians(90.0 * sign), math.radians(-90.0 * sign))
+        pitch = self.memory.put_back_pitch(self.world, int(held[0]), pitches) if held else (
+            pitches[0])
         xy = np.clip(self._xy0, -0.08, 0.08)
         self._timed("simulate", self.world.place_back, pitch, xy)
         return Event.OK
