@@ -224,11 +224,12 @@ def test_a_new_holding_clears_the_codes_read_for_the_last_one():
 
 
 def test_after_a_failed_scan_the_next_grasp_leaves_the_covered_faces_free():
-    """A scan that read nothing while the hand held the soap top-down, closing along x:
-    candidates closing along the same item axis (either sign) or with the palm on the same
-    face (top-down, closing along y) are covering; one from the side (approach -x), closing
-    along y, is not; the robot's plan takes the free candidate although the covering ones
-    score higher."""
+    """A scan that read nothing while the hand held the soap top-down, closing along x: the
+    faces +x, -x (pads) and +z (palm) are hidden. A candidate with its pads or palm on one
+    of them covers it: closing along x (either sign), top-down closing along y (palm on
+    +z), from the side along -x (palm on +x), closing along z from the side. Once a later
+    view saw +x, the side approach along -x (palm on +x, pads on +-y) is free; the robot's
+    plan takes it although the covering ones score higher."""
     from jaxgrasp.checkout.machine import Event
     from jaxgrasp.checkout.pipeline import GraspMemory
     from jaxgrasp.geometry import matrix_to_quat
@@ -240,28 +241,128 @@ def test_after_a_failed_scan_the_next_grasp_leaves_the_covered_faces_free():
     down_x = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])  # columns: close, y, approach
     down_y = np.array([[0.0, 1.0, 0], [1.0, 0, 0], [0, 0, -1.0]])
     side = np.array([[0.0, 0, -1.0], [1.0, 0, 0], [0, -1.0, 0]])  # approach -x, close along y
+    side_z = np.stack([[0.0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]], 1)  # close z, approach y
     memory = GraspMemory()
     world.hand_rotation = lambda: down_x  # the hand as it held the item during the scan
     memory.add_scan_failure(world, 0)
-    rots = [down_x, down_x @ np.diag([-1.0, -1.0, 1.0]), down_y, side]
-    pos = np.array([(x, y, 0.02), (x + 0.005, y, 0.02), (x, y, 0.02), (x + 0.02, y, 0.0165)])
+    rots = [down_x, down_x @ np.diag([-1.0, -1.0, 1.0]), down_y, side, side_z]
+    pos = np.array([(x, y, 0.02), (x + 0.005, y, 0.02), (x, y, 0.02), (x + 0.02, y, 0.0165),
+                    (x, y - 0.02, 0.0165)])
     quat = np.array([matrix_to_quat(r) for r in rots])
-    # NumPy statement of the rule, in the item's frame (the soap lies unrotated).
     cos = np.cos(np.radians(25.0))
-    want = [bool(r[:, 2] @ down_x[:, 2] > cos or abs(r[:, 0] @ down_x[:, 0]) > cos)
-            for r in rots]
-    assert want == [True, True, True, False]
-    assert memory.covers(world, pos, quat).tolist() == want
+
+    def rule(hidden):  # NumPy statement, in the item's frame (the soap lies unrotated)
+        return [bool(any(abs(r[:, 0] @ f) > cos or -r[:, 2] @ f > cos for f in hidden))
+                for r in rots]
+
+    hidden = [np.array([1.0, 0, 0]), np.array([-1.0, 0, 0]), np.array([0, 0, 1.0])]
+    assert rule(hidden) == [True] * 5
+    assert memory.covers(world, pos, quat).tolist() == rule(hidden)
     assert memory.covers(world, pos[:1], np.array([[np.nan] * 4])).tolist() == [False]
-    # The plan: scores favour the covering candidates; the free top-down one is taken.
+    memory.seen[0] = [np.array([1.0, 0.0, 0.0])]  # a later view saw +x
+    assert rule(hidden[1:]) == [True, True, True, False, True]
+    assert memory.covers(world, pos, quat).tolist() == rule(hidden[1:])
+    # The plan: scores favour the covering candidates; the free side one is taken.
     grasps = Grasps(position=jnp.asarray(pos, jnp.float32),
                     quaternion=jnp.asarray(quat, jnp.float32),
-                    width=jnp.asarray([0.058, 0.058, 0.045, 0.04], jnp.float32),
-                    score=jnp.asarray([4.0, 3.0, 2.0, 1.0], jnp.float32),
-                    valid=jnp.asarray([True] * 4))
+                    width=jnp.asarray([0.058, 0.058, 0.045, 0.04, 0.04], jnp.float32),
+                    score=jnp.asarray([5.0, 4.0, 3.0, 1.0, 2.0], jnp.float32),
+                    valid=jnp.asarray([True] * 5))
     with DecodePool(workers=0) as pool:
         robot = CheckoutRobot(world, pool, jax.random.key(0), config=SMALL, memory=memory,
                               plan_fn=lambda batch, key: (grasps, 0))
         assert robot.plan() == Event.OK
     np.testing.assert_allclose(robot._grasp[1], quat[3], atol=1e-6)
-    assert robot.result.covering_skipped == 3
+    assert robot.result.covering_skipped == 4
+
+
+def test_put_back_turns_an_unseen_face_to_the_bottom():
+    """The put-back pitch predicts the hand's turn as MuJoCo's kinematics do (the pitch
+    hinge is the hand's last joint), and of +-90 degrees takes the one that brings the face
+    farthest from every seen face to the bottom (NumPy statement of the rule)."""
+    import mujoco
+
+    from jaxgrasp.checkout.pipeline import GraspMemory
+    from jaxgrasp.geometry import quat_to_matrix
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL, render=False)
+    d = world.data
+    d.qpos[world.wrist_qadr] = (0.7, 0.3)
+    mujoco.mj_forward(world.model, d)
+    hand0 = world.hand_rotation()
+    d.qpos[world.wrist_qadr[1]] = 1.2
+    mujoco.mj_forward(world.model, d)
+    t = 1.2 - 0.3
+    turn = np.array([[np.cos(t), 0, np.sin(t)], [0, 1.0, 0], [-np.sin(t), 0, np.cos(t)]])
+    np.testing.assert_allclose(world.hand_rotation(), hand0 @ turn, atol=1e-9)
+    d.qpos[world.wrist_qadr[1]] = 0.3
+    mujoco.mj_forward(world.model, d)
+
+    memory = GraspMemory()
+    item = quat_to_matrix(world.item_quats()[0])
+    pitches = (np.pi / 2, -np.pi / 2)
+    assert memory.put_back_pitch(world, 0, pitches) == pitches[0]  # nothing seen yet
+
+    def down_after(p):
+        q = p - 0.3
+        r = np.array([[np.cos(q), 0, np.sin(q)], [0, 1.0, 0], [-np.sin(q), 0, np.cos(q)]])
+        return (hand0 @ r @ hand0.T @ item).T @ np.array([0.0, 0, -1.0])
+
+    # The face that +90 would turn down was seen: -90 is taken; and the other way round.
+    memory.seen[0] = [down_after(pitches[0])]
+    assert memory.put_back_pitch(world, 0, pitches) == pitches[1]
+    memory.seen[0] = [down_after(pitches[1])]
+    assert memory.put_back_pitch(world, 0, pitches) == pitches[0]
+    # A view that looked at a finger pad's face or at the palm's is not a seen face.
+    memory = GraspMemory()
+    memory.add_view(world, 0, hand0[:, 0])
+    memory.add_view(world, 0, -hand0[:, 2])
+    assert memory.seen == {}
+    memory.add_view(world, 0, hand0[:, 1])
+    np.testing.assert_allclose(memory.seen[0][0], item.T @ hand0[:, 1])
+
+
+def test_scan_roi_holds_every_pixel_of_the_held_item():
+    """The decoders' region of interest: every pixel that MuJoCo's segmentation render
+    assigns to the held item (its body's geoms, the label included) lies inside the box,
+    and in the rolls the box is no larger than those pixels' bounding box grown by the pad
+    and the geom bounding boxes' slack."""
+    import mujoco
+
+    from jaxgrasp.geometry import matrix_to_quat
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL)
+    seg = mujoco.Renderer(world.model, height=SMALL.scan_height, width=SMALL.scan_width)
+    seg.enable_segmentation_rendering()
+    try:
+        x, y, _ = world.item_positions()[0]
+        rot = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+        assert world.grasp((x, y, 0.02), matrix_to_quat(rot), 0.058).lifted == (0,)
+        world.present()
+        body_geoms = np.flatnonzero(world.model.geom_bodyid == world.obj_body[0])
+        for roll, pitch in ((0.0, 0.0), (np.radians(60.0), 0.0), (np.radians(90.0), 0.0),
+                            (0.3, np.radians(90.0))):
+            world.turn_wrist(roll, pitch)
+            world.render_scan()
+            x0, y0, x1, y1 = world.scan_roi([0])
+            cam, option = world.scan_camera()
+            seg.update_scene(world.data, camera=cam, scene_option=option)
+            ids = seg.render()
+            mine = np.isin(ids[..., 0], body_geoms) & (ids[..., 1] == mujoco.mjtObj.mjOBJ_GEOM)
+            rows, cols = np.nonzero(mine)
+            assert len(rows) > 100
+            assert x0 <= cols.min() and cols.max() < x1 and y0 <= rows.min() and rows.max() < y1
+            if pitch:  # the end towards the camera: perspective widens the corners' box
+                continue
+            # Not much larger: each side within the pad and a slack of 10 % of the image.
+            sx, sy = 24 + 0.1 * SMALL.scan_width, 24 + 0.1 * SMALL.scan_height
+            assert cols.min() - x0 <= sx and x1 - cols.max() <= sx + 1
+            assert rows.min() - y0 <= sy and y1 - rows.max() <= sy + 1
+        assert world.scan_roi([]) == (0, 0, SMALL.scan_width, SMALL.scan_height)
+    finally:
+        seg.close()
+        world.close()

@@ -13,10 +13,12 @@ persists across the loop: an item put back stays where it lands), a
   present: carry the item to the scan point;
   scan: wrist rolls in ``wrist_step`` increments, then the exposing maneuver (pitches with
     the far end turned to the camera); a ``scan_width x scan_height`` RGB render per view,
-    queued to the decoding pool (rotations x decoders) while the wrist moves on; stops once
+    cropped to the held item's projected box (``World.scan_roi``) and queued to the decoding
+    pool (rotations x decoders) while the wrist moves on; stops once
     a code is confirmed (:func:`confirmed_codes`: read twice independently);
-  put_back: lower the item onto the table with the wrist pitched (alternately +-90 degrees),
-    so it lands on another face, and release it;
+  put_back: lower the item onto the table with the wrist pitched by +-90 degrees, the sign
+    that turns the face farthest from every face seen in the scans to the bottom
+    (:meth:`GraspMemory.put_back_pitch`), so it lands on another face, and release it;
   bag: carry it over the bag and let go.
 Stage times are split into plan, simulate, render and decode (decode: the time the main
 process waits for the pool after the last render, plus the pool's own CPU time is not
@@ -120,6 +122,7 @@ class GraspMemory:
         self.distance, self.cos = float(distance), math.cos(math.radians(angle))
         self.tried: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
         self.scanned: list[tuple[int, np.ndarray, np.ndarray]] = []
+        self.seen: dict[int, list[np.ndarray]] = {}
 
     @staticmethod
     def _frames(world: World) -> tuple[np.ndarray, np.ndarray]:
@@ -163,13 +166,75 @@ class GraspMemory:
         g = world.hand_rotation()
         self.scanned.append((int(index), rot[index].T @ g[:, 2], rot[index].T @ g[:, 0]))
 
+    # A view direction within about 41 degrees of a finger pad's normal (the closing axis,
+    # either sign) or of the palm's looks at a face the gripper covers.
+    BLOCKED_COS = 0.75
+
+    def add_view(self, world: World, index: int, to_camera) -> None:
+        """Records that a scan view looked at item ``index`` from the world direction
+        ``to_camera`` (unit, item to camera): unless the face that way is under a finger
+        pad or towards the palm (:data:`BLOCKED_COS`), that face, as a direction in the
+        item's frame, has been seen (:meth:`put_back_pitch`). The robot knows its hand's and
+        camera's poses, not where the label is."""
+        _, rot = self._frames(world)
+        n = np.asarray(to_camera, float)
+        h = world.hand_rotation().T @ n
+        if abs(h[0]) > self.BLOCKED_COS or -h[2] > self.BLOCKED_COS:
+            return
+        self.seen.setdefault(int(index), []).append(rot[index].T @ n)
+
+    def put_back_pitch(self, world: World, index: int, pitches) -> float:
+        """The wrist pitch (rad, one of ``pitches``) for putting item ``index`` back: the one
+        that turns the face farthest from every face seen so far (:meth:`add_view`) to the
+        bottom, where the next top-down grasp's exposing maneuver looks; the first of
+        ``pitches`` when nothing was seen. The hand holds the item now; pitching the wrist
+        (the last hinge, about the hand's y axis) from its pitch now to ``p`` turns the
+        held item with it. Our rule (the paper puts the item back "in a different
+        orientation"; the robot passes ``pitches`` in alternating order, so that a tie
+        alternates the sign as the earlier rule did)."""
+        pitches = [float(p) for p in pitches]
+        seen = self.seen.get(int(index), [])
+        if not seen:
+            return pitches[0]
+        from jaxgrasp.geometry import quat_to_matrix
+
+        hand = world.hand_rotation()
+        item = quat_to_matrix(np.asarray(world.item_quats()[index], float))
+        in_hand = hand.T @ item
+        s = np.stack(seen)
+        best, best_gap = pitches[0], -np.inf
+        for p in pitches:
+            t = p - world.wrist_pitch()
+            c, si = math.cos(t), math.sin(t)
+            turn = np.array([[c, 0.0, si], [0.0, 1.0, 0.0], [-si, 0.0, c]])
+            down = (hand @ turn @ in_hand).T @ np.array([0.0, 0.0, -1.0])
+            gap = float(np.min(1.0 - s @ down))
+            if gap > best_gap + 1e-9:
+                best, best_gap = p, gap
+        return best
+
+    def hidden_faces(self, index: int) -> np.ndarray:
+        """``[M, 3]`` outward face directions of item ``index`` (its frame) that a failed scan
+        had under a finger pad (the closing axis, both signs) or towards the palm (minus the
+        approach axis), less those that a later view saw (:meth:`add_view`, within
+        ``angle``): where the label may be."""
+        faces = [d for i, la, lc in self.scanned if i == int(index) for d in (lc, -lc, -la)]
+        if not faces:
+            return np.zeros((0, 3))
+        faces = np.stack(faces)
+        seen = self.seen.get(int(index), [])
+        if seen:
+            faces = faces[(faces @ np.stack(seen).T).max(axis=1) <= self.cos]
+        return faces
+
     def covers(self, world: World, positions, quaternions) -> np.ndarray:
-        """``[K]`` bool: candidate k, aimed at the item nearest its origin, would put the
-        fingers on the faces a failed scan of that item had under its fingers (closing axis
-        within ``angle`` of the failed grasp's, in the item's frame, either sign) or the
-        palm on the face that faced the palm then (approach axis within ``angle`` of it).
-        Such candidates are ranked after the others (:meth:`CheckoutRobot.plan`): the
-        robot does not know where the label is, only which faces it has not seen. Our
+        """``[K]`` bool: candidate k, aimed at the item nearest its origin, would put a finger
+        pad (its closing axis, either sign) or the palm (minus its approach axis) on a face
+        of :meth:`hidden_faces` (within ``angle``, in the item's frame): a face a failed scan
+        could not see, whichever part of the hand covered it then (a top grasp of a lying
+        cylinder after a put-back that turned it a quarter turn puts the pads where the
+        palm was). Such candidates are ranked after the others (:meth:`CheckoutRobot.plan`):
+        the robot does not know where the label is, only which faces it has not seen. Our
         rule (the paper regrasps "in a different orientation")."""
         p = np.asarray(positions, float).reshape(-1, 3)
         out = np.zeros(len(p), bool)
@@ -180,11 +245,13 @@ class GraspMemory:
         pos, rot = self._frames(world)
         target = np.argmin(np.linalg.norm(np.where(ok[:, None], p, 0.0)[:, None] - pos[None],
                                           axis=2), axis=1)
-        for i, la, lc in self.scanned:
-            wa, wc = rot[i] @ la, rot[i] @ lc
-            same_palm = g[:, :, 2] @ wa > self.cos
-            same_fingers = np.abs(g[:, :, 0] @ wc) > self.cos
-            out |= (target == i) & (same_palm | same_fingers) & ok
+        for i in sorted({i for i, _, _ in self.scanned}):
+            faces = self.hidden_faces(i) @ rot[i].T  # world directions
+            if not len(faces):
+                continue
+            pads = np.abs(g[:, :, 0] @ faces.T).max(axis=1) > self.cos
+            palm = (-g[:, :, 2] @ faces.T).max(axis=1) > self.cos
+            out |= (target == i) & (pads | palm) & ok
         return out
 
 
@@ -351,10 +418,14 @@ class CheckoutRobot:
                 break
             image = self._timed("render", w.render_scan)
             self.result.views_rendered += 1
+            for i in self._held_now():
+                self.memory.add_view(w, int(i), w.scan_direction())
             thumb = image[::5, ::5].copy()
             views.append(View(math.degrees(roll), math.degrees(pitch), thumb, []))
             t0 = time.perf_counter()
-            pending += [(len(views) - 1, f) for f in self.pool.submit(image)]
+            # The decoders search the held item's box only (World.scan_roi).
+            x0, y0, x1, y1 = w.scan_roi(self._held_now())
+            pending += [(len(views) - 1, f) for f in self.pool.submit(image[y0:y1, x0:x1])]
             collect(block=False)
             if found and not confirmed_codes(found):
                 collect(block=True)  # a read waits for its view's other tasks to confirm it
@@ -394,7 +465,13 @@ class CheckoutRobot:
 
     def put_back(self) -> Event:
         self._puts += 1
-        pitch = math.radians(90.0 if self._puts % 2 else -90.0)
+        held = self._held_now()
+        # Ties (both finger faces unseen, the usual case) alternate the sign: always +90
+        # cycled the tums roll between a pad and the palm (dev seed 7, tums 1 and 3).
+        sign = 1.0 if self._puts % 2 else -1.0
+        pitches = (math.radians(90.0 * sign), math.radians(-90.0 * sign))
+        pitch = self.memory.put_back_pitch(self.world, int(held[0]), pitches) if held else (
+            pitches[0])
         xy = np.clip(self._xy0, -0.08, 0.08)
         self._timed("simulate", self.world.place_back, pitch, xy)
         return Event.OK
