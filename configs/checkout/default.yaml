@@ -30,9 +30,13 @@ planner: planar_slices
 # development seeds 7 and 11 (top-ranked grasp lifted its item in 43/50 single-item scenes
 # of seed 11 with the defaults, 45/50 with these; one of the top three in 46/50 vs 49/50).
 # num_grasps is the one above (K); every other field of PlanarSlicesConfig is listed.
+# Session 6: eight search angles (22.5 degree steps) instead of the paper's four (marked):
+# a lying item whose short axis lies between two 45-degree slices got only grasps that
+# stopped on contact and lifted nothing; on dev seed 11 the top-ranked grasp lifted its item
+# in 44/50 single-item scenes with four angles and 47/50 with eight (no item worse).
 planner_settings:
   config:
-    angles: [0.0, 45.0, 90.0, 135.0]
+    angles: [0.0, 22.5, 45.0, 67.5, 90.0, 112.5, 135.0, 157.5]  # paper: 0, 45, 90, 135
     view: top
     canvas: full            # the canvas Tables II and III were measured with (planner default: auto)
     approach: vertical

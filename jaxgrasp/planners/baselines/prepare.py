@@ -20,12 +20,13 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Bool, Float, Int
+from jaxtyping import Bool, Float, Int
 
 from jaxgrasp.geometry import matrix_to_quat
 from jaxgrasp.grippers import GripperGeometry, GripperKind, GripperSpec
 from jaxgrasp.perception.frames import PlanningFrame, prepare_planning_frame
 from jaxgrasp.perception.validate import check_depth_batch, plan_status
+from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, PointCloud, pytree_dataclass
 
 __all__ = ["CloudInputs", "DepthInputs", "depth_inputs", "gripper_geometry", "prepare_cloud",
@@ -47,9 +48,9 @@ class DepthInputs:
       frame: planning frame to the caller's frame ``[*b]``.
     """
 
-    depth: Float[Array, "*b H W"]
+    depth: Float[HostOrDeviceArray, "*b H W"]
     camera: Camera
-    segmentation: Int[Array, "*b H W"] | None
+    segmentation: Int[HostOrDeviceArray, "*b H W"] | None
     gripper: GripperGeometry
     frame: PlanningFrame
 
@@ -71,12 +72,12 @@ class CloudInputs:
       gripper: the parallel-jaw hand's sizes ``[*b]``.
     """
 
-    points: Float[Array, "*b N 3"]
-    normals: Float[Array, "*b N 3"]
-    valid: Bool[Array, "*b N"]
-    table_normal: Float[Array, "*b 3"]
-    table_height: Float[Array, "*b"]
-    extent_padding: Float[Array, "*b"]
+    points: Float[HostOrDeviceArray, "*b N 3"]
+    normals: Float[HostOrDeviceArray, "*b N 3"]
+    valid: Bool[HostOrDeviceArray, "*b N"]
+    table_normal: Float[HostOrDeviceArray, "*b 3"]
+    table_height: Float[HostOrDeviceArray, "*b"]
+    extent_padding: Float[HostOrDeviceArray, "*b"]
     gripper: GripperGeometry
 
     @property

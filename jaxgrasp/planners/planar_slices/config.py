@@ -22,10 +22,11 @@ from typing import Any
 
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float, Int
+from jaxtyping import Float, Int
 
 from jaxgrasp.config import Bound, config_dir, load_yaml, split_config, validate
 from jaxgrasp.planners import check_num_grasps
+from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import pytree_dataclass
 
 __all__ = [
@@ -270,8 +271,8 @@ class PlanarSlicesParams:
         discount = 1 / (1 + Delta / discount_scale).
     """
 
-    theta: Float[Array, "3"]
-    discount_scale: Float[Array, ""]
+    theta: Float[HostOrDeviceArray, "3"]
+    discount_scale: Float[HostOrDeviceArray, ""]
 
     @classmethod
     def create(cls, *, theta: Sequence[float] = (1.0, 1.0, 1.0),
@@ -300,14 +301,14 @@ class Sizes:
       finger_reach: floor search outside a contact (``1 cm + gripper.finger_thickness``).
     """
 
-    band: Int[Array, "*batch"]
-    grid_resolution: Float[Array, "*batch"]
-    max_spread: Float[Array, "*batch"]
-    min_spread: Float[Array, "*batch"]
-    max_grasp_depth: Float[Array, "*batch"]
-    pad_width: Float[Array, "*batch"]
-    pad_standoff: Float[Array, "*batch"]
-    finger_reach: Float[Array, "*batch"]
+    band: Int[HostOrDeviceArray, "*batch"]
+    grid_resolution: Float[HostOrDeviceArray, "*batch"]
+    max_spread: Float[HostOrDeviceArray, "*batch"]
+    min_spread: Float[HostOrDeviceArray, "*batch"]
+    max_grasp_depth: Float[HostOrDeviceArray, "*batch"]
+    pad_width: Float[HostOrDeviceArray, "*batch"]
+    pad_standoff: Float[HostOrDeviceArray, "*batch"]
+    finger_reach: Float[HostOrDeviceArray, "*batch"]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:

@@ -45,6 +45,7 @@ from jaxgrasp.planners.planar_slices.views import (
     rotate_maps,
     top_view,
 )
+from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import Camera, DepthBatch, Grasps, PlanResult, pytree_dataclass
 
 __all__ = [
@@ -81,7 +82,7 @@ class PlanarSlicesInputs:
         back to the camera frame), else None.
     """
 
-    depth: Float[Array, "*b H W"]
+    depth: Float[HostOrDeviceArray, "*b H W"]
     camera: Camera
     sizes: Sizes
     support: SupportFrame | None = None

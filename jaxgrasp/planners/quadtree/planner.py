@@ -30,6 +30,7 @@ from jaxgrasp.planners.quadtree.represent import (
     represent_one,
 )
 from jaxgrasp.planners.quadtree.search import hand_pixels, search
+from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import DepthBatch, PlanResult, Reason, pytree_dataclass, static_field
 
 __all__ = ["DEFAULT_PIXEL_SIZE", "DepthInputs", "ImageInputs", "RepresentationInputs",
@@ -67,8 +68,8 @@ class ImageInputs:
       gripper: :class:`GripperGeometry` with batch shape ``*batch``.
     """
 
-    image: UInt8[Array, "*batch H W"]
-    pixel_size: Float[Array, "*batch"]
+    image: UInt8[HostOrDeviceArray, "*batch H W"]
+    pixel_size: Float[HostOrDeviceArray, "*batch"]
     gripper: GripperGeometry
 
     @property
@@ -85,9 +86,9 @@ class RepresentationInputs:
       pixel_size: ``[*batch]``; gripper: :class:`GripperGeometry` ``[*batch]``.
     """
 
-    final: UInt8[Array, "*batch H W"]
-    solid: Bool[Array, "*batch H W"]
-    pixel_size: Float[Array, "*batch"]
+    final: UInt8[HostOrDeviceArray, "*batch H W"]
+    solid: Bool[HostOrDeviceArray, "*batch H W"]
+    pixel_size: Float[HostOrDeviceArray, "*batch"]
     gripper: GripperGeometry
 
     @property
@@ -120,22 +121,22 @@ class DepthInputs:
       image_shape: static (H, W) of the full depth map.
     """
 
-    image: UInt8[Array, "*batch h w"]
-    origin: Int[Array, "*batch 2"]
-    pixel_size: Float[Array, "*batch"]
+    image: UInt8[HostOrDeviceArray, "*batch h w"]
+    origin: Int[HostOrDeviceArray, "*batch 2"]
+    pixel_size: Float[HostOrDeviceArray, "*batch"]
     gripper: GripperGeometry
-    fx: Float[Array, "*batch"]
-    fy: Float[Array, "*batch"]
-    cx: Float[Array, "*batch"]
-    cy: Float[Array, "*batch"]
-    world_from_camera: Float[Array, "*batch 4 4"]
-    mid_depth: Float[Array, "*batch"]
-    thickness: Float[Array, "*batch"]
-    depth_reason: Int[Array, "*batch"]
-    plane_found: Bool[Array, "*batch"]
-    plane_normal: Float[Array, "*batch 3"]
-    plane_offset: Float[Array, "*batch"]
-    plane_inlier_fraction: Float[Array, "*batch"]
+    fx: Float[HostOrDeviceArray, "*batch"]
+    fy: Float[HostOrDeviceArray, "*batch"]
+    cx: Float[HostOrDeviceArray, "*batch"]
+    cy: Float[HostOrDeviceArray, "*batch"]
+    world_from_camera: Float[HostOrDeviceArray, "*batch 4 4"]
+    mid_depth: Float[HostOrDeviceArray, "*batch"]
+    thickness: Float[HostOrDeviceArray, "*batch"]
+    depth_reason: Int[HostOrDeviceArray, "*batch"]
+    plane_found: Bool[HostOrDeviceArray, "*batch"]
+    plane_normal: Float[HostOrDeviceArray, "*batch 3"]
+    plane_offset: Float[HostOrDeviceArray, "*batch"]
+    plane_inlier_fraction: Float[HostOrDeviceArray, "*batch"]
     pose_known: bool = static_field()
     image_shape: tuple[int, int] = static_field()
 
