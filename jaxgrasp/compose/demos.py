@@ -24,8 +24,9 @@ Proposals, in order of preference:
    bowl or a wide mug).
 
 The opening is the gripper's maximum aperture for the parallel jaw (as in the paper's PR2
-demonstrations); for the 3-finger hand the object's extent across the closing axis plus 2 cm
-(6 cm for rim grasps), with spread 0 and, as a further proposal, 0.5 rad.
+demonstrations); for the 3-finger hand the object's extent across the closing axis plus
+``BARRETT_OPENING_MARGIN`` (6 cm for rim grasps), with spread 0 and, as a further proposal,
+0.5 rad.
 The demonstration is then extracted with :func:`~jaxgrasp.planners.templates.library.
 add_demonstration` from the object's points (the renderer's segmentation, as a person knows
 which object they grasp), the camera centre and the table plane.
@@ -57,6 +58,7 @@ from jaxgrasp.sim import evaluate
 from jaxgrasp.types import DepthBatch, Grasps
 
 __all__ = [
+    "BARRETT_OPENING_MARGIN",
     "BARRETT_TRAINING",
     "PR2_TRAINING",
     "make_library",
@@ -70,6 +72,14 @@ PR2_TRAINING = {"box": 3, "cylinder": 2, "cup": 2, "bottle": 2, "foam_block": 2,
                 "tall_box": 2}
 # The 3-finger hand's 4 training objects include a handle-like one, as the paper's flashlight.
 BARRETT_TRAINING = {"box": 2, "bowl": 1, "bottle": 1, "flashlight": 2}
+# The 3-finger hand's demonstrated pre-shape opening: the object's extent across the closing
+# axis plus this margin (metres, both sides together). Reconstructed, the paper gives no number:
+# the BH280 opens to its pre-shape and closes until contact (section 3.1.2), and a person
+# demonstrating keeps the fingers well clear of the object, so the stored opening is the
+# pre-shape, not the contact width. The former 2 cm (1 cm a side, the flashlight's diameter +
+# 2 cm) made matched handle templates land their fingertips on top of wider flat objects
+# (issue 13, dev seed 9000); 6 cm is the rim grasps' opening, 3 cm a side.
+BARRETT_OPENING_MARGIN = 0.06
 
 
 def render_depth(scene: SceneSpec) -> DepthBatch:
@@ -123,7 +133,8 @@ def propose(points: np.ndarray, camera_pos: np.ndarray, *, gripper: GripperSpec,
     major = np.r_[vecs[:, 1], 0.0]
     top = points[:, 2].max()
     height = top - table_height
-    ext = lambda axis: float(np.ptp(points @ axis)) + 0.02
+    margin = 0.02 if gripper.kind != GripperKind.THREE_FINGER else BARRETT_OPENING_MARGIN
+    ext = lambda axis: float(np.ptp(points @ axis)) + margin
     depth = float(np.clip(0.7 * height, 0.01, 0.8 * gripper.finger_depth))
     jaw = gripper.kind == GripperKind.PARALLEL_JAW
     # Parallel jaw: the grasp origin lies pad_height / 2 behind the fingertips and
