@@ -50,3 +50,22 @@ def test_teacher_proposes_handle_grasps_on_the_flashlight():
     assert abs(closing[:2] @ major) < 0.3
     assert 0.02 < width < hand.max_width
     assert hand.kind == GripperKind.THREE_FINGER
+
+
+def test_barrett_demonstrates_its_pre_shape_opening_not_the_contact_width():
+    # The stored opening is the object's extent across the closing axis plus the margin
+    # (the hand opens to its pre-shape before it closes), and a wider object opens wider.
+    hand = barrett_hand()
+    scene = sample_scene(jax.random.key(0), layout="single", families=["flashlight"])
+    pts = demos.world_points(demos.render_depth(scene), object_id=1)
+    props = demos.propose(pts, np.asarray(scene.camera.pos), gripper=hand,
+                          table_height=scene.table_height)
+    pose, width = next((p[1], p[2]) for p in props if p[0] == "top_narrow")
+    extent = float(np.ptp(pts @ pose[:3, 0]))
+    assert abs(width - (extent + demos.BARRETT_OPENING_MARGIN)) < 1e-6
+    assert demos.BARRETT_OPENING_MARGIN >= 0.04  # at least 2 cm clearance a side
+    wide = np.concatenate([pts, pts + 0.03 * pose[:3, 0]])
+    wider = next(p[2] for p in demos.propose(wide, np.asarray(scene.camera.pos), gripper=hand,
+                                             table_height=scene.table_height)
+                 if p[0] == "top_narrow")
+    assert wider > width + 0.02
