@@ -439,3 +439,42 @@ def inverse_cdf_draw(log_weight, u):
         cdf = np.cumsum(np.where(finite, np.exp(np.where(finite, lw, 0.0) - top), 0.0))
         out.append(min(int(np.sum(cdf < x * cdf[-1])), len(lw) - 1))
     return np.asarray(out)
+
+
+# --------------------------------------------------------------------------- tilted views
+
+
+def view_rotation(tilt_deg, azimuth_deg):
+    """World-from-view rotation of a view tilted ``tilt_deg`` off world down towards the
+    azimuth (written from the geometry, not the kernel's Rodrigues form): columns x_v, y_v,
+    z_v with z_v = (cos az sin b, sin az sin b, -cos b), y_v the top view's -y turned with
+    it about the horizontal axis perpendicular to the azimuth."""
+    b, a = math.radians(tilt_deg), math.radians(azimuth_deg)
+    z = np.array([math.cos(a) * math.sin(b), math.sin(a) * math.sin(b), -math.cos(b)])
+    axis = np.array([math.sin(a), -math.cos(a), 0.0])  # fixed by the tilt
+    # the top view's x_v = world x and y_v = -world y, turned by b about ``axis``
+    def turn(v):
+        return (v * math.cos(b) + np.cross(axis, v) * math.sin(b)
+                + axis * (axis @ v) * (1 - math.cos(b)))
+    x, y = turn(np.array([1.0, 0.0, 0.0])), turn(np.array([0.0, -1.0, 0.0]))
+    return np.stack([x, y, z], 1)
+
+
+def bin_view(points_world, valid, rotation, res, size):
+    """Orthographic binning (loops): view-frame points R^T p on a ``size`` grid centred on
+    their mean, the nearest (smallest z_v) per cell; returns raw (z - near, 0 unseen),
+    measured, x0, y0, near (= min z - 0.1)."""
+    q = np.asarray(points_world, np.float64) @ np.asarray(rotation, np.float64)
+    valid = np.asarray(valid, bool)
+    cx, cy = q[valid, 0].mean(), q[valid, 1].mean()
+    x0, y0 = cx - 0.5 * size * res, cy - 0.5 * size * res
+    nearest = np.full((size, size), np.inf)
+    for (r0, c0) in zip(*np.nonzero(valid)):
+        x, y, z = q[r0, c0]
+        col, row = int(math.floor((x - x0) / res)), int(math.floor((y - y0) / res))
+        if 0 <= row < size and 0 <= col < size:
+            nearest[row, col] = min(nearest[row, col], z)
+    measured = np.isfinite(nearest)
+    near = nearest[measured].min() - 0.1
+    raw = np.where(measured, nearest - near, 0.0)
+    return raw, measured, x0, y0, near

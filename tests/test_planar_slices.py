@@ -592,3 +592,91 @@ def test_no_recompile_across_distances_grippers_and_calls():
     assert len({s[0] for s in sizes}) >= 3 and len({s[1] for s in sizes}) >= 3
     assert all(int(r.status) in (Status.OK, Status.NO_GRASP_FOUND) for r in results)
     assert int(results[0].status) == Status.OK
+
+
+# ----------------------------------------------------------------------------- tilted views
+
+
+@pytest.mark.parametrize("tilt,azimuth", [(0.0, 0.0), (35.0, 0.0), (35.0, 90.0), (60.0, 225.0),
+                                          (90.0, 180.0)])
+def test_view_rotation_matches_reference(tilt, azimuth):
+    r = views.view_rotation(tilt, azimuth)
+    np.testing.assert_allclose(r, ref.view_rotation(tilt, azimuth), atol=1e-12)
+    np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
+    assert np.linalg.det(r) > 0
+    b, a = np.deg2rad(tilt), np.deg2rad(azimuth)
+    np.testing.assert_allclose(r[:, 2], [np.cos(a) * np.sin(b), np.sin(a) * np.sin(b),
+                                         -np.cos(b)], atol=1e-12)
+
+
+def test_bin_view_matches_reference_jit_vmap():
+    """The tilted views' binning kernel against the NumPy loops, under jit and vmap."""
+    rng = np.random.default_rng(13)
+    size, res = 12, 0.01
+    pts = rng.uniform(-0.05, 0.05, (3, 7, 9, 3)).astype(np.float32)
+    pts[..., 2] += 0.05
+    valid = rng.uniform(size=(3, 7, 9)) < 0.8
+    rots = [views.view_rotation(t, a) for t, a in ((0, 0), (35, 90), (60, 200))]
+
+    def kernel(p, v, rot):
+        q = views._view_points_of(p, jnp.asarray(rot, jnp.float32))
+        return views.bin_view(q, v, res, size)
+
+    jitted = jax.jit(kernel)
+    batched = jax.jit(jax.vmap(kernel))(jnp.asarray(pts), jnp.asarray(valid),
+                                        jnp.asarray(np.stack(rots), jnp.float32))
+    for b in range(3):
+        r_raw, r_meas, r_x0, r_y0, r_near = ref.bin_view(pts[b], valid[b], rots[b], res, size)
+        for out in (jitted(jnp.asarray(pts[b]), jnp.asarray(valid[b]), rots[b]),
+                    jax.tree.map(lambda x: x[b], batched)):
+            raw, meas, x0, y0, near = (np.asarray(x) for x in out)
+            np.testing.assert_array_equal(meas, r_meas)
+            np.testing.assert_allclose(raw, r_raw, atol=1e-5)
+            np.testing.assert_allclose([x0, y0, near], [r_x0, r_y0, r_near], atol=1e-5)
+
+
+def test_top_view_is_the_untilted_view():
+    """``rotation=view_rotation(0, 0)`` is the top view; a tilted view of a table looks at a
+    plane that rises along the azimuth (its depth grows towards it)."""
+    cam = top_camera(48, 64, cam_height=0.5, fovy=40.0)
+    depth = jnp.asarray(box_depth(cam, [BOX]))
+    cfg = small_config(view="top", grid_size=32, grid_resolution=0.005)
+    a = views.top_view(depth, cam, jnp.float32(0.005), config=cfg)
+    b = views.top_view(depth, cam, jnp.float32(0.005), config=cfg,
+                       rotation=views.view_rotation(0.0, 0.0))
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    tilted = views.top_view(depth, cam, jnp.float32(0.005), config=cfg,
+                            rotation=views.view_rotation(35.0, 0.0))
+    pose = np.asarray(tilted[5])
+    np.testing.assert_allclose(pose[:3, 2], views.view_rotation(35.0, 0.0)[:, 2], atol=1e-6)
+    # view-frame points map back onto the scene: every measured cell lies on the table or box
+    pts = np.asarray(tilted[1])[np.asarray(tilted[4])]
+    world = pts @ pose[:3, :3].T + pose[:3, 3]
+    assert world[:, 2].min() > -0.01 and world[:, 2].max() < 0.06
+
+
+def test_tilted_views_approach_along_their_axes(plan_jit):
+    """With ``view_azimuths`` the grasps come from the top view and the tilted views, each
+    approaching along its view axis (world frame), and the result keeps its shapes."""
+    cam = top_camera(48, 64, cam_height=0.5, fovy=40.0)
+    cfg = small_config(view="top", approach="vertical", grid_size=32, grid_resolution=0.005,
+                       band=18, view_tilt=35.0, view_azimuths=(0.0, 90.0, 180.0, 270.0))
+    result = plan_jit(PARAMS, batch_of(cam, box_depth(cam, [BOX])), config=cfg,
+                      key=jax.random.key(0))
+    assert int(result.status) == Status.OK
+    assert result.info["num_planar"].shape == (len(cfg.angles),)
+    g = result.grasps
+    valid = np.asarray(g.valid)
+    assert valid.shape == (cfg.num_grasps,) and valid.any()
+    axes = np.stack([views.view_rotation(0.0, 0.0)[:, 2]]
+                    + [views.view_rotation(35.0, a)[:, 2] for a in cfg.view_azimuths])
+    approach = np.asarray(quat_to_matrix(g.quaternion))[valid][:, :, 2]
+    best = np.max(approach @ axes.T, 1)
+    np.testing.assert_allclose(best, 1.0, atol=1e-4)
+    pos = np.asarray(g.position)[valid]
+    assert np.all(np.hypot(pos[:, 0], pos[:, 1]) < 0.1) and np.all(pos[:, 2] > -0.01)
+    with pytest.raises(ValueError, match="view_tilt"):
+        small_config(view_tilt=0.0)
+    with pytest.raises(ValueError, match="view_azimuths"):
+        small_config(view_azimuths=(float("nan"),))

@@ -6,6 +6,8 @@ format_version: 1
 config:
   angles: [0.0, 45.0, 90.0, 135.0]   # search angles (paper: 0, 45, 90, 135)
   view: top                # virtual top-down depth map of the scene ("camera": the camera's own)
+  view_tilt: 35.0          # degrees off world down of the tilted views (issue 13: oblique approaches)
+  view_azimuths: []        # one tilted view per azimuth (degrees); [] = the top view alone
   canvas: auto             # rotated slices' canvas: top view "inscribed" (max(h, w): the central disc at every angle), camera view "full" (ceil(hypot(h, w)))
   approach: vertical       # +z = world down; "contacts": normal of the contacts' plane (u)
   grid_size: 160           # top view: cells per side

@@ -70,6 +70,13 @@ class PlanarSlicesConfig:
         scene (the world points binned on a ``grid_size``^2 grid of ``grid_resolution`` metres
         per cell around their centroid, height = highest point per cell; world +z must be the
         table normal), ``"camera"`` searches the camera's own depth map.
+      view_tilt, view_azimuths: the rotated views of the paper's 6-DoF search (top view
+        only): besides the top view, one virtual orthographic view per azimuth (degrees,
+        world xy from +x) whose axis is tilted ``view_tilt`` degrees off world down towards
+        that azimuth (:func:`~jaxgrasp.planners.planar_slices.views.view_rotation`). Each view
+        is searched like the top view and approached along its own axis (an oblique approach
+        from the side opposite the azimuth); the pairs of all views compete in one NMS.
+        Empty (the default before issue 13's item 3) = the top view alone.
       canvas: side of the rotated slices' square canvas: ``"inscribed"`` (``max(h, w)`` of
         the searched map, which holds every rotation of the central disc of that diameter:
         half the pixels, so half the search time, of ``"full"``; the map's corners outside
@@ -164,6 +171,8 @@ class PlanarSlicesConfig:
 
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
     view: str = "top"
+    view_tilt: float = 35.0
+    view_azimuths: tuple[float, ...] = ()
     canvas: str = "auto"
     approach: str = "vertical"
     grid_size: int = 160
@@ -218,6 +227,15 @@ class PlanarSlicesConfig:
         if not angles or not all(math.isfinite(a) for a in angles):
             raise ValueError(f"PlanarSlicesConfig.angles must be finite numbers, got {angles}")
         object.__setattr__(self, "angles", angles)
+        azimuths = tuple(float(a) for a in np.atleast_1d(np.asarray(self.view_azimuths, float)))
+        if not all(math.isfinite(a) for a in azimuths):
+            raise ValueError(f"PlanarSlicesConfig.view_azimuths must be finite numbers, got "
+                             f"{azimuths}")
+        object.__setattr__(self, "view_azimuths", azimuths)
+        if not (0.0 < float(self.view_tilt) <= 90.0):
+            raise ValueError(f"PlanarSlicesConfig.view_tilt must be in (0, 90] degrees, got "
+                             f"{self.view_tilt!r}")
+        object.__setattr__(self, "view_tilt", float(self.view_tilt))
         validate(self, view=Bound(choices=("top", "camera")),
                  canvas=Bound(choices=("auto", "inscribed", "full")),
                  approach=Bound(choices=("contacts", "vertical")),

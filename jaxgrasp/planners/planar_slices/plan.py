@@ -34,6 +34,7 @@ from jaxgrasp.planners.planar_slices.config import (
 )
 from jaxgrasp.planners.planar_slices.pairs import nms, sample_pairs, score_pairs
 from jaxgrasp.planners.planar_slices.planar import PlanarGrasp, planar_search, top_planar
+from jaxgrasp.planners.planar_slices import views
 from jaxgrasp.planners.planar_slices.views import (
     camera_view,
     downsample_factor,
@@ -257,24 +258,50 @@ def inputs_of_config(batch: DepthBatch, config: PlanarSlicesConfig) -> PlanarSli
 # ----------------------------------------------------------------------------- one example
 
 
-def _pairs_one(params: PlanarSlicesParams, inputs: PlanarSlicesInputs, key,
-               config: PlanarSlicesConfig):
-    """Stages 1-4 of one scene: planar grasps ``[A, n]``, scored pairs, world-from-view pose."""
+def _search_view(params: PlanarSlicesParams, inputs: PlanarSlicesInputs, key, rotation,
+                 config: PlanarSlicesConfig):
+    """Stages 1-4 in one view: planar grasps ``[A, n]``, scored pairs (view frame), pose."""
     depth, camera, sizes = inputs.depth, inputs.camera, inputs.sizes
     if config.view == "top":
         dense, points, normals, contact, measured, frame = top_view(
-            depth, camera, sizes.grid_resolution, config=config)
+            depth, camera, sizes.grid_resolution, config=config, rotation=rotation)
+        up = jnp.array([0.0, 0.0, -1.0])  # "vertical": along the view axis (world down at tilt 0)
     else:
         dense, points, normals, contact, measured, _ = camera_view(depth, camera, config=config)
         frame = camera.world_from_camera
+        up = frame[2, :3]  # world z in the view frame (rows of the world-from-view rotation)
     canvas = rotate_maps(dense, points, normals, contact, measured, config=config)
     best, best_k = planar_search(params, canvas, config=config, sizes=sizes)
     planar = top_planar(params, canvas, best, best_k, config=config, sizes=sizes)
     flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), planar)
     mu, eta, ok = sample_pairs(key, flat, config=config, sizes=sizes)
-    up = frame[2, :3]  # world z in the view frame (rows of the world-from-view rotation)
     pairs = score_pairs(params, canvas, flat, mu, eta, ok, config=config, sizes=sizes, up=up)
     return planar, {**pairs, "sampled": ok}, frame
+
+
+def _pairs_one(params: PlanarSlicesParams, inputs: PlanarSlicesInputs, key,
+               config: PlanarSlicesConfig):
+    """Stages 1-4 of one scene: planar grasps ``[A, n]``, scored pairs, world-from-view pose.
+
+    With tilted views (``config.view_azimuths``, top view only) every view is searched
+    (``jax.vmap`` over the views' rotations, one key each) and the pairs of all views are
+    returned in the world frame, flattened view-major (``[V S]``; planar grasps ``[V, A, n]``),
+    with the identity as their pose.
+    """
+    if config.view != "top" or not config.view_azimuths:
+        return _search_view(params, inputs, key, None, config)
+    rotations = jnp.asarray(np.stack(
+        [views.view_rotation(0.0, 0.0)]
+        + [views.view_rotation(config.view_tilt, a) for a in config.view_azimuths]), jnp.float32)
+    keys = jax.random.split(key, rotations.shape[0])
+    planar, pairs, frames = jax.vmap(
+        lambda k, r: _search_view(params, inputs, k, r, config))(keys, rotations)
+    rot = frames[:, :3, :3]
+    pairs["position"] = (jnp.einsum("vij,vsj->vsi", rot, pairs["position"])
+                         + frames[:, None, :3, 3])
+    pairs["rotation"] = jnp.einsum("vij,vsjk->vsik", rot, pairs["rotation"])
+    pairs = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), pairs)
+    return planar, pairs, jnp.eye(4, dtype=jnp.float32)
 
 
 def _finish_one(planar: PlanarGrasp, pairs, depth, camera, frame, config: PlanarSlicesConfig
@@ -299,7 +326,8 @@ def _finish_one(planar: PlanarGrasp, pairs, depth, camera, frame, config: Planar
     ).sanitized()
     count = lambda x: jnp.sum(x).astype(jnp.int32)
     info = {
-        "num_planar": jnp.sum(planar.feasible, -1).astype(jnp.int32),
+        "num_planar": jnp.sum(planar.feasible.reshape(-1, *planar.feasible.shape[-2:]),
+                              (0, 2)).astype(jnp.int32),  # [A], summed over the views
         "num_pairs": count(pairs["valid"]),
         # stage counts (module docstring): planar grasps (J_g, feasible), pairs sampled
         # (a compatible partner found), pairs valid (J_G), grasps kept after NMS

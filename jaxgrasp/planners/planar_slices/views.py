@@ -28,7 +28,9 @@ __all__ = [
     "canvas_size",
     "downsample_factor",
     "rotate_maps",
+    "bin_view",
     "top_view",
+    "view_rotation",
 ]
 
 
@@ -91,43 +93,51 @@ def camera_view(depth: Float[Array, "H W"], camera: Camera, *, config: PlanarSli
     return dense, points, normals, contact, measured, cam
 
 
+def view_rotation(tilt_deg: float, azimuth_deg: float) -> np.ndarray:
+    """World-from-view rotation ``[3, 3]`` of a virtual orthographic view (NumPy, static).
+
+    Tilt 0 is the top view (x_v = world x, y_v = -world y, z_v = world down); a tilt of beta
+    degrees turns the view axis z_v by beta away from world down towards the horizontal
+    direction ``(cos az, sin az, 0)``: the virtual camera looks down and along ``az``, so a
+    grasp approaching along z_v comes from the side opposite ``az``, beta off the vertical.
+    """
+    top = np.diag([1.0, -1.0, -1.0])
+    b, a = math.radians(tilt_deg), math.radians(azimuth_deg)
+    k = np.array([math.sin(a), -math.cos(a), 0.0])  # rotation axis (horizontal)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    turn = np.eye(3) + math.sin(b) * kx + (1.0 - math.cos(b)) * kx @ kx
+    if tilt_deg == 0.0:
+        turn = np.eye(3)
+    return turn @ top
+
+
 def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[Array, ""], *,
-             config: PlanarSlicesConfig):
+             config: PlanarSlicesConfig, rotation=None):
     """:func:`camera_view` for the top view: a virtual orthographic camera looking down.
 
     ``grid_resolution`` (metres per cell) is traced: a new camera distance reuses the compiled
-    planner; the grid's side ``config.grid_size`` is static.
+    planner; the grid's side ``config.grid_size`` is static. ``rotation`` (world-from-view
+    ``[3, 3]``, :func:`view_rotation`; default the top view) turns the virtual camera: a
+    tilted view (``config.view_azimuths``) searches the same points seen along an oblique axis.
 
-    The world points are binned on the grid (highest point per cell; cells without a point
-    are holes), then filled and smoothed like a depth map. Contacts may go on measured cells,
+    The world points are binned on the grid (nearest point to the virtual camera per cell,
+    the highest in the top view; cells without a point are holes), then filled and smoothed
+    like a depth map. Contacts may go on measured cells,
     or also (``config.top_contacts="filled"``, with ``top_fill="lowest"``) on unseen cells
     filled from their lowest seen neighbour: the table in a wall's shadow, behind the far
     side of an object, where the finger that closes on that wall goes down. The virtual camera
-    frame has x_v = world x, y_v = -world y, z_v = depth below a plane above the highest
-    point, so the planner's "depth" is height measured downwards.
+    frame has (top view) x_v = world x, y_v = -world y, z_v = depth below a plane 10 cm above
+    the nearest point, so the planner's "depth" is height measured downwards.
 
     Returns:
       (dense ``[G, G]``, points ``[G, G, 3]`` and normals (virtual frame, normals up),
       contact mask, measured mask, world-from-virtual pose ``[4, 4]``).
     """
     size, res = config.grid_size, grid_resolution
+    rot = jnp.asarray(view_rotation(0.0, 0.0) if rotation is None else rotation, jnp.float32)
     valid = jnp.isfinite(depth) & (depth > 0)
-    pts = deproject(jnp.where(valid, depth, 0.0), camera, world=True)
-    weight = valid.astype(pts.dtype)
-    count = jnp.maximum(jnp.sum(weight), 1.0)
-    centre_x = jnp.sum(weight * pts[..., 0]) / count
-    centre_y = jnp.sum(weight * pts[..., 1]) / count
-    x0 = centre_x - 0.5 * size * res
-    y_top = centre_y + 0.5 * size * res
-    col = jnp.floor((pts[..., 0] - x0) / res).astype(jnp.int32)
-    row = jnp.floor((y_top - pts[..., 1]) / res).astype(jnp.int32)
-    inside = valid & (row >= 0) & (row < size) & (col >= 0) & (col < size)
-    flat = jnp.where(inside, row * size + col, size * size)
-    height = jnp.full(size * size + 1, -jnp.inf).at[flat.reshape(-1)].max(
-        jnp.where(inside, pts[..., 2], -jnp.inf).reshape(-1))[:-1].reshape(size, size)
-    measured = jnp.isfinite(height)
-    top = jnp.max(jnp.where(measured, height, -1e3)) + 0.1
-    raw = jnp.where(measured, top - height, 0.0)
+    pts = _view_points(jnp.where(valid, depth, 0.0), camera, rot)
+    raw, measured, x0, y0, near = bin_view(pts, valid, res, size)
     seen = measured
     if config.top_fill == "lowest":
         raw, filled = _fill_lowest(raw, measured, config.fill_iterations)
@@ -139,7 +149,7 @@ def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[
     dense = jnp.where(known, dense, jnp.max(dense))
     rows, cols = jnp.meshgrid(jnp.arange(size), jnp.arange(size), indexing="ij")
     xv = x0 + (cols.astype(jnp.float32) + 0.5) * res
-    yv = -(y_top - (rows.astype(jnp.float32) + 0.5) * res)
+    yv = y0 + (rows.astype(jnp.float32) + 0.5) * res
     points = jnp.stack([xv, yv, dense], -1)
     pad = jnp.pad(points, ((1, 1), (1, 1), (0, 0)), mode="edge")
     du = pad[1:-1, 2:] - pad[1:-1, :-2]
@@ -150,9 +160,45 @@ def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[
     border = (rows > 0) & (rows < size - 1) & (cols > 0) & (cols < size - 1)
     normal_ok = border & known & (jnp.sum(normal * normal, -1) > 0.5)
     normal = jnp.where(normal_ok[..., None], normal, 0.0)
-    pose = jnp.array([[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0],
-                      [0.0, 0.0, 0.0, 1.0]], jnp.float32).at[2, 3].set(top)
+    pose = jnp.eye(4, dtype=jnp.float32).at[:3, :3].set(rot).at[:3, 3].set(rot[:, 2] * near)
     return dense, points, normal, seen & normal_ok, measured, pose
+
+
+def _view_points(depth, camera: Camera, rot):
+    """The camera's world points in the view frame (``R^T p``), ``[H, W, 3]``."""
+    return _view_points_of(deproject(depth, camera, world=True), rot)
+
+
+def _view_points_of(pts, rot):
+    """World points ``[..., 3]`` in the frame of world-from-view ``rot``: ``R^T p``."""
+    return jnp.stack([pts[..., 0] * rot[0, k] + pts[..., 1] * rot[1, k]
+                      + pts[..., 2] * rot[2, k] for k in range(3)], -1)
+
+
+def bin_view(pts: Float[Array, "H W 3"], valid: Bool[Array, "H W"], res, size: int):
+    """Orthographic binning of view-frame points on a ``size x size`` grid of cell ``res``.
+
+    The grid is centred on the valid points' mean (x, y); each cell keeps the smallest z
+    (nearest to the virtual camera). Returns (raw ``[G, G]`` = z - near (0 where unseen),
+    measured ``[G, G]``, x0, y0 (the grid's corner), near = min z - 0.1 (the view plane)).
+    NumPy reference: ``tests/reference_planar_slices.py:bin_view``.
+    """
+    weight = valid.astype(pts.dtype)
+    count = jnp.maximum(jnp.sum(weight), 1.0)
+    centre_x = jnp.sum(weight * pts[..., 0]) / count
+    centre_y = jnp.sum(weight * pts[..., 1]) / count
+    x0 = centre_x - 0.5 * size * res
+    y0 = centre_y - 0.5 * size * res
+    col = jnp.floor((pts[..., 0] - x0) / res).astype(jnp.int32)
+    row = jnp.floor((pts[..., 1] - y0) / res).astype(jnp.int32)
+    inside = valid & (row >= 0) & (row < size) & (col >= 0) & (col < size)
+    flat = jnp.where(inside, row * size + col, size * size)
+    nearest = jnp.full(size * size + 1, jnp.inf).at[flat.reshape(-1)].min(
+        jnp.where(inside, pts[..., 2], jnp.inf).reshape(-1))[:-1].reshape(size, size)
+    measured = jnp.isfinite(nearest)
+    near = jnp.min(jnp.where(measured, nearest, 1e3)) - 0.1
+    raw = jnp.where(measured, nearest - near, 0.0)
+    return raw, measured, x0, y0, near
 
 
 def _fill_lowest(depth, known, iterations: int):
