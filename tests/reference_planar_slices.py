@@ -298,6 +298,9 @@ def score_pair(theta, discount_scale, canvas, cfg, mu, eta):
     if cfg.placement == "wrap":  # below the widest point: the interior pixels by the contacts
         edge = max(edge_depth(canvas, g) for g in (mu, eta))
         want = max(want, edge + cfg.wrap_margin)
+        lowest = max(support_beside(canvas, cfg, g) for g in (mu, eta))
+        if cfg.wrap_fraction > 0 and np.isfinite(lowest):
+            want = max(want, top + cfg.wrap_fraction * (lowest - top) + cfg.wrap_margin)
     tip = min(want, top + cfg.max_grasp_depth - cfg.palm_margin, floor - cfg.floor_margin)
     if tip - top < cfg.min_enclosed:
         score = -np.inf
@@ -333,6 +336,21 @@ def finger_floor(canvas, cfg, g):
             if dist - pixel <= cfg.palm_reach:
                 palm = min(palm, d)
     return min(finger, palm + cfg.max_grasp_depth)
+
+
+def support_beside(canvas, cfg, g):
+    """Deepest depth within palm_reach outside i and j (the support beside the object), or
+    -inf where none is on the canvas."""
+    size = canvas["depth"].shape[1]
+    ri, rj, q, a = int(g["row_i"]), int(g["row_j"]), int(g["column"]), int(g["angle"])
+    pixel = float(g["spread"]) / max(rj - ri, 1)
+    lowest = -np.inf
+    for m in range(1, cfg.finger_pixels + 1):
+        for r in (ri - m, rj + m):
+            if (0 <= r < size and canvas["depth"][a, r, q] > 0
+                    and m * pixel - pixel <= cfg.palm_reach):
+                lowest = max(lowest, float(canvas["depth"][a, r, q]))
+    return lowest
 
 
 def rotate_fast(dense, points, nrm, contact, measured, angles, canvas="full"):

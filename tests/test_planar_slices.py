@@ -680,3 +680,60 @@ def test_tilted_views_approach_along_their_axes(plan_jit):
         small_config(view_tilt=0.0)
     with pytest.raises(ValueError, match="view_azimuths"):
         small_config(view_azimuths=(float("nan"),))
+
+
+# ----------------------------------------------------------------------------- wrap_fraction
+
+
+CFG_WF = small_config(wrap_fraction=0.5)
+
+
+def _pairs_of(depth, key, cfg):
+    canvas = canvas_of(depth, cfg)
+    best, best_k = ps.planar_search(PARAMS, canvas, config=cfg)
+    planar = ps.top_planar(PARAMS, canvas, best, best_k, config=cfg)
+    flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), planar)
+    mu, eta, ok = ps.sample_pairs(key, flat, config=cfg)
+    return flat, mu, eta, ok, ps.score_pairs(PARAMS, canvas, flat, mu, eta, ok, config=cfg)
+
+
+def test_wrap_fraction_pairs_match_reference_jit_vmap():
+    """The pose with ``wrap_fraction`` (tips half-way from the top to the support beside the
+    object) against the NumPy reference, under jit and under vmap over two keys."""
+    depth = jnp.asarray(box_depth(CAM, [BOX]))
+    one = jax.jit(lambda d, k: _pairs_of(d, k, CFG_WF))
+    many = jax.jit(jax.vmap(lambda d, k: _pairs_of(d, k, CFG_WF), in_axes=(None, 0)))
+    keys = jax.random.split(jax.random.key(7), 2)
+    batched = many(depth, keys)
+    r_canvas = ref_canvas(np.asarray(depth), CFG_WF)
+    checked = 0
+    for b in range(2):
+        for out in (one(depth, keys[b]), jax.tree.map(lambda x: x[b], batched)):
+            flat, mu, eta, ok, pairs = out
+            fields = {k: np.asarray(v) for k, v in flat._asdict().items()}
+            mu, eta, ok = np.asarray(mu), np.asarray(eta), np.asarray(ok)
+            for s in np.nonzero(ok)[0][:6]:
+                r = ref.score_pair(np.ones(3), 0.01, r_canvas, CFG_WF,
+                                   {k: v[mu[s]] for k, v in fields.items()},
+                                   {k: v[eta[s]] for k, v in fields.items()})
+                assert np.isfinite(float(pairs["score"][s])) == np.isfinite(r["score"])
+                np.testing.assert_allclose(np.asarray(pairs["position"][s]), r["position"],
+                                           atol=1e-5)
+                checked += 1
+    assert checked >= 8
+
+
+def test_wrap_fraction_closes_under_a_large_lying_cylinders_axis(plan_jit):
+    """A 7 cm lying cylinder (a lying cup): its smoothed silhouette hides the equator, the
+    support beside it does not; wrap_fraction 1/2 puts the tips below its axis (z = r)."""
+    radius = 0.035
+    depth = lying_cylinder_depth(CAM, radius, 0.05)
+    cfg = small_config(view="top", approach="vertical", grid_size=40, grid_resolution=0.005,
+                       band=20, wrap_fraction=0.5)
+    g = plan_jit(PARAMS, batch_of(CAM, depth), config=cfg, key=jax.random.key(0)).grasps
+    valid = np.asarray(g.valid)
+    across = np.abs(np.asarray(quat_to_matrix(g.quaternion))[:, 1, 0]) > 0.9  # x along y
+    assert (valid & across).any()
+    tips = np.asarray(g.position)[valid & across, 2] - cfg.pad_standoff
+    assert np.all(tips < radius), tips
+    assert np.all(tips >= 0.0), tips

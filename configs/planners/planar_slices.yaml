@@ -53,6 +53,7 @@ config:
   finger_pixels: 12        # static number of pixels scanned outside each contact
   floor_margin: 0.005      # fingertips stay this far above the floor
   palm_margin: 0.005       # the palm (finger_depth behind the tips) stays this far above the object's top
+  wrap_fraction: 0.0       # placement wrap: tips at least this fraction of the way from the top to the support beside the object (0 = off)
   wrap_margin: 0.005       # placement wrap: fingertips this far below the widest point seen from above
   min_enclosed: 0.005      # a grasp must enclose at least this much of the object (tip - top)
   surrogate_temperature: 0.1

@@ -54,7 +54,7 @@ _POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "des
                     "surrogate_temperature")
 _NON_NEGATIVE_FLOATS = ("smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                         "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
-                        "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin",
+                        "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin", "wrap_fraction",
                         "palm_margin",
                         "min_enclosed")
 _ANY_FLOATS = ("min_normal_alignment", "max_pair_cosine", "nms_angle")
@@ -145,6 +145,10 @@ class PlanarSlicesConfig:
         cylinder's axis), ``"enclose"`` (fingertips delta_des below the top, above the
         floor, see the package docstring) or ``"contacts"`` (fingertips at the contacts).
       wrap_margin: with ``placement="wrap"``, how far below the widest point the tips go.
+      wrap_fraction: with ``placement="wrap"``, the tips go at least this fraction of the way
+        from the object's top down to the lowest surface seen beside it (plus
+        ``wrap_margin``; 0 = off). 1/2 is a lying cylinder's axis (issue 13: fingertips below
+        a lying cylinder's axis); the palm cap still holds.
       deep_contacts: ``"wall"`` (default): a planar grasp whose contacts lie more than
         delta_max below the highest point between them (a box or cup taller than the fingers,
         seen from above) is the foot of a wall, which the fingers take along its top delta_max:
@@ -218,6 +222,7 @@ class PlanarSlicesConfig:
     finger_pixels: int = 12
     floor_margin: float = 0.005
     wrap_margin: float = 0.005
+    wrap_fraction: float = 0.0
     palm_margin: float = 0.005
     min_enclosed: float = 0.005
     surrogate_temperature: float = 0.1

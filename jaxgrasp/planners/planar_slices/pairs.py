@@ -207,7 +207,10 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
     with ``placement="wrap"`` the fingertips also go ``wrap_margin`` below the deeper of the
     interior pixels next to the contacts (the widest point seen from above: a lying
     cylinder's equator, so that the fingers close under it instead of pushing on its upper
-    half); tip = min(max(top + delta_des, edge + wrap_margin), top + delta_max -
+    half) and, with ``wrap_fraction`` f > 0, at least ``wrap_margin`` below top + f (lowest -
+    top), lowest = the deepest pixel within ``palm_reach`` outside the contacts (the support
+    beside the object: f = 1/2 is a lying cylinder's axis, which the smoothed silhouette
+    hides); tip = min(max(top + delta_des, edge + wrap_margin), top + delta_max -
     palm_margin, floor - floor_margin); enclosed = tip - top.
     """
     size = canvas.depth.shape[1]
@@ -227,9 +230,12 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
         d = canvas.depth[a, jnp.clip(rows, 0, size - 1), q]
         d = jnp.where(inside & (d > 0), d, jnp.inf)
         under_finger = jnp.min(jnp.where(jnp.concatenate([finger, finger], -1), d, jnp.inf), -1)
-        under_palm = jnp.min(jnp.where(jnp.concatenate([palm, palm], -1), d, jnp.inf), -1)
+        palm2 = jnp.concatenate([palm, palm], -1)
+        under_palm = jnp.min(jnp.where(palm2, d, jnp.inf), -1)
+        # the lowest surface next to the object (its support, seen beside it)
+        lowest = jnp.max(jnp.where(palm2 & jnp.isfinite(d), d, -jnp.inf), -1)
         # the palm is finger_depth behind the fingertips
-        return jnp.minimum(under_finger, under_palm + sizes.max_grasp_depth)
+        return jnp.minimum(under_finger, under_palm + sizes.max_grasp_depth), lowest
 
     def edge_of(g: PlanarGrasp):
         # the deeper of the two interior pixels next to the contacts: the object's widest
@@ -240,10 +246,17 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
                            canvas.depth[g.angle, inner_j, g.column])
 
     top = jnp.minimum(g_mu.top, g_eta.top)
-    floor = jnp.minimum(floor_of(g_mu), floor_of(g_eta))
+    (floor_mu, low_mu), (floor_eta, low_eta) = floor_of(g_mu), floor_of(g_eta)
+    floor = jnp.minimum(floor_mu, floor_eta)
     want = top + config.desired_grasp_depth
     if config.placement == "wrap":
         want = jnp.maximum(want, jnp.maximum(edge_of(g_mu), edge_of(g_eta)) + config.wrap_margin)
+        if config.wrap_fraction > 0:
+            # a lying cylinder's axis is half-way between its top and its support: the
+            # smoothed silhouette hides the widest point, this does not
+            lowest = jnp.maximum(low_mu, low_eta)
+            middle = top + config.wrap_fraction * (lowest - top) + config.wrap_margin
+            want = jnp.maximum(want, jnp.where(jnp.isfinite(lowest), middle, want))
     palm = top + sizes.max_grasp_depth - config.palm_margin  # the palm stays above the top
     tip = jnp.minimum(jnp.minimum(want, palm), floor - config.floor_margin)
     return tip, tip - top
