@@ -24,7 +24,7 @@ config:
   max_grasp_depth: 0.045   # delta_max = fingertip to palm (gripper.finger_depth)
   min_grasp_depth: 0.005
   desired_grasp_depth: 0.03  # delta_des
-  min_normal_alignment: 0.5   # contact normals within 60 degrees of c (our addition)
+  min_normal_alignment: 0.75  # contact normals within 41 degrees of c (our addition; 0.5 before issue 13, README seed 002)
   max_hole_fraction: 0.25
   planar_per_angle: 128    # n planar grasps kept per angle (256 / 1024 / 256 measured no better on seed-99 scenes, 2.7x slower)
   num_samples: 256         # sampled planar-grasp pairs (RANSAC-like iterations)
@@ -53,7 +53,7 @@ config:
   finger_pixels: 12        # static number of pixels scanned outside each contact
   floor_margin: 0.005      # fingertips stay this far above the floor
   palm_margin: 0.005       # the palm (finger_depth behind the tips) stays this far above the object's top
-  wrap_fraction: 0.0       # placement wrap: tips at least this fraction of the way from the top to the support beside the object (0 = off)
+  wrap_fraction: 0.5       # placement wrap: tips at least half-way from the top to the support beside the object (a lying cylinder's axis; 0 = off)
   wrap_margin: 0.005       # placement wrap: fingertips this far below the widest point seen from above
   min_enclosed: 0.005      # a grasp must enclose at least this much of the object (tip - top)
   surrogate_temperature: 0.1

@@ -46,8 +46,9 @@ Reconstructions (the paper gives the quantities in words and figures only):
 * spread s = |p_j - p_i| (3D, camera frame); s >= ``min_spread`` as well as s <= s_max.
 * normals are oriented towards the camera (outwards from the visible surface); the smoothing
   turns depth discontinuities at silhouettes into slopes whose normals face outwards, which
-  is what the first feature rewards. ``min_normal_alignment`` (default 0.5, our addition)
-  drops pairs whose contact normals are more than 60 degrees off the closing axis (chords
+  is what the first feature rewards. ``min_normal_alignment`` (default 0.75, our addition;
+  0.5 before issue 13) drops pairs whose contact normals are more than 41 degrees off the
+  closing axis (chords on an upright mug's near wall, whose contacts slide off; chords
   that cut the corner of a wide object otherwise pass the paper's constraints).
 * S_int: planar grasps on the line between g^mu and g^eta, S_ext: on the line extending
   ``exterior_length`` metres past each end. Both are sampled at ``num_interior`` (t in [0, 1],

@@ -120,7 +120,9 @@ class PlanarSlicesConfig:
       max_grasp_depth: the paper's delta_max (fingertip to palm).
       min_grasp_depth: smallest grasp-depth of a planar grasp (something between the fingers).
       desired_grasp_depth: the paper's delta_des.
-      min_normal_alignment: smallest first feature min(-n_i.c, n_j.c) of a planar grasp.
+      min_normal_alignment: smallest first feature min(-n_i.c, n_j.c) of a planar grasp
+        (0.75, 41 degrees; 0.5 before issue 13: development seeds 99 and 7 measured mugs and
+        clutter better with 0.75, the dome's strict rule worse; README seed 002).
       max_hole_fraction: largest fraction of a planar grasp's interior that may be holes.
       planar_per_angle: the paper's n for planar grasps, kept per search angle.
       num_samples: number of sampled planar-grasp pairs (the RANSAC-like iterations).
@@ -193,7 +195,7 @@ class PlanarSlicesConfig:
     max_grasp_depth: float = 0.045
     min_grasp_depth: float = 0.005
     desired_grasp_depth: float = 0.03
-    min_normal_alignment: float = 0.5
+    min_normal_alignment: float = 0.75
     max_hole_fraction: float = 0.25
     planar_per_angle: int = 128
     num_samples: int = 256
@@ -222,7 +224,7 @@ class PlanarSlicesConfig:
     finger_pixels: int = 12
     floor_margin: float = 0.005
     wrap_margin: float = 0.005
-    wrap_fraction: float = 0.0
+    wrap_fraction: float = 0.5
     palm_margin: float = 0.005
     min_enclosed: float = 0.005
     surrogate_temperature: float = 0.1
