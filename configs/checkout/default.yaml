@@ -34,6 +34,8 @@ planner_settings:
   config:
     angles: [0.0, 45.0, 90.0, 135.0]
     view: top
+    view_tilt: 35.0         # top view alone (issue 13's tilted views off), as Tables II/III were measured
+    view_azimuths: []
     canvas: full            # the canvas Tables II and III were measured with (planner default: auto)
     approach: vertical
     grid_size: 160
@@ -78,6 +80,7 @@ planner_settings:
     finger_pixels: 12
     floor_margin: 0.005
     palm_margin: 0.005
+    wrap_fraction: 0.0      # planner default 0.5 since issue 13; off as Tables II/III were measured
     wrap_margin: 0.02       # planner default 0.005: lying bottles were gripped above their widest point (dev seeds 7, 11)
     min_enclosed: 0.015     # planner default 0.005: grasps holding a bottle's top 5 mm lifted nothing (dev seeds 7, 11)
     surrogate_temperature: 0.1
