@@ -628,7 +628,7 @@ def test_bin_view_matches_reference_jit_vmap():
     for b in range(3):
         r_raw, r_meas, r_x0, r_y0, r_near = ref.bin_view(pts[b], valid[b], rots[b], res, size)
         for out in (jitted(jnp.asarray(pts[b]), jnp.asarray(valid[b]), rots[b]),
-                    jax.tree.map(lambda x: x[b], batched)):
+                    jax.tree.map(lambda x, b=b: x[b], batched)):
             raw, meas, x0, y0, near = (np.asarray(x) for x in out)
             np.testing.assert_array_equal(meas, r_meas)
             np.testing.assert_allclose(raw, r_raw, atol=1e-5)
@@ -708,7 +708,7 @@ def test_wrap_fraction_pairs_match_reference_jit_vmap():
     r_canvas = ref_canvas(np.asarray(depth), CFG_WF)
     checked = 0
     for b in range(2):
-        for out in (one(depth, keys[b]), jax.tree.map(lambda x: x[b], batched)):
+        for out in (one(depth, keys[b]), jax.tree.map(lambda x, b=b: x[b], batched)):
             flat, mu, eta, ok, pairs = out
             fields = {k: np.asarray(v) for k, v in flat._asdict().items()}
             mu, eta, ok = np.asarray(mu), np.asarray(eta), np.asarray(ok)

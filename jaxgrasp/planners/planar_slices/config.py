@@ -54,8 +54,8 @@ _POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "des
                     "surrogate_temperature")
 _NON_NEGATIVE_FLOATS = ("smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                         "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
-                        "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin", "wrap_fraction",
-                        "palm_margin",
+                        "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin",
+                        "wrap_fraction", "palm_margin",
                         "min_enclosed")
 _ANY_FLOATS = ("min_normal_alignment", "max_pair_cosine", "nms_angle")
 

@@ -22,6 +22,7 @@ from jaxgrasp.grippers import GripperGeometry, GripperKind, GripperSpec
 from jaxgrasp.perception.frames import SupportFrame, estimate_support_frame, result_in_camera_frame
 from jaxgrasp.perception.validate import check_depth_batch, depth_status, plan_status
 from jaxgrasp.planners import check_num_grasps, protocol
+from jaxgrasp.planners.planar_slices import views
 from jaxgrasp.planners.planar_slices.config import (
     _CONFIG_FIELDS,
     _PARAM_FIELDS,
@@ -34,7 +35,6 @@ from jaxgrasp.planners.planar_slices.config import (
 )
 from jaxgrasp.planners.planar_slices.pairs import nms, sample_pairs, score_pairs
 from jaxgrasp.planners.planar_slices.planar import PlanarGrasp, planar_search, top_planar
-from jaxgrasp.planners.planar_slices import views
 from jaxgrasp.planners.planar_slices.views import (
     camera_view,
     downsample_factor,
