@@ -380,8 +380,9 @@ def load_config(*, path: str | Path | None = None, **overrides: Any
     data = load_yaml(path, format_version=FORMAT_VERSION, keys=("config", "params"))
     cfg, prm = split_config(data, config_fields=_CONFIG_FIELDS, params_fields=_PARAM_FIELDS,
                             overrides=overrides, where=f"path: {str(path)!r}")
-    if "angles" in cfg:
-        cfg["angles"] = tuple(cfg["angles"])
+    for name in ("angles", "view_azimuths"):  # YAML lists: the config holds tuples
+        if name in cfg:
+            cfg[name] = tuple(cfg[name])
     return PlanarSlicesConfig(**cfg), PlanarSlicesParams.create(**prm)
 
 
