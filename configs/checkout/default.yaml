@@ -38,6 +38,8 @@ planner_settings:
   config:
     angles: [0.0, 22.5, 45.0, 67.5, 90.0, 112.5, 135.0, 157.5]  # paper: 0, 45, 90, 135
     view: top
+    view_tilt: 35.0         # top view alone (issue 13's tilted views off), as Tables II/III were measured
+    view_azimuths: []
     canvas: full            # the canvas Tables II and III were measured with (planner default: auto)
     approach: vertical
     grid_size: 160
@@ -82,6 +84,7 @@ planner_settings:
     finger_pixels: 12
     floor_margin: 0.005
     palm_margin: 0.005
+    wrap_fraction: 0.0      # planner default 0.5 since issue 13; off as Tables II/III were measured
     wrap_margin: 0.02       # planner default 0.005: lying bottles were gripped above their widest point (dev seeds 7, 11)
     min_enclosed: 0.015     # planner default 0.005: grasps holding a bottle's top 5 mm lifted nothing (dev seeds 7, 11)
     surrogate_temperature: 0.1

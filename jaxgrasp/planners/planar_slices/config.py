@@ -56,7 +56,7 @@ _POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "des
 _NON_NEGATIVE_FLOATS = ("smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                         "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
                         "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin",
-                        "palm_margin",
+                        "wrap_fraction", "palm_margin",
                         "min_enclosed")
 _ANY_FLOATS = ("min_normal_alignment", "max_pair_cosine", "nms_angle")
 
@@ -71,6 +71,13 @@ class PlanarSlicesConfig:
         scene (the world points binned on a ``grid_size``^2 grid of ``grid_resolution`` metres
         per cell around their centroid, height = highest point per cell; world +z must be the
         table normal), ``"camera"`` searches the camera's own depth map.
+      view_tilt, view_azimuths: the rotated views of the paper's 6-DoF search (top view
+        only): besides the top view, one virtual orthographic view per azimuth (degrees,
+        world xy from +x) whose axis is tilted ``view_tilt`` degrees off world down towards
+        that azimuth (:func:`~jaxgrasp.planners.planar_slices.views.view_rotation`). Each view
+        is searched like the top view and approached along its own axis (an oblique approach
+        from the side opposite the azimuth); the pairs of all views compete in one NMS.
+        Empty (the default before issue 13's item 3) = the top view alone.
       canvas: side of the rotated slices' square canvas: ``"inscribed"`` (``max(h, w)`` of
         the searched map, which holds every rotation of the central disc of that diameter:
         half the pixels, so half the search time, of ``"full"``; the map's corners outside
@@ -114,7 +121,9 @@ class PlanarSlicesConfig:
       max_grasp_depth: the paper's delta_max (fingertip to palm).
       min_grasp_depth: smallest grasp-depth of a planar grasp (something between the fingers).
       desired_grasp_depth: the paper's delta_des.
-      min_normal_alignment: smallest first feature min(-n_i.c, n_j.c) of a planar grasp.
+      min_normal_alignment: smallest first feature min(-n_i.c, n_j.c) of a planar grasp
+        (0.75, 41 degrees; 0.5 before issue 13: development seeds 99 and 7 measured mugs and
+        clutter better with 0.75, the dome's strict rule worse; README seed 002).
       max_hole_fraction: largest fraction of a planar grasp's interior that may be holes.
       planar_per_angle: the paper's n for planar grasps, kept per search angle.
       num_samples: number of sampled planar-grasp pairs (the RANSAC-like iterations).
@@ -139,6 +148,10 @@ class PlanarSlicesConfig:
         cylinder's axis), ``"enclose"`` (fingertips delta_des below the top, above the
         floor, see the package docstring) or ``"contacts"`` (fingertips at the contacts).
       wrap_margin: with ``placement="wrap"``, how far below the widest point the tips go.
+      wrap_fraction: with ``placement="wrap"``, the tips go at least this fraction of the way
+        from the object's top down to the lowest surface seen beside it (plus
+        ``wrap_margin``; 0 = off). 1/2 is a lying cylinder's axis (issue 13: fingertips below
+        a lying cylinder's axis); the palm cap still holds.
       deep_contacts: ``"wall"`` (default): a planar grasp whose contacts lie more than
         delta_max below the highest point between them (a box or cup taller than the fingers,
         seen from above) is the foot of a wall, which the fingers take along its top delta_max:
@@ -165,6 +178,8 @@ class PlanarSlicesConfig:
 
     angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
     view: str = "top"
+    view_tilt: float = 35.0
+    view_azimuths: tuple[float, ...] = ()
     canvas: str = "auto"
     approach: str = "vertical"
     grid_size: int = 160
@@ -181,7 +196,7 @@ class PlanarSlicesConfig:
     max_grasp_depth: float = 0.045
     min_grasp_depth: float = 0.005
     desired_grasp_depth: float = 0.03
-    min_normal_alignment: float = 0.5
+    min_normal_alignment: float = 0.75
     max_hole_fraction: float = 0.25
     planar_per_angle: int = 128
     num_samples: int = 256
@@ -210,6 +225,7 @@ class PlanarSlicesConfig:
     finger_pixels: int = 12
     floor_margin: float = 0.005
     wrap_margin: float = 0.005
+    wrap_fraction: float = 0.5
     palm_margin: float = 0.005
     min_enclosed: float = 0.005
     surrogate_temperature: float = 0.1
@@ -219,6 +235,15 @@ class PlanarSlicesConfig:
         if not angles or not all(math.isfinite(a) for a in angles):
             raise ValueError(f"PlanarSlicesConfig.angles must be finite numbers, got {angles}")
         object.__setattr__(self, "angles", angles)
+        azimuths = tuple(float(a) for a in np.atleast_1d(np.asarray(self.view_azimuths, float)))
+        if not all(math.isfinite(a) for a in azimuths):
+            raise ValueError(f"PlanarSlicesConfig.view_azimuths must be finite numbers, got "
+                             f"{azimuths}")
+        object.__setattr__(self, "view_azimuths", azimuths)
+        if not (0.0 < float(self.view_tilt) <= 90.0):
+            raise ValueError(f"PlanarSlicesConfig.view_tilt must be in (0, 90] degrees, got "
+                             f"{self.view_tilt!r}")
+        object.__setattr__(self, "view_tilt", float(self.view_tilt))
         validate(self, view=Bound(choices=("top", "camera")),
                  canvas=Bound(choices=("auto", "inscribed", "full")),
                  approach=Bound(choices=("contacts", "vertical")),
@@ -356,8 +381,9 @@ def load_config(*, path: str | Path | None = None, **overrides: Any
     data = load_yaml(path, format_version=FORMAT_VERSION, keys=("config", "params"))
     cfg, prm = split_config(data, config_fields=_CONFIG_FIELDS, params_fields=_PARAM_FIELDS,
                             overrides=overrides, where=f"path: {str(path)!r}")
-    if "angles" in cfg:
-        cfg["angles"] = tuple(cfg["angles"])
+    for name in ("angles", "view_azimuths"):  # YAML lists: the config holds tuples
+        if name in cfg:
+            cfg[name] = tuple(cfg[name])
     return PlanarSlicesConfig(**cfg), PlanarSlicesParams.create(**prm)
 
 
