@@ -24,7 +24,7 @@ config:
   max_grasp_depth: 0.045   # delta_max = fingertip to palm (gripper.finger_depth)
   min_grasp_depth: 0.005
   desired_grasp_depth: 0.03  # delta_des
-  min_normal_alignment: 0.75  # contact normals within 41 degrees of c (our addition; 0.5 before issue 13, README seed 002)
+  min_normal_alignment: 0.5  # contact normals within 60 degrees of c (our addition; 0.75 tried in session 6: README seed 002)
   max_hole_fraction: 0.25
   planar_per_angle: 128    # n planar grasps kept per angle (256 / 1024 / 256 measured no better on seed-99 scenes, 2.7x slower)
   num_samples: 256         # sampled planar-grasp pairs (RANSAC-like iterations)

@@ -122,8 +122,9 @@ class PlanarSlicesConfig:
       min_grasp_depth: smallest grasp-depth of a planar grasp (something between the fingers).
       desired_grasp_depth: the paper's delta_des.
       min_normal_alignment: smallest first feature min(-n_i.c, n_j.c) of a planar grasp
-        (0.75, 41 degrees; 0.5 before issue 13: development seeds 99 and 7 measured mugs and
-        clutter better with 0.75, the dome's strict rule worse; README seed 002).
+        (0.5, 60 degrees. 0.75, 41 degrees, was tried in session 6: on the development seeds
+        99 and 7 it gave +2 / +1 papers'-rule and -3 / -3 strict successes, and on seed
+        2011 it left 7 of 20 foam and 7 of 20 bowl scenes with no grasp; README seed 002).
       max_hole_fraction: largest fraction of a planar grasp's interior that may be holes.
       planar_per_angle: the paper's n for planar grasps, kept per search angle.
       num_samples: number of sampled planar-grasp pairs (the RANSAC-like iterations).
@@ -196,7 +197,7 @@ class PlanarSlicesConfig:
     max_grasp_depth: float = 0.045
     min_grasp_depth: float = 0.005
     desired_grasp_depth: float = 0.03
-    min_normal_alignment: float = 0.75
+    min_normal_alignment: float = 0.5
     max_hole_fraction: float = 0.25
     planar_per_angle: int = 128
     num_samples: int = 256
