@@ -308,41 +308,88 @@ def _solve_output(params: RBFParams, x, targets, mask, ridge) -> RBFParams:
     return params._replace(weights=sol[:-1], bias=sol[-1])
 
 
-@partial(jax.jit, static_argnames=("max_neurons",))
 def _grow(x, targets, mask, spread, error_goal, ridge, *, max_neurons):
-    """newrb-style growing under a while loop (fixed shapes; returns params and counts)."""
-    params = init_params(x.shape[1], max_neurons, spread=1.0)
-    params = params._replace(log_spread=jnp.full((max_neurons,), jnp.log(spread)))
-    params = _solve_output(params, x, targets, mask, ridge)  # bias only
-    used = ~mask
+    """newrb-style growing on the host in float64 (returns params, neuron count, SSE).
 
-    def sse_of(p):
-        return sum_squared_error(p, x, targets, mask=mask)
+    The least squares of the output layer is the one of :func:`_solve_output` (ridge on the
+    hidden weights, relative to the mean diagonal of the ``max_neurons + 1`` Gram matrix),
+    solved in float64 with the Gram matrix kept up to date one column at a time. Why not
+    float32 under jit, as before: the normal equations square the design matrix's condition
+    number, and at the wide spreads the paper's MATLAB (``newrb``, default spread 1, double
+    precision) uses, the float32 solve lost the fit: on an inner split of the magnetic
+    rubric examples (dev seed 1) the training SSE after growing was 34.9 at spread 0.6 and
+    455 at spread 1.0 (held-out exact 0.76, 0.50), against 8.1 and 15.4 (0.96, 0.94) for the
+    same problem solved by QR. The spread selection could then only pick narrow spreads,
+    which interpolate worse between the examples.
+    """
+    rows = np.flatnonzero(mask)
+    xs = np.asarray(x, np.float64)[rows]
+    t = np.asarray(targets, np.float64)[rows]
+    n = len(rows)
+    d2 = np.sum((xs[:, None, :] - xs[None, :, :]) ** 2, -1)
+    h_all = np.exp(-_LN2 * d2 / float(spread) ** 2)        # [n, n]: candidate j's column
+    cols = []                                              # chosen candidates (into rows)
+    used = np.zeros(n, bool)
+    gram = np.array([[float(n)]])                          # [phi^T phi] with phi = [h, 1]
+    rhs = t.sum(0, keepdims=True)                          # phi^T t
+    diag_h = 0.0                                           # sum of the hidden columns' norms
 
-    def cond(state):
-        p, used, n, sse, broken = state
-        return (n < max_neurons) & (sse > error_goal) & jnp.any(~used) & ~broken
+    def solve(gram, rhs, diag_h):
+        scale = max((diag_h + n) / (max_neurons + 1), 1e-6)
+        pen = np.concatenate([np.full(len(gram) - 1, float(ridge) * scale), [1e-9 * scale]])
+        return np.linalg.solve(gram + np.diag(pen), rhs)
 
-    def body(state):
-        p, used, n, sse, _ = state
-        y = jax.vmap(rbf_forward, in_axes=(None, 0))(p, x)
-        err = jnp.where(used, -1.0, jnp.sum((targets - y) ** 2, -1))
-        idx = jnp.argmax(err)
-        q = p._replace(centres=p.centres.at[n].set(x[idx]), active=p.active.at[n].set(True))
-        q = _solve_output(q, x, targets, mask, ridge)
-        new_sse = sse_of(q)
-        # an ill-conditioned solve (nearly collinear neurons): keep the last network, stop
-        broken = ~jnp.isfinite(new_sse)
-        keep = lambda a, b: jnp.where(broken, a, b)
-        q = jax.tree_util.tree_map(keep, p, q)
+    def sse_of(sol):
+        phi = np.concatenate([h_all[:, cols], np.ones((n, 1))], 1)
+        y = phi @ sol
+        return y, float(np.sum((t - y) ** 2))
+
+    sol = solve(gram, rhs, diag_h)
+    y, sse = sse_of(sol)
+    while len(cols) < max_neurons and sse > float(error_goal) and not used.all():
+        err = np.where(used, -1.0, np.sum((t - y) ** 2, -1))
+        idx = int(np.argmax(err))
+        h = h_all[:, idx]
+        phi = np.concatenate([h_all[:, cols], np.ones((n, 1))], 1)
+        cross = phi.T @ h
+        m = len(gram)
+        # keep the bias last: [hidden..., new, bias]
+        order = list(range(m - 1)) + [m, m - 1]
+        g_ext = np.zeros((m + 1, m + 1))
+        g_ext[:m, :m] = gram
+        g_ext[:m, m] = cross
+        g_ext[m, :m] = cross
+        g_ext[m, m] = h @ h
+        g_new = g_ext[np.ix_(order, order)]
+        rhs_new = np.concatenate([rhs, (h @ t)[None]], 0)[order]
+        try:
+            sol_new = solve(g_new, rhs_new, diag_h + h @ h)
+        except np.linalg.LinAlgError:
+            break
+        cols_new = cols + [idx]
+        cols, gram, rhs, diag_h = cols_new, g_new, rhs_new, diag_h + h @ h
+        y_new, sse_new = sse_of(sol_new)
+        if not np.isfinite(sse_new):  # an ill-conditioned solve: keep the last network, stop
+            cols = cols[:-1]
+            break
+        sol, y, sse = sol_new, y_new, sse_new
         # examples with the same inputs as the new centre cannot be centres any more: a
         # second neuron there would be a copy of the first (a singular least squares)
-        same = jnp.all(x == x[idx][None, :], axis=-1)
-        return (q, used | same, jnp.where(broken, n, n + 1), keep(sse, new_sse), broken)
-
-    state = (params, used, jnp.int32(0), sse_of(params), jnp.bool_(False))
-    params, _, n, sse, _ = jax.lax.while_loop(cond, body, state)
-    return params, n, sse
+        used |= np.all(xs == xs[idx][None, :], axis=-1)
+    k = len(cols)
+    d = xs.shape[1]
+    centres = np.zeros((max_neurons, d), np.float32)
+    centres[:k] = xs[cols]
+    weights = np.zeros((max_neurons, NUM_OUTPUTS), np.float32)
+    weights[:k] = sol[:k]
+    active = np.zeros(max_neurons, bool)
+    active[:k] = True
+    params = RBFParams(
+        centres=jnp.asarray(centres),
+        log_spread=jnp.full((max_neurons,), math.log(float(spread)), jnp.float32),
+        weights=jnp.asarray(weights), bias=jnp.asarray(sol[k], jnp.float32),
+        active=jnp.asarray(active))
+    return params, k, sse
 
 
 def grow_network(x, targets, *, config: TrainConfig, mask=None) -> tuple[RBFParams, float]:
@@ -362,8 +409,8 @@ def grow_network(x, targets, *, config: TrainConfig, mask=None) -> tuple[RBFPara
         raise ValueError(f"x must be [N, D] and targets [N, {NUM_OUTPUTS}], got {x.shape} "
                          f"and {targets.shape}")
     mask = jnp.ones((x.shape[0],), bool) if mask is None else jnp.asarray(mask, bool)
-    params, _, sse = _grow(x, targets, mask, jnp.float32(config.spread),
-                           jnp.float32(config.error_goal), jnp.float32(config.ridge),
+    params, _, sse = _grow(np.asarray(x), np.asarray(targets), np.asarray(mask),
+                           config.spread, config.error_goal, config.ridge,
                            max_neurons=config.max_neurons)
     return params, float(sse)
 
