@@ -141,3 +141,33 @@ def test_growth_never_centres_two_neurons_on_one_input():
     assert len(np.unique(centres.round(6), axis=0)) == n
     _, pred, _ = rbf.predict(params, jnp.asarray(x))
     np.testing.assert_array_equal(np.asarray(pred), levels)
+
+
+def test_growth_output_layer_matches_a_float64_lstsq_reference_at_a_wide_spread():
+    # the output layer of the grown network is the ridge least squares on its centres,
+    # solved here independently by np.linalg.lstsq on the augmented design matrix; at spread
+    # 1.0 the float32 normal equations used before lost the fit (SSE 455 on magnetic)
+    rng = np.random.default_rng(7)
+    x = rng.uniform(size=(80, 6)).astype(np.float32)
+    q = x[:, :3].mean(1)
+    levels = np.minimum(np.floor(9 * q), 8).astype(int)
+    targets = rbf.label_targets(levels)
+    ridge, spread, m = 1e-6, 1.0, 60
+    cfg = rbf.TrainConfig(max_neurons=m, error_goal=0.0, spread=spread, ridge=ridge)
+    params, sse = rbf.grow_network(x, targets, config=cfg)
+    k = params.num_neurons
+    assert k == m  # goal 0: grows to the limit
+    c = np.asarray(params.centres, np.float64)[:k]
+    x64 = x.astype(np.float64)
+    h = np.exp(-np.log(2) * ((x64[:, None] - c[None]) ** 2).sum(-1) / spread ** 2)
+    phi = np.concatenate([h, np.ones((len(x), 1))], 1)
+    scale = ((h * h).sum() + len(x)) / (m + 1)
+    pen = np.sqrt(np.concatenate([np.full(k, ridge * scale), [1e-9 * scale]]))
+    a = np.concatenate([phi, np.diag(pen)])
+    b = np.concatenate([targets, np.zeros((k + 1, targets.shape[1]))])
+    ref = np.linalg.lstsq(a, b, rcond=None)[0]
+    ref_sse = float(((phi @ ref - targets) ** 2).sum())
+    assert abs(sse - ref_sse) <= 1e-3 * max(ref_sse, 1.0)
+    out = np.asarray(jax.jit(jax.vmap(rbf.rbf_forward, in_axes=(None, 0)))(params, x))
+    np.testing.assert_allclose(out, phi @ ref, atol=2e-3)
+    assert sse < 0.5 * float(((targets - targets.mean(0)) ** 2).sum())  # it fits at all

@@ -23,7 +23,7 @@ training:
            validation_fraction: 0.15, max_rounds: 8}
   # the spread is not in the paper: chosen per class among these by an inner validation
   # split of the training pool (never the held-out test split); `spread` above when off
-  selection: {spreads: [0.2, 0.3, 0.45, 0.6], inner_fraction: 0.2}
+  selection: {spreads: [0.2, 0.3, 0.45, 0.6, 1.0], inner_fraction: 0.2}
 # section 3 (d): post-processing weights (two_jaw, three_jaw, magnetic, vacuum, expandable)
 task_weights:
   none:           {two_jaw: 1.0, three_jaw: 1.0, magnetic: 1.0, vacuum: 1.0, expandable: 1.0}
