@@ -22,8 +22,12 @@ training:
            initial_train_fraction: 0.4, tolerance_levels: 0,
            validation_fraction: 0.15, max_rounds: 8}
   # the spread is not in the paper: chosen per class among these by an inner validation
-  # split of the training pool (never the held-out test split); `spread` above when off
-  selection: {spreads: [0.2, 0.3, 0.45, 0.6, 1.0], inner_fraction: 0.2}
+  # split of the training pool (never the held-out test split); `spread` above when off.
+  # 1.0 is MATLAB newrb's default spread (the paper's tool); usable since the growth is
+  # solved in float64 (rbf._grow: the float32 normal equations lost the fit there).
+  # require_goal: a spread whose network reaches the error goal first (Table 5); false:
+  # the inner accuracy alone (the wide spreads stop above the goal, see README seed 003)
+  selection: {spreads: [0.2, 0.3, 0.45, 0.6, 1.0], inner_fraction: 0.2, require_goal: true}
 # section 3 (d): post-processing weights (two_jaw, three_jaw, magnetic, vacuum, expandable)
 task_weights:
   none:           {two_jaw: 1.0, three_jaw: 1.0, magnetic: 1.0, vacuum: 1.0, expandable: 1.0}

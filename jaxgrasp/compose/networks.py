@@ -98,14 +98,22 @@ def train_and_score(key, x, y, pool, test, *, config: rbf.TrainConfig):
     return params, report, exact, within
 
 
+def _spread_rank(score, require_goal: bool):
+    """Ranking key of one spread's ``(inner exact, neurons, goal reached)``."""
+    exact, neurons, goal = score
+    return (goal, exact, -neurons) if require_goal else (exact, -neurons)
+
+
 def select_spread(key, x, y, pool, *, config: rbf.TrainConfig, spreads: tuple[float, ...],
-                  fraction: float) -> tuple[rbf.TrainConfig, dict]:
+                  fraction: float, require_goal: bool = True) -> tuple[rbf.TrainConfig, dict]:
     """The spread with the best exact accuracy on an inner validation split of ``pool``.
 
     The paper gives no spread. The pool (never the held-out test split) is split once:
-    ``fraction`` of it validates, the rest trains with Fig. 7's procedure. A spread whose
-    network reaches the error goal comes first, then the inner exact accuracy, then fewer
-    neurons.
+    ``fraction`` of it validates, the rest trains with Fig. 7's procedure. With
+    ``require_goal`` (the default, Table 5's termination) a spread whose network reaches the
+    error goal comes first, then the inner exact accuracy, then fewer neurons; without it
+    the inner accuracy alone decides (the wide spreads that generalise best stop on the
+    neuron supply, above the goal: measured in README's seed 003 section).
 
     Returns:
       ``(config with the chosen spread, {spread: (inner exact, neurons, goal reached)})``.
@@ -121,7 +129,7 @@ def select_spread(key, x, y, pool, *, config: rbf.TrainConfig, spreads: tuple[fl
         _, report, exact, _ = train_and_score(key, x, y, inner_train, inner_val, config=cfg)
         scores[float(spread)] = (exact, report.neurons, bool(report.goal_reached))
     # Table 5's error goal first, then inner accuracy, then fewer neurons
-    best = max(scores, key=lambda s: (scores[s][2], scores[s][0], -scores[s][1]))
+    best = max(scores, key=lambda s: _spread_rank(scores[s], require_goal))
     return dataclasses.replace(config, spread=best), {str(k): v for k, v in scores.items()}
 
 
@@ -231,6 +239,7 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
         cfg = dataclasses.replace(cfg, max_neurons=max(1, min(cfg.max_neurons, len(pool))))
         t1 = time.perf_counter()
         selection = training.get("selection") or {}
+        require_goal = bool(selection.get("require_goal", True))
         spread_scores = {}
         if choose_spread and selection.get("spreads") and len(pool) >= 10:
             key, k_sel = jax.random.split(key)  # drawn either way: the same later keys
@@ -250,15 +259,15 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
         elif choose_spread and selection.get("spreads") and len(pool) >= 10:
             cfg, spread_scores = select_spread(k_sel, x, y, pool, config=cfg,
                                                spreads=tuple(selection["spreads"]),
-                                               fraction=float(selection["inner_fraction"]))
+                                               fraction=float(selection["inner_fraction"]),
+                                               require_goal=require_goal)
         if trained is None:
             params, report, exact, within = train_and_score(k_train, x, y, pool, test,
                                                             config=cfg)
         # the final training must reach Table 5's goal: else the next spread in the inner
         # ranking (a training-set criterion; the test split decides nothing)
-        ranking = [] if trained is not None else sorted(
-            spread_scores, key=lambda k: (spread_scores[k][2], spread_scores[k][0],
-                                          -spread_scores[k][1]), reverse=True)
+        ranking = [] if trained is not None or not require_goal else sorted(
+            spread_scores, key=lambda k: _spread_rank(spread_scores[k], True), reverse=True)
         for alt in ranking[1:]:
             if report.goal_reached:
                 break
