@@ -4,8 +4,8 @@ networks read back from files keeping their held-out split."""
 import pytest
 
 from jaxgrasp.compose import labels
-from jaxgrasp.compose.networks import train_networks
 from jaxgrasp.compose.labels import build_examples, example_objects, load_labels_csv
+from jaxgrasp.compose.networks import train_networks
 
 
 def test_cache_is_written_per_chunk_and_resumed(tmp_path, monkeypatch):
@@ -51,3 +51,26 @@ def test_networks_from_files_rebuild_the_same_heldout_split():
         assert again.heldout[g]["majority_baseline"] == first.heldout[g]["majority_baseline"]
         assert again.table5[g]["neurons"] == first.table5[g]["neurons"]
         assert again.networks[g] is first.networks[g]  # nothing was trained
+
+
+def test_select_spread_goal_first_or_accuracy_alone():
+    # two clusters per label far apart plus label noise near a boundary: a narrow spread
+    # interpolates (reaches the goal), a wide one does not
+    import jax
+    import numpy as np
+
+    from jaxgrasp.compose.networks import select_spread
+    from jaxgrasp.planners.industrial import rbf
+
+    rng = np.random.default_rng(3)
+    x = rng.uniform(size=(60, 2)).astype(np.float32)
+    y = np.where(x[:, 0] > 0.5, 8, 0)
+    cfg = rbf.TrainConfig(max_neurons=60, error_goal=0.5, refine_steps=0)
+    kw = dict(config=cfg, spreads=(0.05, 3.0), fraction=0.25)
+    chosen, scores = select_spread(jax.random.key(0), x, y, np.arange(60), **kw)
+    goal = {float(s): v[2] for s, v in scores.items()}
+    exact = {float(s): v[0] for s, v in scores.items()}
+    assert goal[0.05] and not goal[3.0]
+    assert chosen.spread == 0.05  # goal first
+    free, _ = select_spread(jax.random.key(0), x, y, np.arange(60), require_goal=False, **kw)
+    assert free.spread == max(exact, key=lambda s: (exact[s], -scores[str(s)][1]))
