@@ -131,15 +131,22 @@ def test_gripper_friction_in_the_compiled_model(config):
         assert c.friction[0] == pytest.approx(0.7)
 
 
-def _trace(scene, grasps, config, hand, *, return_data=False):
-    """Finger angles ``[T, 8]`` of one C rollout of the approach and close phases, stepped by
-    hand (no compliant stop), and the SimModel (or the final MjData)."""
+def _start(scene, grasps, config, hand):
+    """The SimModel, the per-step controls and an MjData at the first grasp's pre-grasp
+    state (MuJoCo C, stepped by the test)."""
     sim = get_sim_model(scene, gripper=hand, config=config)
     prep = prepare(sim, scene, grasps, gripper=hand, config=config)
     ctrl, _ = target_table(prep.plan, config=config)
     data = mujoco.MjData(sim.model)
     data.qpos[:] = prep.qpos0[0]
     data.mocap_pos[0], data.mocap_quat[0] = prep.mocap_pos[0], prep.mocap_quat[0]
+    return sim, ctrl, data
+
+
+def _trace(scene, grasps, config, hand, *, return_data=False):
+    """Finger angles ``[T, 8]`` of one C rollout of the approach and close phases, stepped by
+    hand (no compliant stop), and the SimModel (or the final MjData)."""
+    sim, ctrl, data = _start(scene, grasps, config, hand)
     mujoco.mj_forward(sim.model, data)
     out = []
     for s in range(config.approach_steps + config.close_steps):
@@ -188,12 +195,7 @@ def _pushed(push_fraction, config):
     hand = barrett_hand()
     scene = _scene("box", (0.03, 0.03, 0.05))
     grasps = _grasps([(0.0, 0.0, 0.4)], 0.06, DOWN)
-    sim = get_sim_model(scene, gripper=hand, config=config)
-    prep = prepare(sim, scene, grasps, gripper=hand, config=config)
-    ctrl, _ = target_table(prep.plan, config=config)
-    data = mujoco.MjData(sim.model)
-    data.qpos[:] = prep.qpos0[0]
-    data.mocap_pos[0], data.mocap_quat[0] = prep.mocap_pos[0], prep.mocap_quat[0]
+    sim, ctrl, data = _start(scene, grasps, config, hand)
     joint = sim.model.joint("gripper_finger1_joint")
     limit = sim.model.actuator("gripper_finger1_servo").forcerange[1]
     start = data.qpos[joint.qposadr[0]]
