@@ -1,6 +1,6 @@
 """Seed 003 experiment: stepped blocks with a boss of 0.85 of the length added (p2 coverage).
 
-    python experiments/seed003_p2_coverage.py OUT_DIR [--config configs/planners/industrial.yaml]
+    python experiments/seed003_p2_coverage.py [--out OUT_DIR] [--config ...industrial.yaml]
 
 Why: p2 (area / the largest candidate's) is defined on (0, 1], but every family example has
 p2 >= 0.33 (the stepped blocks' bosses are 0.3 and 0.6 of the length), so the networks
@@ -50,12 +50,17 @@ def with_small_faces(original):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("out", type=Path)
+    parser.add_argument("--out", type=Path, default=Path("out/seed003_p2_coverage"))
     parser.add_argument("--config", type=Path, default=networks.DEFAULT_CONFIG)
+    parser.add_argument("--smoke", action="store_true",
+                        help="the two-jaw network on a quick subsample of 40 examples")
     args = parser.parse_args(argv)
     networks.examples.example_objects = with_small_faces(labels.example_objects)
-    trained = networks.train_networks(seed=0, labels="rubric", config_path=args.config)
-    for g in networks.GRIPPERS:
+    grippers = ("two_jaw",) if args.smoke else networks.GRIPPERS
+    trained = networks.train_networks(
+        seed=0, labels="rubric", config_path=args.config, grippers=grippers,
+        quick=args.smoke, max_examples=40 if args.smoke else None)
+    for g in grippers:
         rbf.save_network(args.out / f"{g}.npz", trained.networks[g], gripper=g,
                          metadata={"table5": trained.table5[g], "heldout": trained.heldout[g],
                                    "families": f"section 6.1 + ours + stepped boss {BOSS}"})

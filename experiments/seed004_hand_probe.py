@@ -80,13 +80,14 @@ def probe_cases(seed: int):
     return cases
 
 
-def run(seeds, *, config=None):
-    """Outcomes of every case: a list of records (name, seed, both rules, failure codes)."""
+def run(seeds, *, config=None, limit=None):
+    """Outcomes of every case (the first ``limit`` per seed, all for None): a list of records
+    (name, seed, both rules, failure codes)."""
     config = config or SimConfig.from_yaml()
     hand = barrett_hand()
     records = []
     for seed in seeds:
-        for name, scene, pos, quat, width in probe_cases(seed):
+        for name, scene, pos, quat, width in list(probe_cases(seed))[:limit]:
             grasps = Grasps(position=jnp.asarray([pos], jnp.float32),
                             quaternion=jnp.asarray([quat], jnp.float32),
                             width=jnp.asarray([width], jnp.float32), score=jnp.zeros(1),
@@ -119,10 +120,12 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--out", default="out/seed004_probe")
+    parser.add_argument("--smoke", action="store_true",
+                        help="seed 0, the first 4 cases only: the script runs")
     args = parser.parse_args(argv)
-    seeds = [int(s) for s in args.seeds.split(",")]
+    seeds = [0] if args.smoke else [int(s) for s in args.seeds.split(",")]
     t0 = time.perf_counter()
-    records = run(seeds)
+    records = run(seeds, limit=4 if args.smoke else None)
     lines = summarise(records)
     print("\n".join(lines), flush=True)
     print(f"[{time.perf_counter() - t0:.0f} s]")
