@@ -128,10 +128,10 @@ def valid_percentile(depth: Any, q: float, *, stride: int = 4) -> np.ndarray:
     shape = np.shape(depth)
     if isinstance(depth, jax.Array):
         value, found = (np.asarray(a, np.float64) for a in _device_percentile(depth, q, stride))
-        found = found.astype(bool)
-        flat, out = depth.reshape(-1, *shape[-2:]), value.reshape(-1)
-        for n in np.flatnonzero(~found.reshape(-1)):  # rare: all pixels of that scene
-            out[n] = valid_percentile(np.asarray(flat[n]), q, stride=1)
+        out = value.reshape(-1)
+        for n in np.flatnonzero(~found.astype(bool).reshape(-1)):  # rare: all pixels of it
+            scene = np.asarray(depth).reshape(-1, *shape[-2:])[n]
+            out[n] = valid_percentile(scene, q, stride=1)
         return out.reshape(shape[:-2])
     depth = np.asarray(depth)
     flat = depth.reshape(-1, *shape[-2:])
