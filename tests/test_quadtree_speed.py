@@ -105,11 +105,11 @@ def test_largest_blob_matches_the_jax_rule():
     for _ in range(20):
         mask = rng.random((40, 50)) < 0.45
         blob = qp.largest_blob(mask)
-        ref, _ = qt.largest_component(mask)
+        ref, _ = qt.largest_component(jnp.asarray(mask))
         assert np.array_equal(blob, np.asarray(ref))
     tie = np.zeros((10, 10), bool)
     tie[1:3, 1:3] = tie[6:8, 6:8] = True
-    assert np.array_equal(qp.largest_blob(tie), np.asarray(qt.largest_component(tie)[0]))
+    assert np.array_equal(qp.largest_blob(tie), np.asarray(qt.largest_component(jnp.asarray(tie))[0]))
     assert not qp.largest_blob(np.zeros((5, 5), bool)).any()
 
 
