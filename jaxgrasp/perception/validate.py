@@ -129,9 +129,11 @@ def valid_percentile(depth: Any, q: float, *, stride: int = 4) -> np.ndarray:
     if isinstance(depth, jax.Array):
         value, found = (np.asarray(a, np.float64) for a in _device_percentile(depth, q, stride))
         out = value.reshape(-1)
-        for n in np.flatnonzero(~found.astype(bool).reshape(-1)):  # rare: all pixels of it
-            scene = np.asarray(depth).reshape(-1, *shape[-2:])[n]
-            out[n] = valid_percentile(scene, q, stride=1)
+        missing = np.flatnonzero(~found.astype(bool).reshape(-1))  # rare: use all pixels
+        if missing.size:  # one copy to the host, only when a scene needs it
+            flat = np.asarray(depth).reshape(-1, *shape[-2:])
+            for n in missing:
+                out[n] = valid_percentile(flat[n], q, stride=1)
         return out.reshape(shape[:-2])
     depth = np.asarray(depth)
     flat = depth.reshape(-1, *shape[-2:])
