@@ -336,7 +336,7 @@ def render_tile(tile: Tile, *, size: int = 240, crop: float = 0.5, index: int = 
     return np.asarray(pil)
 
 
-def write_contact_sheet(path: str | os.PathLike, tiles: Sequence[Tile], *, columns: int = 8,
+def write_contact_sheet(path: str | os.PathLike, tiles: Sequence, *, columns: int = 8,
                         tile_size: int = 240, crop: float = 0.5,
                         title: str | None = None) -> np.ndarray:
     """Writes a PNG grid of trials, one :class:`Tile` each (see :func:`render_tile`).
@@ -363,6 +363,9 @@ def write_contact_sheet(path: str | os.PathLike, tiles: Sequence[Tile], *, colum
             raise ValueError(f"{name} must be an int >= {lo}, got {value!r}")
     if not (isinstance(crop, (int, float)) and 0.0 < float(crop) <= 1.0):
         raise ValueError(f"crop must be in (0, 1], got {crop!r}")
+    for k, tile in enumerate(tiles):
+        if not isinstance(tile, Tile):
+            raise TypeError(f"tiles[{k}] must be a Tile, got {type(tile).__name__}")
     images = [render_tile(t, size=tile_size, crop=float(crop), index=k)
               for k, t in enumerate(tiles)]
     cols = min(columns, len(images))

@@ -50,7 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Bool, Float
 
 from jaxgrasp import io
 from jaxgrasp.planners import protocol
@@ -58,7 +58,7 @@ from jaxgrasp.planners.industrial import tuning as industrial_tuning
 from jaxgrasp.planners.planar_slices import tuning as planar_tuning
 from jaxgrasp.planners.quadtree import tuning as quadtree_tuning
 from jaxgrasp.planners.templates import tuning as templates_tuning
-from jaxgrasp.types import Grasps, Outcomes, PlanResult, pytree_dataclass
+from jaxgrasp.types import Array, Grasps, Outcomes, PlanResult, pytree_dataclass
 
 __all__ = [
     "FORMAT_VERSION",
@@ -594,7 +594,7 @@ def simulate_candidates(scenes: Sequence[Any], candidates: CandidateSet, *, grip
             sp, ss = np.asarray(out.success_paper), np.asarray(out.success_strict)
             for j in np.flatnonzero(todo):
                 paper[s, j], strict[s, j] = bool(sp[j]), bool(ss[j])
-                cache.put(keys[j], (paper[s, j], strict[s, j]))
+                cache.put(keys[j], (bool(paper[s, j]), bool(strict[s, j])))
     return paper, strict
 
 
