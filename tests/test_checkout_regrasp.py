@@ -366,3 +366,43 @@ def test_scan_roi_holds_every_pixel_of_the_held_item():
     finally:
         seg.close()
         world.close()
+
+
+def test_region_render_equals_the_full_render_inside_the_box():
+    """World.render_scan_region draws only the held item's box (a narrowed frustum and a
+    small viewport): its pixels are the full frame's inside that box (to rasterisation
+    rounding), in rolls and in the exposing pitch, and scan_region=False crops the full
+    frame to the same box."""
+    import dataclasses
+
+    from jaxgrasp.geometry import matrix_to_quat
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL)
+    plain = dataclasses.replace(SMALL, scan_region=False)
+    try:
+        rot = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+        x, y, _ = world.item_positions()[0]
+        assert world.grasp((x, y, 0.02), matrix_to_quat(rot), 0.058).lifted == (0,)
+        world.present()
+        for roll, pitch in ((0.0, 0.0), (np.radians(120.0), 0.0), (0.3, np.radians(90.0))):
+            world.turn_wrist(roll, pitch)
+            full = world.render_scan().astype(int)
+            box = world.scan_roi([0])
+            region, region_box = world.render_scan_region([0])
+            world.config = plain
+            cropped, cropped_box = world.render_scan_region([0])
+            world.config = SMALL
+            assert region_box == box == cropped_box
+            x0, y0, x1, y1 = box
+            if not pitch:  # in the rolls the box is a part of the frame
+                assert (x1 - x0) * (y1 - y0) < 0.8 * full.shape[0] * full.shape[1]
+            assert region.shape == cropped.shape == (y1 - y0, x1 - x0, 3)
+            diff = np.abs(region.astype(int) - full[y0:y1, x0:x1])
+            assert diff.mean() < 0.05 and np.mean(diff.max(axis=2) > 8) < 1e-3
+            assert np.array_equal(cropped, full[y0:y1, x0:x1])
+            assert region.std() > 10  # not a blank image: the item and its label are drawn
+        assert world.render_scan_region([])[1] == (0, 0, SMALL.scan_width, SMALL.scan_height)
+    finally:
+        world.close()

@@ -29,6 +29,14 @@ class CheckoutConfig:
       scan_fovy: scan camera vertical field of view (degrees; not in the paper).
       scan_distance: camera to the presented item (m; not in the paper).
       scan_point: where the item is presented, world frame (m).
+      scan_samples: multisample anti-aliasing samples of the offscreen renders (MuJoCo's
+        ``offsamples``; 0 = off). Ours: 0 since session 7 (was 4): with llvmpipe the 4x
+        buffers made a 1600x1200 view about 1.5x slower (0.95 -> 0.61 s per view at load
+        13-16, 42 dev views, the same 4 read either way; see README "Checkout robot").
+      scan_region: render only the held items' projected box (``World.scan_roi``, the
+        region the decoders search) through a narrowed frustum and a viewport of the box's
+        size, instead of the whole frame then a crop. Ours (the pixels inside the box are
+        the full render's; the paper's camera captured whole frames).
       wrist_step: wrist rotation increment (the paper's 30 degrees; 12 views).
       expose_pitches: wrist pitches of the exposing maneuver (degrees; the paper's Fig.
         13(g) shows one maneuver that exposes the faces hidden during the rotations; we turn
@@ -68,6 +76,8 @@ class CheckoutConfig:
     scan_fovy: float = 30.0
     scan_distance: float = 0.25
     scan_point: tuple[float, float, float] = (0.0, 0.2, 0.45)
+    scan_samples: int = 0
+    scan_region: bool = True
     wrist_step: float = 30.0
     expose_pitches: tuple[float, ...] = (90.0, 45.0)
     rotation_step: float = 45.0
@@ -91,6 +101,12 @@ class CheckoutConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise ValueError(f"CheckoutConfig.{name} must be a positive int, got {v!r}")
+        if not isinstance(self.scan_samples, int) or not 0 <= self.scan_samples <= 16:
+            raise ValueError("CheckoutConfig.scan_samples must be an int in [0, 16], got "
+                             f"{self.scan_samples!r}")
+        if not isinstance(self.scan_region, bool):
+            raise ValueError(f"CheckoutConfig.scan_region must be a bool, got "
+                             f"{self.scan_region!r}")
         if not isinstance(self.workers, int) or self.workers < 0:
             raise ValueError(f"CheckoutConfig.workers must be an int >= 0, got {self.workers!r}")
         for name in ("wrist_step", "rotation_step"):

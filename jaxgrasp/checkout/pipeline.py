@@ -12,8 +12,9 @@ persists across the loop: an item put back stays where it lands), a
   grasp: the simulator's protocol (compliant approach, close, lift) in MuJoCo C;
   present: carry the item to the scan point;
   scan: wrist rolls in ``wrist_step`` increments, then the exposing maneuver (pitches with
-    the far end turned to the camera); a ``scan_width x scan_height`` RGB render per view,
-    cropped to the held item's projected box (``World.scan_roi``) and queued to the decoding
+    the far end turned to the camera); a ``scan_width x scan_height`` RGB view per step, of
+    which only the held item's projected box is rendered (``World.render_scan_region``) and
+    queued to the decoding
     pool (rotations x decoders) while the wrist moves on; stops once
     a code is confirmed (:func:`confirmed_codes`: read twice independently);
   put_back: lower the item onto the table with the wrist pitched by +-90 degrees, the sign
@@ -416,16 +417,16 @@ class CheckoutRobot:
             if not self._held_now():
                 event = self._lost_or_dropped()
                 break
-            image = self._timed("render", w.render_scan)
+            held = self._held_now()
+            # Only the held item's box is rendered and searched (World.render_scan_region).
+            image, _box = self._timed("render", w.render_scan_region, held)
             self.result.views_rendered += 1
-            for i in self._held_now():
+            for i in held:
                 self.memory.add_view(w, int(i), w.scan_direction())
-            thumb = image[::5, ::5].copy()
+            thumb = image[::4, ::4].copy()
             views.append(View(math.degrees(roll), math.degrees(pitch), thumb, []))
             t0 = time.perf_counter()
-            # The decoders search the held item's box only (World.scan_roi).
-            x0, y0, x1, y1 = w.scan_roi(self._held_now())
-            pending += [(len(views) - 1, f) for f in self.pool.submit(image[y0:y1, x0:x1])]
+            pending += [(len(views) - 1, f) for f in self.pool.submit(image)]
             collect(block=False)
             if found and not confirmed_codes(found):
                 collect(block=True)  # a read waits for its view's other tasks to confirm it

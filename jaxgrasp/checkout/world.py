@@ -104,7 +104,7 @@ class World:
         spec.visual.global_.offwidth = max(cfg.scan_width, cfg.depth_width, 640)
         spec.visual.global_.offheight = max(cfg.scan_height, cfg.depth_height, 480)
         spec.visual.global_.fovy = cfg.scan_fovy  # the free (scan) camera's field of view
-        spec.visual.quality.offsamples = 4
+        spec.visual.quality.offsamples = cfg.scan_samples
         for i, item in enumerate(self.items):
             image, (w, h) = label_image(item.code, module_mm=item.label.module_mm,
                                         bar_height_mm=item.label.bar_height_mm)
@@ -456,6 +456,60 @@ class World:
         self._scan_renderer.update_scene(self.data, camera=cam, scene_option=option)
         return self._scan_renderer.render().copy()
 
+    def render_scan_region(self, indices) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+        """The scan image of items ``indices`` only: ``([y1 - y0, x1 - x0, 3]`` uint8 RGB,
+        ``(x0, y0, x1, y1))``, where the box is :meth:`scan_roi`'s for this view and the
+        pixels are those of :meth:`render_scan` inside it (gripper drawn).
+
+        With ``config.scan_region`` the renderer draws only that box: the scan camera's
+        frustum is narrowed to the box (an off-centre sub-frustum of the same projection)
+        and the viewport shrunk to its size, so the software rasteriser fills only the
+        pixels the decoders search. Without it (or when the box is the whole image) the
+        full frame is rendered and cropped."""
+        if self._scan_renderer is None:
+            raise RuntimeError("World was built with render=False")
+        r = self._scan_renderer
+        cam, option = self.scan_camera()
+        r.update_scene(self.data, camera=cam, scene_option=option)
+        box = self._project_box(indices)
+        w, h = self.config.scan_width, self.config.scan_height
+        if not self.config.scan_region or box == (0, 0, w, h):
+            x0, y0, x1, y1 = box
+            return r.render()[y0:y1, x0:x1].copy(), box
+        return self._draw(r, box), box
+
+    def _draw(self, renderer: mujoco.Renderer, box) -> np.ndarray:
+        """Renders the updated scene of ``renderer`` (a full ``scan_width x scan_height``
+        view) restricted to the pixel box ``(x0, y0, x1, y1)``: both eyes' frusta cut to
+        the box, a viewport of the box's size. The pixels equal the full render's inside
+        the box up to rasterisation rounding (tested)."""
+        x0, y0, x1, y1 = box
+        w, h = self.config.scan_width, self.config.scan_height
+        scene = renderer.scene
+        for cam in scene.camera:
+            top, bottom = float(cam.frustum_top), float(cam.frustum_bottom)
+            half = float(cam.frustum_width) or 0.5 * (w / h) * (top - bottom)
+            left = float(cam.frustum_center) - half
+            l_new = left + 2.0 * half * x0 / w
+            r_new = left + 2.0 * half * x1 / w
+            cam.frustum_center = 0.5 * (l_new + r_new)
+            cam.frustum_width = 0.5 * (r_new - l_new)
+            cam.frustum_top = top - (top - bottom) * y0 / h
+            cam.frustum_bottom = top - (top - bottom) * y1 / h
+        # mujoco.Renderer.render draws its whole viewport; a box needs its own rect (the
+        # renderer's GL and MuJoCo contexts are reused: one per World, made current here).
+        ctx = renderer._mjr_context  # noqa: SLF001 (no public accessor in mujoco 3.x)
+        gl = renderer._gl_context  # noqa: SLF001
+        if ctx is None:
+            raise RuntimeError("the scan renderer is closed")
+        if gl is not None:
+            gl.make_current()
+        rect = mujoco.MjrRect(0, 0, x1 - x0, y1 - y0)
+        out = np.empty((y1 - y0, x1 - x0, 3), np.uint8)
+        mujoco.mjr_render(rect, scene, ctx)
+        mujoco.mjr_readPixels(out, None, rect, ctx)
+        return np.ascontiguousarray(np.flipud(out)) if gl is not None else out
+
     def scan_camera(self) -> tuple[mujoco.MjvCamera, mujoco.MjvOption]:
         """The scan camera now (a free camera on the scan point, looking along
         -:meth:`scan_direction`) and the render options that draw the gripper."""
@@ -485,6 +539,12 @@ class World:
         lies behind the camera or ``indices`` is empty. The robot knows what it holds and
         where its hand is (here the simulator's item pose stands in for that knowledge), so
         the decoders need not search the rest of the frame."""
+        if self._scan_renderer is None:
+            return (0, 0, self.config.scan_width, self.config.scan_height)
+        return self._project_box(indices, pad=pad)
+
+    def _project_box(self, indices, *, pad: int = 24) -> tuple[int, int, int, int]:
+        """:meth:`scan_roi` of the scan renderer's scene as last updated (full frustum)."""
         w, h = self.config.scan_width, self.config.scan_height
         full = (0, 0, w, h)
         geoms = [g for i in indices for g in self.item_geoms[int(i)]]
