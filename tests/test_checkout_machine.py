@@ -87,6 +87,19 @@ def _script_for(state, event):
     return {state.value: [event]}
 
 
+@pytest.mark.parametrize("state", [State.GRASP, State.SCAN])
+def test_two_items_lifted_are_put_back_without_bagging(state):
+    script = {"grasp": [E.TWO_LIFTED]} if state == State.GRASP else {
+        "scan": [E.TWO_LIFTED, E.FOUND]}
+    run = run_machine(Scripted(**script))
+    names = states(run)
+    i = names.index(state.name)
+    assert names[i + 1:i + 3] == ["PUT_BACK", "PERCEIVE"]
+    assert "BAG" not in names[:i + 1]
+    assert run.final == State.DONE and run.reason == "bagged"
+    assert run.attempts == 1 and run.regrasps == 0
+
+
 def test_barcode_not_found_puts_back_and_regrasps():
     run = run_machine(Scripted(scan=[E.NOT_FOUND, E.FOUND]))
     assert states(run) == ["PERCEIVE", "PLAN", "GRASP", "PRESENT", "SCAN", "PUT_BACK",
@@ -112,7 +125,8 @@ def test_every_transition_is_reachable_and_tested():
     taken = set()
     scripts = [{}, {"perceive": [E.EMPTY]}] + [_script_for(s, e) for s, e in RECOVERY_EDGES] + [
         _script_for(s, E.LOST) for s in (State.PRESENT, State.SCAN, State.BAG)] + [
-        {"scan": [E.NOT_FOUND, E.FOUND]}]
+        {"scan": [E.NOT_FOUND, E.FOUND]}, {"grasp": [E.TWO_LIFTED]},
+        {"scan": [E.TWO_LIFTED, E.FOUND]}]
     for script in scripts:
         run = run_machine(Scripted(**script))
         taken |= set(zip(run.visited, run.events))

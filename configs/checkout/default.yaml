@@ -10,6 +10,7 @@ scan_distance: 0.25
 scan_point: [0.0, 0.2, 0.45]
 scan_samples: 0         # MSAA off (was 4): llvmpipe renders a 2 MP view ~1.5x faster, same reads
 scan_region: true       # render only the held item's projected box (what the decoders search)
+scan_shadows: false     # no shadow maps in the scan views: ~90 of 95 ms CPU per view, same reads
 wrist_step: 30.0
 expose_pitches: [90.0, 45.0]
 rotation_step: 45.0

@@ -37,6 +37,9 @@ class CheckoutConfig:
         region the decoders search) through a narrowed frustum and a viewport of the box's
         size, instead of the whole frame then a crop. Ours (the pixels inside the box are
         the full render's; the paper's camera captured whole frames).
+      scan_shadows: draw shadows in the scan views. Ours: off since session 7: the two
+        lights' 4096^2 shadow maps took about 90 of the 95 ms of CPU time of a view
+        (llvmpipe, dev seed 7), and the same views read without them (README).
       wrist_step: wrist rotation increment (the paper's 30 degrees; 12 views).
       expose_pitches: wrist pitches of the exposing maneuver (degrees; the paper's Fig.
         13(g) shows one maneuver that exposes the faces hidden during the rotations; we turn
@@ -78,6 +81,7 @@ class CheckoutConfig:
     scan_point: tuple[float, float, float] = (0.0, 0.2, 0.45)
     scan_samples: int = 0
     scan_region: bool = True
+    scan_shadows: bool = False
     wrist_step: float = 30.0
     expose_pitches: tuple[float, ...] = (90.0, 45.0)
     rotation_step: float = 45.0
@@ -104,9 +108,10 @@ class CheckoutConfig:
         if not isinstance(self.scan_samples, int) or not 0 <= self.scan_samples <= 16:
             raise ValueError("CheckoutConfig.scan_samples must be an int in [0, 16], got "
                              f"{self.scan_samples!r}")
-        if not isinstance(self.scan_region, bool):
-            raise ValueError(f"CheckoutConfig.scan_region must be a bool, got "
-                             f"{self.scan_region!r}")
+        for name in ("scan_region", "scan_shadows"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"CheckoutConfig.{name} must be a bool, got "
+                                 f"{getattr(self, name)!r}")
         if not isinstance(self.workers, int) or self.workers < 0:
             raise ValueError(f"CheckoutConfig.workers must be an int >= 0, got {self.workers!r}")
         for name in ("wrist_step", "rotation_step"):

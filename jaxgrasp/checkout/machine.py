@@ -12,6 +12,8 @@ section III-B and the figure's caption ("dashed lines indicate failure recovery 
     SCAN --not_found--> PUT_BACK --ok--> PERCEIVE   (recovery: "replaces the object back on
                                                      the table in a different orientation, and
                                                      the entire pipeline runs in a loop")
+    GRASP / SCAN --two_lifted--> PUT_BACK           (ours: more than one item rose with the
+                                                     hand; put them down apart, regrasp)
     BAG --dropped--> PERCEIVE                       (recovery: missed the bag, on the table)
 
 Every recovery edge back to PERCEIVE counts one attempt; after ``max_attempts`` attempts the
@@ -56,6 +58,7 @@ class Event(enum.Enum):
     LOST = "lost"
     FOUND = "found"
     NOT_FOUND = "not_found"
+    TWO_LIFTED = "two_lifted"
 
 
 S, E = State, Event
@@ -66,11 +69,13 @@ TRANSITIONS: dict[tuple[State, Event], State] = {
     (S.PLAN, E.NO_GRASP): S.PERCEIVE,
     (S.GRASP, E.OK): S.PRESENT,
     (S.GRASP, E.MISSED): S.PERCEIVE,
+    (S.GRASP, E.TWO_LIFTED): S.PUT_BACK,
     (S.PRESENT, E.OK): S.SCAN,
     (S.PRESENT, E.DROPPED): S.PERCEIVE,
     (S.PRESENT, E.LOST): S.FAILED,
     (S.SCAN, E.FOUND): S.BAG,
     (S.SCAN, E.NOT_FOUND): S.PUT_BACK,
+    (S.SCAN, E.TWO_LIFTED): S.PUT_BACK,
     (S.SCAN, E.DROPPED): S.PERCEIVE,
     (S.SCAN, E.LOST): S.FAILED,
     (S.PUT_BACK, E.OK): S.PERCEIVE,

@@ -66,6 +66,7 @@ class ItemResult:
     unconfirmed: list[str] = dataclasses.field(default_factory=list)
     hidden_regrasps: int = 0
     two_lifted: int = 0
+    wrong_reads: int = 0
     repeats_skipped: int = 0
     covering_skipped: int = 0
     views_rendered: int = 0
@@ -281,6 +282,7 @@ class CheckoutRobot:
         self._pinned = None
         self._grasp = None
         self._lifted: tuple[int, ...] = ()
+        self._two = False
         self._puts = 0
         self._xy0 = np.zeros(2)
 
@@ -371,13 +373,33 @@ class CheckoutRobot:
             self._timed("simulate", self.world.release)
             return Event.MISSED
         self._xy0 = np.asarray(self._grasp[0][:2])
-        if len(outcome.lifted) > 1:
-            self.result.two_lifted += 1
         self.result.held = [self.world.items[i].name for i in outcome.lifted]
         # A new holding: codes confirmed for an earlier one in this run (read, then dropped
         # on the way to the bag) no longer describe what is in the hand.
         self.result.decoded = []
+        self._two = False
+        if self._more_than_one():
+            return Event.TWO_LIFTED
         return Event.OK
+
+    def _more_than_one(self) -> bool:
+        """Whether more than one item rose with the hand (in the grasp, or resting on or
+        wedged against the grasped one): adds them to what is held and counts one
+        two-items-lifted event per grasp. Ours: the paper's robot bagged such pairs (a
+        failure for both); this one puts them down apart (``put_back``) and regrasps. The
+        simulator's item poses stand in for a look at the lifted hand (as in
+        ``World.scan_roi``); every such lift is still counted (``two_lifted``)."""
+        w = self.world
+        carried = [int(i) for i in np.flatnonzero(w.carried())]
+        lifted = list(self._lifted) + [i for i in carried if i not in self._lifted]
+        if len(lifted) < 2:
+            return False
+        self._lifted = tuple(lifted)
+        self.result.held = [w.items[i].name for i in lifted]
+        if not self._two:
+            self.result.two_lifted += 1
+        self._two = True
+        return True
 
     def present(self) -> Event:
         self._timed("simulate", self.world.present)
@@ -441,16 +463,14 @@ class CheckoutRobot:
         self.timers["decode"] += time.perf_counter() - t0
         self.result.views += [v for v in views if v.detections]
         # Whatever rose with the hand is in the images too (an item resting on or wedged
-        # against the grasped one, not touching a finger): it counts as lifted, so a code
-        # read off it is a two-items-lifted failure, as in the paper, not a wrong code.
-        carried = np.flatnonzero(w.carried())
-        extra = [w.items[i].name for i in carried if w.items[i].name not in self.result.held]
-        if extra:
-            if len(self.result.held) == 1:
-                self.result.two_lifted += 1
-            self.result.held = self.result.held + extra
-            self._lifted = tuple(self._lifted) + tuple(
-                i for i in carried if int(i) not in self._lifted)
+        # against the grasped one, not touching a finger): it counts as lifted, and the
+        # items go back on the table apart instead of into the bag (a code read off one of
+        # them would bag both: the paper's two-items-lifted failure).
+        if event == Event.NOT_FOUND and self._more_than_one():
+            own = {w.items[i].code for i in self._lifted}
+            self.result.wrong_reads += len(confirmed_codes(found) - own)
+            self.result.unconfirmed += sorted({d.text for _, d in found})
+            return Event.TWO_LIFTED
         confirmed = confirmed_codes(found)
         self.result.unconfirmed += sorted({d.text for _, d in found} - confirmed)
         if confirmed:
@@ -467,13 +487,15 @@ class CheckoutRobot:
     def put_back(self) -> Event:
         self._puts += 1
         held = self._held_now()
+        if self._two:  # two lifted: the grasp's item is the one in the fingers
+            held = held[:1]
         # Ties (both finger faces unseen, the usual case) alternate the sign: always +90
         # cycled the tums roll between a pad and the palm (dev seed 7, tums 1 and 3).
         sign = 1.0 if self._puts % 2 else -1.0
         pitches = (math.radians(90.0 * sign), math.radians(-90.0 * sign))
         pitch = self.memory.put_back_pitch(self.world, int(held[0]), pitches) if held else (
             pitches[0])
-        xy = np.clip(self._xy0, -0.08, 0.08)
+        xy = self.world.free_spot(np.clip(self._xy0, -0.08, 0.08), self._lifted)
         self._timed("simulate", self.world.place_back, pitch, xy)
         return Event.OK
 
@@ -543,7 +565,7 @@ def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool,
             result = robot.result
             runs.append(result)
             held_codes = {codes[n] for n in result.held}
-            wrong += sum(1 for c in result.decoded if c not in held_codes)
+            wrong += sum(1 for c in result.decoded if c not in held_codes) + result.wrong_reads
             for name in result.bagged:
                 if codes[name] in result.decoded and len(result.bagged) == 1:
                     success[name] = True

@@ -91,6 +91,11 @@ class World:
             self._depth_renderer.enable_depth_rendering()
             self._scan_renderer = mujoco.Renderer(self.model, height=config.scan_height,
                                                   width=config.scan_width)
+            # Shadow maps (two lights, 4096^2 each) were about 90 of the 95 ms of CPU time
+            # of a scan view under llvmpipe; they do not change a depth value.
+            shadow = mujoco.mjtRndFlag.mjRND_SHADOW
+            self._depth_renderer.scene.flags[shadow] = 0
+            self._scan_renderer.scene.flags[shadow] = int(config.scan_shadows)
 
     # ------------------------------------------------------------------ model
     def _build(self) -> mujoco.MjModel:
@@ -390,6 +395,39 @@ class World:
         target = self._slides_for(above - [0.0, 0.0, max(drop, 0.0)])
         self._ramp(self.arm_act, target, 0.5)
         self.release()
+
+    def free_spot(self, xy, exclude, *, reach: float = 0.1, step: float = 0.02,
+                  clearance: float = 0.06) -> np.ndarray:
+        """Where to put items back: ``xy`` itself when every other item on the table
+        (``exclude``: the held ones) stays ``clearance`` (m) away from it, else the point of
+        a ``step`` grid within ``reach`` of the table centre whose distance to the nearest
+        other item's footprint (the xy box of its geoms' bounding boxes) is largest (ties:
+        the one nearest ``xy``). Ours: the robot would read the free table from its depth
+        frame; the simulator's item boxes stand in for it. Why: in clutter the put-back
+        dropped the item where it was grasped, onto its neighbours (a pile again)."""
+        xy = np.asarray(xy, float)
+        others = [i for i in np.flatnonzero(self.on_table()) if int(i) not in set(exclude)]
+        if not others:
+            return xy
+        boxes = []
+        for i in others:
+            c = self._corners(self.item_geoms[int(i)])[:, :2]
+            boxes.append((c.min(axis=0), c.max(axis=0)))
+
+        def gap(points):
+            d = np.full(len(points), np.inf)
+            for lo, hi in boxes:
+                out = np.maximum(np.maximum(lo - points, points - hi), 0.0)
+                d = np.minimum(d, np.linalg.norm(out, axis=1))
+            return d
+
+        if gap(xy[None])[0] >= clearance:
+            return xy
+        ticks = np.arange(-reach, reach + 1e-9, step)
+        grid = np.stack(np.meshgrid(ticks, ticks, indexing="ij"), -1).reshape(-1, 2)
+        g = gap(grid)
+        best = np.flatnonzero(g >= g.max() - 1e-9)
+        return grid[best[np.argmin(np.linalg.norm(grid[best] - xy, axis=1))]]
 
     def _lowest_point(self) -> float:
         """Lowest z of the held items and the gripper (boxes of their geoms' AABBs)."""
