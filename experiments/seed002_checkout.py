@@ -159,6 +159,11 @@ def markdown(doc: dict) -> str:
         lines += ["Time per trial (mean):", ""] + timing(recs) + [""]
     wrong = sum(r["wrong_codes"] for recs in doc["tables"].values() for r in recs)
     lines.append(f"Wrong codes (a decoded code that is not a held item's): {wrong}.")
+    resets = sum(r.get("simulator_resets", 0) for recs in doc["tables"].values() for r in recs)
+    two = sum(run["two_items_lifted"] for recs in doc["tables"].values() for r in recs
+              for run in r["runs"])
+    lines.append(f"Two items lifted (events, each put back apart): {two}. MuJoCo resets "
+                 f"(unstable step, the whole state back to the scene's start): {resets}.")
     return "\n".join(lines) + "\n"
 
 

@@ -406,3 +406,33 @@ def test_region_render_equals_the_full_render_inside_the_box():
         assert world.render_scan_region([])[1] == (0, 0, SMALL.scan_width, SMALL.scan_height)
     finally:
         world.close()
+
+
+def test_an_item_off_the_table_lands_on_the_hidden_floor():
+    """An item knocked off the table stops on the floor below the table and the bag (it fell
+    for ever before, until MuJoCo reset the whole state), and the floor is drawn in neither
+    render (group 4): the depth frame is the one without it."""
+    import mujoco
+
+    soap = get_item("soap")
+    scene = settle(SceneSpec((PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),), camera=CAMERA))
+    world = World(scene, (soap,), config=SMALL)
+    try:
+        depth = world.render_depth()
+        floor = mujoco.mj_name2id(world.model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        assert world.model.geom_group[floor] == 4
+        world.data.qpos[world.obj_qadr[0]:world.obj_qadr[0] + 3] = (0.0, 1.2, 0.1)
+        mujoco.mj_forward(world.model, world.data)
+        world.step_for(2.0)
+        z = world.item_positions()[0, 2]
+        floor_z = world.model.geom_pos[floor, 2]
+        assert floor_z < scene.table_height - 0.1
+        assert floor_z - 0.01 < z < floor_z + 0.1
+        assert world.resets() == 0 and not world.on_table()[0] and not world.in_bag()[0]
+        world.data.qpos[world.obj_qadr[0]:world.obj_qadr[0] + 3] = world.scene.objects[0].pos
+        world.data.qpos[world.obj_qadr[0] + 3:world.obj_qadr[0] + 7] = world.scene.objects[0].quat
+        world.data.qvel[:] = 0.0
+        world.step_for(0.5)
+        np.testing.assert_allclose(world.render_depth(), depth, atol=2e-3)
+    finally:
+        world.close()

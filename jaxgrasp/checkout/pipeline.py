@@ -85,6 +85,7 @@ class SceneResult:
     wrong_codes: int
     seconds: dict[str, float]
     sim_seconds: float
+    resets: int = 0
 
 
 def _candidate_rotations(quaternions) -> tuple[np.ndarray, np.ndarray]:
@@ -572,8 +573,8 @@ def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool,
             if result.run.reason == "empty" or not world.on_table().any():
                 break
     finally:
-        sim_seconds = world.sim_seconds
+        sim_seconds, resets = world.sim_seconds, world.resets()
         world.close()
     return SceneResult(scene=scene.name, items=[i.name for i in scene.items], codes=codes,
                        runs=runs, success=success, wrong_codes=wrong, seconds=timers,
-                       sim_seconds=sim_seconds)
+                       sim_seconds=sim_seconds, resets=resets)

@@ -52,7 +52,8 @@ def trial_record(result: SceneResult) -> dict:
                 success=result.success, successes=sum(result.success.values()),
                 num_items=len(result.items), wrong_codes=result.wrong_codes,
                 seconds={k: round(v, 4) for k, v in result.seconds.items()},
-                simulated_seconds=round(result.sim_seconds, 3), runs=runs)
+                simulated_seconds=round(result.sim_seconds, 3),
+                simulator_resets=result.resets, runs=runs)
 
 
 def write_log(path: str | Path, records: list[dict], *, meta: dict) -> Path:

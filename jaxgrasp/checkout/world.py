@@ -123,6 +123,16 @@ class World:
                 pos=list(item.label.pos), quat=list(item.label.quat),
                 material=f"label{i}_material", contype=0, conaffinity=0, mass=1e-6, group=1)
         self._add_bag(spec)
+        # An invisible floor (geom group 4: drawn in neither render) below the table and the
+        # bag. Without it an item knocked off the table fell for ever; at z of about -700 m
+        # MuJoCo's step went unstable and reset the whole state to the scene's start (items
+        # already bagged back on the table: dev seed 7, very cluttered scene 1).
+        from jaxgrasp.scene.build import TABLE_THICKNESS
+
+        bag_floor = self.config.bag_center[2] - self.config.bag_half_size[2]
+        floor = min(self.scene.table_height - TABLE_THICKNESS, bag_floor) - 0.1
+        spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
+                                size=[3.0, 3.0, 0.1], pos=[0.0, 0.0, floor], group=4)
         add_gripper(spec, gripper=self.gripper, config=sim)
         hand = spec.body("gripper_hand")
         for name, axis in (("wrist_roll", [0, 0, 1]), ("wrist_pitch", [0, 1, 0])):
@@ -248,6 +258,11 @@ class World:
     def stable(self) -> bool:
         """No NaN in the state."""
         return bool(np.all(np.isfinite(self.data.qpos)))
+
+    def resets(self) -> int:
+        """How many times MuJoCo found the step unstable (bad acceleration) and reset the
+        state to the model's start: every item back where the scene began."""
+        return int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
 
     # ------------------------------------------------------------------ motion
     def step_for(self, seconds: float) -> None:
