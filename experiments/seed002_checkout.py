@@ -108,7 +108,8 @@ def timing(records: list[dict]) -> list[str]:
             f"{med:.1f} s |"]
 
 
-FAILURE_CLASSES = ("no grasp planned", "grasp lifted nothing", "dropped before a code was read",
+FAILURE_CLASSES = ("knocked off the table", "no grasp planned", "grasp lifted nothing",
+                   "dropped before a code was read",
                    "lifted, no code confirmed", "code read, missed the bag",
                    "bagged with another item")
 
@@ -120,6 +121,8 @@ def failure_class(record: dict, name: str) -> str | None:
     code = record["codes"][name]
     held = [run for run in record["runs"] if name in run["held"]]
     if not held:
+        if name in record.get("off_table", []):  # pushed or rolled off, never lifted
+            return "knocked off the table"
         events = [e for run in record["runs"] for e in run["events"]]
         return "grasp lifted nothing" if "missed" in events else "no grasp planned"
     if not any(code in run["decoded"] for run in held):

@@ -86,6 +86,7 @@ class SceneResult:
     seconds: dict[str, float]
     sim_seconds: float
     resets: int = 0
+    off_table: list[str] = dataclasses.field(default_factory=list)
 
 
 def _candidate_rotations(quaternions) -> tuple[np.ndarray, np.ndarray]:
@@ -574,7 +575,9 @@ def run_scene(scene: CheckoutScene, *, config: CheckoutConfig, pool: DecodePool,
                 break
     finally:
         sim_seconds, resets = world.sim_seconds, world.resets()
+        gone = ~world.on_table() & ~world.in_bag()
+        off_table = [item.name for item, g in zip(scene.items, gone) if g]
         world.close()
     return SceneResult(scene=scene.name, items=[i.name for i in scene.items], codes=codes,
                        runs=runs, success=success, wrong_codes=wrong, seconds=timers,
-                       sim_seconds=sim_seconds, resets=resets)
+                       sim_seconds=sim_seconds, resets=resets, off_table=off_table)

@@ -53,7 +53,7 @@ def trial_record(result: SceneResult) -> dict:
                 num_items=len(result.items), wrong_codes=result.wrong_codes,
                 seconds={k: round(v, 4) for k, v in result.seconds.items()},
                 simulated_seconds=round(result.sim_seconds, 3),
-                simulator_resets=result.resets, runs=runs)
+                simulator_resets=result.resets, off_table=result.off_table, runs=runs)
 
 
 def write_log(path: str | Path, records: list[dict], *, meta: dict) -> Path:
