@@ -436,3 +436,26 @@ def test_an_item_off_the_table_lands_on_the_hidden_floor():
         np.testing.assert_allclose(world.render_depth(), depth, atol=2e-3)
     finally:
         world.close()
+
+
+def test_free_spot_keeps_a_clear_put_back_point_and_moves_off_a_pile():
+    """World.free_spot: the grasp point itself when no other item is near (a single item is
+    put back where it was), else a grid point at least as far from every other item's
+    footprint as any (and farther than the grasp point)."""
+    soap, tums = get_item("soap"), get_item("tums")
+    placed = (PlacedObject(soap.spec, (0.0, 0.0, 0.0165)),
+              PlacedObject(tums.spec, (0.06, 0.0, 0.02)))
+    scene = settle(SceneSpec(placed, camera=CAMERA))
+    world = World(scene, (soap, tums), config=SMALL, render=False)
+    try:
+        far = np.array([-0.08, 0.08])
+        np.testing.assert_allclose(world.free_spot(far, (0,)), far)
+        np.testing.assert_allclose(world.free_spot((0.06, 0.0), (0, 1)), (0.06, 0.0))
+        on_pile = np.array([0.05, 0.0])
+        spot = world.free_spot(on_pile, (0,))
+        corners = world._corners(world.item_geoms[1])[:, :2]
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        gap = np.linalg.norm(np.maximum(np.maximum(lo - spot, spot - hi), 0.0))
+        assert gap >= 0.06 and np.all(np.abs(spot) <= 0.1 + 1e-9)
+    finally:
+        world.close()
