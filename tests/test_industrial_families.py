@@ -57,3 +57,22 @@ def test_families_cover_relative_area_for_magnetic_and_vacuum():
     without = build_examples(example_objects(families=("box",)))
     assert all(e.parameters[1] == pytest.approx(1.0) for e in without
                if e.gripper == "magnetic")
+
+
+def test_boss_of_085_covers_small_relative_areas():
+    # the default boss grid reaches p2 < 0.33 (where the valve housing's small faces lie);
+    # the former grid (0.3, 0.6) did not
+    now = build_examples(example_objects(families=("stepped_block",)))
+    before = build_examples(example_objects(families=("stepped_block",),
+                                            stepped_bosses=(0.3, 0.6)))
+    for cls in ("magnetic", "vacuum"):
+        p2_now = np.array([e.parameters[1] for e in now if e.gripper == cls])
+        p2_before = np.array([e.parameters[1] for e in before if e.gripper == cls])
+        assert p2_before.min() > 0.3, cls
+        assert p2_now.min() < 0.15, cls
+
+
+def test_stepped_bosses_bad_values_name_the_argument():
+    for bad in ((), (0.3, 1.0), (0.0,)):
+        with pytest.raises(ValueError, match="stepped_bosses"):
+            example_objects(stepped_bosses=bad)

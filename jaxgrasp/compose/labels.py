@@ -108,6 +108,7 @@ __all__ = [
     "EXTRA_COUNTS",
     "EXTRA_FAMILIES",
     "PAPER_COUNTS",
+    "STEPPED_BOSSES",
     "bored_block_object",
     "flatted_shaft_object",
     "Example",
@@ -482,12 +483,25 @@ def stepped_block_object(sx, sy, h1, h2, boss, *, profile="L", cog_shift=0.0,
 
 EXTRA_FAMILIES = ("bored_block", "flatted_shaft", "stepped_block")
 EXTRA_COUNTS = {"bored_block": 64, "flatted_shaft": 32, "stepped_block": 96}
+# Boss length of the stepped blocks, fraction of the base length. 0.85 (session 7) gives
+# lower faces of 0.075 (T) and 0.15 (L) of the length: p2 down to 0.09, where 0.3 and 0.6
+# alone left p2 < 0.33 empty (p2 is defined on (0, 1]; section 6.1: families chosen "in
+# function of the range of situations to be covered", section 7: examples "equally
+# distributed"). Validated on parts of no family (experiments/seed003_heldout_parts.py).
+STEPPED_BOSSES = (0.3, 0.6, 0.85)
 
 
 def example_objects(*, families: tuple[str, ...] = ("hollow_cylinder", "box", "prism",
-                                                 *EXTRA_FAMILIES)
+                                                 *EXTRA_FAMILIES),
+                    stepped_bosses: tuple[float, ...] = STEPPED_BOSSES
                     ) -> list[ExampleObject]:
-    """The objects of the section 6.1 families (factorial designs, see the module docstring)."""
+    """The objects of the section 6.1 families (factorial designs, see the module docstring).
+
+    ``stepped_bosses``: the stepped blocks' boss lengths (fractions of the base length, in
+    (0, 1)); :data:`STEPPED_BOSSES` by default.
+    """
+    if not stepped_bosses or not all(0.0 < float(b) < 1.0 for b in stepped_bosses):
+        raise ValueError(f"stepped_bosses: fractions in (0, 1), got {stepped_bosses!r}")
     out: list[ExampleObject] = []
     if "hollow_cylinder" in families:
         for D, dr, h, axis, cog, asm, prot in itertools.product(
@@ -534,7 +548,7 @@ def example_objects(*, families: tuple[str, ...] = ("hollow_cylinder", "box", "p
                                             name=name))
     if "stepped_block" in families:
         for sx, sy, boss, profile, cog, asm in itertools.product(
-                (0.04, 0.08), (0.02, 0.05), (0.3, 0.6), ("L", "T"), (0.0, 0.25),
+                (0.04, 0.08), (0.02, 0.05), tuple(stepped_bosses), ("L", "T"), (0.0, 0.25),
                 ("base", "boss")):
             for h1, h2 in ((0.01, 0.03), (0.03, 0.01)):
                 name = f"step_{profile}_{sx * 1e3:.0f}x{sy * 1e3:.0f}_h{h1 * 1e3:.0f}-" \
