@@ -171,3 +171,25 @@ def test_growth_output_layer_matches_a_float64_lstsq_reference_at_a_wide_spread(
     out = np.asarray(jax.jit(jax.vmap(rbf.rbf_forward, in_axes=(None, 0)))(params, x))
     np.testing.assert_allclose(out, phi @ ref, atol=2e-3)
     assert sse < 0.5 * float(((targets - targets.mean(0)) ** 2).sum())  # it fits at all
+
+
+@pytest.mark.parametrize("steps", [30, 400])
+def test_refinement_kept_only_if_the_pool_is_judged_no_worse(steps):
+    x, levels = small_set(60)
+    key = jax.random.key(4)
+    grown, _ = rbf.train_network(key, x, levels,
+                                 config=rbf.TrainConfig(max_neurons=20, error_goal=0.5,
+                                                        refine_steps=0))
+    out, report = rbf.train_network(key, x, levels,
+                                    config=rbf.TrainConfig(max_neurons=20, error_goal=0.5,
+                                                           refine_steps=steps,
+                                                           learning_rate=0.05))
+
+    def wrong(params):
+        return int(np.sum(np.asarray(rbf.predict(params, jnp.asarray(x))[1]) != levels))
+
+    assert isinstance(report.refined_kept, bool)
+    assert wrong(out) <= wrong(grown)
+    if not report.refined_kept:
+        for u, v in zip(out, grown):
+            np.testing.assert_array_equal(np.asarray(u), np.asarray(v))

@@ -254,7 +254,7 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
             report = rbf.TrainReport(**{k: meta["table5"][k] for k in (
                 "training_set_size", "neurons", "sse", "sse_refined", "goal_reached",
                 "rounds")}, validation_errors=tuple(meta["table5"]["validation_errors"]),
-                validation_sizes=())
+                validation_sizes=(), refined_kept=bool(meta["table5"].get("refined_kept")))
             spread_scores = recorded.get("spread_selection", {})
         elif choose_spread and selection.get("spreads") and len(pool) >= 10:
             cfg, spread_scores = select_spread(k_sel, x, y, pool, config=cfg,
@@ -282,6 +282,7 @@ def train_networks(*, seed: int = 0, labels: str = "rubric", quick: bool = False
                          error_goal=cfg.error_goal, max_neurons=cfg.max_neurons,
                          neurons=report.neurons, sse=report.sse, sse_refined=report.sse_refined,
                          goal_reached=report.goal_reached, rounds=report.rounds,
+                         refined_kept=bool(report.refined_kept),
                          validation_errors=list(report.validation_errors),
                          label_counts_optimum_to_bad=counts,
                          paper=dict(zip(("training_set_size", "error_goal", "max_neurons",

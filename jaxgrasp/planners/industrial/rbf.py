@@ -22,7 +22,9 @@ runs the iterative training/validation procedure of Fig. 7 (:func:`train_network
 training set TS1 trains the network; the examples of the validation set VS1 that the network
 judges wrongly join TS1 to make TS2; the ones judged correctly, with new examples, make
 VS2; repeat until (almost) no validation error. Finally the centres, widths and weights are
-refined with optax (adam, a fixed number of steps) on the final training set.
+refined with optax (adam, a fixed number of steps) on the final training set; the refined
+network is kept only if it judges no more examples of the pool wrongly than the grown one
+(validated as Fig. 7 validates every network).
 
 Networks are :class:`RBFParams` pytrees with a fixed maximum neuron count and an ``active``
 mask, so shapes are static under jit; the forward pass is pure, jitted and vmapped over
@@ -162,6 +164,8 @@ class TrainReport:
       rounds: Fig. 7 iterations.
       validation_errors: wrong judgements in each round's validation set.
       validation_sizes: size of each round's validation set.
+      refined_kept: whether the optax refinement was kept (it must judge no more examples
+        of the pool wrongly than the grown network; else the grown network is returned).
     """
 
     training_set_size: int
@@ -172,6 +176,7 @@ class TrainReport:
     rounds: int
     validation_errors: tuple[int, ...]
     validation_sizes: tuple[int, ...]
+    refined_kept: bool = False
 
 
 def init_params(num_inputs: int, max_neurons: int, *, spread: float = 0.5) -> RBFParams:
@@ -516,10 +521,24 @@ def train_network(key: jax.Array, x, levels, *, config: TrainConfig = TrainConfi
     refined, sse_refined = refine_network(params, x, targets, steps=config.refine_steps,
                                           learning_rate=config.learning_rate,
                                           mask=jnp.asarray(mask))
+    # Fig. 7 validates every network it keeps; the refinement (ours, not the paper's) fits
+    # the final training set only, so it is validated too: on the whole pool (the training
+    # set and every example Fig. 7 has judged correct), kept only if it judges no more of
+    # them wrongly than the grown network. Why: on the magnetic examples (dev seed 1) 200
+    # adam steps halved the training SSE (0.88 -> 0.43) and lost held-out exactness (0.81 ->
+    # 0.80; 1000 steps: 0.77).
+    kept = refined is not params
+    if kept:
+        xs = jnp.asarray(x)
+        wrong_grown = int(np.sum(np.asarray(predict(params, xs)[1]) != levels))
+        wrong_refined = int(np.sum(np.asarray(predict(refined, xs)[1]) != levels))
+        kept = wrong_refined <= wrong_grown
+        if not kept:
+            refined, sse_refined = params, sse
     report = TrainReport(
         training_set_size=int(mask.sum()), neurons=neurons, sse=sse,
         sse_refined=sse_refined, goal_reached=sse <= config.error_goal, rounds=rounds,
-        validation_errors=tuple(errors), validation_sizes=tuple(sizes))
+        validation_errors=tuple(errors), validation_sizes=tuple(sizes), refined_kept=kept)
     return refined, report
 
 
