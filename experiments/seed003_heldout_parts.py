@@ -1,7 +1,7 @@
 """Seed 003 experiment: the rubric networks judged on parts that are in no training family.
 
     python experiments/seed003_heldout_parts.py --seed 1 --variants base,coverage \
-        [--out OUT_DIR] [--networks DIR]
+        [--grippers two_jaw,magnetic,vacuum] [--out OUT_DIR] [--smoke]
 
 Why: a change of the example families (issue 14, item 2) must be validated on held-out
 *parts*, not on the held-out examples of the same parts' grid, and never on the valve
@@ -115,8 +115,18 @@ def main(argv=None) -> int:
     parser.add_argument("--grippers", default=",".join(networks.GRIPPERS))
     parser.add_argument("--config", type=Path, default=networks.DEFAULT_CONFIG)
     parser.add_argument("--out", type=Path, default=Path("out/seed003_heldout_parts"))
+    parser.add_argument("--smoke", action="store_true",
+                        help="the coverage variant's two-jaw network on 40 examples, no "
+                             "spread selection (end to end only; the numbers mean nothing)")
     args = parser.parse_args(argv)
-    grippers = tuple(args.grippers.split(","))
+    grippers = ("two_jaw",) if args.smoke else tuple(args.grippers.split(","))
+    unknown = sorted(set(grippers) - set(networks.GRIPPERS))
+    if unknown:
+        parser.error(f"--grippers: unknown classes {unknown}; known: {networks.GRIPPERS}")
+    variants = ("coverage",) if args.smoke else tuple(args.variants.split(","))
+    if set(variants) - set(VARIANTS):
+        parser.error(f"--variants: unknown {sorted(set(variants) - set(VARIANTS))}; known: "
+                     f"{sorted(VARIANTS)}")
     val = validation_examples()
     for g in grippers:
         if g in val:
@@ -125,7 +135,7 @@ def main(argv=None) -> int:
                   f"< 0.33, levels {np.bincount(y, minlength=9).tolist()}", flush=True)
     report = {"format_version": FORMAT_VERSION, "seed": args.seed, "variants": {}}
     original = labels.example_objects
-    for variant in args.variants.split(","):
+    for variant in variants:
         bosses = VARIANTS[variant]
         t0 = time.perf_counter()
 
@@ -134,8 +144,10 @@ def main(argv=None) -> int:
 
         networks.examples.example_objects = objects
         try:
-            trained = networks.train_networks(seed=args.seed, labels="rubric",
-                                              config_path=args.config, grippers=grippers)
+            trained = networks.train_networks(
+                seed=args.seed, labels="rubric", config_path=args.config, grippers=grippers,
+                quick=args.smoke, max_examples=40 if args.smoke else None,
+                choose_spread=not args.smoke)
         finally:
             networks.examples.example_objects = original
         rows = {}
