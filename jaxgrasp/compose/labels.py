@@ -26,8 +26,9 @@ Example families as in section 6.1, each a factorial design around a representat
 Our three added families (no counts in the paper): bored blocks and flatted shafts (flat +
 bore, curved pairs, holed faces), and stepped blocks (:func:`stepped_block_object`, issue 14's
 second pass): a block with a boss, L or T profile, sizes x (40, 80 mm), y (20, 50 mm),
-heights (10 + 30, 30 + 10 mm), boss length (0.3, 0.6 x), centre of gravity (centroid,
-shifted 0.25 x), assembly point (base, boss): 128 objects, 96 two-jaw examples. Why: section
+heights (10 + 30, 30 + 10 mm), boss length (0.3, 0.6, 0.85 x; 0.85 since session 7,
+``STEPPED_BOSSES``), centre of gravity (centroid, shifted 0.25 x), assembly point (base,
+boss): 192 objects, 96 two-jaw examples. Why: section
 6.1 says the families must be chosen "in function of the range of situations to be
 covered" and section 7 that examples must be "equally distributed" within the domain, and
 the parts the method is for (section 5, Fig. 8) have several candidate faces per class.
