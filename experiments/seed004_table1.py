@@ -172,7 +172,7 @@ def run_open_loop(planner, gripper, families, attempts, seed, log, tiles, *,
         tiles.append(_tile(batch, res, record, sim_gripper or gripper, f"{family} #{i}"))
 
 
-def run_feedback(library, distance, gripper, families, trials, seed, log, tiles):
+def run_feedback(library, distance, gripper, families, trials, seed, log, tiles, params=None):
     """With feedback: after a failure the same pose again (library updated), else a new pose."""
     pose = 0
     for f_index, family in progress(enumerate(families), total=len(families), desc="feedback",
@@ -184,7 +184,7 @@ def run_feedback(library, distance, gripper, families, trials, seed, log, tiles)
                 scene = sample_scene(jax.random.key(seed + 100 * f_index + pose),
                                      layout="single", families=[family])
                 batch = render_depth(scene)
-            planner = template_planner(library, distance)
+            planner = template_planner(library, distance, params)
             outcome, res, record = attempt(scene, batch, planner, gripper,
                                            jax.random.key(trial))
             log.append({"object": family, "trial": trial, "outcome": outcome, **record,
@@ -222,8 +222,16 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=4000)
     parser.add_argument("--rule", choices=("paper", "strict"), default="paper",
                         help="the rule the feedback rows act on (both are reported)")
+    parser.add_argument("--feedback-k1", default=None, metavar="A_K1,B_K1",
+                        help="eq. 6 k1 for distance A (row e) and B (row f) instead of the "
+                             "defaults (development; use with a development --seed)")
     args = parser.parse_args(argv)
     SUCCESS_RULE[0] = args.rule
+    fb_params = {"A": None, "B": None}
+    if args.feedback_k1:
+        for dist, k1 in zip("AB", (float(v) for v in args.feedback_k1.split(","))):
+            fb_params[dist] = tp.default_params(dist).replace(
+                k1=jax.numpy.asarray(k1, jax.numpy.float32))
     rows_wanted = "ae" if args.smoke else args.rows
     enable_compilation_cache()  # JAX's persistent cache (JAXGRASP_NO_COMPILE_CACHE=1: off)
     pr2, barrett = pr2_gripper(), barrett_hand()
@@ -256,10 +264,10 @@ def main(argv=None) -> int:
             run_open_loop(planner, pr2, HARD_FAMILIES, n_b, args.seed + 5000, log, tiles)
         elif row == "e":
             run_feedback(lib_bar, "A", barrett, BARRETT_TEST[:n_e_obj], n_e, args.seed + 7000,
-                         log, tiles)
+                         log, tiles, fb_params["A"])
         elif row == "f":
             run_feedback(lib_bar, "B", barrett, BARRETT_SMALL[:n_f_obj], n_f, args.seed + 8000,
-                         log, tiles)
+                         log, tiles, fb_params["B"])
         elif row == "g":
             fams = [f for f in BARRETT_SMALL[:n_f_obj] for _ in range(n_f)]
             run_open_loop(baseline_planner("pca"), barrett_pinch(), fams, len(fams),

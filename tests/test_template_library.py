@@ -177,6 +177,27 @@ def test_add_demonstration_uses_the_facet_closest_to_the_palm():
         tl.add_demonstration(lib, pts[:2], vp, top, [0.1])
 
 
+def test_point_triangle_distance_matches_a_dense_sampling():
+    rng = np.random.default_rng(3)
+    tri = rng.normal(size=(40, 3, 3))
+    # barycentric grid over each triangle (a plain reference: the nearest sampled point)
+    g = np.linspace(0.0, 1.0, 121)
+    u, v = np.meshgrid(g, g)
+    keep = (u + v) <= 1.0
+    u, v = u[keep], v[keep]
+    for p in rng.normal(size=(6, 3)) * 1.5:
+        got = tl._point_triangle_distance(p, tri)
+        samples = (tri[:, None, 0] + u[None, :, None] * (tri[:, None, 1] - tri[:, None, 0])
+                   + v[None, :, None] * (tri[:, None, 2] - tri[:, None, 0]))
+        want = np.linalg.norm(samples - p, axis=-1).min(1)
+        assert np.all(got <= want + 1e-9)  # exact minimum never above a sampled point
+        np.testing.assert_allclose(got, want, atol=0.02)
+    # a point straight above the triangle's interior: the plane distance
+    flat = np.array([[[0.0, 0, 0], [1.0, 0, 0], [0.0, 1.0, 0]]])
+    assert tl._point_triangle_distance(np.array([0.2, 0.2, 0.5]), flat)[0] == pytest.approx(0.5)
+    assert tl._point_triangle_distance(np.array([2.0, 0.0, 0.0]), flat)[0] == pytest.approx(1.0)
+
+
 def test_cli_templates_info(tmp_path, capsys):
     from jaxgrasp.cli import main
 

@@ -31,7 +31,7 @@ from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.io import atomic_write, npz_bytes
 from jaxgrasp.planners.templates.config import TemplateConfig, TemplateParams, default_params
 from jaxgrasp.planners.templates.distances import failure_gamma
-from jaxgrasp.planners.templates.frames import facet_frames, frame_from_facet
+from jaxgrasp.planners.templates.frames import frame_from_facet
 from jaxgrasp.planners.templates.heightmap import (
     Heightmap,
     TileType,
@@ -216,6 +216,45 @@ def add_entry(
 
 
 _MAX_FACET_TRIES = 8
+
+
+def _hull_facets(pts: np.ndarray, viewpoint: np.ndarray):
+    """All hull facets of ``pts``: centres, outward normals, facing-the-viewpoint mask and
+    triangles ``[S, 3, 3]`` (NumPy/scipy; the facets of ``frames.facet_frames`` before its
+    size order, de-duplication and cap)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(pts)
+    except (QhullError, ValueError) as e:
+        raise ValueError(f"points: no convex hull ({e})") from e
+    tri = pts[hull.simplices]
+    cen = tri.mean(1)
+    nrm = hull.equations[:, :3]
+    facing = np.sum(nrm * (viewpoint[None] - cen), 1) > 0
+    return cen, nrm, facing, tri
+
+
+def _point_triangle_distance(p: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Distance from the point ``p`` ``[3]`` to each triangle ``[S, 3, 3]``, ``[S]``."""
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    n = np.cross(b - a, c - a)
+    area2 = np.maximum(np.linalg.norm(n, axis=1), 1e-30)
+    n = n / area2[:, None]
+    h = np.sum((p[None] - a) * n, 1)
+    q = p[None] - h[:, None] * n  # projection onto the plane
+    # inside when q is on the inner side of all three edges
+    inside = np.ones(len(tri), bool)
+    for u, v in ((a, b), (b, c), (c, a)):
+        inside &= np.sum(np.cross(v - u, q - u) * n, 1) >= 0
+
+    def seg(u, v):
+        d = v - u
+        t = np.clip(np.sum((p[None] - u) * d, 1) / np.maximum(np.sum(d * d, 1), 1e-30), 0, 1)
+        return np.linalg.norm(p[None] - (u + t[:, None] * d), axis=1)
+
+    edge = np.minimum(np.minimum(seg(a, b), seg(b, c)), seg(c, a))
+    return np.where(inside, np.abs(h), edge)
 _FACING_COS = float(np.cos(np.deg2rad(45.0)))
 
 
@@ -243,11 +282,12 @@ def add_demonstration(
       name: a label for the entry.
     Returns:
       The library with one more entry: the template frame is the centre of the visible hull
-      facet closest to the palm (``finger_depth`` behind the grasp origin along -z) among
-      those with the palm on their outer side and, where any is, a normal within 45 degrees
-      of the hand's -approach (the paper says only "closest to the robot's palm"; the hull's
-      thin bevel facets along an edge are otherwise often closer than the face the hand
-      closes on), rotation 0 about the facet normal; where that
+      facet closest to the palm (``finger_depth`` behind the grasp origin along -z; the
+      distance to the facet's triangle, not to its centre) among those with the palm on
+      their outer side and, where any is, a normal within 45 degrees of the hand's
+      -approach (the paper says only "closest to the robot's palm"; the hull's thin bevel
+      facets along an edge are otherwise often closer than the face the hand closes on),
+      rotation 0 about the facet normal; where that
       facet's template has no surface tile (a facet tilted down sees only the table in
       front of it), the next closest (up to 8 facets).
     Raises:
@@ -265,18 +305,22 @@ def add_demonstration(
         normal, offset = np.array([0.0, 0.0, 1.0]), float(pts[:, 2].min())
     else:
         normal, offset = np.asarray(table[0], np.float64), float(table[1])
-    centres, normals, valid = facet_frames(pts, vp, max_facets=512, tile=1e-9)
+    centres, normals, valid, triangles = _hull_facets(pts, vp)
     if not valid.any():
         raise ValueError("points: no hull facet faces the viewpoint")
     palm = pose[:3, 3] - library.palm_depth * pose[:3, 2]
     # Facets whose outer side holds the palm (the hand comes from outside the hull).
     outside = np.sum(normals * (palm[None] - centres), 1) > 0
     # Among those, the facets facing the hand (normal within 45 degrees of -approach) where
-    # there are any: the hull's thin bevel facets along an edge often have centres closer
-    # to the palm than the face the hand closes on.
+    # there are any.
     facing = (normals @ -pose[:3, 2]) >= _FACING_COS
     usable = valid & outside & (facing if np.any(valid & outside & facing) else True)
-    dist = np.where(usable, np.linalg.norm(centres - palm[None], axis=1), np.inf)
+    # "Closest to the palm": the distance from the palm to the facet itself (the nearest
+    # point of its triangle), not to its centre. On a lying cylinder the hull's top strips
+    # are long and thin, and measured to their centres a strip tilted 5-9 degrees was the
+    # closest (the flashlight demonstrations, issue 13); that tilt was then stored in the
+    # hand pose relative to the template and carried to every candidate matched to it.
+    dist = np.where(usable, _point_triangle_distance(palm, triangles), np.inf)
     if not np.isfinite(dist).any():
         raise ValueError("hand_pose: the palm is inside the object's convex hull")
     # The closest facet whose template shows object surface (a facet tilted towards the
