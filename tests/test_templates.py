@@ -123,9 +123,10 @@ def test_distances_and_matching_cost_hand_computed():
     assert float(tp.distance_a(c, l, pa)) == pytest.approx(0.43, rel=1e-5)
     # B: o = (2 (2 - 1) + 1 (1 - 1) + 0 (1 - 0) + 1 (1 - 0)) / 4 = 0.75; s = 0.04 / 4.
     assert float(tp.distance_b(c, l, pb)) == pytest.approx(500 * 0.01 + 0.75, rel=1e-5)
-    # eq. 6 with k1 = 3: sigma / (1 - exp(-3 beta^2)) when F_l gives gamma = inf.
-    m = tp.matching_cost(jnp.float32(0.43), jnp.float32(0.5), jnp.float32(jnp.inf), pa)
-    assert float(m) == pytest.approx(0.43 / (1 - np.exp(-0.75)), rel=1e-5)
+    # eq. 6: sigma / (1 - exp(-k1 beta^2)) when F_l gives gamma = inf.
+    m = tp.matching_cost(jnp.float32(0.43), jnp.float32(0.05), jnp.float32(jnp.inf), pa)
+    ka = tpc.A_FEEDBACK_K1
+    assert float(m) == pytest.approx(0.43 / (1 - np.exp(-ka * 0.05 ** 2)), rel=1e-5)
     m2 = tp.matching_cost(jnp.float32(1.0), jnp.float32(2.0), jnp.float32(1.0), pb)
     k1, k2 = tpc.B_FEEDBACK_K1, tpc.B_FEEDBACK_K2
     assert float(m2) == pytest.approx(1 / ((1 - np.exp(-4 * k1)) * (1 - np.exp(-k2))), rel=1e-4)
@@ -189,7 +190,7 @@ def test_match_costs_match_reference_loops(distance):
             return np.inf
         return base(ch_, ct_, lh_, lt_)
 
-    k1, k2 = ((3.0, tpc.A_FEEDBACK_K2) if distance == "A"
+    k1, k2 = ((tpc.A_FEEDBACK_K1, tpc.A_FEEDBACK_K2) if distance == "A"
               else (tpc.B_FEEDBACK_K1, tpc.B_FEEDBACK_K2))
     env = np.asarray(lib.envelope)
     fvalid = np.asarray(lib.failure_valid)

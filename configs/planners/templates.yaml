@@ -27,17 +27,16 @@ params:
   A:
     w1: 50.0                 # eq. 1: weight of surface-surface tiles
     w2: 12.0                 # eq. 1: weight of every other tile pair
-    k1: 3.0                  # eq. 6: shape of f(beta)
-    k2: 268.0                # eq. 6: shape of f(gamma); the paper's 10, here B's 1 moved to
-                             #   A's scale (TemplateParams docstring)
+    k1: 417.0                # eq. 6: shape of f(beta); the paper's 3, here B's 1 moved to
+    k2: 417.0                #   A's scale; f(gamma), the paper's 10 (TemplateParams docstring)
   B:
     k_surface: 2.0           # eq. 5: k_s
     k_void: 1.0              # k_v
     k_occlusion: 0.0         # k_o: occluded regions carry no information
     k_background: 1.0        # k_b
     k0: 500.0                # shape weight
-    k1: 0.011                # eq. 6 with B: the paper's 1.0; here A's 3 moved to B's scale
-    k2: 1.0                  #   (TemplateParams docstring); k2 the paper's
+    k1: 1.0                  # eq. 6 with B: the paper's k1 = k2 = 1 (TemplateParams
+    k2: 1.0                  #   docstring: measured against 0.011, 0.0755, 0.302)
 library:
   path: null                 # null = the packaged jaxgrasp/data/templates/{gripper}.npz (python -m jaxgrasp.data.build)
   failure_capacity: 128      # slots of the failure pool (ring buffer)

@@ -139,29 +139,31 @@ class TemplateParams:
         k_s = 2, k_v = 1, k_o = 0, k_b = 1.
       k0: distance B shape weight, the paper's k0 = 500.
       k1, k2: matching-cost shapes for beta and gamma (eq. 6), f_k(x) = 1 - exp(-k x^2):
-        with A the paper's k1 = 3 and k2 = 268 here (the paper's 10); with B k1 = 0.011
-        here (the paper's 1) and the paper's k2 = 1. See below.
+        with B the paper's k1 = k2 = 1; with A 417 and 417 here (the paper's 3 and 10),
+        B's setting moved to A's scale. See below.
 
-    Reconstruction (eq. 6 shapes): the paper gives k1 = 3, k2 = 10 for distance A and
-    k1 = k2 = 1 for B (section 2.6, Fig. 6) without the magnitudes of its distances, which
-    depend on units and tile counts it does not give. Here kappa is about 16 times sigma:
-    on development objects (egg, hex prism, mug, bolt, banana, cone; 3-finger hand, 12
-    scenes, never a test family) the best match has median sigma_A = 0.185 and median
-    kappa = 3.03, and a failure on another pose of the same object lies at beta_B = 4.3
-    from the new candidates. With B's k1 = 1, f(beta) is 1 - exp(-18) there, so failures
-    changed a ranking only on a retry of the very same view (Fig. 8: the first 12 trials
-    identical with and without feedback), while A's k1 = 3 demotes such candidates about
-    tenfold. The two papers' settings thus disagree by the scale factor (3.03 / 0.185)^2 =
-    268; each distance here takes beta's shape from A's setting and gamma's from B's, each
-    moved to its own scale: k1 = 3 (A), 3 / 268 = 0.011 (B); k2 = 268 (A), 1 (B). beta
-    acts per candidate (candidates like a failed one are demoted, by about 10 at a typical
-    match distance); gamma penalises every candidate of an entry, and at A's k2 = 10 (or
-    B's rescaled to 0.037) one failure at a typical distance condemned an entry for good.
-    Measured on development families (3-finger hand, Fig. 8 protocol, 30 trials each,
-    papers' rule; egg, hex prism, mug, banana): with feedback under A, k2 = 10 lifted 21,
-    22, 8, 0 and k2 = 268 21, 22, 15, 1 (no feedback 20, 21, 12, 4); under B, k2 = 0.037
-    24, 24, 7 (egg, hex prism, mug) and k2 = 1 24, 24, 13, 1 (no feedback 26, 17, 15, 5).
-    Feedback helps some objects and costs others a few trials; it is not a gain on average.
+    Reconstruction (eq. 6 shapes, issue 13, session 7). The paper gives k1 = 3, k2 = 10 for
+    distance A and k1 = k2 = 1 for B (section 2.6, section 3.1.3) without the magnitudes
+    of its distances. k1 sets how far a failure's demotion reaches. With a new pose every
+    trial (the Fig. 8 protocol) a candidate on another view of the same object lies closer
+    to the stored failure (beta) than to any template (sigma): views of one object are more
+    alike than the object and a template from another. So unless f(beta) is near 1 at a
+    typical sigma, one failure removes an entry for the whole object (eq. 7: "c and l are
+    not similar"), and as the simulated grasps of the best entry lift 70-90 % of the poses,
+    not all, feedback moved the planner from the best entry to worse ones. Measured on
+    development families (egg, hex prism, mug, banana; 30 trials each, 3-finger hand,
+    distance B, papers' rule), lifts with feedback over the 120 trials: k1 = 0.011 (session
+    6's choice, A's 3 moved to B's scale) 48, 0.0755 59, 0.302 72, the paper's 1.0 80; no
+    feedback 77 (``experiments/seed004_fig8.py --dev ... --feedback-k K1,1``). So B keeps
+    the paper's 1, 1: f(beta) = 1/2 at beta = 0.83 while the median best match is
+    kappa = 2.55 (12 development scenes: egg, hex prism, mug, bolt, banana, cone; packaged
+    3-finger library), so only candidates much closer to a failure than to any template
+    (a retry of the same view, as in Table 1 rows e and f) are demoted. For A the same
+    shapes at A's scale: the median best match there is sigma = 0.125 on those scenes, so
+    k = 1 x (2.55 / 0.125)^2 = 417 for both (the paper's A values 3 and 10 would demote
+    every candidate within several typical match distances). The parallel jaw's distances
+    are smaller still (median 0.0185 A, 0.435 B on the same scenes), so there a failure
+    reaches further: the marker and rock runs of Fig. 8 measure that.
     """
 
     w1: Float[Array, ""]
@@ -175,10 +177,11 @@ class TemplateParams:
     k2: Float[Array, ""]
 
 
-# eq. 6 shapes (TemplateParams docstring): beta's from the paper's A setting (k1 = 3),
-# gamma's from its B setting (k2 = 1), each moved to the other distance's measured scale.
-A_FEEDBACK_K2 = 268.0
-B_FEEDBACK_K1 = 0.011
+# eq. 6 shapes (TemplateParams docstring): the paper's B setting (k1 = k2 = 1), and for A
+# the same shapes moved to A's measured scale, (2.55 / 0.125)^2 = 417.
+A_FEEDBACK_K1 = 417.0
+A_FEEDBACK_K2 = 417.0
+B_FEEDBACK_K1 = 1.0
 B_FEEDBACK_K2 = 1.0
 
 
@@ -186,7 +189,8 @@ def default_params(distance: str) -> TemplateParams:
     """The paper's weights (section 3.1.3) for distance "A" or "B"."""
     if distance not in ("A", "B"):
         raise ValueError(f"distance must be 'A' or 'B', got {distance!r}")
-    k1, k2 = (3.0, A_FEEDBACK_K2) if distance == "A" else (B_FEEDBACK_K1, B_FEEDBACK_K2)
+    k1, k2 = ((A_FEEDBACK_K1, A_FEEDBACK_K2) if distance == "A"
+              else (B_FEEDBACK_K1, B_FEEDBACK_K2))
     f = lambda v: jnp.asarray(v, jnp.float32)
     return TemplateParams(
         w1=f(50.0), w2=f(12.0), k_surface=f(2.0), k_void=f(1.0), k_occlusion=f(0.0),
