@@ -145,12 +145,13 @@ class TemplateParams:
     Reconstruction (eq. 6 shapes, issue 13, session 7). The paper gives k1 = 3, k2 = 10 for
     distance A and k1 = k2 = 1 for B (section 2.6, section 3.1.3) without the magnitudes
     of its distances. k1 sets how far a failure's demotion reaches. With a new pose every
-    trial (the Fig. 8 protocol) a candidate on another view of the same object lies closer
-    to the stored failure (beta) than to any template (sigma): views of one object are more
-    alike than the object and a template from another. So unless f(beta) is near 1 at a
-    typical sigma, one failure removes an entry for the whole object (eq. 7: "c and l are
-    not similar"), and as the simulated grasps of the best entry lift 70-90 % of the poses,
-    not all, feedback moved the planner from the best entry to worse ones. Measured on
+    trial (the Fig. 8 protocol) the candidates of another pose of the same object lie at
+    about beta = 4.3 from a stored failure (session 6's measurement, against a median best
+    match of kappa = 3.0), and at session 6's k1 = 0.011, f(4.3) = 0.18: one failure made an
+    entry about five times dearer on every pose of the object. As the simulated grasps of
+    the best entry lift 70-90 % of the poses, not all, feedback moved the planner from the
+    best entry to worse ones (the rock: the flashlight entries demoted after single
+    failures, then the bowl entry, 0 of 7, and the bottle entry, 0 of 5). Measured on
     development families (egg, hex prism, mug, banana; 30 trials each, 3-finger hand,
     distance B, papers' rule), lifts with feedback over the 120 trials: k1 = 0.011 (session
     6's choice, A's 3 moved to B's scale) 48, 0.0755 59, 0.302 72, the paper's 1.0 80; no
