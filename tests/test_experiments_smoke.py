@@ -22,6 +22,7 @@ import concurrent.futures
 import os
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -31,12 +32,18 @@ ROOT = Path(__file__).resolve().parent.parent
 EXPERIMENTS = ROOT / "experiments"
 SCRIPTS = sorted(p for p in EXPERIMENTS.glob("*.py") if not p.name.startswith("_"))
 TIMEOUT_S = int(os.environ.get("JAXGRASP_SMOKE_TIMEOUT", "600"))
+# CPython 3.11's AST constructor keeps its recursion depth per interpreter, so `ast.parse` from
+# two threads at once can fail ("AST constructor recursion depth mismatch"): the runs below
+# parse their script from worker threads, one at a time under this lock.
+_PARSE_LOCK = threading.Lock()
 
 
 def _options(path: Path) -> set[str]:
     """The ``--options`` a script's argparse parser declares (read from its source)."""
     found = set()
-    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+    with _PARSE_LOCK:
+        tree = ast.parse(path.read_text(), filename=str(path))
+    for node in ast.walk(tree):
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) \
                 and node.func.attr == "add_argument":
             found |= {a.value for a in node.args
@@ -46,7 +53,8 @@ def _options(path: Path) -> set[str]:
 
 
 def _has_main_guard(path: Path) -> bool:
-    tree = ast.parse(path.read_text(), filename=str(path))
+    with _PARSE_LOCK:
+        tree = ast.parse(path.read_text(), filename=str(path))
     return any(isinstance(n, ast.If) and "__main__" in ast.unparse(n.test) for n in tree.body)
 
 
