@@ -304,10 +304,20 @@ def score_pair(theta, discount_scale, canvas, cfg, mu, eta):
     tip = min(want, top + cfg.max_grasp_depth - cfg.palm_margin, floor - cfg.floor_margin)
     if tip - top < cfg.min_enclosed:
         score = -np.inf
+    # shortfall: the tips stop above min(want, the support beside the pair - floor_margin)
+    support = max(support_beside(canvas, cfg, g) for g in (mu, eta))
+    reachable = min(want, support - cfg.floor_margin) if np.isfinite(support) else want
+    shortfall = max(reachable - tip, 0.0)
+    if cfg.shortfall_scale > 0:
+        score = score / (1.0 + shortfall / cfg.shortfall_scale)
+    overwidth = max(width + 2 * cfg.width_margin - cfg.max_spread, 0.0)
+    if cfg.overwidth_scale > 0:
+        score = score / (1.0 + overwidth / cfg.overwidth_scale)
     target = centre.copy()
     target[2] = tip
     return dict(score=score, raw=total, position=target - cfg.pad_standoff * normal,
-                rotation=rotation, width=min(width + 2 * cfg.width_margin, cfg.max_spread - 1e-4))
+                rotation=rotation, width=min(width + 2 * cfg.width_margin, cfg.max_spread - 1e-4),
+                shortfall=shortfall)
 
 
 def edge_depth(canvas, g):

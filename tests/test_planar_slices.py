@@ -305,6 +305,9 @@ def test_pair_scores_match_reference(box_scene):
         r = ref.score_pair(np.ones(3), 0.01, r_canvas, CFG, g_mu, g_eta)
         np.testing.assert_allclose(float(pairs["raw_score"][s]), r["raw"], rtol=2e-3, atol=2e-3)
         assert np.isfinite(float(pairs["score"][s])) == np.isfinite(r["score"])
+        if np.isfinite(r["score"]):  # J_G with the shortfall discount
+            np.testing.assert_allclose(float(pairs["score"][s]), r["score"], rtol=2e-3,
+                                       atol=2e-3)
         np.testing.assert_allclose(np.asarray(pairs["position"][s]), r["position"], atol=1e-5)
         np.testing.assert_allclose(np.asarray(pairs["rotation"][s]), r["rotation"], atol=1e-4)
         np.testing.assert_allclose(float(pairs["width"][s]), r["width"], atol=1e-5)
@@ -737,3 +740,50 @@ def test_wrap_fraction_closes_under_a_large_lying_cylinders_axis(plan_jit):
     tips = np.asarray(g.position)[valid & across, 2] - cfg.pad_standoff
     assert np.all(tips < radius), tips
     assert np.all(tips >= 0.0), tips
+
+
+# ----------------------------------------------------------------------------- shortfall
+
+
+def test_shortfall_discount_matches_reference_jit_vmap():
+    """A 5 cm box with an 8 cm box 1.5 cm beside its long side: the fingers closing across
+    the short side are stopped above their target by the tall neighbour (a floor under one
+    finger that is not the support), and J_G is divided by 1 + shortfall / shortfall_scale.
+    Kernel against the NumPy reference (score, pose), under jit and under vmap over keys;
+    with ``shortfall_scale: 0`` the same pairs keep their undiscounted J_G."""
+    neighbour = (-0.055 * np.sin(0.3), 0.055 * np.cos(0.3), 0.02, 0.05, 0.04, 0.3)
+    depth = jnp.asarray(box_depth(CAM, [BOX, neighbour]))
+    cfg = small_config()
+    assert cfg.shortfall_scale > 0
+    one = jax.jit(lambda d, k: _pairs_of(d, k, cfg))
+    many = jax.jit(jax.vmap(lambda d, k: _pairs_of(d, k, cfg), in_axes=(None, 0)))
+    keys = jax.random.split(jax.random.key(3), 2)
+    batched = many(depth, keys)
+    r_canvas = ref_canvas(np.asarray(depth), cfg)
+    short = checked = 0
+    for b in range(2):
+        for out in (one(depth, keys[b]), jax.tree.map(lambda x, b=b: x[b], batched)):
+            flat, mu, eta, ok, pairs = out
+            fields = {k: np.asarray(v) for k, v in flat._asdict().items()}
+            mu, eta, ok = np.asarray(mu), np.asarray(eta), np.asarray(ok)
+            for s in np.nonzero(ok)[0][:24]:
+                r = ref.score_pair(np.ones(3), 0.01, r_canvas, cfg,
+                                   {k: v[mu[s]] for k, v in fields.items()},
+                                   {k: v[eta[s]] for k, v in fields.items()})
+                assert np.isfinite(float(pairs["score"][s])) == np.isfinite(r["score"])
+                if not np.isfinite(r["score"]):
+                    continue
+                np.testing.assert_allclose(float(pairs["score"][s]), r["score"], rtol=2e-3,
+                                           atol=2e-3)
+                np.testing.assert_allclose(np.asarray(pairs["position"][s]), r["position"],
+                                           atol=1e-5)
+                checked += 1
+                if r["shortfall"] > 0.002:
+                    short += 1
+                    assert float(pairs["score"][s]) < float(pairs["raw_score"][s]) - 1e-4
+    assert checked >= 8 and short >= 2, (checked, short)
+    off = small_config(shortfall_scale=0.0)
+    flat, mu, eta, ok, pairs = _pairs_of(depth, keys[0], off)
+    finite = np.isfinite(np.asarray(pairs["score"]))
+    np.testing.assert_allclose(np.asarray(pairs["score"])[finite],
+                               np.asarray(pairs["raw_score"])[finite], rtol=1e-6)

@@ -4,7 +4,7 @@
 # jaxgrasp.planners.planar_slices.PlanarSlicesConfig / PlanarSlicesParams.
 format_version: 1
 config:
-  angles: [0.0, 45.0, 90.0, 135.0]   # search angles (paper: 0, 45, 90, 135)
+  angles: [0.0, 22.5, 45.0, 67.5, 90.0, 112.5, 135.0, 157.5]  # search angles (paper: 0, 45, 90, 135; 8 since session 7: README seed 002)
   view: top                # virtual top-down depth map of the scene ("camera": the camera's own)
   view_tilt: 35.0          # degrees off world down of the tilted views (issue 13: oblique approaches)
   view_azimuths: []        # one tilted view per azimuth (degrees); [] = the top view alone
@@ -56,6 +56,8 @@ config:
   wrap_fraction: 0.5       # placement wrap: tips at least half-way from the top to the support beside the object (a lying cylinder's axis; 0 = off)
   wrap_margin: 0.005       # placement wrap: fingertips this far below the widest point seen from above
   min_enclosed: 0.005      # a grasp must enclose at least this much of the object (tip - top)
+  shortfall_scale: 0.01    # J_G / (1 + shortfall / this): fingertips stopped above their target by the object's own flank, a handle or the palm (our addition, session 7; 0 = off)
+  overwidth_scale: 0.0     # J_G / (1 + overwidth / this), overwidth = spread + 2 width_margin - s_max (our addition, session 7; 0 = off)
   surrogate_temperature: 0.1
 params:
   theta: [1.0, 1.0, 1.0]   # the paper's theta (weights of f); not given in the paper

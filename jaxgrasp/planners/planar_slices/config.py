@@ -56,7 +56,8 @@ _POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "des
 _NON_NEGATIVE_FLOATS = ("smooth_sigma", "min_spread", "min_grasp_depth", "pad_margin",
                         "exterior_length", "max_hole_fraction", "pad_standoff", "width_margin",
                         "finger_gap", "finger_reach", "palm_reach", "floor_margin", "wrap_margin",
-                        "wrap_fraction", "palm_margin",
+                        "wrap_fraction", "palm_margin", "shortfall_scale",
+                        "overwidth_scale",
                         "min_enclosed")
 _ANY_FLOATS = ("min_normal_alignment", "max_pair_cosine", "nms_angle")
 
@@ -177,7 +178,7 @@ class PlanarSlicesConfig:
       surrogate_temperature: softmax temperature of :func:`surrogate_score`.
     """
 
-    angles: tuple[float, ...] = (0.0, 45.0, 90.0, 135.0)
+    angles: tuple[float, ...] = (0.0, 22.5, 45.0, 67.5, 90.0, 112.5, 135.0, 157.5)
     view: str = "top"
     view_tilt: float = 35.0
     view_azimuths: tuple[float, ...] = ()
@@ -229,6 +230,8 @@ class PlanarSlicesConfig:
     wrap_fraction: float = 0.5
     palm_margin: float = 0.005
     min_enclosed: float = 0.005
+    shortfall_scale: float = 0.01
+    overwidth_scale: float = 0.0
     surrogate_temperature: float = 0.1
 
     def __post_init__(self):

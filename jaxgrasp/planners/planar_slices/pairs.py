@@ -183,12 +183,20 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
                        + jnp.abs(jnp.sum((g_eta.point_j - g_eta.point_i) * flat, -1)))
     rotation = grasp_frame(approach, closing)
     if config.placement in ("enclose", "wrap"):
-        tip, enclosed = _enclose_depth(canvas, g_mu, g_eta, config=config, sizes=sizes)
+        tip, enclosed, shortfall = _enclose_depth(canvas, g_mu, g_eta, config=config,
+                                                  sizes=sizes)
         # the fingertips' target: the pair centre moved along the view axis to depth ``tip``
         target = centre.at[..., 2].set(tip)
         position = target - sizes.pad_standoff * rotation[..., :, 2]
+        # the object's width at the smoothed contacts is about width + 2 width_margin; what
+        # of it the opening cannot take (the fingers land on the object's flank)
+        overwidth = jnp.maximum(width + 2.0 * config.width_margin - sizes.max_spread, 0.0)
         width = jnp.minimum(width + 2.0 * config.width_margin, sizes.max_spread - 1e-4)
         valid = valid & (enclosed >= config.min_enclosed)
+        if config.shortfall_scale > 0:  # fingers stopped above their target: J_G discounted
+            score = score / (1.0 + jax.lax.stop_gradient(shortfall) / config.shortfall_scale)
+        if config.overwidth_scale > 0:  # an object as wide as the opening: J_G discounted
+            score = score / (1.0 + jax.lax.stop_gradient(overwidth) / config.overwidth_scale)
         score = jnp.where(valid, score, -jnp.inf)
     else:
         position = centre - sizes.pad_standoff * rotation[..., :, 2]
@@ -199,7 +207,8 @@ def score_pairs(params: PlanarSlicesParams, canvas: Canvas, planar: PlanarGrasp,
 
 def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
                    config: PlanarSlicesConfig, sizes: Sizes):
-    """Fingertip depth ``[S]`` (view axis) and the object length enclosed above it ``[S]``.
+    """Fingertip depth ``[S]`` (view axis), the object length enclosed above it ``[S]`` and
+    the shortfall ``[S]``: how far the fingertips stop above their target.
 
     top = min over the pair of the highest point between the contacts (``PlanarGrasp.top``);
     floor = the nearest surface under the fingers (canvas pixels up to
@@ -211,7 +220,10 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
     top), lowest = the deepest pixel within ``palm_reach`` outside the contacts (the support
     beside the object: f = 1/2 is a lying cylinder's axis, which the smoothed silhouette
     hides); tip = min(max(top + delta_des, edge + wrap_margin), top + delta_max -
-    palm_margin, floor - floor_margin); enclosed = tip - top.
+    palm_margin, floor - floor_margin); enclosed = tip - top. The shortfall is
+    max(0, min(want, lowest - floor_margin) - tip): the fingers stopped higher than the target
+    by something other than the support beside the object (the object's own flank where the
+    chord is too wide to go round it, a mug's handle, a neighbour) or by the palm.
     """
     size = canvas.depth.shape[1]
 
@@ -259,7 +271,11 @@ def _enclose_depth(canvas: Canvas, g_mu: PlanarGrasp, g_eta: PlanarGrasp, *,
             want = jnp.maximum(want, jnp.where(jnp.isfinite(lowest), middle, want))
     palm = top + sizes.max_grasp_depth - config.palm_margin  # the palm stays above the top
     tip = jnp.minimum(jnp.minimum(want, palm), floor - config.floor_margin)
-    return tip, tip - top
+    support = jnp.maximum(low_mu, low_eta)  # the deepest surface seen beside the pair
+    reachable = jnp.where(jnp.isfinite(support),
+                          jnp.minimum(want, support - config.floor_margin), want)
+    shortfall = jnp.maximum(reachable - tip, 0.0)
+    return tip, tip - top, shortfall
 
 
 # ----------------------------------------------------------------------------- stage 5
