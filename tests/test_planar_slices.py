@@ -99,8 +99,9 @@ def assert_distinct(grasps):
 def small_config(**kw):
     # the kernel tests search the camera view with the paper's approach u (the reference
     # works in the camera frame); the top view and vertical approach are tested below
+    # at the paper's four angles (the default has eight since session 7)
     base = dict(band=24, planar_per_angle=48, num_samples=96, nms_pool=32, num_grasps=8,
-                view="camera", approach="contacts", downsample=1)
+                view="camera", approach="contacts", downsample=1, angles=(0.0, 45.0, 90.0, 135.0))
     base.update(kw)
     return ps.PlanarSlicesConfig(**base)
 
@@ -753,8 +754,7 @@ def test_shortfall_discount_matches_reference_jit_vmap():
     with ``shortfall_scale: 0`` the same pairs keep their undiscounted J_G."""
     neighbour = (-0.055 * np.sin(0.3), 0.055 * np.cos(0.3), 0.02, 0.05, 0.04, 0.3)
     depth = jnp.asarray(box_depth(CAM, [BOX, neighbour]))
-    cfg = small_config()
-    assert cfg.shortfall_scale > 0
+    cfg = small_config(shortfall_scale=0.01)
     one = jax.jit(lambda d, k: _pairs_of(d, k, cfg))
     many = jax.jit(jax.vmap(lambda d, k: _pairs_of(d, k, cfg), in_axes=(None, 0)))
     keys = jax.random.split(jax.random.key(3), 2)

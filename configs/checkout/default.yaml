@@ -87,7 +87,7 @@ planner_settings:
     wrap_fraction: 0.0      # planner default 0.5 since issue 13; off as Tables II/III were measured
     wrap_margin: 0.02       # planner default 0.005: lying bottles were gripped above their widest point (dev seeds 7, 11)
     min_enclosed: 0.015     # planner default 0.005: grasps holding a bottle's top 5 mm lifted nothing (dev seeds 7, 11)
-    shortfall_scale: 0.0    # planner default 0.01 since session 7; off as Tables II/III were measured
+    shortfall_scale: 0.0    # session 7 (off in the planner too), as Tables II/III were measured
     overwidth_scale: 0.0
     surrogate_temperature: 0.1
   params:

@@ -56,7 +56,7 @@ config:
   wrap_fraction: 0.5       # placement wrap: tips at least half-way from the top to the support beside the object (a lying cylinder's axis; 0 = off)
   wrap_margin: 0.005       # placement wrap: fingertips this far below the widest point seen from above
   min_enclosed: 0.005      # a grasp must enclose at least this much of the object (tip - top)
-  shortfall_scale: 0.01    # J_G / (1 + shortfall / this): fingertips stopped above their target by the object's own flank, a handle or the palm (our addition, session 7; 0 = off)
+  shortfall_scale: 0.0     # J_G / (1 + shortfall / this): fingertips stopped above their target by the object's own flank, a handle or the palm (our addition, session 7; 0 = off; 0.01: +1 cup, -2 domes of 16 on dev seeds 7 and 99)
   overwidth_scale: 0.0     # J_G / (1 + overwidth / this), overwidth = spread + 2 width_margin - s_max (our addition, session 7; 0 = off)
   surrogate_temperature: 0.1
 params:

@@ -78,6 +78,20 @@ Reconstructions (the paper gives the quantities in words and figures only):
   widest point seen from above), capped so that the palm (delta_max behind the tips) stays
   above the top. It takes a lying cylinder whose contacts are at its silhouette below its
   axis; where the contacts sit on the upper chord (large lying cylinders) the tips stay above.
+* Shortfall (``shortfall_scale``, built in session 7, off by default: on the development
+  seeds 7 and 99 a 1 cm scale lifted one more cup and two fewer domes, 16 trials each): J_G
+  is divided by
+  1 + shortfall / shortfall_scale, where the shortfall is how far the fingertips stop above
+  their target (the wrap target, at most the support seen beside the pair less
+  floor_margin) because the object's own flank, a mug's handle, a neighbour or the palm cap
+  holds them up. The paper's J_G scores the profile between the contacts only; the fingers'
+  depth decides whether a lying mug or cup is held below its axis or dropped.
+  ``overwidth_scale`` (off by default) likewise discounts pairs whose spread plus the width
+  margins exceeds s_max (measured no better on dev seed 99).
+* Search angles: eight (22.5-degree steps) by default since session 7 instead of the
+  paper's four, so that a lying cylinder is cut within 11 degrees of its cross-section (an
+  oblique chord is 1 / cos of the angle longer than the diameter, and near s_max only chords
+  above the axis fit).
 * Position (``placement="enclose"``): the paper's grasp-depth is "the length of
   the portion of the object that the gripper would grab along the grasp orientation", so the
   fingers must enclose about delta_des of the object below its top, not end at the measured

@@ -67,7 +67,11 @@ class PlanarSlicesConfig:
     """Static settings of the planar-slices planner (hashable; lengths in metres).
 
     Attributes:
-      angles: search angles in degrees (the paper: 0, 45, 90, 135).
+      angles: search angles in degrees (the paper: 0, 45, 90, 135; default eight, 22.5
+        degree steps, since session 7: a lying mug or cup between two 45-degree slices was cut
+        along an oblique chord up to 8 % longer than its diameter, which for diameters near
+        s_max left only chords above the axis; on dev seed 99 lying mugs and cups 7 -> 10 of
+        16 lifted. The checkout robot had adopted the same eight angles in session 6).
       view: ``"top"`` (default) searches a virtual top-down orthographic depth map of the
         scene (the world points binned on a ``grid_size``^2 grid of ``grid_resolution`` metres
         per cell around their centroid, height = highest point per cell; world +z must be the
@@ -175,6 +179,16 @@ class PlanarSlicesConfig:
       palm_margin: the palm (delta_max behind the fingertips) stays this far above the
         object's top between the contacts: tip <= top + delta_max - palm_margin.
       min_enclosed: smallest enclosed length ``tip - top`` of a valid grasp.
+      shortfall_scale: J_G is divided by ``1 + shortfall / shortfall_scale`` (0 = off, the
+        default; our addition, session 7; 0.01 measured +1 cup and -2 domes of 16 on the
+        development seeds): the shortfall is how far the fingertips stop above their
+        target, min(want, support beside the pair - floor_margin), because the object's own
+        flank (a chord too wide to go round), a mug's handle, a neighbour or the palm cap
+        holds them up (``pairs._enclose_depth``). Such grasps held lying mugs and cups above
+        their axis and dropped them; the paper's J_G does not see the fingers' depth.
+      overwidth_scale: J_G is divided by ``1 + overwidth / overwidth_scale`` (0 = off, the
+        default; our addition), overwidth = spread + 2 width_margin - s_max: the object
+        fills the opening and a finger may land on it.
       surrogate_temperature: softmax temperature of :func:`surrogate_score`.
     """
 
@@ -230,7 +244,7 @@ class PlanarSlicesConfig:
     wrap_fraction: float = 0.5
     palm_margin: float = 0.005
     min_enclosed: float = 0.005
-    shortfall_scale: float = 0.01
+    shortfall_scale: float = 0.0
     overwidth_scale: float = 0.0
     surrogate_temperature: float = 0.1
 
