@@ -20,10 +20,14 @@ def least_squares_plane(points, mask):
 
 def fit_plane(points, valid, triples, *, inlier_threshold, refine_iterations,
               viewpoint=None, up_hint=(0.0, 0.0, 1.0), min_inlier_fraction=0.0,
-              min_inliers=3):
-    """(normal, offset, inliers, inlier_fraction, found) by RANSAC over the given triples."""
+              min_inliers=3, score_stride=1):
+    """(normal, offset, inliers, inlier_fraction, found) by RANSAC over the given triples.
+
+    The hypotheses are scored on every ``score_stride``-th point; everything after the
+    choice of the best one uses every point."""
     valid = np.asarray(valid, bool)
     pts = np.where(valid[:, None], np.asarray(points, np.float64), 0.0)
+    score_pts, score_valid = pts[::score_stride], valid[::score_stride]
     best, best_count = (np.zeros(3), 0.0), -1
     for tri in np.asarray(triples):
         a, b, c = pts[tri]
@@ -32,7 +36,8 @@ def fit_plane(points, valid, triples, *, inlier_threshold, refine_iterations,
             n, count = np.zeros(3), 0
         else:
             n = n / np.linalg.norm(n)
-            count = int(np.sum((np.abs(pts @ n - n @ a) < inlier_threshold) & valid))
+            count = int(np.sum((np.abs(score_pts @ n - n @ a) < inlier_threshold)
+                               & score_valid))
         if count > best_count:
             best, best_count = (n, float(n @ a)), count
     n, h = best

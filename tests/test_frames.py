@@ -27,6 +27,7 @@ from jaxgrasp.perception import (
     ransac_samples,
     transform_grasps,
 )
+from jaxgrasp.perception.plane import score_stride
 from jaxgrasp.planners import plan_from_depth
 from jaxgrasp.planners.templates import library as tl
 from jaxgrasp.scene.build import build_model
@@ -83,6 +84,50 @@ def test_fit_plane_matches_reference_under_jit(refine):
     assert float(plane.offset) < 0
     true = -np.array([0.1, -0.2, 1.0]) / np.linalg.norm([0.1, -0.2, 1.0])
     assert float(np.dot(np.asarray(plane.normal), true)) > 0.999
+
+
+@pytest.mark.parametrize("score_points", [140, 60])
+def test_strided_scoring_matches_reference_under_jit_and_vmap(score_points):
+    """``score_points``: the hypotheses are scored on a fixed stride (3 and 7 of 420 points
+    here), the winner refitted on every point, as in the NumPy reference."""
+    rng = np.random.default_rng(5)
+    clouds = [_plane_cloud(rng, nrm, off) for nrm, off in
+              (([0.1, -0.2, 1.0], 0.4), ([0.3, 0, 1.0], 0.5), ([0, 0.2, -1.0], 0.6))]
+    pts = np.stack([c[0] for c in clouds])
+    valid = np.stack([c[1] for c in clouds])
+    pts[~valid] = np.nan
+    keys = jax.random.split(jax.random.key(11), 3)
+    stride = score_stride(pts.shape[1], score_points)
+    assert stride == -(-420 // score_points) > 1
+
+    def one(k, p, v):
+        return fit_plane(k, p, v, num_iterations=24, inlier_threshold=0.005,
+                         viewpoint=jnp.zeros(3), min_inlier_fraction=0.3,
+                         score_points=score_points)
+
+    batched, batched_inl = jax.jit(jax.vmap(one))(keys, jnp.asarray(pts), jnp.asarray(valid))
+    for i in range(3):
+        single, single_inl = jax.jit(one)(keys[i], jnp.asarray(pts[i]), jnp.asarray(valid[i]))
+        np.testing.assert_allclose(np.asarray(batched.normal[i]), np.asarray(single.normal),
+                                   atol=1e-5)
+        np.testing.assert_array_equal(np.asarray(batched_inl[i]), np.asarray(single_inl))
+        triples = np.asarray(ransac_samples(keys[i], jnp.asarray(valid[i]), iterations=24))
+        n, h, inl, frac, found = ref.fit_plane(pts[i], valid[i], triples,
+                                               inlier_threshold=0.005, refine_iterations=2,
+                                               viewpoint=np.zeros(3), min_inlier_fraction=0.3,
+                                               score_stride=stride)
+        np.testing.assert_allclose(np.asarray(single.normal), n, atol=1e-4)
+        assert float(single.offset) == pytest.approx(h, abs=1e-4)
+        assert abs(int(np.asarray(single_inl).sum()) - int(inl.sum())) <= 1
+        assert bool(single.found) and found
+        # on a clean plane the strided scoring ends at the plane of the full scoring
+        full, _ = jax.jit(lambda k, p, v: fit_plane(
+            k, p, v, num_iterations=24, inlier_threshold=0.005, viewpoint=jnp.zeros(3)))(
+            keys[i], jnp.asarray(pts[i]), jnp.asarray(valid[i]))
+        np.testing.assert_allclose(np.asarray(single.normal), np.asarray(full.normal),
+                                   atol=1e-4)
+    with pytest.raises(ValueError, match="score_points"):
+        score_stride(420, 0)
 
 
 def test_fit_plane_vmap_equals_loop_and_rejects_clutter():

@@ -109,7 +109,8 @@ def test_largest_blob_matches_the_jax_rule():
         assert np.array_equal(blob, np.asarray(ref))
     tie = np.zeros((10, 10), bool)
     tie[1:3, 1:3] = tie[6:8, 6:8] = True
-    assert np.array_equal(qp.largest_blob(tie), np.asarray(qt.largest_component(jnp.asarray(tie))[0]))
+    assert np.array_equal(qp.largest_blob(tie),
+                          np.asarray(qt.largest_component(jnp.asarray(tie))[0]))
     assert not qp.largest_blob(np.zeros((5, 5), bool)).any()
 
 
@@ -161,3 +162,95 @@ def test_node_stages_search_as_one_stage(monkeypatch, max_cost, max_nodes):
         assert int(staged[2]["stop_level"]) >= 5
     if max_nodes == 100:
         assert bool(staged[2]["truncated"])
+
+
+def test_largest_blob_box_is_the_box_of_the_largest_blob():
+    rng = np.random.default_rng(9)
+    masks = rng.random((12, 40, 50)) < 0.45
+    masks[3] = False  # no pixel
+    masks[4] = False
+    masks[4, 1:3, 1:3] = masks[4, 6:8, 6:8] = True  # a tie
+    boxes = qp._blob_boxes(masks)  # a batch: the thread pool
+    for mask, box in zip(masks, boxes, strict=True):
+        blob = qp.largest_blob(mask)
+        assert box == qp._largest_blob_box(mask)
+        if not blob.any():
+            assert box is None
+            continue
+        rows, cols = np.nonzero(blob)
+        assert box == (rows.min(), rows.max(), cols.min(), cols.max())
+    blobs = np.stack([qp.largest_blob(m) for m in masks])
+    assert np.array_equal(qp._crop_of_boxes(boxes, 40, 50)[1], qp.crop_window(blobs)[1])
+
+
+def _reference_top_view(depth, fx, fy, cx, cy, pose, table_height, min_height):
+    """NumPy reference of one scene's top view: (mask, (pixel size, mid depth, thickness))."""
+    valid = np.isfinite(depth) & (depth > 0)
+    d = np.where(valid, depth, 0.0).astype(np.float64)
+    rows, cols = np.mgrid[:depth.shape[0], :depth.shape[1]].astype(np.float64)
+    ray = np.stack([(cols - cx) / fx, (rows - cy) / fy, np.ones_like(rows)], -1)
+    z = d * (ray @ np.asarray(pose, np.float64)[2, :3]) + pose[2, 3]
+    table = np.median(z[valid]) if table_height is None else table_height
+    above = valid & (z > table + min_height)
+    top = np.median(d[above]) if above.any() else np.median(d[valid])
+    thick = np.median(z[above] - table) if above.any() else min_height
+    return above, np.array([top / fx, top + 0.5 * thick, thick])
+
+
+@pytest.mark.parametrize("table_height", [None, 0.0])
+def test_device_top_view_matches_reference_under_jit_and_vmap(table_height):
+    """The accelerator path of ``prepare_depth`` (one jitted, vmapped call over the batch)
+    against a NumPy reference, and against the host path scene by scene."""
+    scenes = [_scene([(70, 110, 90, 150)]), _scene([(60, 64, 60, 64), (80, 121, 100, 161)], 0.6),
+              _scene([(10, 30, 10, 30)], 0.45)]
+    depth = np.stack([np.asarray(s.depth) for s in scenes])
+    depth[1, :5] = np.nan  # no reading in the first rows
+    depth[1, 5, :7] = 0.0
+    rng = np.random.default_rng(2)
+    depth[2] += rng.normal(0, 1e-4, depth[2].shape).astype(np.float32)  # sensor noise
+    depth[2, 100:104, 100:104] = 0.0
+    cams = [s.camera for s in scenes]
+    intr = [np.array([getattr(c, k) for c in cams], np.float32) for k in ("fx", "fy", "cx", "cy")]
+    pose = np.stack([np.asarray(c.world_from_camera, np.float32) for c in cams])
+    th = np.float32(0.0 if table_height is None else table_height)
+    masks, stats = qp._device_top_view(jnp.asarray(depth), *intr, pose, th, np.float32(0.005),
+                                       fixed_table=table_height is not None)
+    flat = lambda a: a  # noqa: E731
+    host_masks, host_stats = qp._host_top_view(
+        depth, dict(zip(("fx", "fy", "cx", "cy"), intr, strict=True)), pose, flat,
+        table_height=table_height, min_height=0.005)
+    np.testing.assert_array_equal(np.asarray(masks), host_masks)
+    np.testing.assert_allclose(np.asarray(stats), host_stats, rtol=1e-6)
+    for i in range(3):
+        ref_mask, ref_stats = _reference_top_view(depth[i], *(x[i] for x in intr), pose[i],
+                                                  table_height, 0.005)
+        np.testing.assert_array_equal(np.asarray(masks[i]), ref_mask)
+        np.testing.assert_allclose(np.asarray(stats[i]), ref_stats, rtol=1e-5)
+        one_mask, one_stats = qp._device_top_view(
+            jnp.asarray(depth[i:i + 1]), *(x[i:i + 1] for x in intr), pose[i:i + 1], th,
+            np.float32(0.005), fixed_table=table_height is not None)
+        np.testing.assert_array_equal(np.asarray(one_mask[0]), np.asarray(masks[i]))
+        np.testing.assert_array_equal(np.asarray(one_stats[0]), np.asarray(stats[i]))
+    assert np.asarray(masks).sum(axis=(1, 2)).min() > 0
+
+
+@pytest.mark.parametrize("pose_known", [True, False])
+def test_prepare_device_path_gives_the_host_inputs(monkeypatch, pose_known):
+    """``prepare_depth`` of a batch held by an accelerator (forced here on the CPU) gives
+    the inputs of the NumPy path: the same crops and origins, stats within float32
+    rounding."""
+    planner = qt.make_quadtree(CFG)
+    scenes = [_scene([(70, 110, 90, 150)]), _scene([(60, 64, 60, 64), (80, 120, 100, 160)], 0.6)]
+    camera = jax.tree.map(lambda *x: np.stack(x), *[s.camera for s in scenes])
+    camera = dataclasses.replace(camera, pose_known=pose_known)
+    host = DepthBatch(depth=np.stack([np.asarray(s.depth) for s in scenes]), camera=camera)
+    want = planner.prepare(host, gripper=pr2_gripper())
+    monkeypatch.setattr(qp, "_on_accelerator", lambda x: isinstance(x, jax.Array))
+    got = planner.prepare(dataclasses.replace(host, depth=jnp.asarray(host.depth)),
+                          gripper=pr2_gripper())
+    for name in ("image", "origin", "depth_reason", "plane_found"):
+        np.testing.assert_array_equal(np.asarray(getattr(got, name)),
+                                      np.asarray(getattr(want, name)))
+    for name in ("pixel_size", "mid_depth", "thickness", "world_from_camera"):
+        np.testing.assert_allclose(np.asarray(getattr(got, name)),
+                                   np.asarray(getattr(want, name)), rtol=1e-6, atol=1e-7)

@@ -7,8 +7,14 @@ planning frame built when no camera pose is given) goes through :func:`fit_plane
    (:func:`ransac_samples`: one uniform number per draw, located among the valid points by a
    cumulative-sum search, O(N + I log N));
 2. each triple's plane scores its inliers (distance < ``inlier_threshold``; collinear triples
-   score 0), one pass over the points per hypothesis (``lax.map``), the best one wins;
-3. ``refine_iterations`` rounds of: least-squares plane through the inliers
+   score 0) among the scoring points, the best one wins (the first on a tie). The scoring
+   points are every point, or with ``score_points`` a fixed stride of about that many
+   (every ``ceil(N / score_points)``-th point of the flat order: a regular grid of a depth
+   image; the hypotheses are still drawn among all valid points). Scoring is one
+   ``[S, I]`` product when it is small (``_SCORE_PRODUCT_MAX`` entries), else one pass per
+   hypothesis (``lax.map``);
+3. on every point: the winner's inliers, then ``refine_iterations`` rounds of:
+   least-squares plane through the inliers
    (:func:`least_squares_plane`, smallest eigenvector of their covariance), inliers again;
    then a last least-squares fit on the final inliers;
 4. the normal is oriented towards ``viewpoint`` (a point on the positive side, the camera
@@ -29,7 +35,11 @@ from jaxgrasp.geometry import safe_normalize
 from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import pytree_dataclass
 
-__all__ = ["Plane", "fit_plane", "least_squares_plane", "ransac_samples"]
+__all__ = ["Plane", "fit_plane", "least_squares_plane", "ransac_samples", "score_stride"]
+
+# largest [scoring points, hypotheses] product computed at once (16 MiB of float32); larger
+# scorings go one hypothesis at a time
+_SCORE_PRODUCT_MAX = 1 << 22
 
 
 @pytree_dataclass
@@ -83,6 +93,16 @@ def ransac_samples(key: Array, valid: Bool[Array, " N"], *, iterations: int) -> 
     return jnp.clip(idx, 0, valid.shape[0] - 1)
 
 
+def score_stride(num_points: int, score_points: int | None) -> int:
+    """The stride of the RANSAC scoring points: ``ceil(num_points / score_points)`` (1 for
+    ``None``, every point)."""
+    if score_points is None:
+        return 1
+    if score_points < 1:
+        raise ValueError(f"score_points must be >= 1 or None, got {score_points!r}")
+    return max(1, -(-num_points // score_points))
+
+
 def fit_plane(
     key: Array,
     points: Float[Array, "N 3"],
@@ -95,6 +115,7 @@ def fit_plane(
     up_hint: Float[Array, " 3"] | None = None,
     min_inlier_fraction: float = 0.0,
     min_inliers: int = 3,
+    score_points: int | None = None,
 ) -> tuple[Plane, Bool[Array, " N"]]:
     """Dominant plane of one cloud by fixed-iteration RANSAC plus least-squares refits.
 
@@ -110,6 +131,9 @@ def fit_plane(
         given (default +z).
       min_inlier_fraction: ``found`` needs at least this fraction of the valid points.
       min_inliers: ``found`` needs at least this many inliers.
+      score_points: about how many points score the hypotheses (static; a fixed stride,
+        :func:`score_stride`); None: every point. The winner's inliers and the refits
+        always use every point.
     Returns:
       (:class:`Plane` with unit normal, inlier mask ``[N]``).
     """
@@ -120,12 +144,22 @@ def fit_plane(
     normals = safe_normalize(jnp.cross(b - a, c - a))
     offsets = jnp.sum(normals * a, -1)
 
-    def count(plane):
-        """Inliers of one hypothesis (one fused pass over the points)."""
-        n, o = plane
-        return jnp.sum((jnp.abs(pts @ n - o) < inlier_threshold) & valid)
+    stride = score_stride(pts.shape[0], score_points)
+    score_pts, score_valid = pts[::stride], valid[::stride]
 
-    counts = jax.lax.map(count, (normals, offsets)) * (jnp.sum(normals * normals, -1) > 0.5)
+    def count(plane):
+        """Inliers of one hypothesis (one fused pass over the scoring points)."""
+        n, o = plane
+        return jnp.sum((jnp.abs(score_pts @ n - o) < inlier_threshold) & score_valid)
+
+    if score_pts.shape[0] * num_iterations <= _SCORE_PRODUCT_MAX:
+        # full float32 precision: a GPU's default (TF32) would move the distances by ~1 mm
+        dist = jnp.matmul(score_pts, normals.T, precision=jax.lax.Precision.HIGHEST)
+        near = jnp.abs(dist - offsets[None, :]) < inlier_threshold
+        counts = jnp.sum(near & score_valid[:, None], 0)
+    else:
+        counts = jax.lax.map(count, (normals, offsets))
+    counts = counts * (jnp.sum(normals * normals, -1) > 0.5)
     best = jnp.argmax(counts)
     inliers = valid & (jnp.abs(pts @ normals[best] - offsets[best]) < inlier_threshold)
     for _ in range(refine_iterations):

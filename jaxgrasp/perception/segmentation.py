@@ -6,7 +6,10 @@ subtracts points that are close to it", then clusters the rest. Here:
 - :func:`fit_plane_ransac`: the one support-plane RANSAC
   (:func:`jaxgrasp.perception.plane.fit_plane`: fixed iterations, explicit key,
   least-squares refits on the inliers) with seed 004's defaults, oriented towards the
-  viewpoint.
+  viewpoint. The hypotheses are scored on a fixed stride of about
+  :data:`RANSAC_SCORE_POINTS` points (an engineering choice, not the paper's: scoring 128
+  hypotheses over every pixel of a 640x480 image was most of the template planner's CPU
+  time); the winner's inliers and the least-squares refits use every point.
 - :func:`object_mask`: points above the plane by more than ``min_height``.
 - :func:`cluster_points`: label propagation over a radius graph on a padded subsample
   (``lax.while_loop`` to convergence, bounded by ``max_steps``), clusters ranked by size.
@@ -32,7 +35,16 @@ __all__ = [
     "refine_plane",
     "segment_scene",
     "subsample",
+    "RANSAC_SCORE_POINTS",
 ]
+
+# About this many points score the RANSAC hypotheses (a fixed stride over the cloud; see
+# jaxgrasp.perception.plane.score_stride): 16384 of 307,200 pixels at 640x480 (stride 19),
+# every point of a cloud of at most 16384 (160x120). The stride only estimates each
+# hypothesis' inlier count; the winner is refitted on every point, so the table plane is the
+# full scoring's whenever both pick a hypothesis on the table (tests/test_segmentation.py,
+# tests/test_templates_speed.py).
+RANSAC_SCORE_POINTS = 16384
 
 
 @pytree_dataclass
@@ -80,6 +92,7 @@ def fit_plane_ransac(
     num_iterations: int = 128,
     inlier_threshold: float = 0.008,
     refine_iterations: int = 2,
+    score_points: int | None = RANSAC_SCORE_POINTS,
 ) -> tuple[Plane, Bool[Array, " N"]]:
     """The table plane: :func:`jaxgrasp.perception.plane.fit_plane` with seed 004's defaults.
 
@@ -87,13 +100,15 @@ def fit_plane_ransac(
       key: PRNG key for the hypotheses.
       points: ``[N, 3]`` points; valid: ``[N]`` mask.
       up_hint: ``[3]`` a point on the positive side (the viewpoint).
-      num_iterations, inlier_threshold, refine_iterations: as in ``fit_plane``.
+      num_iterations, inlier_threshold, refine_iterations, score_points: as in
+        ``fit_plane`` (``score_points``: :data:`RANSAC_SCORE_POINTS`; None scores on every
+        point).
     Returns:
       (plane, inliers ``[N]``).
     """
     return fit_plane(key, points, valid, num_iterations=num_iterations,
                      inlier_threshold=inlier_threshold, refine_iterations=refine_iterations,
-                     viewpoint=up_hint)
+                     viewpoint=up_hint, score_points=score_points)
 
 
 def object_mask(
@@ -191,6 +206,7 @@ def segment_scene(
     min_height: float = 0.008,
     cluster_radius: float = 0.015,
     min_cluster_size: int = 20,
+    ransac_score_points: int | None = RANSAC_SCORE_POINTS,
 ) -> Segmentation:
     """Table plane, object points (subsampled to ``num_points``) and their clusters.
 
@@ -200,13 +216,15 @@ def segment_scene(
       viewpoint: ``[3]`` camera centre in the world.
       num_points: M, size of the padded object subsample (static).
       max_clusters: K (static).
+      ransac_score_points: points scoring the RANSAC hypotheses (static; see
+        :func:`fit_plane_ransac`).
     Returns:
       :class:`Segmentation`.
     """
     k_plane, k_sub = jax.random.split(key)
     table, inliers = fit_plane_ransac(
         k_plane, points, valid, up_hint=viewpoint, num_iterations=ransac_iterations,
-        inlier_threshold=inlier_threshold,
+        inlier_threshold=inlier_threshold, score_points=ransac_score_points,
     )
     objects = object_mask(points, valid, table, min_height=min_height) & ~inliers
     idx, ok = subsample(k_sub, objects, num_points)

@@ -9,7 +9,9 @@ inputs, so new camera distances and new parallel-jaw grippers reuse the compiled
 
 from __future__ import annotations
 
+import concurrent.futures
 import functools
+import os
 from typing import Any
 
 import cv2
@@ -233,27 +235,53 @@ def crop_window(masks: np.ndarray) -> tuple[tuple[int, int], np.ndarray]:
     ``CROP_MARGIN`` pixels around, or the crop edge is the image's)."""
     n, height, width = masks.shape
     rows_any, cols_any = masks.any(2), masks.any(1)  # [n, H], [n, W]
-    extent = 1
-    bounds = []
+    boxes = []
     for r_any, c_any in zip(rows_any, cols_any, strict=True):
         if not r_any.any():
-            bounds.append(None)
+            boxes.append(None)
             continue
         r = np.flatnonzero(r_any)[[0, -1]]
         c = np.flatnonzero(c_any)[[0, -1]]
-        bounds.append((r, c))
-        extent = max(extent, int(r[1] - r[0]) + 1, int(c[1] - c[0]) + 1)
+        boxes.append((int(r[0]), int(r[1]), int(c[0]), int(c[1])))
+    return _crop_of_boxes(boxes, height, width)
+
+
+def _crop_of_boxes(boxes: list[tuple[int, int, int, int] | None], height: int, width: int
+                   ) -> tuple[tuple[int, int], np.ndarray]:
+    """:func:`crop_window` from each scene's box (first row, last row, first column, last
+    column; None for no pixel)."""
+    extent = 1
+    for b in boxes:
+        if b is not None:
+            extent = max(extent, b[1] - b[0] + 1, b[3] - b[2] + 1)
     need = extent + 2 * CROP_MARGIN
     side = next((s for s in CROP_SIZES if s >= need), None)
     crop_h, crop_w = (height, width) if side is None else (min(side, height), min(side, width))
-    origins = np.zeros((n, 2), np.int32)
-    for i, b in enumerate(bounds):
+    origins = np.zeros((len(boxes), 2), np.int32)
+    for i, b in enumerate(boxes):
         if b is None:
             continue
-        for axis, (lo, hi), size, full in ((0, b[0], crop_h, height), (1, b[1], crop_w, width)):
-            slack = size - (int(hi - lo) + 1 + 2 * CROP_MARGIN)
-            origins[i, axis] = min(max(int(lo) - CROP_MARGIN - slack // 2, 0), full - size)
+        for axis, lo, hi, size, full in ((0, b[0], b[1], crop_h, height),
+                                         (1, b[2], b[3], crop_w, width)):
+            slack = size - (hi - lo + 1 + 2 * CROP_MARGIN)
+            origins[i, axis] = min(max(lo - CROP_MARGIN - slack // 2, 0), full - size)
     return (crop_h, crop_w), origins
+
+
+def _largest_label(mask: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """(label of the largest 8-connected component or 0 for none, OpenCV labels, stats)
+    with the tie rule of :func:`largest_blob`."""
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(
+        mask.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
+    if count <= 1:
+        return 0, labels, stats
+    area = stats[1:, cv2.CC_STAT_AREA]
+    tied = np.flatnonzero(area == area.max()) + 1
+    if len(tied) > 1:  # the component whose last pixel (row-major) comes first
+        flat = labels.reshape(-1)
+        last = [int(np.flatnonzero(flat == label)[-1]) for label in tied]
+        tied = tied[[int(np.argmin(last))]]
+    return int(tied[0]), labels, stats
 
 
 def largest_blob(mask: np.ndarray) -> np.ndarray:
@@ -263,17 +291,74 @@ def largest_blob(mask: np.ndarray) -> np.ndarray:
     between components of equal area go to the one whose largest row-major pixel index is
     smallest. An empty mask gives an empty mask.
     """
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(
-        mask.view(np.uint8), connectivity=8, ltype=cv2.CV_32S)
-    if count <= 1:
-        return np.zeros_like(mask)
-    area = stats[1:, cv2.CC_STAT_AREA]
-    tied = np.flatnonzero(area == area.max()) + 1
-    if len(tied) > 1:  # the component whose last pixel (row-major) comes first
-        flat = labels.reshape(-1)
-        last = [int(np.flatnonzero(flat == label)[-1]) for label in tied]
-        tied = tied[[int(np.argmin(last))]]
-    return labels == tied[0]
+    label, labels, _ = _largest_label(mask)
+    return np.zeros_like(mask) if label == 0 else labels == label
+
+
+def _largest_blob_box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
+    """The box (first row, last row, first column, last column) of :func:`largest_blob`
+    from OpenCV's component statistics (no mask built), None for an empty mask."""
+    label, _, stats = _largest_label(mask)
+    if label == 0:
+        return None
+    top, left = int(stats[label, cv2.CC_STAT_TOP]), int(stats[label, cv2.CC_STAT_LEFT])
+    return (top, top + int(stats[label, cv2.CC_STAT_HEIGHT]) - 1, left,
+            left + int(stats[label, cv2.CC_STAT_WIDTH]) - 1)
+
+
+def _blob_boxes(masks: np.ndarray) -> list[tuple[int, int, int, int] | None]:
+    """:func:`_largest_blob_box` of each mask ``[n, H, W]``; a batch is spread over a thread
+    pool (OpenCV releases the GIL), one scene alone runs inline."""
+    if len(masks) == 1:
+        return [_largest_blob_box(masks[0])]
+    return list(_blob_pool().map(_largest_blob_box, masks))
+
+
+@functools.cache
+def _blob_pool() -> concurrent.futures.ThreadPoolExecutor:
+    """The thread pool of :func:`_blob_boxes` (one thread per core, made once)."""
+    return concurrent.futures.ThreadPoolExecutor(max_workers=max(1, os.cpu_count() or 1))
+
+
+def _masked_median(values: Array, mask: Array, default: Array) -> Array:
+    """``np.median(values[mask])`` of one image (the mean of the two middle values for an
+    even count, in the values' dtype), ``default`` where ``mask`` holds nothing."""
+    count = jnp.sum(mask)
+    ordered = jnp.sort(jnp.where(mask, values, jnp.inf).reshape(-1))
+    low = ordered[jnp.maximum((count - 1) // 2, 0)]
+    high = ordered[jnp.maximum(count // 2, 0)]
+    return jnp.where(count > 0, (low + high) * 0.5, default)
+
+
+@functools.partial(jax.jit, static_argnames=("fixed_table",))
+def _device_top_view(depth, fx, fy, cx, cy, pose, table_height, min_height, *,
+                     fixed_table: bool):
+    """The top view of :func:`prepare_depth` on the depth's device, every scene at once:
+    masks ``[n, H, W]`` bool and stats ``[n, 3]`` (pixel size, mid depth, thickness) from
+    depth ``[n, H, W]``, intrinsics ``[n]`` and poses ``[n, 4, 4]`` (the host loop's rule,
+    with sorts for the medians)."""
+    height, width = depth.shape[-2:]
+    rows = jnp.arange(height, dtype=jnp.float32)[:, None]
+    cols = jnp.arange(width, dtype=jnp.float32)[None, :]
+
+    def one(d, fx, fy, cx, cy, p):
+        valid = jnp.isfinite(d) & (d > 0)
+        d = jnp.where(valid, d, 0.0)
+        r = p[2]
+        z = d * (r[0] * (cols - cx) / fx + r[1] * (rows - cy) / fy + r[2]) + r[3]
+        table = table_height if fixed_table else _masked_median(z, valid, jnp.float32(0.0))
+        above = valid & (z > table + min_height)
+        some = jnp.any(above)
+        top_depth = _masked_median(d, jnp.where(some, above, valid), jnp.float32(1.0))
+        thickness = jnp.where(some, _masked_median(z - table, above, min_height), min_height)
+        return above, jnp.stack([top_depth / fx, top_depth + 0.5 * thickness, thickness])
+
+    return jax.vmap(one)(depth, fx, fy, cx, cy, pose)
+
+
+def _on_accelerator(x: Any) -> bool:
+    """Whether ``x`` is a ``jax.Array`` held by accelerators only (a GPU's depth batch)."""
+    return isinstance(x, jax.Array) and all(d.platform != "cpu" for d in x.devices())
 
 
 @functools.cache
@@ -286,60 +371,20 @@ def _median(values: np.ndarray, default: float) -> float:
     return float(np.median(values)) if values.size else default
 
 
-def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None = None,
-                  min_height: float = 0.005) -> DepthInputs:
-    """The one host-side step of the depth planner: validation, support frame, top view.
-
-    Assumes the camera looks straight down on the table (optical axis ~ world -z), so the
-    depth image is an orthographic-enough top view of prismatic parts. Per scene: with a pose
-    (``camera.pose_known``) the world is the caller's; without, the support plane is found
-    (:func:`jaxgrasp.perception.frames.estimate_support_frame`, a fixed key: the planner is
-    deterministic) and plays the world. The table height is the median world z of the valid
-    pixels (or ``table_height``); the binary image is the pixels more than ``min_height``
-    above it; the pixel size is the median object depth over fx (an array: no recompile),
-    the thickness the median height of the object pixels.
-
-    Raises:
-      TypeError / ValueError naming ``batch`` (the shared depth rule of
-      :mod:`jaxgrasp.perception.validate`: inf, negative, not-metres depth, bad camera) or
-      ``gripper`` (not a parallel jaw).
-    """
-    if not isinstance(batch, DepthBatch):
-        raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
-    if batch.depth.ndim < 2 or batch.depth.size == 0:
-        raise ValueError(f"batch.depth must be [*batch, H, W] and non-empty, got "
-                         f"{batch.depth.shape}")
-    if not min_height >= 0:
-        raise ValueError(f"min_height must be >= 0, got {min_height!r}")
-    reason = check_depth_batch(batch)  # the shared rule: raises, or NONE / EMPTY_DEPTH
-    depth = np.asarray(batch.depth, np.float32)
-    batch_shape = depth.shape[:-2]
-    height, width = depth.shape[-2:]
-    cam = batch.camera
-    intr = {k: np.broadcast_to(np.asarray(getattr(cam, k), np.float32), batch_shape)
-            for k in ("fx", "fy", "cx", "cy")}
-    if cam.pose_known:
-        pose = np.broadcast_to(np.asarray(cam.world_from_camera, np.float32),
-                               (*batch_shape, 4, 4))
-        found = np.ones(batch_shape, bool)
-        normal = np.zeros((*batch_shape, 3), np.float32)
-        offset = fraction = np.zeros(batch_shape, np.float32)
-    else:
-        frame = estimate_support_frame(_frame_key(), jax.device_put(depth), cam)
-        pose = np.asarray(frame.world_from_camera, np.float32)
-        found = np.asarray(frame.plane.found, bool)
-        normal, offset, fraction = (np.asarray(a, np.float32) for a in (
-            frame.plane.normal, frame.plane.offset, frame.plane.inlier_fraction))
+def _host_top_view(depth: np.ndarray, intr: dict[str, np.ndarray], pose: np.ndarray, flat,
+                   *, table_height: float | None, min_height: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The top view of :func:`prepare_depth` in NumPy, scene by scene: masks ``[n, H, W]``
+    bool and stats ``[n, 3]`` float32 (pixel size, mid depth, thickness)."""
+    n, height, width = depth.shape
     valid = np.isfinite(depth) & (depth > 0)
     d = np.where(valid, depth, 0.0)
     rows = np.arange(height, dtype=np.float32)[:, None]
     cols = np.arange(width, dtype=np.float32)[None, :]
-    flat = lambda a: a.reshape(-1, *a.shape[len(batch_shape):])  # noqa: E731
-    n = int(np.prod(batch_shape))
     masks = np.zeros((n, height, width), bool)
     stats = np.zeros((n, 3), np.float32)  # pixel size, mid depth, thickness
     for i, (di, vi, pi, fx, fy, cx, cy) in enumerate(zip(
-            flat(d), flat(valid), flat(pose), *(flat(intr[k]) for k in ("fx", "fy", "cx", "cy")),
+            d, valid, flat(pose), *(flat(intr[k]) for k in ("fx", "fy", "cx", "cy")),
             strict=True)):
         # world z of every pixel: the third row of the pose applied to the camera point
         r = pi[2]
@@ -355,7 +400,76 @@ def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None
             thickness = min_height
         masks[i] = above
         stats[i] = (top_depth / float(fx), top_depth + 0.5 * thickness, thickness)
-    (crop_h, crop_w), origins = crop_window(np.stack([largest_blob(m) for m in masks]))
+    return masks, stats
+
+
+def prepare_depth(batch: DepthBatch, *, gripper: Any, table_height: float | None = None,
+                  min_height: float = 0.005) -> DepthInputs:
+    """The one host-side step of the depth planner: validation, support frame, top view.
+
+    Assumes the camera looks straight down on the table (optical axis ~ world -z), so the
+    depth image is an orthographic-enough top view of prismatic parts. Per scene: with a pose
+    (``camera.pose_known``) the world is the caller's; without, the support plane is found
+    (:func:`jaxgrasp.perception.frames.estimate_support_frame`, a fixed key: the planner is
+    deterministic) and plays the world. The table height is the median world z of the valid
+    pixels (or ``table_height``); the binary image is the pixels more than ``min_height``
+    above it; the pixel size is the median object depth over fx (an array: no recompile),
+    the thickness the median height of the object pixels. A depth batch held by an
+    accelerator is reduced there in one jitted call over the whole batch
+    (:func:`_device_top_view`: sorts for the medians, fast on a GPU); any other depth in
+    NumPy scene by scene (:func:`_host_top_view`: partitions, faster on a CPU than XLA's
+    sorts); the two agree up to float32 rounding (``tests/test_quadtree_speed.py``). Only
+    the crop is placed on the host: the largest blob's box of every scene (OpenCV, scenes
+    spread over a thread pool), the crop bucket and origins.
+
+    Raises:
+      TypeError / ValueError naming ``batch`` (the shared depth rule of
+      :mod:`jaxgrasp.perception.validate`: inf, negative, not-metres depth, bad camera) or
+      ``gripper`` (not a parallel jaw).
+    """
+    if not isinstance(batch, DepthBatch):
+        raise TypeError(f"batch must be a DepthBatch, got {type(batch).__name__}")
+    if batch.depth.ndim < 2 or batch.depth.size == 0:
+        raise ValueError(f"batch.depth must be [*batch, H, W] and non-empty, got "
+                         f"{batch.depth.shape}")
+    if not min_height >= 0:
+        raise ValueError(f"min_height must be >= 0, got {min_height!r}")
+    reason = check_depth_batch(batch)  # the shared rule: raises, or NONE / EMPTY_DEPTH
+    on_device = _on_accelerator(batch.depth)
+    depth = (jnp.asarray(batch.depth, jnp.float32) if on_device
+             else np.asarray(batch.depth, np.float32))
+    batch_shape = depth.shape[:-2]
+    height, width = depth.shape[-2:]
+    cam = batch.camera
+    intr = {k: np.broadcast_to(np.asarray(getattr(cam, k), np.float32), batch_shape)
+            for k in ("fx", "fy", "cx", "cy")}
+    if cam.pose_known:
+        pose = np.broadcast_to(np.asarray(cam.world_from_camera, np.float32),
+                               (*batch_shape, 4, 4))
+        found = np.ones(batch_shape, bool)
+        normal = np.zeros((*batch_shape, 3), np.float32)
+        offset = fraction = np.zeros(batch_shape, np.float32)
+    else:
+        frame = estimate_support_frame(_frame_key(), jax.device_put(depth), cam)
+        pose, found, normal, offset, fraction = jax.device_get((
+            frame.world_from_camera, frame.plane.found, frame.plane.normal,
+            frame.plane.offset, frame.plane.inlier_fraction))
+        pose, found = np.asarray(pose, np.float32), np.asarray(found, bool)
+        normal, offset, fraction = (np.asarray(a, np.float32) for a in (normal, offset,
+                                                                       fraction))
+    flat = lambda a: a.reshape(-1, *a.shape[len(batch_shape):])  # noqa: E731
+    n = int(np.prod(batch_shape))
+    if on_device:  # one jitted call over the batch; the masks and stats come back once
+        args = jax.device_put((*(flat(intr[k]) for k in ("fx", "fy", "cx", "cy")), flat(pose),
+                               np.float32(0.0 if table_height is None else table_height),
+                               np.float32(min_height)))
+        masks, stats = jax.device_get(_device_top_view(
+            depth.reshape(n, height, width), *args, fixed_table=table_height is not None))
+        masks, stats = np.asarray(masks, bool), np.asarray(stats, np.float32)
+    else:
+        masks, stats = _host_top_view(depth.reshape(n, height, width), intr, pose, flat,
+                                      table_height=table_height, min_height=min_height)
+    (crop_h, crop_w), origins = _crop_of_boxes(_blob_boxes(masks), height, width)
     image = np.stack([m[r:r + crop_h, c:c + crop_w] for m, (r, c) in zip(
         masks, origins, strict=True)]).view(np.uint8) * np.uint8(255)
     unflat = lambda a: a.reshape((*batch_shape, *a.shape[1:]))  # noqa: E731
