@@ -394,10 +394,11 @@ def prepare(
 
     Validates once (the shared depth and camera rule, the gripper kind, the library against
     the gripper's template width); without a camera pose builds the planning frame on the
-    support plane (:func:`~jaxgrasp.perception.frames.support_planning_frame`); then three
-    jitted calls over the whole batch: segmentation of every scene, the convex hull facets
-    of every object (:func:`~jaxgrasp.planners.templates.hull.hull_frames`), and the
-    assembly of the inputs. Between them the two buckets are chosen on the host from two
+    support plane (:func:`~jaxgrasp.perception.frames.support_planning_frame`); three
+    jitted calls over the whole batch: the keys, the support frame and the segmentation of
+    every scene (:func:`_frame_and_segments`), the convex hull facets of every object
+    (:func:`~jaxgrasp.planners.templates.hull.hull_frames`), and the assembly of the
+    inputs. Between them the two buckets are chosen on the host from two
     small reads (the cluster count K and the frame count F, powers of two; see
     :class:`TemplateInputs`; the library size bucket, see :class:`LibraryArrays`). The
     library and gripper arrays are cached NumPy arrays (per library object and per spec).
@@ -441,15 +442,12 @@ def prepare(
         host["frame"] = planning_frame_of_pose(host["pose"], device=False)
     dev = jax.device_put(host)
     depth = dev.get("depth", data.depth)
-    k_frame, keys = _prepare_keys(_default_key() if key is None else key, n=n)
-    if camera.pose_known:
-        world_from_camera, frame = dev["pose"], dev["frame"]
-    else:
-        world_from_camera, frame = support_planning_frame(k_frame, depth, camera)
-    segmented = _segment_scenes(
-        keys, depth, *dev["intrinsics"], world_from_camera, height=int(height),
-        width=int(width), num_points=_SEGMENT_POINTS, max_clusters=config.max_objects,
+    support, segmented = _frame_and_segments(
+        _default_key() if key is None else key, depth, *dev["intrinsics"], dev.get("pose"),
+        batch_shape=batch_shape, height=int(height), width=int(width),
+        num_points=_SEGMENT_POINTS, max_clusters=config.max_objects,
         num_object_points=config.num_object_points)
+    frame = dev["frame"] if camera.pose_known else support
     scene, num_frames = _scene_inputs(segmented, config, dev["tile"])
     scene, shared = _assemble(scene, dev["shared"], num_frames=num_frames,
                               batch_shape=batch_shape)
@@ -464,12 +462,29 @@ def _default_key() -> Array:
     return jax.random.key(_PREPARE_KEY)
 
 
-@functools.partial(jax.jit, static_argnames=("n",))
-def _prepare_keys(key: Array, *, n: int) -> tuple[Array, Array]:
-    """The support-frame key and one segmentation key per scene ``[n]`` (one jitted call;
-    the same keys as ``k_frame, k_seg = split(key)`` then ``split(k_seg, n)``)."""
+@functools.partial(jax.jit, static_argnames=("batch_shape", "height", "width", "num_points",
+                                              "max_clusters", "num_object_points"))
+def _frame_and_segments(key, depth, fx, fy, cx, cy, poses, *, batch_shape, height, width,
+                        num_points, max_clusters, num_object_points):
+    """The first jitted call of :func:`prepare`: the keys (``k_frame, k_seg = split(key)``,
+    one ``split(k_seg, n)`` key per scene), without a pose (``poses`` None) the support
+    plane's planning frame
+    (:func:`~jaxgrasp.perception.frames.support_planning_frame`), and the segmentation of
+    every scene (:func:`_segment_scenes`). Returns (frame or None, segmented)."""
+    n = math.prod(batch_shape)
     k_frame, k_seg = jax.random.split(key)
-    return k_frame, jax.random.split(k_seg, n)
+    keys = jax.random.split(k_seg, n)
+    frame = None
+    if poses is None:
+        shaped = lambda x: jnp.reshape(x, batch_shape)  # noqa: E731
+        camera = Camera(fx=shaped(fx), fy=shaped(fy), cx=shaped(cx), cy=shaped(cy),
+                        world_from_camera=jnp.eye(4, dtype=jnp.float32), height=height,
+                        width=width, pose_known=False)
+        poses, frame = support_planning_frame(k_frame, depth, camera)
+    return frame, _segment_scenes(keys, depth, fx, fy, cx, cy, poses, height=height,
+                                  width=width, num_points=num_points,
+                                  max_clusters=max_clusters,
+                                  num_object_points=num_object_points)
 
 
 @jax.jit
