@@ -3,6 +3,8 @@ the r rotations about each."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
@@ -82,7 +84,8 @@ def candidate_frames(
     return frames.astype(np.float32), valid
 
 
-def frame_from_facet(centre: np.ndarray, normal: np.ndarray) -> np.ndarray:
+def frame_from_facet(centre: np.ndarray | Sequence[float], normal: np.ndarray | Sequence[float]
+                     ) -> np.ndarray:
     """World-from-template ``[4, 4]`` at ``centre`` with z = ``normal`` (rotation 0)."""
     z = np.asarray(normal, np.float64) / np.linalg.norm(normal)
     x = _reference_axis(z)

@@ -10,6 +10,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.grippers import GripperSpec
+from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import pytree_dataclass
 
 __all__ = [
@@ -46,8 +47,8 @@ class Heightmap:
       types: ``[*batch, n*n]`` int32 :class:`TileType`.
     """
 
-    heights: Float[Array, "*batch T"]
-    types: Int[Array, "*batch T"]
+    heights: Float[HostOrDeviceArray, "*batch T"]
+    types: Int[HostOrDeviceArray, "*batch T"]
 
 
 

@@ -35,6 +35,7 @@ from jaxgrasp.planners.templates.frames import rotation_frames
 from jaxgrasp.planners.templates.heightmap import extract_heightmap
 from jaxgrasp.planners.templates.hull import hull_frames
 from jaxgrasp.planners.templates.library import TemplateLibrary, load_library
+from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import (
     Camera,
     DepthBatch,
@@ -79,16 +80,16 @@ class LibraryArrays:
         pool cut to its valid failures and padded to a power of two).
     """
 
-    heights: Float[Array, "*b L T"]
-    types: Int[Array, "*b L T"]
-    envelope: Float[Array, "*b L T"]
-    template_from_grasp: Float[Array, "*b L 4 4"]
-    fingers: Float[Array, "*b L F"]
-    entry_valid: Bool[Array, "*b L"]
-    failure_heights: Float[Array, "*b P T"]
-    failure_types: Int[Array, "*b P T"]
-    failure_entry: Int[Array, "*b P"]
-    failure_valid: Bool[Array, "*b P"]
+    heights: Float[HostOrDeviceArray, "*b L T"]
+    types: Int[HostOrDeviceArray, "*b L T"]
+    envelope: Float[HostOrDeviceArray, "*b L T"]
+    template_from_grasp: Float[HostOrDeviceArray, "*b L 4 4"]
+    fingers: Float[HostOrDeviceArray, "*b L F"]
+    entry_valid: Bool[HostOrDeviceArray, "*b L"]
+    failure_heights: Float[HostOrDeviceArray, "*b P T"]
+    failure_types: Int[HostOrDeviceArray, "*b P T"]
+    failure_entry: Int[HostOrDeviceArray, "*b P"]
+    failure_valid: Bool[HostOrDeviceArray, "*b P"]
 
 
 def _host_library_arrays(library: TemplateLibrary) -> dict[str, np.ndarray]:
