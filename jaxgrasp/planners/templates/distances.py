@@ -73,14 +73,15 @@ def pair_distance(
     return fn(apply_envelope(c, envelope), apply_envelope(l, envelope), params)
 
 
-def _feedback_factor(x: Array, k: Array) -> Array:
+def _feedback_factor(x: Array | float, k: Array | float) -> Array:
     """1 - exp(-k x^2), floored at 1e-4; 1 for x = inf (no failures)."""
     finite = jnp.isfinite(x)
     xs = jnp.where(finite, x, 0.0)
     return jnp.where(finite, jnp.maximum(1.0 - jnp.exp(-k * xs * xs), 1e-4), 1.0)
 
 
-def matching_cost(sigma: Array, beta: Array, gamma: Array, params: TemplateParams) -> Array:
+def matching_cost(sigma: Array | float, beta: Array | float, gamma: Array | float,
+                  params: TemplateParams) -> Array:
     """m = sigma / ([1 - exp(-k1 beta^2)] [1 - exp(-k2 gamma^2)]) (eq. 6)."""
     return sigma / (_feedback_factor(beta, params.k1) * _feedback_factor(gamma, params.k2))
 

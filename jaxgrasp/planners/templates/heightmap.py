@@ -7,11 +7,16 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Bool, Float, Int
 
 from jaxgrasp.grippers import GripperSpec
 from jaxgrasp.types import Array as HostOrDeviceArray
 from jaxgrasp.types import pytree_dataclass
+
+# a size that arrives as a Python float or as a 0-d array (the template width and height
+# range of TemplateInputs are arrays: traced inside plan)
+Scalar = float | np.floating | Float[HostOrDeviceArray, ""]
 
 __all__ = [
     "Heightmap",
@@ -69,7 +74,7 @@ def hand_box(gripper: GripperSpec) -> tuple[tuple[float, float, float], tuple[fl
     return (-hx, -hy, z0), (hx, hy, z1)
 
 
-def tile_centres(num_tiles: int, width: float) -> Float[Array, "T 2"]:
+def tile_centres(num_tiles: int, width: Scalar) -> Float[Array, "T 2"]:
     """(x, y) of every tile centre in the template plane, row-major (row = y)."""
     step = width / num_tiles
     c = (jnp.arange(num_tiles, dtype=jnp.float32) + 0.5) * step - 0.5 * width
@@ -86,7 +91,7 @@ def _scatter_max(index: Array, values: Array, size: int) -> Array:
     return jnp.full((size + 1,), -jnp.inf, values.dtype).at[index].max(values)[:size]
 
 
-def _tile_index(local: Array, num_tiles: int, width: float) -> Array:
+def _tile_index(local: Array, num_tiles: int, width: Scalar) -> Array:
     """Flat tile index of local points (``n*n`` for points outside the grid)."""
     step = width / num_tiles
     col = jnp.floor((local[:, 0] + 0.5 * width) / step).astype(jnp.int32)
@@ -104,8 +109,8 @@ def extract_heightmap(
     table_offset: Float[Array, ""],
     *,
     num_tiles: int,
-    width: float,
-    height_range: tuple[float, float],
+    width: Scalar,
+    height_range: tuple[Scalar, Scalar],
     occlusion_threshold: float = 0.5,
     background_points: Float[Array, "B 3"] | None = None,
     background_valid: Bool[Array, " B"] | None = None,
@@ -194,8 +199,8 @@ def extract_heightmaps(
     table_offset: Float[Array, ""],
     *,
     num_tiles: int,
-    width: float,
-    height_range: tuple[float, float],
+    width: Scalar,
+    height_range: tuple[Scalar, Scalar],
     occlusion_threshold: float = 0.5,
     batch_size: int = 16,
 ) -> Heightmap:
@@ -216,8 +221,8 @@ def hand_envelope(
     box: tuple[tuple[float, float, float], tuple[float, float, float]],
     *,
     num_tiles: int,
-    width: float,
-    height_range: tuple[float, float],
+    width: Scalar,
+    height_range: tuple[Scalar, Scalar],
 ) -> Float[Array, " T"]:
     """Lowest height of the hand box over each tile's line S (``high`` where S misses it).
 

@@ -301,7 +301,8 @@ def _frame_bucket(counts: np.ndarray, num_clusters: int, config: TemplateConfig)
     return min(1 << (most - 1).bit_length(), num_clusters * config.max_facets)
 
 
-def _scene_inputs(segmented, config: TemplateConfig, tile: Array) -> dict[str, Array]:
+def _scene_inputs(segmented, config: TemplateConfig, tile: Array
+                  ) -> tuple[dict[str, Array], int]:
     """Facet frames of segmented scenes (the two buckets chosen on the host from the
     counts the jitted calls return: two small device-to-host reads). ``tile``: the tile
     size (a device scalar), for the hull's duplicate rule."""
