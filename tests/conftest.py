@@ -29,6 +29,7 @@ CHECKED_MODULES = (
     "jaxgrasp.planners.protocol",
     "jaxgrasp.planners.planar_slices",
     "jaxgrasp.planners.quadtree",
+    "jaxgrasp.planners.templates",
     "jaxgrasp.sim",
     "jaxgrasp.types",
 )
@@ -36,9 +37,10 @@ CHECKED_MODULES = (
 # own shape check rejecting a bad depth first (a TypeError naming the field).
 # jaxgrasp.sim, .compose and .planners.quadtree joined in session 6 (sim's Plan / Summary
 # annotated with a leading *b and the host-or-device Array).
-# Not yet: jaxgrasp.planners.templates and .industrial (tried in session 6: e.g. Surface.axis
-# annotated tuple[float, float, float] is given lists and arrays, Heightmap fields and
-# extract_heightmap's width annotated float are given arrays and tracers);
+# jaxgrasp.planners.templates joined in session 7 (Heightmap / LibraryArrays fields host or
+# device, heightmap sizes float or 0-d array, frame_from_facet takes sequences).
+# Not yet: jaxgrasp.planners.industrial (tried in session 6: e.g. Surface.axis annotated
+# tuple[float, float, float] is given lists and arrays);
 # jaxgrasp.scene.noise (apply_noise's "*b H W" shape
 # would raise a TypeCheckError where test_render expects its ValueError naming the depth);
 # jaxgrasp.scene (not tried; e.g. GeomSpec annotates as tuples what its __post_init__ converts).
