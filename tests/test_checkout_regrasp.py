@@ -1,5 +1,7 @@
 """A label under the fingers triggers a regrasp (scripted grasp, real physics and renders)."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -459,3 +461,41 @@ def test_free_spot_keeps_a_clear_put_back_point_and_moves_off_a_pile():
         assert gap >= 0.06 and np.all(np.abs(spot) <= 0.1 + 1e-9)
     finally:
         world.close()
+
+
+def _rolled_distance(config: CheckoutConfig) -> tuple[float, bool]:
+    """How far the glue stick, lying across x and set rolling at 0.1 m/s along x, goes in
+    3 s on the checkout table, and whether it is still on the table."""
+    glue = get_item("glue")
+    c = np.cos(np.pi / 4)  # its axis (body z) along world y: it rolls along x
+    placed = PlacedObject(glue.spec, (0.0, 0.0, 0.0145), (float(c), float(c), 0.0, 0.0))
+    world = World(settle(SceneSpec((placed,), camera=CAMERA)), (glue,), config=config,
+                  render=False)
+    try:
+        adr = world.model.jnt_dofadr[world.model.body_jntadr[world.model.body("object0").id]]
+        start = world.item_positions()[0].copy()
+        radius = 0.0145
+        # Rolling without slip, v = w r: the free joint's angular velocity is in the body
+        # frame, whose z (the cylinder's axis) is world -y.
+        world.data.qvel[adr] = 0.1
+        world.data.qvel[adr + 5] = -0.1 / radius
+        world.step_for(3.0)
+        moved = float(np.linalg.norm(world.item_positions()[0][:2] - start[:2]))
+        return moved, bool(world.on_table()[0])
+    finally:
+        world.close()
+
+
+def test_rolling_resistance_stops_a_nudged_lying_cylinder():
+    # Without rolling resistance (condim 4) the nudged glue stick rolls on and even speeds
+    # up (0.10 -> 0.16 m/s: 0.44 m in 3 s, measured); with the checkout default it slows
+    # at about 0.03 m/s^2 (0.19 m in 3 s, nearly at rest).
+    free, _ = _rolled_distance(dataclasses.replace(CheckoutConfig(), rolling_friction=0.0))
+    held, on_table = _rolled_distance(CheckoutConfig())
+    assert free > 0.3
+    assert held < 0.25 and on_table
+
+
+def test_rolling_friction_is_checked():
+    with pytest.raises(ValueError, match="rolling_friction"):
+        CheckoutConfig(rolling_friction=-1e-4)

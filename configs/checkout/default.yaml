@@ -25,6 +25,7 @@ turn_time: 0.2
 settle_time: 0.12
 bag_center: [0.8, 0.0, -0.1]
 bag_half_size: [0.16, 0.16, 0.1]
+rolling_friction: 0.0003   # m; items and table top, condim 6 (ours: without it a nudged lying cylinder rolled off the table)
 planner: planar_slices
 # The planar_slices settings the checkout robot plans with, pinned here in full (the
 # resolved default_config(16) of configs/planners/planar_slices.yaml as of this commit),

@@ -64,6 +64,18 @@ class CheckoutConfig:
         proportionally longer (``World.wrist_move``).
       settle_time: seconds held still before each render.
       bag_center, bag_half_size: the bag's opening (world, m) and its inner half sizes.
+      rolling_friction: rolling resistance of the items and the table top (m: MuJoCo's
+        rolling friction, the lever arm of the resisting torque; contacts of the items get
+        ``condim`` 6). Ours, since session 8 (not in the paper): the scene builder's
+        ``condim`` 4 has none, and a lying cylinder nudged at 0.1 m/s kept rolling, even
+        speeding up (the glue stick: 0.10 -> 0.16 m/s within 1 s, 0.44 m in 3 s; the soft
+        contacts feed it energy), across the 1 m table while the robot scanned another
+        item, and fell off (dev seed 7, Table III:
+        4 of the 5 items "knocked off the table" left it during a later wrist turn, the two
+        glue sticks rolling at 0.10 m/s, one soda bottle during its own grasp). 0.3 mm is the textbook lever arm of wood on wood (steel on steel
+        0.05 mm); with the pyramidal cone and soft contacts MuJoCo delivers about a fifth of
+        the nominal deceleration (glue stick, 0.029 vs 0.135 m/s^2, measured), i.e. an
+        effective arm near steel on steel's. 0 keeps the scene builder's ``condim`` 4.
       planner: the registered depth planner (the paper's planar_slices).
       planner_settings: the planner's settings pinned for the checkout robot, a mapping
         ``{"config": {...}, "params": {...}}`` of ``PlanarSlicesConfig`` fields (every one
@@ -96,6 +108,7 @@ class CheckoutConfig:
     settle_time: float = 0.12
     bag_center: tuple[float, float, float] = (0.8, 0.0, -0.1)
     bag_half_size: tuple[float, float, float] = (0.16, 0.16, 0.1)
+    rolling_friction: float = 0.0003
     planner: str = "planar_slices"
     planner_settings: Mapping[str, Mapping[str, Any]] | None = None
 
@@ -121,6 +134,9 @@ class CheckoutConfig:
         for name in ("scan_fovy",):
             if not (0 < getattr(self, name) < 180):
                 raise ValueError(f"CheckoutConfig.{name} must be in (0, 180)")
+        if not (0 <= self.rolling_friction < 0.01):
+            raise ValueError("CheckoutConfig.rolling_friction must be in [0, 0.01) m, got "
+                             f"{self.rolling_friction!r}")
         for name in ("scan_distance", "move_time", "turn_time", "settle_time"):
             if not (getattr(self, name) > 0):
                 raise ValueError(f"CheckoutConfig.{name} must be > 0, got {getattr(self, name)!r}")

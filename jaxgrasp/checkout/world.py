@@ -144,6 +144,12 @@ class World:
                 gainprm=[kp] + [0.0] * 9, biasprm=[0.0, -kp, -4.0] + [0.0] * 7,
                 ctrllimited=True, ctrlrange=[-4 * math.pi, 4 * math.pi], forcelimited=True,
                 forcerange=[-15.0, 15.0])
+        if cfg.rolling_friction > 0:  # the items' and the table top's rolling resistance
+            for geom in spec.geoms:
+                if geom.name == "table" or (geom.name.startswith("object")
+                                            and "_geom" in geom.name):
+                    geom.condim = 6
+                    geom.friction = [geom.friction[0], geom.friction[1], cfg.rolling_friction]
         for geom in spec.geoms:
             geom.solref = [sim.contact_timeconst, 1.0]
             geom.solimp = [sim.contact_dmin, max(sim.contact_dmin, 0.99), 0.001, 0.5, 2.0]
