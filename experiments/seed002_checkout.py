@@ -181,6 +181,9 @@ def main(argv=None) -> int:
                     help="Table III: index of the first scene of each kind")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=None)
+    ap.add_argument("--rolling-friction", type=float, default=None,
+                    help="items' and table's rolling resistance (m; default the config's, "
+                         "0 = the scene builder's condim 4, as before session 8)")
     ap.add_argument("--smoke", action="store_true",
                     help="one single-item trial at 800x600 (half the field of view)")
     args = ap.parse_args(argv)
@@ -190,6 +193,8 @@ def main(argv=None) -> int:
     overrides = {}
     if args.workers is not None:
         overrides["workers"] = args.workers
+    if args.rolling_friction is not None:
+        overrides["rolling_friction"] = args.rolling_friction
     if args.smoke:
         overrides.update(scan_width=800, scan_height=600, scan_fovy=15.0, workers=0)
     config = CheckoutConfig.from_yaml(**overrides)

@@ -66,7 +66,8 @@ class CheckoutConfig:
       bag_center, bag_half_size: the bag's opening (world, m) and its inner half sizes.
       rolling_friction: rolling resistance of the items and the table top (m: MuJoCo's
         rolling friction, the lever arm of the resisting torque; contacts of the items get
-        ``condim`` 6). Ours, since session 8 (not in the paper): the scene builder's
+        ``condim`` 6; the hand's contacts keep the grasp protocol's ``condim`` 4 and
+        friction, by geom priority). Ours, since session 8 (not in the paper): the scene builder's
         ``condim`` 4 has none, and a lying cylinder nudged at 0.1 m/s kept rolling, even
         speeding up (the glue stick: 0.10 -> 0.16 m/s within 1 s, 0.44 m in 3 s; the soft
         contacts feed it energy), across the 1 m table while the robot scanned another

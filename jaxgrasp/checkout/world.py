@@ -150,6 +150,10 @@ class World:
                                             and "_geom" in geom.name):
                     geom.condim = 6
                     geom.friction = [geom.friction[0], geom.friction[1], cfg.rolling_friction]
+                elif geom.name.startswith("gripper_"):
+                    # The hand's contacts keep the grasp protocol's parameters (condim 4,
+                    # the gripper's friction): the higher priority geom sets a contact's.
+                    geom.priority = 1
         for geom in spec.geoms:
             geom.solref = [sim.contact_timeconst, 1.0]
             geom.solimp = [sim.contact_dmin, max(sim.contact_dmin, 0.99), 0.001, 0.5, 2.0]
