@@ -72,11 +72,20 @@ def least_squares_plane(
     Returns:
       (unit normal ``[3]`` (sign arbitrary), offset, weighted centroid ``[3]``).
     """
+    # The centroid and the six second moments about it as elementwise reductions (two
+    # fused passes): XLA's CPU dot for ``centred.T @ centred`` ([3, N] x [N, 3]) took 3.3 ms
+    # at N = 640 x 480, these 0.6 ms (the same plane to float32 rounding).
     total = jnp.sum(weights)
     safe_total = jnp.where(total > 0, total, 1.0)
-    centroid = jnp.sum(points * weights[:, None], 0) / safe_total
-    centred = (points - centroid[None, :]) * jnp.sqrt(weights)[:, None]
-    _, vecs = jnp.linalg.eigh(centred.T @ centred / safe_total)
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    centroid = jnp.stack([jnp.sum(weights * x), jnp.sum(weights * y),
+                          jnp.sum(weights * z)]) / safe_total
+    x, y, z = x - centroid[0], y - centroid[1], z - centroid[2]
+    xx, xy, xz, yy, yz, zz = (jnp.sum(weights * u * v) / safe_total
+                              for u, v in ((x, x), (x, y), (x, z), (y, y), (y, z), (z, z)))
+    cov = jnp.stack([jnp.stack([xx, xy, xz]), jnp.stack([xy, yy, yz]),
+                     jnp.stack([xz, yz, zz])])
+    _, vecs = jnp.linalg.eigh(cov)
     normal = vecs[:, 0]
     return normal, jnp.dot(normal, centroid), centroid
 
