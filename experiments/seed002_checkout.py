@@ -23,6 +23,7 @@ keeps what it finished), OUT/checkout.md and OUT/contact_sheet.png.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import sys
@@ -184,6 +185,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rolling-friction", type=float, default=None,
                     help="items' and table's rolling resistance (m; default the config's, "
                          "0 = the scene builder's condim 4, as before session 8)")
+    ap.add_argument("--top-fill", choices=("lowest", "shadow", "average"), default=None,
+                    help="the planner's top-view hole filling (default: the pinned setting, "
+                         "shadow since session 8; lowest before)")
     ap.add_argument("--smoke", action="store_true",
                     help="one single-item trial at 800x600 (half the field of view)")
     args = ap.parse_args(argv)
@@ -198,6 +202,10 @@ def main(argv=None) -> int:
     if args.smoke:
         overrides.update(scan_width=800, scan_height=600, scan_fovy=15.0, workers=0)
     config = CheckoutConfig.from_yaml(**overrides)
+    if args.top_fill is not None:
+        settings = {k: dict(v) for k, v in config.planner_settings.items()}
+        settings["config"]["top_fill"] = args.top_fill
+        config = dataclasses.replace(config, planner_settings=settings)
     tables = [t.strip() for t in args.tables.split(",") if t.strip()]
     for t in tables:
         if t not in ("ii", "iii"):

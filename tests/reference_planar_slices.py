@@ -506,3 +506,30 @@ def bin_view(points_world, valid, rotation, res, size):
     near = nearest[measured].min() - 0.1
     raw = np.where(measured, nearest - near, 0.0)
     return raw, measured, x0, y0, near
+
+
+def shadow_top(depth, measured, eye, res, steps):
+    """Top of the volume hidden from the camera above each top-view cell (loops; inf: the
+    column is not in a shadow). See ``views.shadow_top``."""
+    depth = np.asarray(depth, np.float64)
+    measured = np.asarray(measured, bool)
+    ex, ey, ez = (float(v) for v in eye)
+    size = depth.shape[0]
+    out = np.full((size, size), np.inf)
+    for r in range(size):
+        for c in range(size):
+            x, y = (c + 0.5) * res, (r + 0.5) * res
+            dist = np.hypot(ex - x, ey - y)
+            if dist <= 0:
+                continue
+            ux, uy = (ex - x) / dist, (ey - y) / dist
+            for k in range(1, steps + 1):
+                s = k * res
+                if s >= dist:
+                    break
+                cc, rr = int(np.floor((x + s * ux) / res)), int(np.floor((y + s * uy) / res))
+                if not (0 <= rr < size and 0 <= cc < size) or (rr, cc) == (r, c):
+                    continue
+                if measured[rr, cc]:
+                    out[r, c] = min(out[r, c], (depth[rr, cc] * dist - ez * s) / (dist - s))
+    return out

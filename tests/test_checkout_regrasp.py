@@ -499,3 +499,4 @@ def test_rolling_resistance_stops_a_nudged_lying_cylinder():
 def test_rolling_friction_is_checked():
     with pytest.raises(ValueError, match="rolling_friction"):
         CheckoutConfig(rolling_friction=-1e-4)
+

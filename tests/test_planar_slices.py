@@ -511,6 +511,43 @@ def test_fill_lowest_matches_reference_jit_vmap():
         np.testing.assert_allclose(np.asarray(batched[0][b])[r_k], r_d[r_k], atol=1e-6)
 
 
+def test_shadow_top_matches_reference_jit_vmap():
+    rng = np.random.default_rng(7)
+    size, res = 12, 0.006
+    depth = rng.uniform(0.05, 0.12, (3, size, size)).astype(np.float32)
+    measured = rng.uniform(size=(3, size, size)) < 0.6
+    eyes = np.array([[0.03, -0.3, -0.5], [0.2, 0.04, -0.4], [0.036, 0.036, -0.6]], np.float32)
+    fn = jax.jit(views.shadow_top, static_argnames="steps")
+    batched = jax.vmap(lambda d, m, e: views.shadow_top(d, m, e, res, steps=10))(
+        jnp.asarray(depth), jnp.asarray(measured), jnp.asarray(eyes))
+    for b in range(3):
+        want = ref.shadow_top(depth[b], measured[b], eyes[b], res, 10)
+        got = np.asarray(fn(jnp.asarray(depth[b]), jnp.asarray(measured[b]),
+                            jnp.asarray(eyes[b]), res, steps=10))
+        np.testing.assert_array_equal(np.isfinite(got), np.isfinite(want))
+        np.testing.assert_allclose(got[np.isfinite(want)], want[np.isfinite(want)], rtol=1e-5)
+        np.testing.assert_allclose(np.asarray(batched[b])[np.isfinite(want)],
+                                   want[np.isfinite(want)], rtol=1e-5)
+        assert np.isfinite(want).any() and not np.isfinite(want).all()
+
+
+def test_shadow_top_of_a_step_is_the_grazing_ray():
+    # A 5 cm step (depth 0.05 below the plane, the floor at 0.10) at columns 0-4, the camera
+    # far to the -x side, 45 degrees up from the step's edge: the shadow behind the step
+    # slopes down one cell of depth per cell of distance.
+    size, res = 10, 0.01
+    depth = np.full((size, size), 0.10, np.float32)
+    depth[:, :5] = 0.05
+    measured = np.ones((size, size), bool)
+    measured[:, 5:8] = False  # the shadow
+    eye = np.array([0.05 - 100.0, 0.055, 0.05 - 100.0], np.float32)
+    got = np.asarray(views.shadow_top(jnp.asarray(depth), jnp.asarray(measured),
+                                      jnp.asarray(eye), res, steps=6))
+    # cell 5's centre is 0.5 cells past the edge cell's centre... the nearest blocking cell
+    # is column 4 (centre 0.045): z* = 0.05 + (0.055 - 0.045) = 0.06, then 0.07, 0.08
+    np.testing.assert_allclose(got[5, 5:8], [0.06, 0.07, 0.08], atol=2e-4)
+
+
 def test_enclose_placement_fingers_reach_below_the_top(plan_jit):
     """The fingertips go delta_des past the box top (5 cm) and stay above the table."""
     cfg = small_config(view="top", approach="vertical", grid_size=32, grid_resolution=0.005,

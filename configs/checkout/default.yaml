@@ -80,7 +80,8 @@ planner_settings:
     placement: wrap
     deep_contacts: wall
     top_contacts: filled
-    top_fill: lowest
+    top_fill: shadow        # planner default: lowest; session 8: shadows of the oblique depth camera are not free space
+    shadow_steps: 48
     width_margin: 0.005
     finger_gap: 0.0075
     finger_reach: 0.02

@@ -45,7 +45,8 @@ config:
   placement: wrap          # fingertips delta_des past the top and below the widest point, above the floor ("enclose": not the widest point; "contacts": at the contacts)
   deep_contacts: wall      # contacts deeper than delta_max below the top: a wall, delta = delta_max ("reject": the paper's delta <= delta_max)
   top_contacts: filled     # top view: contacts also on unseen cells filled from the lowest neighbour ("measured")
-  top_fill: lowest         # top view: unseen cells take their lowest seen neighbour ("average")
+  top_fill: lowest         # top view: unseen cells take their lowest seen neighbour ("shadow", "average")
+  shadow_steps: 48         # top_fill shadow: cells towards the camera the shadow test looks
   width_margin: 0.005      # width = spread + 2 x this (measured contacts lie inside the edge)
   finger_gap: 0.0075       # floor under a finger: canvas pixels finger_gap..finger_reach
   finger_reach: 0.02       #   outside each contact (sim clearance + finger thickness)

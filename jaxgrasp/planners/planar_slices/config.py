@@ -45,8 +45,8 @@ _POSITIVE = Bound(low=0, open_low=True)
 _NON_NEGATIVE = Bound(low=0)
 _COUNT = Bound(low=1, integer=True)
 _COUNT0 = Bound(low=0, integer=True)
-_INTS = ("grid_size", "band", "planar_per_angle", "num_samples", "num_interior", "num_grasps",
-         "nms_pool", "finger_pixels")
+_INTS = ("grid_size", "shadow_steps", "band", "planar_per_angle", "num_samples", "num_interior",
+         "num_grasps", "nms_pool", "finger_pixels")
 _INTS0 = ("downsample", "fill_iterations", "smooth_radius", "num_exterior")
 _POSITIVE_FLOATS = ("grid_resolution", "min_grid_resolution", "max_spread", "desired_spread",
                     "max_grasp_depth",
@@ -171,8 +171,14 @@ class PlanarSlicesConfig:
         only place a finger closing on that wall can be seen to go); ``"measured"``: on
         measured cells only (the contacts of a far wall then lie on its top edge, with no
         grasp-depth).
-      top_fill: top view hole filling, ``"lowest"`` (default: lowest seen 3x3 neighbour) or
-        ``"average"`` (neighbour averaging of :func:`dense_depth`).
+      top_fill: top view hole filling, ``"lowest"`` (default: lowest seen 3x3 neighbour),
+        ``"shadow"`` (holes in the camera's shadow take the top of the volume the camera
+        cannot see, :func:`~jaxgrasp.planners.planar_slices.views.shadow_top`, the rest as
+        ``"lowest"``; the checkout robot's setting since session 8) or ``"average"``
+        (neighbour averaging of :func:`dense_depth`).
+      shadow_steps: with ``top_fill="shadow"``, how many grid cells towards the camera the
+        shadow test looks (static; 48 cells of 6 mm are 29 cm, the shadow of a 29 cm tall
+        object seen 45 degrees off the vertical).
       width_margin: width = spread + 2 x width_margin (capped below s_max).
       finger_gap, finger_reach: canvas pixels this far outside each contact are under the
         descending finger (``plan_from_depth``: reach = 1 cm clearance + finger thickness).
@@ -237,6 +243,7 @@ class PlanarSlicesConfig:
     deep_contacts: str = "wall"
     top_contacts: str = "filled"
     top_fill: str = "lowest"
+    shadow_steps: int = 48
     width_margin: float = 0.005
     finger_gap: float = 0.0075
     finger_reach: float = 0.02
@@ -268,7 +275,7 @@ class PlanarSlicesConfig:
         validate(self, view=Bound(choices=("top", "camera")),
                  canvas=Bound(choices=("auto", "inscribed", "full")),
                  approach=Bound(choices=("contacts", "vertical")),
-                 top_fill=Bound(choices=("lowest", "average")),
+                 top_fill=Bound(choices=("lowest", "shadow", "average")),
                  placement=Bound(choices=("wrap", "enclose", "contacts")),
                  deep_contacts=Bound(choices=("wall", "reject")),
                  top_contacts=Bound(choices=("filled", "measured")),

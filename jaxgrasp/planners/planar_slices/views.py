@@ -139,7 +139,18 @@ def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[
     pts = _view_points(jnp.where(valid, depth, 0.0), camera, rot)
     raw, measured, x0, y0, near = bin_view(pts, valid, res, size)
     seen = measured
-    if config.top_fill == "lowest":
+    if config.top_fill == "shadow":
+        # holes in the camera's shadow take the top of the volume the camera cannot see
+        eye = _view_points_of(camera.world_from_camera[:3, 3], rot)
+        occ = shadow_top(raw, measured, eye - jnp.stack([x0, y0, near]), res,
+                         steps=config.shadow_steps)
+        measured_or_shadow = measured | jnp.isfinite(occ)
+        raw = jnp.where(measured, raw, jnp.where(jnp.isfinite(occ), occ, 0.0))
+        raw, filled = _fill_lowest(raw, measured_or_shadow, config.fill_iterations)
+        raw = jnp.where(filled, raw, 0.0)
+        if config.top_contacts == "filled":
+            seen = filled
+    elif config.top_fill == "lowest":
         raw, filled = _fill_lowest(raw, measured, config.fill_iterations)
         raw = jnp.where(filled, raw, 0.0)
         if config.top_contacts == "filled":
@@ -199,6 +210,46 @@ def bin_view(pts: Float[Array, "H W 3"], valid: Bool[Array, "H W"], res, size: i
     near = jnp.min(jnp.where(measured, nearest, 1e3)) - 0.1
     raw = jnp.where(measured, nearest - near, 0.0)
     return raw, measured, x0, y0, near
+
+
+def shadow_top(depth: Float[Array, "G G"], measured: Bool[Array, "G G"], eye: Float[Array, " 3"],
+               res, *, steps: int) -> Float[Array, "G G"]:
+    """The top of the volume the camera cannot see above each cell of a top view (inf where
+    a cell's column is not in a shadow), as a depth below the view plane.
+
+    Cell (r, c) has its centre at ((c + 0.5) res, (r + 0.5) res) and the camera is at
+    ``eye`` = (x, y, depth) in the same grid frame (its depth negative: above the plane). The
+    ray from the cell's column at depth z to the camera passes over the cell at horizontal
+    distance s towards the camera at depth z + (z_eye - z) s / D (D: the cell's horizontal
+    distance to the camera); a measured cell there of depth d blocks it when d is above
+    that, i.e. when z > z*(s) = (d D - z_eye s) / (D - s). The column is hidden below
+    min over s of z*(s), s = res, 2 res, ... ``steps`` res (nearest cell; s < D). A surface
+    in a shadow may be anywhere below that, so a planner that fills the shadow with it
+    assumes the least free space: the far flank of a lying cylinder that an oblique camera
+    sees only down to its upper half. Ours (the papers' planner saw a PR2 head camera's
+    cloud; they do not say how unseen space was treated). NumPy reference:
+    ``tests/reference_planar_slices.py:shadow_top``.
+    """
+    size = depth.shape[0]
+    rows, cols = jnp.meshgrid(jnp.arange(size), jnp.arange(size), indexing="ij")
+    x = (cols.astype(jnp.float32) + 0.5) * res
+    y = (rows.astype(jnp.float32) + 0.5) * res
+    dx, dy = eye[0] - x, eye[1] - y
+    dist = jnp.sqrt(dx * dx + dy * dy)
+    ux, uy = dx / jnp.maximum(dist, 1e-9), dy / jnp.maximum(dist, 1e-9)
+
+    def one(k):
+        s = k.astype(jnp.float32) * res
+        c = jnp.floor((x + s * ux) / res).astype(jnp.int32)
+        r = jnp.floor((y + s * uy) / res).astype(jnp.int32)
+        inside = (r >= 0) & (r < size) & (c >= 0) & (c < size) & (s < dist)
+        rc, cc = jnp.clip(r, 0, size - 1), jnp.clip(c, 0, size - 1)
+        d = depth[rc, cc]
+        ok = inside & measured[rc, cc] & ((r != rows) | (c != cols))
+        z = (d * dist - eye[2] * s) / jnp.maximum(dist - s, 1e-9)
+        return jnp.where(ok, z, jnp.inf)
+
+    return jnp.min(jax.vmap(one)(jnp.arange(1, steps + 1)), 0)
 
 
 def _fill_lowest(depth, known, iterations: int):
