@@ -226,7 +226,15 @@ def _segment_scenes(keys, depth, fx, fy, cx, cy, poses, *, height, width, num_po
     n = keys.shape[0]
     depth = jnp.reshape(depth, (n, height, width))
     poses = jnp.reshape(poses, (n, 4, 4))
-    normal, offset, obj, ok, viewpoint = jax.vmap(one)(keys, depth, fx, fy, cx, cy, poses)
+    args = (keys, depth, fx, fy, cx, cy, poses)
+    if n == 1:
+        # One scene (every plan_from_depth call on one depth map): traced without vmap.
+        # XLA's CPU code for the vmapped segmentation of a batch of one took 23.5 ms against
+        # 13.8 ms unbatched at 640x480 (the RANSAC's plane refits: 0.7 -> 5.2 ms each).
+        out = jax.tree.map(lambda x: x[None], one(*(a[0] for a in args)))
+    else:
+        out = jax.vmap(one)(*args)
+    normal, offset, obj, ok, viewpoint = out
     return normal, offset, obj, ok, viewpoint, jnp.sum(jnp.any(ok, -1), -1)
 
 
