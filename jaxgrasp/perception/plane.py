@@ -27,6 +27,8 @@ Pure, jit-able and vmappable (written for one cloud; ``jax.vmap`` for batches).
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Bool, Float, Int
@@ -72,17 +74,19 @@ def least_squares_plane(
     Returns:
       (unit normal ``[3]`` (sign arbitrary), offset, weighted centroid ``[3]``).
     """
-    # The centroid and the six second moments about it as elementwise reductions (two
-    # fused passes): XLA's CPU dot for ``centred.T @ centred`` ([3, N] x [N, 3]) took 3.3 ms
-    # at N = 640 x 480, these 0.6 ms (the same plane to float32 rounding).
+    # The centroid and the six second moments about it as two matrix-vector products
+    # (weights @ [N, 3], weights @ [N, 6]): XLA's CPU dot for ``centred.T @ centred``
+    # ([3, N] x [N, 3]) took 3.3 ms at N = 640 x 480, these about 1.3 ms, batched or not
+    # (elementwise reductions were faster alone but 5-7x slower under vmap, and their sums
+    # changed with the batch size). Full float32 precision: a GPU's default (TF32) would move
+    # the centroid by millimetres.
+    dot = functools.partial(jnp.matmul, precision=jax.lax.Precision.HIGHEST)
     total = jnp.sum(weights)
     safe_total = jnp.where(total > 0, total, 1.0)
-    x, y, z = points[:, 0], points[:, 1], points[:, 2]
-    centroid = jnp.stack([jnp.sum(weights * x), jnp.sum(weights * y),
-                          jnp.sum(weights * z)]) / safe_total
-    x, y, z = x - centroid[0], y - centroid[1], z - centroid[2]
-    xx, xy, xz, yy, yz, zz = (jnp.sum(weights * u * v) / safe_total
-                              for u, v in ((x, x), (x, y), (x, z), (y, y), (y, z), (z, z)))
+    centroid = dot(weights, points) / safe_total
+    d = points - centroid[None, :]
+    products = d[:, jnp.array([0, 0, 0, 1, 1, 2])] * d[:, jnp.array([0, 1, 2, 1, 2, 2])]
+    xx, xy, xz, yy, yz, zz = dot(weights, products) / safe_total
     cov = jnp.stack([jnp.stack([xx, xy, xz]), jnp.stack([xy, yy, yz]),
                      jnp.stack([xz, yz, zz])])
     _, vecs = jnp.linalg.eigh(cov)

@@ -229,8 +229,9 @@ def _segment_scenes(keys, depth, fx, fy, cx, cy, poses, *, height, width, num_po
     args = (keys, depth, fx, fy, cx, cy, poses)
     if n == 1:
         # One scene (every plan_from_depth call on one depth map): traced without vmap.
-        # XLA's CPU code for the vmapped segmentation of a batch of one took 23.5 ms against
-        # 13.8 ms unbatched at 640x480 (the RANSAC's plane refits: 0.7 -> 5.2 ms each).
+        # XLA's CPU code for the vmapped segmentation of a batch of one took 23 ms against
+        # 15 ms unbatched at 640x480 (the RANSAC, gathers and plane refits). The two paths
+        # agree to float32 rounding, not bit for bit.
         out = jax.tree.map(lambda x: x[None], one(*(a[0] for a in args)))
     else:
         out = jax.vmap(one)(*args)
