@@ -139,19 +139,17 @@ def top_view(depth: Float[Array, "H W"], camera: Camera, grid_resolution: Float[
     pts = _view_points(jnp.where(valid, depth, 0.0), camera, rot)
     raw, measured, x0, y0, near = bin_view(pts, valid, res, size)
     seen = measured
-    if config.top_fill == "shadow":
-        # holes in the camera's shadow take the top of the volume the camera cannot see
-        eye = _view_points_of(camera.world_from_camera[:3, 3], rot)
-        occ = shadow_top(raw, measured, eye - jnp.stack([x0, y0, near]), res,
-                         steps=config.shadow_steps)
-        measured_or_shadow = measured | jnp.isfinite(occ)
-        raw = jnp.where(measured, raw, jnp.where(jnp.isfinite(occ), occ, 0.0))
-        raw, filled = _fill_lowest(raw, measured_or_shadow, config.fill_iterations)
-        raw = jnp.where(filled, raw, 0.0)
-        if config.top_contacts == "filled":
-            seen = filled
-    elif config.top_fill == "lowest":
-        raw, filled = _fill_lowest(raw, measured, config.fill_iterations)
+    if config.top_fill in ("shadow", "lowest"):
+        fill_from = measured
+        if config.top_fill == "shadow":
+            # holes in the camera's shadow take the top of the volume the camera cannot see;
+            # the rest, as with "lowest", their lowest known neighbour
+            eye = _view_points_of(camera.world_from_camera[:3, 3], rot)
+            occ = shadow_top(raw, measured, eye - jnp.stack([x0, y0, near]), res,
+                             steps=config.shadow_steps)
+            raw = jnp.where(measured, raw, jnp.where(jnp.isfinite(occ), occ, 0.0))
+            fill_from = measured | jnp.isfinite(occ)
+        raw, filled = _fill_lowest(raw, fill_from, config.fill_iterations)
         raw = jnp.where(filled, raw, 0.0)
         if config.top_contacts == "filled":
             seen = filled
